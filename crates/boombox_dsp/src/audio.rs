@@ -1,0 +1,83 @@
+//! Planar audio input: the sample types the DSP accepts and the checks every entry point runs.
+
+use crate::{DspError, Result};
+
+/// A sample type the DSP accepts. i16 maps to [-1, 1) by dividing by 32768.
+pub trait Sample: Copy + Send + Sync + 'static {
+    /// The sample as f32 full scale.
+    fn to_f32(self) -> f32;
+    /// Whether the sample is finite (always true for integers).
+    fn is_finite(self) -> bool;
+}
+
+impl Sample for i16 {
+    #[inline]
+    fn to_f32(self) -> f32 {
+        f32::from(self) * (1.0 / 32768.0)
+    }
+    #[inline]
+    fn is_finite(self) -> bool {
+        true
+    }
+}
+
+impl Sample for f32 {
+    #[inline]
+    fn to_f32(self) -> f32 {
+        self
+    }
+    #[inline]
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
+    }
+}
+
+/// Checks planar audio: `expected_channels` channels (when given), all of one length, all
+/// samples finite. Returns the common length.
+pub fn check_planar<T: Sample>(audio: &[&[T]], expected_channels: Option<usize>) -> Result<usize> {
+    if let Some(expected) = expected_channels
+        && audio.len() != expected
+    {
+        return Err(DspError::ChannelCount { expected, actual: audio.len() });
+    }
+    if audio.is_empty() {
+        return Err(DspError::ChannelCount { expected: expected_channels.unwrap_or(1), actual: 0 });
+    }
+    let len = audio[0].len();
+    for (channel, samples) in audio.iter().enumerate() {
+        if samples.len() != len {
+            return Err(DspError::ChannelLength { channel, expected: len, actual: samples.len() });
+        }
+        if let Some(index) = samples.iter().position(|s| !s.is_finite()) {
+            return Err(DspError::NonFinite { channel, index, value: samples[index].to_f32() });
+        }
+    }
+    Ok(len)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_the_bad_sample() {
+        let a = [0.0f32; 8];
+        let mut b = [0.0f32; 8];
+        b[5] = f32::NAN;
+        let err = check_planar(&[&a[..], &b[..]], Some(2)).unwrap_err();
+        assert!(matches!(err, DspError::NonFinite { channel: 1, index: 5, value } if value.is_nan()), "{err:?}");
+        assert!(err.to_string().contains("sample 5 of channel 1 is NaN"), "{err}");
+    }
+
+    #[test]
+    fn rejects_channel_count_and_ragged_lengths() {
+        let a = [0i16; 8];
+        let b = [0i16; 7];
+        assert_eq!(check_planar(&[&a[..]], Some(4)), Err(DspError::ChannelCount { expected: 4, actual: 1 }));
+        assert_eq!(
+            check_planar(&[&a[..], &b[..]], None),
+            Err(DspError::ChannelLength { channel: 1, expected: 8, actual: 7 })
+        );
+        assert_eq!(check_planar(&[&a[..], &a[..]], Some(2)), Ok(8));
+    }
+}

@@ -1,0 +1,12 @@
+//! Boombox signal processing: the feature contract ([`FeatureConfig`]), log-mel features that
+//! match librosa, the streaming [`EventDetector`], GCC-PHAT and TDoA location, and resampling.
+//!
+//! Hot paths plan once and then process into caller-provided buffers without allocating.
+
+pub mod audio;
+pub mod config;
+pub mod error;
+
+pub use audio::{Sample, check_planar};
+pub use config::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
+pub use error::{DspError, Result};

@@ -1,0 +1,61 @@
+# Boombox — one entry point. `make help` lists the targets.
+
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+export PYO3_PYTHON := $(abspath $(PY))
+# Two busy math threads on two cores stall each other: tests and benches pin them to one.
+export OMP_NUM_THREADS ?= 1
+export MKL_NUM_THREADS ?= 1
+export CARGO_TERM_COLOR ?= never
+
+WHEEL_SRC := $(shell find python/boombox_rs/src python/boombox_rs/python crates -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name 'Cargo.toml' | grep -v '/tests/') Cargo.toml python/boombox_rs/pyproject.toml
+
+.PHONY: help venv wheel test test-rust test-python bench lint fmt clean
+
+help: ## List the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
+
+$(VENV)/.installed: python/requirements-dev.txt
+	@command -v python3 >/dev/null || { echo "python3 is needed (3.10 or newer)"; exit 1; }
+	@command -v cargo >/dev/null || { echo "cargo is needed (https://rustup.rs)"; exit 1; }
+	python3 -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+	$(PIP) install --quiet --progress-bar off -r python/requirements-dev.txt
+	touch $@
+
+venv: $(VENV)/.installed ## Create the Python venv with everything the tests need
+
+$(VENV)/.wheel: $(VENV)/.installed $(WHEEL_SRC)
+	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --quiet --release -m python/boombox_rs/Cargo.toml
+	touch $@
+
+wheel: $(VENV)/.wheel ## Build the boombox_rs wheel into the venv
+
+test-rust: venv ## cargo test for the whole workspace
+	cargo test --workspace --exclude boombox_rs
+
+test-python: wheel ## pytest: parity with librosa/torchaudio, bindings, examples
+	$(PY) -m pytest -q python/boombox_rs/tests tests
+
+test: test-rust test-python ## Set up and run every test
+
+bench: wheel ## criterion benches and the Python feature benchmark (ratios vs librosa/torchaudio)
+	cargo bench -p boombox_dsp -- --warm-up-time 1 --measurement-time 3
+	$(PY) python/boombox_rs/benches/bench_features.py
+
+lint: wheel ## rustfmt, clippy (warnings denied), ruff, mypy stubtest
+	cargo fmt --all -- --check
+	cargo clippy --workspace --all-targets -- -D warnings
+	$(VENV)/bin/ruff check python tests examples
+	$(VENV)/bin/ruff format --check python tests examples
+	$(VENV)/bin/python -m mypy.stubtest boombox_rs --allowlist python/boombox_rs/stubtest-allowlist.txt
+
+fmt: ## Format Rust and Python sources
+	cargo fmt --all
+	$(VENV)/bin/ruff format python tests examples
+
+clean: ## Remove build outputs and the venv
+	cargo clean
+	rm -rf $(VENV)

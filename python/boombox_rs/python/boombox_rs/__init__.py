@@ -1,0 +1,45 @@
+"""The Boombox Rust core for Python.
+
+The same Rust code the ``boomboxd`` service runs — log-mel features, the streaming event detector,
+GCC-PHAT and TDoA location, resampling — so training sees exactly the features the service computes.
+Arrays in and out are numpy: audio ``[channels, samples]`` int16 or float32, features
+``[channels, n_mels, frames]`` float32.
+"""
+
+from ._native import (
+    AudioError,
+    BoomboxError,
+    ConfigError,
+    DetectorConfig,
+    Event,
+    FeatureConfig,
+    __version__,
+    detect_events,
+    fit_wave_speed,
+    gcc_phat,
+    log_mel,
+    log_mel_batch,
+    mel_filters,
+    resample,
+    tdoa_locate,
+    tdoa_predict,
+)
+
+__all__ = [
+    "AudioError",
+    "BoomboxError",
+    "ConfigError",
+    "DetectorConfig",
+    "Event",
+    "FeatureConfig",
+    "__version__",
+    "detect_events",
+    "fit_wave_speed",
+    "gcc_phat",
+    "log_mel",
+    "log_mel_batch",
+    "mel_filters",
+    "resample",
+    "tdoa_locate",
+    "tdoa_predict",
+]

@@ -1,0 +1,210 @@
+"""Stubs of the native module; the public API is re-exported by ``boombox_rs``."""
+
+from typing import Any, Literal, final
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+AudioArray = npt.NDArray[np.int16] | npt.NDArray[np.float32]
+
+class BoomboxError(ValueError):
+    """Base class of every error raised by boombox_rs."""
+
+class ConfigError(BoomboxError):
+    """A configuration value is impossible or cannot be parsed."""
+
+class AudioError(BoomboxError):
+    """Audio of the wrong shape, length, dtype or with non-finite samples."""
+
+@final
+class FeatureConfig:
+    """The feature contract: every parameter that decides the features a model sees."""
+
+    def __init__(
+        self,
+        *,
+        sample_rate: int = 44100,
+        channels: int = 4,
+        n_fft: int = 2048,
+        win_length: int = 2048,
+        hop: int = 512,
+        window: Literal["hann", "hamming"] = "hann",
+        center: bool = True,
+        pad_mode: Literal["constant", "reflect"] = "constant",
+        power: float = 2.0,
+        n_mels: int = 128,
+        fmin: float = 0.0,
+        fmax: float | None = None,
+        mel_scale: Literal["slaney", "htk"] = "slaney",
+        mel_norm: Literal["slaney", "none"] = "slaney",
+        amin: float = 1e-10,
+        top_db: float = 80.0,
+        frames: int = 128,
+        pre_roll_ms: float = 20.0,
+    ) -> None: ...
+    @classmethod
+    def from_toml(cls, text: str) -> FeatureConfig:
+        """Parses TOML; missing fields take the defaults, unknown fields are an error."""
+    def to_toml(self) -> str:
+        """The config as a TOML document."""
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> FeatureConfig:
+        """Builds a config from a dict of field values."""
+    def to_dict(self) -> dict[str, Any]:
+        """Every field as a plain dict."""
+    def fingerprint(self) -> str:
+        """SHA-256 of the canonical encoding."""
+    @property
+    def window_samples(self) -> int:
+        """Samples per channel in one event window."""
+    @property
+    def pre_roll_samples(self) -> int:
+        """The pre-roll in samples."""
+    @property
+    def feature_shape(self) -> tuple[int, int, int]:
+        """(channels, n_mels, frames)."""
+    @property
+    def sample_rate(self) -> int: ...
+    @property
+    def channels(self) -> int: ...
+    @property
+    def n_fft(self) -> int: ...
+    @property
+    def win_length(self) -> int: ...
+    @property
+    def hop(self) -> int: ...
+    @property
+    def window(self) -> str: ...
+    @property
+    def center(self) -> bool: ...
+    @property
+    def pad_mode(self) -> str: ...
+    @property
+    def power(self) -> float: ...
+    @property
+    def n_mels(self) -> int: ...
+    @property
+    def fmin(self) -> float: ...
+    @property
+    def fmax(self) -> float | None: ...
+    @property
+    def mel_scale(self) -> str: ...
+    @property
+    def mel_norm(self) -> str: ...
+    @property
+    def amin(self) -> float: ...
+    @property
+    def top_db(self) -> float: ...
+    @property
+    def frames(self) -> int: ...
+    @property
+    def pre_roll_ms(self) -> float: ...
+    def __eq__(self, other: object) -> bool: ...
+
+@final
+class DetectorConfig:
+    """Settings of the event detector; keyword fields override the defaults."""
+
+    def __init__(self, **fields: float) -> None: ...
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> DetectorConfig:
+        """Builds a config from a dict of field values."""
+    def to_dict(self) -> dict[str, Any]:
+        """Every field as a plain dict."""
+    def __eq__(self, other: object) -> bool: ...
+
+@final
+class Event:
+    """One detected drop."""
+
+    @property
+    def onset(self) -> int:
+        """Sample index of the earliest channel onset."""
+    @property
+    def start(self) -> int:
+        """First sample of the event window."""
+    @property
+    def length(self) -> int:
+        """Window length in samples."""
+    @property
+    def stop(self) -> int:
+        """One past the last sample of the window."""
+    @property
+    def channel_onsets(self) -> list[int | None]:
+        """Onset sample of each channel, None where a channel did not trigger."""
+    @property
+    def peak_dbfs(self) -> list[float]:
+        """Peak level of each channel within the window, dBFS."""
+    @property
+    def clipped(self) -> bool:
+        """Whether any channel reached full scale within the window."""
+    @property
+    def overlapping(self) -> bool:
+        """Whether another event started inside this event's window, or this one inside another's."""
+    @property
+    def truncated(self) -> bool:
+        """Whether the stream ended before the window was complete."""
+
+def log_mel(audio: AudioArray, config: FeatureConfig | None = None) -> npt.NDArray[np.float32]:
+    """Log-mel features [channels, n_mels, frames] in [0, 1] of one event window."""
+
+def log_mel_batch(
+    events: npt.NDArray[np.int16] | npt.NDArray[np.float32], config: FeatureConfig | None = None
+) -> npt.NDArray[np.float32]:
+    """Log-mel features [events, channels, n_mels, frames], in parallel with the GIL released."""
+
+def mel_filters(config: FeatureConfig | None = None) -> npt.NDArray[np.float32]:
+    """The mel filterbank [n_mels, n_fft // 2 + 1]."""
+
+def detect_events(
+    audio: AudioArray,
+    sample_rate: int,
+    config: FeatureConfig | None = None,
+    detector: DetectorConfig | None = None,
+) -> list[Event]:
+    """Events in a whole recording, found by the streaming detector."""
+
+def gcc_phat(
+    audio: AudioArray,
+    sample_rate: int,
+    *,
+    band_hz: tuple[float, float] | None = None,
+    max_lag: float | None = None,
+) -> dict[str, npt.NDArray[Any]]:
+    """Pairwise GCC-PHAT delays: pairs [P, 2], delay [P] in samples, peak [P]."""
+
+def tdoa_locate(
+    delays: npt.NDArray[np.float64],
+    mics: npt.NDArray[np.float64],
+    speed: float,
+    sample_rate: int,
+    *,
+    length: float = 0.26,
+    width: float = 0.155,
+    grid_m: float = 0.001,
+) -> dict[str, float]:
+    """The floor point (x, y, rms_error) whose predicted pair delays best fit the measured ones."""
+
+def tdoa_predict(
+    point: tuple[float, float],
+    mics: npt.NDArray[np.float64],
+    speed: float,
+    sample_rate: int,
+    *,
+    length: float = 0.26,
+    width: float = 0.155,
+) -> npt.NDArray[np.float64]:
+    """Predicted pair delays in samples of a floor point."""
+
+def fit_wave_speed(
+    mics: npt.NDArray[np.float64],
+    points: npt.NDArray[np.float64],
+    delays: npt.NDArray[np.float64],
+    sample_rate: int,
+) -> float:
+    """Least-squares effective wave speed (m/s) from labelled examples."""
+
+def resample(audio: AudioArray, from_hz: int, to_hz: int) -> npt.NDArray[np.float32]:
+    """Resamples [channels, samples] with the service's rubato resampler."""

@@ -1,0 +1,32 @@
+//! The native module behind the `boombox_rs` Python package. Python code imports `boombox_rs`,
+//! which re-exports these functions and classes with hand-written stubs.
+
+mod arrays;
+mod config;
+mod errors;
+mod events;
+mod features;
+mod location;
+mod resample;
+
+use pyo3::prelude::*;
+
+/// The `boombox_rs._native` extension module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    errors::register(m)?;
+    m.add_class::<config::PyFeatureConfig>()?;
+    m.add_class::<events::PyDetectorConfig>()?;
+    m.add_class::<events::PyEvent>()?;
+    m.add_function(wrap_pyfunction!(features::log_mel, m)?)?;
+    m.add_function(wrap_pyfunction!(features::log_mel_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(features::mel_filters, m)?)?;
+    m.add_function(wrap_pyfunction!(events::detect_events, m)?)?;
+    m.add_function(wrap_pyfunction!(location::gcc_phat, m)?)?;
+    m.add_function(wrap_pyfunction!(location::tdoa_locate, m)?)?;
+    m.add_function(wrap_pyfunction!(location::tdoa_predict, m)?)?;
+    m.add_function(wrap_pyfunction!(location::fit_wave_speed, m)?)?;
+    m.add_function(wrap_pyfunction!(resample::resample, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,143 @@
+//! GCC-PHAT delays, TDoA location and the wave-speed fit for Python.
+
+use boombox_core::BoxGeometry;
+use boombox_dsp::{GccConfig, PairDelay, Sample, TdoaLocator, fit_wave_speed as rust_fit_wave_speed, gcc_phat as rust_gcc};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::arrays::{Audio2, rows};
+use crate::errors::{BoomboxError, dsp_err};
+
+fn delays_of<T: Sample + Clone>(
+    py: Python<'_>,
+    view: ndarray::ArrayView2<'_, T>,
+    sample_rate: u32,
+    config: &GccConfig,
+) -> PyResult<Vec<PairDelay>> {
+    let mut storage = None;
+    let channels = rows(&view, &mut storage);
+    py.detach(|| rust_gcc(&channels, sample_rate, config)).map_err(dsp_err)
+}
+
+/// Pairwise GCC-PHAT delays of `audio [channels, samples]` for every pair i < j.
+///
+/// Returns a dict: `pairs` int64 `[P, 2]`, `delay` float64 `[P]` (samples; arrival at j minus
+/// arrival at i) and `peak` float32 `[P]` (normalised correlation peak).
+#[pyfunction]
+#[pyo3(signature = (audio, sample_rate, *, band_hz=None, max_lag=None))]
+pub fn gcc_phat<'py>(
+    py: Python<'py>,
+    audio: &Bound<'py, PyAny>,
+    sample_rate: u32,
+    band_hz: Option<(f64, f64)>,
+    max_lag: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let config = GccConfig { band_hz, max_lag, ..GccConfig::default() };
+    let delays = match Audio2::extract(audio)? {
+        Audio2::I16(a) => delays_of(py, a.as_array(), sample_rate, &config)?,
+        Audio2::F32(a) => delays_of(py, a.as_array(), sample_rate, &config)?,
+    };
+    let pairs = ndarray::Array2::from_shape_fn((delays.len(), 2), |(k, c)| {
+        if c == 0 { delays[k].i as i64 } else { delays[k].j as i64 }
+    });
+    let out = PyDict::new(py);
+    out.set_item("pairs", pairs.into_pyarray(py))?;
+    out.set_item("delay", delays.iter().map(|d| d.delay).collect::<Vec<_>>().into_pyarray(py))?;
+    out.set_item("peak", delays.iter().map(|d| d.peak).collect::<Vec<_>>().into_pyarray(py))?;
+    Ok(out)
+}
+
+/// Reads `[M, 2]` floor-plane mic positions.
+fn mic_positions(mics: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<[f64; 2]>> {
+    let view = mics.as_array();
+    if view.ncols() != 2 {
+        return Err(BoomboxError::new_err(format!("mics must have shape [M, 2], got {:?}", view.shape())));
+    }
+    Ok(view.rows().into_iter().map(|r| [r[0], r[1]]).collect())
+}
+
+/// Pair delays in canonical order (i < j) for `channels` mics.
+fn pair_delays(channels: usize, delays: &[f64]) -> PyResult<Vec<PairDelay>> {
+    let pairs: Vec<(usize, usize)> = (0..channels).flat_map(|i| (i + 1..channels).map(move |j| (i, j))).collect();
+    if pairs.len() != delays.len() {
+        return Err(BoomboxError::new_err(format!(
+            "expected {} pair delays for {channels} mics, got {}",
+            pairs.len(),
+            delays.len()
+        )));
+    }
+    Ok(pairs.into_iter().zip(delays).map(|((i, j), &delay)| PairDelay { i, j, delay, peak: 1.0 }).collect())
+}
+
+/// The floor point whose predicted pair delays best fit `delays` (samples, pairs i < j in order).
+///
+/// Returns a dict with `x`, `y` (metres, box frame) and `rms_error` (samples).
+#[pyfunction]
+#[pyo3(signature = (delays, mics, speed, sample_rate, *, length=0.26, width=0.155, grid_m=0.001))]
+#[allow(clippy::too_many_arguments)]
+pub fn tdoa_locate<'py>(
+    py: Python<'py>,
+    delays: PyReadonlyArray1<'py, f64>,
+    mics: PyReadonlyArray2<'py, f64>,
+    speed: f64,
+    sample_rate: u32,
+    length: f64,
+    width: f64,
+    grid_m: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mics = mic_positions(&mics)?;
+    let delays = pair_delays(mics.len(), &delays.as_array().to_vec())?;
+    let geometry = BoxGeometry { length, width, ..BoxGeometry::default() };
+    let locator = TdoaLocator::new(&mics, &geometry, speed, sample_rate, grid_m).map_err(dsp_err)?;
+    let loc = py.detach(|| locator.locate(&delays)).map_err(dsp_err)?;
+    let out = PyDict::new(py);
+    out.set_item("x", loc.x)?;
+    out.set_item("y", loc.y)?;
+    out.set_item("rms_error", loc.rms_error)?;
+    Ok(out)
+}
+
+/// Predicted pair delays (samples, pairs i < j) of a floor point for the given mics and speed.
+#[pyfunction]
+#[pyo3(signature = (point, mics, speed, sample_rate, *, length=0.26, width=0.155))]
+pub fn tdoa_predict<'py>(
+    py: Python<'py>,
+    point: (f64, f64),
+    mics: PyReadonlyArray2<'py, f64>,
+    speed: f64,
+    sample_rate: u32,
+    length: f64,
+    width: f64,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let mics = mic_positions(&mics)?;
+    let geometry = BoxGeometry { length, width, ..BoxGeometry::default() };
+    let locator = TdoaLocator::new(&mics, &geometry, speed, sample_rate, 0.01).map_err(dsp_err)?;
+    Ok(locator.predicted_delays([point.0, point.1]).into_pyarray(py))
+}
+
+/// Least-squares effective wave speed (m/s) from labelled examples: `points [K, 2]` true floor
+/// points and `delays [K, P]` their measured pair delays in samples.
+#[pyfunction]
+pub fn fit_wave_speed(
+    mics: PyReadonlyArray2<'_, f64>,
+    points: PyReadonlyArray2<'_, f64>,
+    delays: PyReadonlyArray2<'_, f64>,
+    sample_rate: u32,
+) -> PyResult<f64> {
+    let mics = mic_positions(&mics)?;
+    let points = points.as_array();
+    let delays = delays.as_array();
+    if points.ncols() != 2 || points.nrows() != delays.nrows() {
+        return Err(BoomboxError::new_err(format!(
+            "points must be [K, 2] and delays [K, P] with the same K, got {:?} and {:?}",
+            points.shape(),
+            delays.shape()
+        )));
+    }
+    let mut examples = Vec::with_capacity(points.nrows());
+    for (p, d) in points.rows().into_iter().zip(delays.rows()) {
+        examples.push(([p[0], p[1]], pair_delays(mics.len(), &d.to_vec())?));
+    }
+    rust_fit_wave_speed(&mics, &examples, sample_rate).map_err(dsp_err)
+}

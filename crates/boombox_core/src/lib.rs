@@ -270,6 +270,35 @@ impl Default for CameraModel {
     }
 }
 
+/// The surface of the bin a block struck.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Surface {
+    /// The floor.
+    Floor,
+    /// One of the four walls.
+    Wall(Wall),
+}
+
+/// One audible impact of a block on the bin: what the simulator derives from contact impulses and
+/// what the ground truth records.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Impact {
+    /// Time since the drop's release, seconds.
+    pub time: f64,
+    /// Contact point in the box frame, metres.
+    pub point: [f64; 3],
+    /// The surface struck.
+    pub surface: Surface,
+    /// Total normal impulse of the contact, N s.
+    pub impulse: f64,
+    /// Normal approach speed just before contact, m/s.
+    pub normal_speed: f64,
+    /// Effective mass of the block at the contact point along the normal, kg.
+    pub effective_mass: f64,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -304,6 +333,21 @@ mod tests {
         }
         let err = "stick".parse::<Shape>().unwrap_err().to_string();
         assert!(err.contains("stick") && err.contains("large_cuboid"), "{err}");
+    }
+
+    #[test]
+    fn impacts_serialise_with_named_surfaces() {
+        let impact = Impact {
+            time: 0.1,
+            point: [0.0, 0.0, 0.0],
+            surface: Surface::Wall(Wall::PlusX),
+            impulse: 0.01,
+            normal_speed: 1.2,
+            effective_mass: 0.005,
+        };
+        let json = serde_json::to_string(&impact).unwrap();
+        assert!(json.contains(r#""surface":{"wall":"plus_x"}"#), "{json}");
+        assert_eq!(serde_json::from_str::<Impact>(&json).unwrap(), impact);
     }
 
     #[test]

@@ -6,7 +6,13 @@
 pub mod audio;
 pub mod config;
 pub mod error;
+pub mod gcc;
+pub mod locate;
+pub mod resample;
 
 pub use audio::{Sample, check_planar};
 pub use config::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
 pub use error::{DspError, Result};
+pub use gcc::{GccConfig, GccPhat, PairDelay, channel_pairs, gcc_phat};
+pub use locate::{Location, TdoaLocator, fit_wave_speed};
+pub use resample::{StreamResampler, resample};

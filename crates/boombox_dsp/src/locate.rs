@@ -1,0 +1,262 @@
+//! Time-difference-of-arrival location on the floor, and the least-squares fit of the effective
+//! wave speed.
+//!
+//! A wave from floor point `p` reaches mic `m` (a floor-plane position, see
+//! `boombox_core::MicLayout::unfolded`) after `|p - m| / c`; the predicted delay of pair `(i, j)`
+//! is `(|p - m_j| - |p - m_i|) / c · fs` samples, the same convention as [`PairDelay`].
+
+use boombox_core::BoxGeometry;
+
+use crate::gcc::channel_pairs;
+use crate::{DspError, PairDelay, Result};
+
+/// Most grid points a locator may hold (a 1 mm grid over a 1 m² floor).
+const MAX_GRID_POINTS: usize = 1_001 * 1_001;
+
+/// A located floor point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Location {
+    /// Box-frame x, metres.
+    pub x: f64,
+    /// Box-frame y, metres.
+    pub y: f64,
+    /// Root of the (weighted) mean squared difference between measured and predicted delays at
+    /// this point, samples.
+    pub rms_error: f64,
+}
+
+/// Grid-search TDoA locator: per-mic arrival-time tables over a regular floor grid, built once,
+/// so that [`locate`](Self::locate) is one pass over the grid with no allocation.
+#[derive(Debug, Clone)]
+pub struct TdoaLocator {
+    mics: Vec<[f64; 2]>,
+    speed: f64,
+    sample_rate: u32,
+    /// Samples per metre, `fs / c`.
+    samples_per_m: f64,
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    /// Arrival time in samples, point-major: `times[(iy * nx + ix) * mics + m]`.
+    times: Vec<f64>,
+    peak_weighted: bool,
+}
+
+fn check_mics(mics: &[[f64; 2]]) -> Result<()> {
+    if mics.len() < 2 {
+        return Err(DspError::InvalidArgument(format!("TDoA needs at least 2 mics, got {}", mics.len())));
+    }
+    if let Some(m) = mics.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        return Err(DspError::InvalidArgument(format!(
+            "mic {m} position {:?} is not finite, expected finite metres",
+            mics[m]
+        )));
+    }
+    Ok(())
+}
+
+fn check_pair(d: &PairDelay, mics: usize) -> Result<()> {
+    if d.i >= mics || d.j >= mics || d.i == d.j {
+        return Err(DspError::InvalidArgument(format!(
+            "pair ({}, {}) is not a pair of distinct mics among {mics}",
+            d.i, d.j
+        )));
+    }
+    if !d.delay.is_finite() {
+        return Err(DspError::InvalidArgument(format!(
+            "delay of pair ({}, {}) is {}, expected a finite number of samples",
+            d.i, d.j, d.delay
+        )));
+    }
+    Ok(())
+}
+
+fn distance(p: [f64; 2], q: [f64; 2]) -> f64 {
+    (p[0] - q[0]).hypot(p[1] - q[1])
+}
+
+/// Grid coordinates over `-extent/2 ..= extent/2`, centred, `step` apart.
+fn axis(extent: f64, step: f64) -> Vec<f64> {
+    let intervals = (extent / step + 1e-9).floor() as usize;
+    let start = -(intervals as f64) * step / 2.0;
+    (0..=intervals).map(|k| start + k as f64 * step).collect()
+}
+
+impl TdoaLocator {
+    /// Builds the locator. `mics`: floor-plane positions in channel order (box frame, metres);
+    /// `speed`: effective wave speed, m/s; `grid_m`: grid step over the floor (0.001 for 1 mm).
+    /// The grid is centred on the floor and includes its edges when `grid_m` divides them.
+    pub fn new(mics: &[[f64; 2]], geometry: &BoxGeometry, speed: f64, sample_rate: u32, grid_m: f64) -> Result<Self> {
+        check_mics(mics)?;
+        geometry
+            .validate()
+            .map_err(|e| DspError::Config { field: "geometry", message: e.to_string() })?;
+        if !(speed.is_finite() && speed > 0.0) {
+            return Err(DspError::Config { field: "speed", message: format!("wave speed {speed} m/s, expected > 0") });
+        }
+        if sample_rate == 0 {
+            return Err(DspError::Config { field: "sample_rate", message: "sample rate 0 Hz, expected > 0".into() });
+        }
+        if !(grid_m.is_finite() && grid_m > 0.0) {
+            return Err(DspError::Config { field: "grid_m", message: format!("grid step {grid_m} m, expected > 0") });
+        }
+        let points = (geometry.length / grid_m + 1.0) * (geometry.width / grid_m + 1.0);
+        if points > MAX_GRID_POINTS as f64 {
+            return Err(DspError::Config {
+                field: "grid_m",
+                message: format!(
+                    "grid step {grid_m} m makes {points:.0} points over the floor, expected at most {MAX_GRID_POINTS}"
+                ),
+            });
+        }
+        let xs = axis(geometry.length, grid_m);
+        let ys = axis(geometry.width, grid_m);
+        let samples_per_m = f64::from(sample_rate) / speed;
+        let mut times = Vec::with_capacity(xs.len() * ys.len() * mics.len());
+        for &y in &ys {
+            for &x in &xs {
+                times.extend(mics.iter().map(|&m| distance([x, y], m) * samples_per_m));
+            }
+        }
+        Ok(Self { mics: mics.to_vec(), speed, sample_rate, samples_per_m, xs, ys, times, peak_weighted: false })
+    }
+
+    /// Weights each pair's squared error by its correlation peak (clamped at 0) when `on`; off by
+    /// default. If every weight is 0 the pairs count equally.
+    #[must_use]
+    pub fn with_peak_weights(mut self, on: bool) -> Self {
+        self.peak_weighted = on;
+        self
+    }
+
+    /// The mic positions.
+    pub fn mics(&self) -> &[[f64; 2]] {
+        &self.mics
+    }
+
+    /// The effective wave speed, m/s.
+    pub fn speed(&self) -> f64 {
+        self.speed
+    }
+
+    /// The sample rate, Hz.
+    pub fn sample_rate(&self) -> u32 {
+        self.sample_rate
+    }
+
+    /// Grid size (points along x, points along y).
+    pub fn grid_shape(&self) -> (usize, usize) {
+        (self.xs.len(), self.ys.len())
+    }
+
+    /// The largest |delay| any pair can physically show, in samples (mic separation / c · fs):
+    /// a good `GccConfig::max_lag`.
+    pub fn max_lag_samples(&self) -> f64 {
+        channel_pairs(self.mics.len())
+            .map(|(i, j)| distance(self.mics[i], self.mics[j]) * self.samples_per_m)
+            .fold(0.0, f64::max)
+    }
+
+    /// Predicted delays of every pair `(i, j)`, `i < j`, in [`channel_pairs`] order, for a floor
+    /// point (exact, not snapped to the grid), samples.
+    pub fn predicted_delays(&self, point: [f64; 2]) -> Vec<f64> {
+        channel_pairs(self.mics.len())
+            .map(|(i, j)| (distance(point, self.mics[j]) - distance(point, self.mics[i])) * self.samples_per_m)
+            .collect()
+    }
+
+    /// The grid point whose predicted delays best fit `delays` (least squares, optionally
+    /// weighted by peak). Pairs may come in any order and any subset; each needs distinct mic
+    /// indices below the mic count and a finite delay.
+    pub fn locate(&self, delays: &[PairDelay]) -> Result<Location> {
+        if delays.is_empty() {
+            return Err(DspError::InvalidArgument("TDoA location needs at least 1 pair delay, got 0".into()));
+        }
+        for d in delays {
+            check_pair(d, self.mics.len())?;
+        }
+        let weight_sum: f64 = delays.iter().map(|d| self.weight(d)).sum();
+        let uniform = weight_sum <= 0.0;
+        let weight = |d: &PairDelay| if uniform { 1.0 } else { self.weight(d) };
+        let total = if uniform { delays.len() as f64 } else { weight_sum };
+        let m = self.mics.len();
+        let mut best = (f64::INFINITY, 0usize);
+        for (p, t) in self.times.chunks_exact(m).enumerate() {
+            let mut cost = 0.0;
+            for d in delays {
+                let e = t[d.j] - t[d.i] - d.delay;
+                cost += weight(d) * e * e;
+            }
+            if cost < best.0 {
+                best = (cost, p);
+            }
+        }
+        let (cost, p) = best;
+        let nx = self.xs.len();
+        Ok(Location { x: self.xs[p % nx], y: self.ys[p / nx], rms_error: (cost / total).sqrt() })
+    }
+
+    fn weight(&self, d: &PairDelay) -> f64 {
+        if self.peak_weighted { f64::from(d.peak).max(0.0) } else { 1.0 }
+    }
+}
+
+/// Least-squares effective wave speed (m/s) from labelled examples: each is the true floor point
+/// and the pair delays measured there. The model `delay = (|p - m_j| - |p - m_i|) · fs / c` is
+/// linear in `1/c`, so the fit is closed form. Errors when there are no pairs, when every
+/// distance difference is zero, or when the fit gives a non-positive speed.
+pub fn fit_wave_speed(mics: &[[f64; 2]], examples: &[([f64; 2], Vec<PairDelay>)], sample_rate: u32) -> Result<f64> {
+    check_mics(mics)?;
+    if sample_rate == 0 {
+        return Err(DspError::InvalidArgument("sample rate 0 Hz, expected > 0".into()));
+    }
+    let (mut dd, mut dt, mut pairs) = (0.0f64, 0.0f64, 0usize);
+    for (e, (point, delays)) in examples.iter().enumerate() {
+        if !(point[0].is_finite() && point[1].is_finite()) {
+            return Err(DspError::InvalidArgument(format!(
+                "example {e} point {point:?} is not finite, expected finite metres"
+            )));
+        }
+        for d in delays {
+            check_pair(d, mics.len())?;
+            let diff = distance(*point, mics[d.j]) - distance(*point, mics[d.i]);
+            dd += diff * diff;
+            dt += diff * d.delay;
+            pairs += 1;
+        }
+    }
+    if pairs == 0 {
+        return Err(DspError::InvalidArgument(format!(
+            "wave-speed fit needs at least 1 pair delay, got 0 in {} examples",
+            examples.len()
+        )));
+    }
+    // Distances are metres; a squared difference below 1e-18 m² (1 nm) carries no information.
+    if dd < 1e-18 {
+        return Err(DspError::InvalidArgument(format!(
+            "wave-speed fit is degenerate: all {pairs} pairs have zero distance difference, expected some non-zero"
+        )));
+    }
+    // delay = diff · k with k = fs / c (samples per metre).
+    let k = dt / dd;
+    if !(k > 0.0 && k.is_finite()) {
+        return Err(DspError::InvalidArgument(format!(
+            "wave-speed fit gives {k} samples per metre, expected > 0 (are the delay signs reversed?)"
+        )));
+    }
+    Ok(f64::from(sample_rate) / k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_grid_is_261_by_156() {
+        let g = BoxGeometry::default();
+        let mics = boombox_core::MicLayout::default().unfolded(&g);
+        let loc = TdoaLocator::new(&mics, &g, 300.0, 44_100, 0.001).unwrap();
+        assert_eq!(loc.grid_shape(), (261, 156));
+        assert!((loc.xs[0] + 0.13).abs() < 1e-12 && (loc.xs[260] - 0.13).abs() < 1e-12);
+        assert!((loc.ys[0] + 0.0775).abs() < 1e-12 && (loc.ys[155] - 0.0775).abs() < 1e-12);
+    }
+}

@@ -115,6 +115,8 @@ pub struct GccPhat {
     spectra: Vec<Vec<Complex<f32>>>,
     cross: Vec<Complex<f32>>,
     corr: Vec<f32>,
+    /// The last cross-spectrum was all zero (a silent channel).
+    silent: bool,
     scratch_forward: Vec<Complex<f32>>,
     scratch_inverse: Vec<Complex<f32>>,
 }
@@ -182,6 +184,7 @@ impl GccPhat {
             time: forward.make_input_vec(),
             cross: forward.make_output_vec(),
             corr: inverse.make_output_vec(),
+            silent: true,
             spectra,
             forward,
             inverse,
@@ -306,7 +309,8 @@ impl GccPhat {
             max_mag = max_mag.max(x.norm());
             self.cross[k] = x;
         }
-        if max_mag == 0.0 || !max_mag.is_finite() {
+        self.silent = max_mag == 0.0 || !max_mag.is_finite();
+        if self.silent {
             self.corr.fill(0.0);
             return;
         }
@@ -337,6 +341,9 @@ impl GccPhat {
 
     /// Highest correlation within ±search_lag, refined by a parabola through its neighbours.
     fn find_peak(&self) -> (f64, f32) {
+        if self.silent {
+            return (0.0, 0.0);
+        }
         let bound = self.search_lag as isize;
         let mut best_lag = 0isize;
         let mut best = f32::NEG_INFINITY;

@@ -246,10 +246,7 @@ impl GccPhat {
     pub fn pairwise<T: Sample>(&mut self, audio: &[&[T]], out: &mut Vec<PairDelay>) -> Result<()> {
         let n = check_planar(audio, None)?;
         if audio.len() < 2 {
-            return Err(DspError::InvalidArgument(format!(
-                "GCC-PHAT needs at least 2 channels, got {}",
-                audio.len()
-            )));
+            return Err(DspError::InvalidArgument(format!("GCC-PHAT needs at least 2 channels, got {}", audio.len())));
         }
         self.check_len(n)?;
         while self.spectra.len() < audio.len() {
@@ -291,11 +288,8 @@ impl GccPhat {
     fn transform(&mut self, channel: usize) {
         self.time[self.len..].fill(0.0);
         // Sizes come from the plan itself, so the FFT cannot fail.
-        let _ = self.forward.process_with_scratch(
-            &mut self.time,
-            &mut self.spectra[channel],
-            &mut self.scratch_forward,
-        );
+        let _ =
+            self.forward.process_with_scratch(&mut self.time, &mut self.spectra[channel], &mut self.scratch_forward);
     }
 
     /// PHAT-weighted, normalised correlation of spectra `i` and `j` into `corr`.

@@ -87,9 +87,7 @@ impl TdoaLocator {
     /// The grid is centred on the floor and includes its edges when `grid_m` divides them.
     pub fn new(mics: &[[f64; 2]], geometry: &BoxGeometry, speed: f64, sample_rate: u32, grid_m: f64) -> Result<Self> {
         check_mics(mics)?;
-        geometry
-            .validate()
-            .map_err(|e| DspError::Config { field: "geometry", message: e.to_string() })?;
+        geometry.validate().map_err(|e| DspError::Config { field: "geometry", message: e.to_string() })?;
         if !(speed.is_finite() && speed > 0.0) {
             return Err(DspError::Config { field: "speed", message: format!("wave speed {speed} m/s, expected > 0") });
         }

@@ -187,7 +187,7 @@ impl StreamResampler {
             None => self.block_frames,
             Some(e) => {
                 // Up to chunk_in - 1 frames may be buffered from earlier blocks.
-                let streaming = (self.block_frames + e.chunk_in - 1) / e.chunk_in * e.chunk_out;
+                let streaming = self.block_frames.div_ceil(e.chunk_in) * e.chunk_out;
                 // flush: the buffered remainder (< one block) plus the delay, rounded.
                 let flushing = e.chunk_out + e.delay + 1;
                 streaming.max(flushing)
@@ -324,7 +324,12 @@ mod tests {
     fn blocks_are_even_on_both_sides() {
         for (from, to) in [(48_000, 44_100), (44_100, 48_000), (44_100, 44_101), (16_000, 44_100), (96_000, 8_000)] {
             let e = Engine::new(from, to, 1).unwrap();
-            assert!(e.chunk_in % 2 == 0 && e.chunk_out % 2 == 0, "{from}->{to}: {} {}", e.chunk_in, e.chunk_out);
+            assert!(
+                e.chunk_in.is_multiple_of(2) && e.chunk_out.is_multiple_of(2),
+                "{from}->{to}: {} {}",
+                e.chunk_in,
+                e.chunk_out
+            );
             assert_eq!(e.chunk_in * to as usize, e.chunk_out * from as usize);
         }
     }

@@ -3,9 +3,7 @@
 #![allow(clippy::unwrap_used)]
 
 use boombox_core::{BoxGeometry, MicLayout};
-use boombox_dsp::{
-    DspError, GccConfig, GccPhat, PairDelay, TdoaLocator, channel_pairs, fit_wave_speed, gcc_phat,
-};
+use boombox_dsp::{DspError, GccConfig, GccPhat, PairDelay, TdoaLocator, channel_pairs, fit_wave_speed, gcc_phat};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use realfft::RealFftPlanner;
@@ -152,7 +150,8 @@ fn correlation_matches_a_direct_dft_reference() {
         let worst = out.iter().zip(&reference).map(|(o, r)| (f64::from(*o) - r).abs()).fold(0.0, f64::max);
         assert!(worst < 2e-5, "{config:?}: max |rust - reference| = {worst}");
         // The peak is at lag 9 in both.
-        let argmax = |v: &[f64]| (0..v.len()).max_by(|&i, &j| v[i].total_cmp(&v[j])).unwrap() as isize - (len as isize - 1);
+        let argmax =
+            |v: &[f64]| (0..v.len()).max_by(|&i, &j| v[i].total_cmp(&v[j])).unwrap() as isize - (len as isize - 1);
         assert_eq!(argmax(&reference), 9, "{config:?}");
         // And delay() refines that peak by the parabola through the reference's neighbours.
         let (delay, peak) = plan.delay(&a, &b).unwrap();
@@ -259,10 +258,7 @@ fn bad_input_is_an_error() {
     let mut plan = GccPhat::new(64, FS, &GccConfig::default()).unwrap();
     let a = vec![0.0f32; 64];
     let short = vec![0.0f32; 63];
-    assert_eq!(
-        plan.delay(&a, &a[..32]),
-        Err(DspError::ChannelLength { channel: 1, expected: 64, actual: 32 })
-    );
+    assert_eq!(plan.delay(&a, &a[..32]), Err(DspError::ChannelLength { channel: 1, expected: 64, actual: 32 }));
     assert_eq!(plan.delay(&short, &short), Err(DspError::Length { what: "GCC-PHAT input", expected: 64, actual: 63 }));
     let mut nan = a.clone();
     nan[3] = f32::NAN;
@@ -330,10 +326,7 @@ fn locates_exact_delays_within_the_grid_step() {
     points.extend([[0.0, 0.0], [0.13, 0.0775], [-0.13, -0.0775], [0.0305, -0.0612]]);
     for p in points {
         let found = loc.locate(&exact_delays(&mics, p, speed)).unwrap();
-        assert!(
-            (found.x - p[0]).abs() <= grid && (found.y - p[1]).abs() <= grid,
-            "{p:?} located at {found:?}"
-        );
+        assert!((found.x - p[0]).abs() <= grid && (found.y - p[1]).abs() <= grid, "{p:?} located at {found:?}");
         assert!(found.rms_error < 0.2, "{found:?}");
         assert!(g.contains(found.x, found.y));
     }
@@ -403,7 +396,8 @@ fn wave_speed_fit_recovers_the_synthesis_speed() {
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     for speed in [150.0, 300.0, 900.0] {
         let points: Vec<[f64; 2]> = (0..20).map(|_| random_point(&g, &mut rng)).collect();
-        let exact: Vec<([f64; 2], Vec<PairDelay>)> = points.iter().map(|&p| (p, exact_delays(&mics, p, speed))).collect();
+        let exact: Vec<([f64; 2], Vec<PairDelay>)> =
+            points.iter().map(|&p| (p, exact_delays(&mics, p, speed))).collect();
         let fitted = fit_wave_speed(&mics, &exact, FS).unwrap();
         assert!((fitted / speed - 1.0).abs() < 1e-9, "{fitted} vs {speed}");
         let noisy: Vec<([f64; 2], Vec<PairDelay>)> = exact
@@ -424,10 +418,8 @@ fn wave_speed_fit_rejects_degenerate_examples() {
     let mics = MicLayout::default().unfolded(&g);
     assert!(fit_wave_speed(&mics, &[], FS).unwrap_err().to_string().contains("at least 1 pair"));
     // At the centre, opposite mics are equally far away.
-    let opposite = vec![
-        PairDelay { i: 0, j: 2, delay: 0.3, peak: 1.0 },
-        PairDelay { i: 1, j: 3, delay: -0.1, peak: 1.0 },
-    ];
+    let opposite =
+        vec![PairDelay { i: 0, j: 2, delay: 0.3, peak: 1.0 }, PairDelay { i: 1, j: 3, delay: -0.1, peak: 1.0 }];
     let err = fit_wave_speed(&mics, &[([0.0, 0.0], opposite)], FS).unwrap_err().to_string();
     assert!(err.contains("degenerate"), "{err}");
     // Reversed signs give a negative speed, which is refused.

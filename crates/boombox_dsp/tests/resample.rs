@@ -143,7 +143,8 @@ fn streaming_equals_one_shot_for_random_block_sizes() {
                 _ => rng.random_range(2..6000usize),
             };
             let mut stream = StreamResampler::new(from, to, channels, block_frames).unwrap();
-            let mut out = vec![Vec::with_capacity(stream.output_frames_max()); channels];
+            let mut out: Vec<Vec<f32>> =
+                (0..channels).map(|_| Vec::with_capacity(stream.output_frames_max())).collect();
             // Two streams in a row: flush resets, so the second equals the first.
             for _ in 0..2 {
                 let mut got: Vec<Vec<f32>> = vec![Vec::new(); channels];

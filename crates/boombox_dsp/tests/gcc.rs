@@ -452,3 +452,31 @@ fn gcc_then_locate_finds_a_synthetic_source() {
         assert!(err < 0.003, "{p:?} located at {found:?} ({:.1} mm)", err * 1e3);
     }
 }
+
+#[test]
+fn correlation_matches_numpy() {
+    // Fixture written by tests/data/gcc_phat_reference.py (numpy's rfft/irfft, float64).
+    let text = include_str!("data/gcc_phat_reference.json");
+    let fixture: serde_json::Value = serde_json::from_str(text).unwrap();
+    let floats = |v: &serde_json::Value| -> Vec<f32> {
+        v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap() as f32).collect()
+    };
+    let fs = fixture["sample_rate"].as_u64().unwrap() as u32;
+    let (a, b) = (floats(&fixture["a"]), floats(&fixture["b"]));
+    let cases = fixture["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 3);
+    for case in cases {
+        let band_hz = case["band_hz"].as_array().map(|v| (v[0].as_f64().unwrap(), v[1].as_f64().unwrap()));
+        let config = GccConfig { band_hz, epsilon: case["epsilon"].as_f64().unwrap() as f32, ..GccConfig::default() };
+        let expected = floats(&case["correlation"]);
+        let mut plan = GccPhat::new(a.len(), fs, &config).unwrap();
+        let mut out = vec![0.0f32; 2 * a.len() - 1];
+        plan.correlation(&a, &b, &mut out).unwrap();
+        assert_eq!(out.len(), expected.len());
+        // b is a delayed by 5 samples: the fixture's peak is at lag 5.
+        let argmax = (0..expected.len()).max_by(|&i, &j| expected[i].total_cmp(&expected[j])).unwrap();
+        assert_eq!(argmax as isize - (a.len() as isize - 1), 5, "{config:?}");
+        let worst = out.iter().zip(&expected).map(|(o, e)| (o - e).abs()).fold(0.0, f32::max);
+        assert!(worst < 2e-5, "{config:?}: max |rust - numpy| = {worst}");
+    }
+}

@@ -280,8 +280,7 @@ impl EventDetector {
         // New events are at least two frames (and min_gap) apart, so this many can be open.
         let max_open = (window + 3 * frame) / (2 * frame).max(min_gap as usize).max(1) + 2;
         let channels = features.channels;
-        let initial =
-            ChannelState { floor_db: detector.floor_min_dbfs, active: false, active_since: 0, idle_from: 0 };
+        let initial = ChannelState { floor_db: detector.floor_min_dbfs, active: false, active_since: 0, idle_from: 0 };
         Ok(Self {
             config: detector.clone(),
             channels,
@@ -340,11 +339,11 @@ impl EventDetector {
         self.open.clear();
     }
 
-    /// Feeds one block (`channels` planar channels of equal length, any length including 0 and
-    /// 1) and appends the events whose window has completed. A block with the wrong channel
-    /// count, ragged channels or a non-finite sample is refused as a whole (the error names the
-    /// channel and the index within the block) and changes nothing. No allocation in steady
-    /// state beyond the events themselves.
+    /// Feeds one block (`channels` planar channels of equal length, of any length, 0 and 1
+    /// included) and appends the events whose window has completed. A block with the wrong
+    /// channel count, ragged channels or a non-finite sample is refused as a whole (the error
+    /// names the channel and the index within the block) and changes nothing. No allocation in
+    /// steady state beyond the events themselves.
     pub fn push<T: Sample>(&mut self, block: &[&[T]], events: &mut Vec<Event>) -> Result<()> {
         let n = check_planar(block, Some(self.channels))?;
         let mut i = 0;
@@ -605,6 +604,41 @@ mod tests {
         // The i16 rails are clipped, the value below them is not.
         assert!(32767i16.to_f32() >= d.clip_level && (-32768i16).to_f32().abs() >= d.clip_level);
         assert!(32766i16.to_f32() < d.clip_level);
+    }
+
+    #[test]
+    fn ring_holds_the_last_samples_whatever_the_blocks() {
+        let f = FeatureConfig {
+            sample_rate: 8000,
+            n_fft: 256,
+            win_length: 256,
+            hop: 64,
+            n_mels: 32,
+            frames: 8,
+            ..Default::default()
+        };
+        let d = DetectorConfig { frame_ms: 1.5, ..Default::default() };
+        let x: Vec<Vec<f32>> =
+            (0..4).map(|c| (0..5000).map(|n| ((n * 7 + c * 13) % 101) as f32 / 128.0 - 0.3).collect()).collect();
+        for sizes in [&[1usize][..], &[7, 1, 300], &[5000], &[12, 999]] {
+            let mut det = EventDetector::new(&f, &d).unwrap();
+            let mut events = Vec::new();
+            let (mut at, mut k) = (0, 0);
+            while at < 5000 {
+                let n = sizes[k % sizes.len()].min(5000 - at);
+                k += 1;
+                let block: Vec<&[f32]> = x.iter().map(|c| &c[at..at + n]).collect();
+                det.push(&block, &mut events).unwrap();
+                at += n;
+                let from = (at as u64).saturating_sub(det.ring_len as u64);
+                for c in 0..4 {
+                    let (a, b) = det.ring_range(c, from, at as u64);
+                    let got: Vec<f32> = a.iter().chain(b).copied().collect();
+                    let want: Vec<f32> = x[c][from as usize..at].iter().map(|v| v.abs()).collect();
+                    assert_eq!(got, want, "channel {c} after {at} samples in blocks {sizes:?}");
+                }
+            }
+        }
     }
 
     #[test]

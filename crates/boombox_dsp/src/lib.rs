@@ -9,6 +9,6 @@ pub mod detector;
 pub mod error;
 
 pub use audio::{Sample, check_planar};
-pub use detector::{DetectorConfig, Event, EventDetector, detect_events};
 pub use config::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
+pub use detector::{DetectorConfig, Event, EventDetector, detect_events};
 pub use error::{DspError, Result};

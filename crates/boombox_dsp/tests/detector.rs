@@ -2,6 +2,8 @@
 //! levels and clipping are known in closed form; a property test that the events do not depend
 //! on how the audio is cut into blocks.
 
+#![allow(clippy::unwrap_used)] // test helpers unwrap like the tests do
+
 use boombox_dsp::{DetectorConfig, DspError, Event, EventDetector, FeatureConfig, Sample, detect_events};
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
@@ -84,7 +86,10 @@ fn render(len: usize, sr: usize, channels: usize, noise_dbfs: Option<f64>, drops
 }
 
 fn to_i16(audio: &[Vec<f32>]) -> Vec<Vec<i16>> {
-    audio.iter().map(|ch| ch.iter().map(|&x| (f64::from(x) * 32768.0).round().clamp(-32768.0, 32767.0) as i16).collect()).collect()
+    audio
+        .iter()
+        .map(|ch| ch.iter().map(|&x| (f64::from(x) * 32768.0).round().clamp(-32768.0, 32767.0) as i16).collect())
+        .collect()
 }
 
 fn planar<T>(audio: &[Vec<T>]) -> Vec<&[T]> {
@@ -242,16 +247,15 @@ fn clipped_drop_is_flagged_and_unclipped_is_not() {
     let quiet = drop_at(20_000 + 2 * SR, Ring::Noise, short_bounces(), 8.0);
     let audio = render(4 * SR, SR, CH, Some(-70.0), &[loud, quiet], 5);
     let audio16 = to_i16(&audio);
-    for events in
-        [detect_events(&planar(&audio), &f, &d).unwrap(), detect_events(&planar(&audio16), &f, &d).unwrap()]
-    {
+    for events in [detect_events(&planar(&audio), &f, &d).unwrap(), detect_events(&planar(&audio16), &f, &d).unwrap()] {
         assert_eq!(events.len(), 2, "{events:#?}");
         assert!(events[0].clipped && !events[1].clipped, "{events:#?}");
         assert_eq!(events[0].peak_dbfs[0], 0.0);
     }
     // One i16 sample at -32768 (or 32767) is enough; 32766 is not.
     for (value, clipped) in [(-32768i16, true), (32767, true), (32766, false)] {
-        let mut a = to_i16(&render(3 * SR, SR, CH, Some(-70.0), &[drop_at(20_000, Ring::Noise, short_bounces(), 8.0)], 9));
+        let mut a =
+            to_i16(&render(3 * SR, SR, CH, Some(-70.0), &[drop_at(20_000, Ring::Noise, short_bounces(), 8.0)], 9));
         let n = 20_000 + 3000;
         a[2][n] = value;
         let events = detect_events(&planar(&a), &f, &d).unwrap();
@@ -335,6 +339,48 @@ fn a_lasting_step_in_the_noise_does_not_lock_the_detector() {
     let found = events.iter().find(|e| e.onset.abs_diff(drop.first_arrival()) <= 4);
     assert!(found.is_some(), "the drop at {} is missing: {events:#?}", drop.first_arrival());
     assert!(events.len() <= 2, "{events:#?}");
+}
+
+#[test]
+fn onset_in_the_last_samples_of_a_window_still_marks_it_overlapping() {
+    let f = FeatureConfig::default();
+    let d = DetectorConfig::default();
+    let a = drop_at(20_000, Ring::Noise, short_bounces(), 8.0);
+    let alone =
+        detect_events(&planar(&render(3 * SR, SR, CH, Some(-70.0), std::slice::from_ref(&a), 21)), &f, &d).unwrap();
+    assert_eq!(alone.len(), 1);
+    let end = alone[0].end() as usize;
+    // Just inside the first window (detected up to two frames after it ends), and just after it.
+    for (at, overlapping) in [(end - 20, true), (end - 1, true), (end + 5, false)] {
+        let b = drop_at(at, Ring::Sine(1200.0, 0.2), short_bounces(), 8.0);
+        let audio = render(4 * SR, SR, CH, Some(-70.0), &[a.clone(), b.clone()], 21);
+        let events = detect_events(&planar(&audio), &f, &d).unwrap();
+        assert_eq!(events.len(), 2, "{events:#?}");
+        // The first drop renders the same noise-free timing; its peaks now include the second drop's start.
+        let expected = Event { overlapping, peak_dbfs: direct_peaks(&audio, &events[0]), ..alone[0].clone() };
+        assert_eq!(events[0], expected, "second drop at {at}, first window end {end}");
+        assert_onsets(&events[1], &b, 4);
+        assert_eq!(events[1].overlapping, overlapping, "{events:#?}");
+    }
+}
+
+#[test]
+fn weak_arrival_at_the_end_of_a_frame_is_timed_to_the_sample() {
+    // A -40 dBFS arrival (30 dB above the noise) in the last few samples of an energy frame does
+    // not lift that frame over the threshold; the onset search looks back into it.
+    let f = FeatureConfig::default();
+    let d = DetectorConfig::default();
+    let frame = d.frame_samples(44_100);
+    for (k, tail) in [1usize, 4, 10, 30].into_iter().enumerate() {
+        let mut drop = drop_at(300 * frame - tail, Ring::Sine(1000.0, 0.0), short_bounces(), 8.0);
+        drop.peak_dbfs = -40.0;
+        drop.gains_db = vec![0.0; CH];
+        drop.delays = vec![0; CH];
+        let audio = render(2 * SR, SR, CH, Some(-70.0), std::slice::from_ref(&drop), 30 + k as u64);
+        let events = detect_events(&planar(&audio), &f, &d).unwrap();
+        assert_eq!(events.len(), 1, "{events:#?}");
+        assert_onsets(&events[0], &drop, 4);
+    }
 }
 
 #[test]
@@ -427,7 +473,12 @@ fn config_serde_round_trip_and_unknown_fields() {
     let partial: DetectorConfig = serde_json::from_str(r#"{"threshold_db": 18.0}"#).unwrap();
     assert_eq!(partial.threshold_db, 18.0);
     assert_eq!(partial.min_gap_ms, DetectorConfig::default().min_gap_ms);
-    assert!(serde_json::from_str::<DetectorConfig>(r#"{"treshold_db": 18.0}"#).unwrap_err().to_string().contains("treshold_db"));
+    assert!(
+        serde_json::from_str::<DetectorConfig>(r#"{"treshold_db": 18.0}"#)
+            .unwrap_err()
+            .to_string()
+            .contains("treshold_db")
+    );
 }
 
 /// Feeds `audio` in blocks whose sizes cycle through `sizes`.

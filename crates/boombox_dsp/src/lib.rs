@@ -5,6 +5,7 @@
 
 pub mod audio;
 pub mod config;
+pub mod detector;
 pub mod error;
 pub mod gcc;
 pub mod locate;
@@ -12,6 +13,7 @@ pub mod resample;
 
 pub use audio::{Sample, check_planar};
 pub use config::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
+pub use detector::{DetectorConfig, Event, EventDetector, detect_events};
 pub use error::{DspError, Result};
 pub use gcc::{GccConfig, GccPhat, PairDelay, channel_pairs, gcc_phat};
 pub use locate::{Location, TdoaLocator, fit_wave_speed};

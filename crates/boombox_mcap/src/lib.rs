@@ -1,0 +1,45 @@
+//! Boombox sessions in MCAP: the topics and schemas, and the writer and reader of recorded and
+//! simulated sessions. A session file opens in Foxglove as it is.
+//!
+//! | topic | schema | what |
+//! |---|---|---|
+//! | [`topics::AUDIO`] `/boombox/audio` | `foxglove.RawAudio` (protobuf) | `pcm-s16`, channels interleaved, 1024-frame blocks stamped with the capture time of their first frame |
+//! | [`topics::CAMERA_RGB`] `/camera/rgb` | `foxglove.RawImage` (protobuf) | `rgb8` top-down image of the settled scene, one per drop |
+//! | [`topics::CAMERA_DEPTH`] `/camera/depth` | `foxglove.RawImage` (protobuf) | `32FC1` depth in **millimetres**, one per drop |
+//! | [`topics::TRUTH_POSE`] `/boombox/truth/pose` | `boombox.PoseTruth` (JSON) | simulator only: resting pose per drop |
+//! | [`topics::TRUTH_IMPACTS`] `/boombox/truth/impacts` | `boombox.ImpactsTruth` (JSON) | simulator only: impacts per drop |
+//!
+//! Metadata records: [`topics::SESSION_RECORD`] (sample rate, channels, format, block size and the
+//! caller's key-values) and [`topics::BOX_CONFIG_RECORD`] (the box configuration TOML).
+//! The simulator writes exactly the topics a real box and camera write, plus the truth topics.
+//!
+//! ```no_run
+//! # fn main() -> boombox_mcap::Result<()> {
+//! use boombox_mcap::{SessionInfo, SessionWriter, read_session};
+//! let path = std::path::Path::new("session.mcap");
+//! let mut writer = SessionWriter::create(path, &SessionInfo::new(44_100))?;
+//! writer.write_audio(0, &vec![0i16; 4 * 4410])?; // 0.1 s of 4-channel silence, interleaved
+//! writer.finish()?;
+//! let session = read_session(path)?;
+//! assert_eq!(session.audio[0].len(), 4410);
+//! # Ok(())
+//! # }
+//! ```
+
+mod error;
+mod reader;
+mod time;
+pub mod topics;
+mod truth;
+mod writer;
+
+pub use error::{McapError, Result};
+pub use reader::{AudioGap, DepthFrame, ImageFrame, MAX_GAP_SECONDS, Session, read_session, read_session_bytes};
+pub use truth::{
+    DropTruth, Face, ImpactTruth, ImpactsTruth, PoseTruth, Quaternion, Vector3, impacts_truth_json_schema,
+    pose_truth_json_schema,
+};
+pub use writer::{Compression, SessionInfo, SessionWriter};
+
+/// The Foxglove SDK this crate writes its well-known schemas with, for callers adding topics.
+pub use foxglove;

@@ -247,7 +247,7 @@ fn decode_audio(spec: &TopicSpec, log_time: u64, data: &[u8]) -> Result<AudioBlo
     if channels == 0 {
         return Err(bad(spec, log_time, "number_of_channels", ">= 1", msg.number_of_channels));
     }
-    if msg.data.len() % (2 * channels) != 0 {
+    if !msg.data.len().is_multiple_of(2 * channels) {
         return Err(bad(
             spec,
             log_time,

@@ -66,14 +66,18 @@ impl SessionInfo {
 }
 
 /// Chunk compression of the MCAP file. Every choice reads in Foxglove and the Python `mcap` reader.
+///
+/// A 60 s, 4-channel, 44.1 kHz session with 30 image pairs (128 x 128) measured on the 2-core dev
+/// machine (writing / reading in memory, file size): none 36 / 53 ms, 24.9 MB; lz4 117 / 78 ms,
+/// 18.8 MB; zstd 254 / 109 ms, 11.1 MB.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Compression {
     /// No compression: the fastest to write and read, the largest file.
     None,
-    /// LZ4: fast; the default.
-    #[default]
+    /// LZ4: fast, a little smaller.
     Lz4,
-    /// Zstandard: smaller files, slower to write.
+    /// Zstandard (the mcap and Foxglove default): the smallest files; the default here too.
+    #[default]
     Zstd,
 }
 
@@ -234,7 +238,7 @@ impl<W: Write + Seek> SessionWriter<W> {
             return Err(McapError::Finished);
         }
         let ch = self.channels;
-        if interleaved.len() % ch != 0 {
+        if !interleaved.len().is_multiple_of(ch) {
             return Err(invalid(
                 "interleaved audio length",
                 format!("a multiple of {ch} channels"),

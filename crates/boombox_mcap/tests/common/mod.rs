@@ -143,9 +143,7 @@ pub fn write_session<W: std::io::Write + std::io::Seek>(
     written
 }
 
-/// A unique path in the temp dir.
+/// A path in the temp dir unique to this test process (the caller removes what it creates).
 pub fn temp_path(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("boombox_mcap_tests_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    std::env::temp_dir().join(format!("boombox_mcap_{}_{name}", std::process::id()))
 }

@@ -34,7 +34,7 @@ $(VENV)/.wheel: $(VENV)/.installed $(WHEEL_SRC)
 wheel: $(VENV)/.wheel ## Build the boombox_rs wheel into the venv
 
 test-rust: venv ## cargo test for the whole workspace
-	cargo test --workspace --exclude boombox_rs
+	BOOMBOX_PYTHON=$(abspath $(PY)) cargo test --workspace --exclude boombox_rs
 
 test-python: wheel ## pytest: parity with librosa/torchaudio, bindings, examples
 	$(PY) -m pytest -q python/boombox_rs/tests tests

@@ -25,15 +25,44 @@ fn parse_detector(json: &str) -> PyResult<DetectorConfig> {
 
 #[pymethods]
 impl PyDetectorConfig {
-    /// Keyword fields override the defaults; unknown names are an error.
     #[new]
-    #[pyo3(signature = (**fields))]
-    fn new(fields: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let json = match fields {
-            Some(d) => dict_to_json(d)?,
-            None => "{}".to_owned(),
+    #[pyo3(signature = (*, frame_ms=2.0, threshold_db=20.0, hysteresis_db=6.0, floor_rise_db_per_s=10.0,
+        floor_min_dbfs=-100.0, association_ms=10.0, min_gap_ms=250.0, clip_level=32767.0 / 32768.0,
+        max_active_ms=5000.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        frame_ms: f64,
+        threshold_db: f64,
+        hysteresis_db: f64,
+        floor_rise_db_per_s: f64,
+        floor_min_dbfs: f64,
+        association_ms: f64,
+        min_gap_ms: f64,
+        clip_level: f32,
+        max_active_ms: f64,
+    ) -> PyResult<Self> {
+        let inner = DetectorConfig {
+            frame_ms,
+            threshold_db,
+            hysteresis_db,
+            floor_rise_db_per_s,
+            floor_min_dbfs,
+            association_ms,
+            min_gap_ms,
+            clip_level,
+            max_active_ms,
         };
-        Ok(Self { inner: parse_detector(&json)? })
+        inner.validate().map_err(dsp_err)?;
+        Ok(Self { inner })
+    }
+
+    /// Parses a TOML document (missing fields take the defaults, unknown fields are an error).
+    #[classmethod]
+    fn from_toml(_cls: &Bound<'_, PyType>, text: &str) -> PyResult<Self> {
+        let inner: DetectorConfig =
+            toml::from_str(text).map_err(|e| ConfigError::new_err(format!("cannot parse TOML config: {e}")))?;
+        inner.validate().map_err(dsp_err)?;
+        Ok(Self { inner })
     }
 
     /// Builds a config from a dict of field values (as `to_dict` returns).
@@ -46,6 +75,52 @@ impl PyDetectorConfig {
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let json = serde_json::to_string(&self.inner).map_err(|e| ConfigError::new_err(e.to_string()))?;
         json_to_py(py, &json)
+    }
+
+    /// Length of the energy frames, milliseconds.
+    #[getter]
+    fn frame_ms(&self) -> f64 {
+        self.inner.frame_ms
+    }
+    /// Trigger level above the noise floor, dB.
+    #[getter]
+    fn threshold_db(&self) -> f64 {
+        self.inner.threshold_db
+    }
+    /// How far below the trigger level a channel must fall to release, dB.
+    #[getter]
+    fn hysteresis_db(&self) -> f64 {
+        self.inner.hysteresis_db
+    }
+    /// How fast the noise floor may rise while idle, dB per second.
+    #[getter]
+    fn floor_rise_db_per_s(&self) -> f64 {
+        self.inner.floor_rise_db_per_s
+    }
+    /// Lowest noise floor, dBFS.
+    #[getter]
+    fn floor_min_dbfs(&self) -> f64 {
+        self.inner.floor_min_dbfs
+    }
+    /// Channel onsets within this time of the event onset belong to the event, milliseconds.
+    #[getter]
+    fn association_ms(&self) -> f64 {
+        self.inner.association_ms
+    }
+    /// Quiet time on all channels before an onset counts as a new event, milliseconds.
+    #[getter]
+    fn min_gap_ms(&self) -> f64 {
+        self.inner.min_gap_ms
+    }
+    /// Full-scale fraction at which a sample counts as clipped.
+    #[getter]
+    fn clip_level(&self) -> f32 {
+        self.inner.clip_level
+    }
+    /// Longest time a channel may stay triggered before its floor adapts again, milliseconds.
+    #[getter]
+    fn max_active_ms(&self) -> f64 {
+        self.inner.max_active_ms
     }
 
     fn __repr__(&self) -> String {

@@ -69,6 +69,6 @@ def test_sample_rate_mismatch_and_bad_config() -> None:
     with pytest.raises(boombox_rs.ConfigError, match="n_mels 0"):
         FeatureConfig(n_mels=0)
     with pytest.raises(boombox_rs.ConfigError):
-        boombox_rs.DetectorConfig(no_such_field=1.0)
+        boombox_rs.DetectorConfig.from_dict({"no_such_field": 1.0})
     with pytest.raises(boombox_rs.BoomboxError, match="rate"):
         boombox_rs.resample(np.zeros((4, 100), np.float32), 0, 44100)

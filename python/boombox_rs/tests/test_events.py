@@ -68,6 +68,8 @@ def test_clipping_and_silence(rng: np.random.Generator) -> None:
 
 
 def test_detector_config_round_trip() -> None:
-    d = boombox_rs.DetectorConfig(threshold_db=20.0)
-    assert d.to_dict()["threshold_db"] == 20.0
+    assert boombox_rs.DetectorConfig() == boombox_rs.DetectorConfig.from_toml("")  # Python defaults = Rust's
+    d = boombox_rs.DetectorConfig(threshold_db=25.0, min_gap_ms=300.0)
+    assert d.to_dict()["threshold_db"] == 25.0 and d.min_gap_ms == 300.0
     assert boombox_rs.DetectorConfig.from_dict(d.to_dict()) == d
+    assert boombox_rs.DetectorConfig.from_toml("threshold_db = 25.0\nmin_gap_ms = 300.0") == d

@@ -105,14 +105,47 @@ class FeatureConfig:
 
 @final
 class DetectorConfig:
-    """Settings of the event detector; keyword fields override the defaults."""
+    """Settings of the event detector: thresholds, noise-floor tracking, grouping of onsets."""
 
-    def __init__(self, **fields: float) -> None: ...
+    def __init__(
+        self,
+        *,
+        frame_ms: float = 2.0,
+        threshold_db: float = 20.0,
+        hysteresis_db: float = 6.0,
+        floor_rise_db_per_s: float = 10.0,
+        floor_min_dbfs: float = -100.0,
+        association_ms: float = 10.0,
+        min_gap_ms: float = 250.0,
+        clip_level: float = 0.999969482421875,
+        max_active_ms: float = 5000.0,
+    ) -> None: ...
+    @classmethod
+    def from_toml(cls, text: str) -> DetectorConfig:
+        """Parses TOML; missing fields take the defaults, unknown fields are an error."""
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> DetectorConfig:
         """Builds a config from a dict of field values."""
     def to_dict(self) -> dict[str, Any]:
         """Every field as a plain dict."""
+    @property
+    def frame_ms(self) -> float: ...
+    @property
+    def threshold_db(self) -> float: ...
+    @property
+    def hysteresis_db(self) -> float: ...
+    @property
+    def floor_rise_db_per_s(self) -> float: ...
+    @property
+    def floor_min_dbfs(self) -> float: ...
+    @property
+    def association_ms(self) -> float: ...
+    @property
+    def min_gap_ms(self) -> float: ...
+    @property
+    def clip_level(self) -> float: ...
+    @property
+    def max_active_ms(self) -> float: ...
     def __eq__(self, other: object) -> bool: ...
 
 @final

@@ -15,6 +15,13 @@ ROOT = Path(__file__).resolve().parents[1]
 SR = 44100
 
 
+def lowpass(x: np.ndarray, cutoff: float) -> np.ndarray:
+    """Zeroes the spectrum above `cutoff` (cycles per sample): plate vibration has little energy near Nyquist."""
+    spec = np.fft.rfft(x)
+    spec[np.fft.rfftfreq(len(x)) > cutoff] = 0.0
+    return np.fft.irfft(spec, len(x)) / np.std(np.fft.irfft(spec, len(x)))
+
+
 def write_drops(path: Path, rate: int = SR) -> list[float]:
     """A 4-channel int16 WAV with noise and three drops; returns the drop times in seconds."""
     rng = np.random.default_rng(7)
@@ -26,7 +33,7 @@ def write_drops(path: Path, rate: int = SR) -> list[float]:
             start = int(t * rate) + delay
             m = int(0.06 * rate)
             env = np.exp(-np.arange(m) / (0.008 * rate))
-            x[start : start + m, c] += 0.25 * env * rng.standard_normal(m)
+            x[start : start + m, c] += 0.25 * env * lowpass(rng.standard_normal(m), 8000.0 / rate)
     soundfile.write(path, np.clip(x, -1, 1), rate, subtype="PCM_16")
     return times
 

@@ -1,7 +1,7 @@
 //! numpy audio in, planar Rust slices out: dtype and shape checks with clear errors.
 
 use ndarray::{Array2, Array3, ArrayView2, ArrayView3};
-use numpy::{PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
+use numpy::{PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 
 use crate::errors::AudioError;
@@ -46,15 +46,6 @@ impl<'py> Audio2<'py> {
             "audio must be int16 or float32, got {} (convert with .astype(np.float32))",
             dtype_name(obj)
         )))
-    }
-
-    /// Shape as (channels, samples).
-    pub fn shape(&self) -> (usize, usize) {
-        let s = match self {
-            Self::I16(a) => a.shape(),
-            Self::F32(a) => a.shape(),
-        };
-        (s[0], s[1])
     }
 }
 

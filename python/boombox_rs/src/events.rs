@@ -1,6 +1,6 @@
 //! The streaming event detector for Python.
 
-use boombox_dsp::{DetectorConfig, Event, EventDetector, Sample};
+use boombox_dsp::{DetectorConfig, Event, Sample};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyType};
 

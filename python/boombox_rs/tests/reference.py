@@ -76,3 +76,13 @@ def gcc_phat_numpy(a: np.ndarray, b: np.ndarray, eps: float = 1e-12) -> np.ndarr
     R /= np.maximum(np.abs(R), eps)
     r = np.fft.irfft(R, nfft)
     return np.concatenate([r[nfft - (n - 1) :], r[:n]])
+
+
+def assert_features_close(ours: np.ndarray, ref: np.ndarray, tol: float = 1e-4) -> None:
+    """Max abs difference <= tol, reported with where it happened."""
+    assert ours.shape == ref.shape, f"shape {ours.shape} != reference {ref.shape}"
+    diff = np.abs(ours.astype(np.float64) - ref)
+    worst = np.unravel_index(int(np.argmax(diff)), diff.shape)
+    assert diff.max() <= tol, (
+        f"max abs difference {diff.max():.3g} > {tol} at {worst}: ours {ours[worst]:.6f}, reference {ref[worst]:.6f}"
+    )

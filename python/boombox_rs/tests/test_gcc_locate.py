@@ -54,7 +54,7 @@ def test_locator_recovers_a_point_and_speed_fit_recovers_the_speed(rng: np.rando
     assert exact.shape == (6,)
     loc = boombox_rs.tdoa_locate(exact, MICS, speed, SR)
     assert abs(loc["x"] - truth[0]) <= 0.001 and abs(loc["y"] - truth[1]) <= 0.001
-    assert loc["rms_error"] < 0.05
+    assert loc["rms_error"] < 0.25  # the truth lies off the 1 mm grid by up to half a step (~0.12 samples)
     points = rng.uniform([-0.12, -0.07], [0.12, 0.07], size=(20, 2))
     delays = np.stack([boombox_rs.tdoa_predict(tuple(p), MICS, speed, SR) for p in points])
     delays += rng.normal(0.0, 0.3, delays.shape)

@@ -6,7 +6,7 @@ import librosa
 import numpy as np
 import pytest
 from conftest import signal
-from reference import librosa_log_mel, torchaudio_log_mel
+from reference import assert_features_close, librosa_log_mel, torchaudio_log_mel
 
 import boombox_rs
 from boombox_rs import FeatureConfig
@@ -24,7 +24,7 @@ def test_matches_librosa(kind: str, sample_rate: int) -> None:
     ref = librosa_log_mel(x.astype(np.float32).astype(np.float64), config)
     assert ours.shape == (4, 128, 128) and ours.dtype == np.float32
     assert np.isfinite(ours).all()
-    assert np.abs(ours - ref).max() <= TOL
+    assert_features_close(ours, ref, TOL)
 
 
 @pytest.mark.parametrize("channels", range(1, 9))
@@ -33,7 +33,7 @@ def test_matches_librosa_for_1_to_8_channels(channels: int) -> None:
     x = signal("drop", channels, config.window_samples, config.sample_rate, seed=channels)
     ours = boombox_rs.log_mel(x.astype(np.float32), config)
     assert ours.shape == (channels, 128, 128)
-    assert np.abs(ours - librosa_log_mel(x.astype(np.float32).astype(np.float64), config)).max() <= TOL
+    assert_features_close(ours, librosa_log_mel(x.astype(np.float32).astype(np.float64), config), TOL)
 
 
 def test_int16_input_is_full_scale_over_32768() -> None:
@@ -42,7 +42,7 @@ def test_int16_input_is_full_scale_over_32768() -> None:
     pcm = np.round(x * 32767).astype(np.int16)
     ours = boombox_rs.log_mel(pcm, config)
     ref = librosa_log_mel(pcm.astype(np.float64) / 32768.0, config)
-    assert np.abs(ours - ref).max() <= TOL
+    assert_features_close(ours, ref, TOL)
 
 
 def test_silence_is_defined() -> None:
@@ -62,17 +62,20 @@ def test_silence_is_defined() -> None:
         {"power": 1.0},
         {"pad_mode": "reflect"},
         {"center": False},
-        {"n_fft": 1024, "hop": 256, "frames": 64},
+        {"n_fft": 1024, "win_length": 1024, "hop": 256, "frames": 64},
         {"mel_scale": "htk", "mel_norm": "none"},
     ],
     ids=lambda o: ",".join(f"{k}={v}" for k, v in o.items()),
 )
 def test_every_config_field_matches_librosa(overrides: dict[str, object]) -> None:
     config = FeatureConfig.from_dict(overrides)
+    # A chirp over a -60 dBFS noise floor: with power=1 the 80 "dB" range spans magnitudes down to
+    # 1e-8 of the peak, below float32 rounding, so empty bins would only compare rounding noise.
     x = signal("chirp", 4, config.window_samples, config.sample_rate)
+    x += 1e-3 * np.random.default_rng(5).standard_normal(x.shape)
     ours = boombox_rs.log_mel(x.astype(np.float32), config)
     assert ours.shape == config.feature_shape
-    assert np.abs(ours - librosa_log_mel(x.astype(np.float32).astype(np.float64), config)).max() <= TOL
+    assert_features_close(ours, librosa_log_mel(x.astype(np.float32).astype(np.float64), config), TOL)
 
 
 @pytest.mark.parametrize("pad_mode", ["constant", "reflect"])
@@ -82,12 +85,12 @@ def test_htk_without_norm_matches_torchaudio(pad_mode: str, kind: str) -> None:
     x = signal(kind, 4, config.window_samples, config.sample_rate)
     x32 = x.astype(np.float32)
     ours = boombox_rs.log_mel(x32, config)
-    assert np.abs(ours - torchaudio_log_mel(x32.astype(np.float64), config)).max() <= TOL
+    assert_features_close(ours, torchaudio_log_mel(x32.astype(np.float64), config), TOL)
 
 
 @pytest.mark.parametrize(
     "overrides",
-    [{}, {"mel_scale": "htk"}, {"mel_norm": "none"}, {"n_mels": 40, "fmin": 100.0, "fmax": 8000.0}, {"n_fft": 1024}],
+    [{}, {"mel_scale": "htk"}, {"mel_norm": "none"}, {"n_mels": 40, "fmin": 100.0, "fmax": 8000.0}, {"n_fft": 1024, "win_length": 1024}],
 )
 def test_mel_filters_match_librosa(overrides: dict[str, object]) -> None:
     config = FeatureConfig.from_dict(overrides)

@@ -48,13 +48,13 @@ bench: wheel ## criterion benches and the Python feature benchmark (ratios vs li
 lint: wheel ## rustfmt, clippy (warnings denied), ruff, mypy stubtest
 	cargo fmt --all -- --check
 	cargo clippy --workspace --all-targets -- -D warnings
-	$(VENV)/bin/ruff check python tests examples
-	$(VENV)/bin/ruff format --check python tests examples
+	$(VENV)/bin/ruff check python tests examples crates
+	$(VENV)/bin/ruff format --check python tests examples crates
 	$(VENV)/bin/python -m mypy.stubtest boombox_rs --allowlist python/boombox_rs/stubtest-allowlist.txt
 
 fmt: ## Format Rust and Python sources
 	cargo fmt --all
-	$(VENV)/bin/ruff format python tests examples
+	$(VENV)/bin/ruff format python tests examples crates
 
 clean: ## Remove build outputs and the venv
 	cargo clean

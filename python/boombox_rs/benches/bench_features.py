@@ -85,12 +85,18 @@ def main() -> None:
     print(f"4 x {n} samples ({n / sr:.3f} s at {sr} Hz) -> {config.feature_shape}, median of {args.repeats}")
     print(f"  boombox_rs.log_mel     {t_ours:8.3f} ms   (target <= 1.6 ms: {'met' if t_ours <= 1.6 else 'MISSED'})")
     ratio_l, ratio_t = t_librosa / t_ours, t_torch / t_ours
-    print(f"  librosa (1 thread)     {t_librosa:8.3f} ms   ratio {ratio_l:5.1f}x (target >= 8x: "
-          f"{'met' if ratio_l >= 8 else 'MISSED'})")
-    print(f"  torchaudio (1 thread)  {t_torch:8.3f} ms   ratio {ratio_t:5.1f}x (target >= 3x: "
-          f"{'met' if ratio_t >= 3 else 'MISSED'})")
-    print(f"  log_mel_batch          {per_s_batch:8.0f} events/s on {os.cpu_count()} cores "
-          f"({1e3 / t_ours:.0f} events/s single-call), batch of {args.batch}")
+    print(
+        f"  librosa (1 thread)     {t_librosa:8.3f} ms   ratio {ratio_l:5.1f}x (target >= 8x: "
+        f"{'met' if ratio_l >= 8 else 'MISSED'})"
+    )
+    print(
+        f"  torchaudio (1 thread)  {t_torch:8.3f} ms   ratio {ratio_t:5.1f}x (target >= 3x: "
+        f"{'met' if ratio_t >= 3 else 'MISSED'})"
+    )
+    print(
+        f"  log_mel_batch          {per_s_batch:8.0f} events/s on {os.cpu_count()} cores "
+        f"({1e3 / t_ours:.0f} events/s single-call), batch of {args.batch}"
+    )
 
 
 if __name__ == "__main__":

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from reference import gcc_phat_numpy
 
 import boombox_rs
+
+from reference import gcc_phat_numpy
 
 SR = 44100
 MICS = np.array([[-0.17, 0.0], [0.0, 0.1175], [0.17, 0.0], [0.0, -0.1175]])

@@ -5,11 +5,12 @@ from __future__ import annotations
 import librosa
 import numpy as np
 import pytest
-from conftest import signal
-from reference import assert_features_close, librosa_log_mel, torchaudio_log_mel
 
 import boombox_rs
 from boombox_rs import FeatureConfig
+
+from conftest import signal
+from reference import assert_features_close, librosa_log_mel, torchaudio_log_mel
 
 TOL = 1e-4
 KINDS = ["noise", "chirp", "impulse", "clipped", "silence", "drop"]
@@ -90,7 +91,13 @@ def test_htk_without_norm_matches_torchaudio(pad_mode: str, kind: str) -> None:
 
 @pytest.mark.parametrize(
     "overrides",
-    [{}, {"mel_scale": "htk"}, {"mel_norm": "none"}, {"n_mels": 40, "fmin": 100.0, "fmax": 8000.0}, {"n_fft": 1024, "win_length": 1024}],
+    [
+        {},
+        {"mel_scale": "htk"},
+        {"mel_norm": "none"},
+        {"n_mels": 40, "fmin": 100.0, "fmax": 8000.0},
+        {"n_fft": 1024, "win_length": 1024},
+    ],
 )
 def test_mel_filters_match_librosa(overrides: dict[str, object]) -> None:
     config = FeatureConfig.from_dict(overrides)

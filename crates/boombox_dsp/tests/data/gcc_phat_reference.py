@@ -31,21 +31,24 @@ def gcc_phat(a, b, band=None, epsilon=1e-6):
     two_sided[0] = two_sided[-1] = 1.0
     total = np.sum(two_sided * np.abs(g))
     r = np.fft.irfft(g, nfft) * nfft / total
-    return np.concatenate([r[nfft - (n - 1):], r[:n]])
+    return np.concatenate([r[nfft - (n - 1) :], r[:n]])
 
 
 def main():
     rng = np.random.default_rng(20240607)
     a = rng.standard_normal(LEN).astype(np.float32)
-    b = (np.roll(np.concatenate([a, np.zeros(8, np.float32)]), 5)[:LEN]
-         + 0.2 * rng.standard_normal(LEN)).astype(np.float32)
+    b = (np.roll(np.concatenate([a, np.zeros(8, np.float32)]), 5)[:LEN] + 0.2 * rng.standard_normal(LEN)).astype(
+        np.float32
+    )
     cases = []
     for band, epsilon in [(None, 1e-6), ((2000.0, 12000.0), 1e-6), (None, 0.1)]:
-        cases.append({
-            "band_hz": band,
-            "epsilon": epsilon,
-            "correlation": gcc_phat(a, b, band, epsilon).tolist(),
-        })
+        cases.append(
+            {
+                "band_hz": band,
+                "epsilon": epsilon,
+                "correlation": gcc_phat(a, b, band, epsilon).tolist(),
+            }
+        )
     out = {"sample_rate": FS, "a": a.tolist(), "b": b.tolist(), "cases": cases}
     path = Path(__file__).with_name("gcc_phat_reference.json")
     path.write_text(json.dumps(out, indent=1) + "\n")

@@ -1,0 +1,459 @@
+//! Drop dynamics (`simulator.md` section 1): a rapier3d world with the bin's floor and four walls as
+//! fixed cuboids and one wooden block, stepped at a fixed dt until the block rests. After every step
+//! the contact pairs that reported a force are read back (solver contacts, point impulses, anchors),
+//! and their records are merged into [`Impact`]s with the approach speed from the velocities saved
+//! before the step and the effective mass at the contact.
+//!
+//! Everything is seeded: the same `(seed, drop_id)` gives bit-identical output.
+
+mod config;
+mod contacts;
+mod math;
+mod start;
+
+use std::sync::Mutex;
+
+use boombox_core::{BoxGeometry, Impact, Shape, Surface, Wall};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rapier3d::prelude::{
+    ActiveEvents, CoefficientCombineRule, ColliderBuilder, ColliderHandle, ColliderSet, CollisionEvent, ContactPair,
+    EventHandler, PhysicsWorld, Pose, Real, RigidBodyBuilder, RigidBodyHandle, RigidBodySet, Rotation, SoftBodySet,
+    SoftBodyTearEvent, Vector,
+};
+use serde::{Deserialize, Serialize};
+
+pub use config::{BlockSizes, DynamicsConfig, MaterialRanges, Materials, StartRanges};
+pub use start::DropStart;
+
+use contacts::{ContactRecord, ImpactMerger};
+use math::{BodyState, V3, add, cuboid_inertia, dot, norm, quat_rotate, scale, sub};
+
+use crate::error::{Result, SimError};
+
+/// Gravitational acceleration, m/s^2 (acting along -z).
+pub const GRAVITY: f64 = 9.81;
+
+/// Why a drop's simulation ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// rapier put the block to sleep.
+    Asleep,
+    /// Kinetic energy and angular speed stayed under the rest thresholds for the hold time.
+    AtRest,
+    /// The time cap was reached first.
+    TimeCap,
+}
+
+/// The outcome of one drop's dynamics.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DropDynamics {
+    /// Impacts in time order (resting load excluded).
+    pub impacts: Vec<Impact>,
+    /// Resting centre in the box frame, metres.
+    pub final_position: [f64; 3],
+    /// Resting orientation (w, x, y, z), block frame to box frame.
+    pub final_rotation: [f64; 4],
+    /// Time from release until the block came to rest (start of the final rest interval), seconds.
+    pub settle_time: f64,
+    /// Whether the block rests tilted against a wall rather than flat on a face.
+    pub leaning: bool,
+    /// The release state.
+    pub start: DropStart,
+    /// Mass of the block, kg.
+    pub mass: f64,
+    /// Why the simulation ended.
+    pub stop: StopReason,
+}
+
+/// The block's state after one step (the first sample is the release state at t = 0).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TraceSample {
+    /// Time since release, seconds.
+    pub time: f64,
+    /// Centre, box frame, metres.
+    pub position: [f64; 3],
+    /// Orientation (w, x, y, z).
+    pub rotation: [f64; 4],
+    /// Linear velocity, m/s.
+    pub linvel: [f64; 3],
+    /// Angular velocity, rad/s.
+    pub angvel: [f64; 3],
+    /// Kinetic energy (translation and rotation), joules.
+    pub kinetic_energy: f64,
+}
+
+/// The RNG of one drop: ChaCha8 seeded from `seed`, on stream `drop_id`.
+pub fn drop_rng(seed: u64, drop_id: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(drop_id);
+    rng
+}
+
+/// Simulates one drop of `shape` into the bin: draws the start from the drop's RNG (see
+/// [`drop_rng`] and [`DropStart::draw`]), then runs [`simulate_drop_from`].
+pub fn simulate_drop_dynamics(
+    shape: Shape,
+    config: &DynamicsConfig,
+    materials: &Materials,
+    geometry: &BoxGeometry,
+    seed: u64,
+    drop_id: u64,
+) -> Result<DropDynamics> {
+    config.validate()?;
+    geometry.validate()?;
+    check_fits(shape, config, geometry)?;
+    let mut rng = drop_rng(seed, drop_id);
+    let (start, _) = DropStart::draw(config.sizes.get(shape), config, geometry, &mut rng);
+    simulate_drop_from(shape, config, materials, geometry, &start, None)
+}
+
+/// The block must fit between the walls whatever its orientation and must start above the floor.
+fn check_fits(shape: Shape, config: &DynamicsConfig, geometry: &BoxGeometry) -> Result<()> {
+    let size = config.sizes.get(shape);
+    let radius = norm(size) / 2.0;
+    let half_span = geometry.length.min(geometry.width) / 2.0;
+    if radius >= half_span {
+        return Err(SimError::BlockDoesNotFit {
+            shape: shape.name(),
+            message: format!(
+                "half-diagonal {radius} m must be below half the smaller floor side {half_span} m \
+                 (so any orientation fits above the floor centre)"
+            ),
+        });
+    }
+    if config.start.height[0] <= radius {
+        return Err(SimError::BlockDoesNotFit {
+            shape: shape.name(),
+            message: format!(
+                "start.height min {} m must exceed the half-diagonal {radius} m (the block would start in the floor)",
+                config.start.height[0]
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Collects the contact pairs that reported a force during a step.
+struct ForcePairs(Mutex<Vec<(ColliderHandle, ColliderHandle)>>);
+
+impl EventHandler for ForcePairs {
+    fn handle_collision_event(&self, _: &RigidBodySet, _: &ColliderSet, _: CollisionEvent, _: Option<&ContactPair>) {}
+
+    fn handle_contact_force_event(
+        &self,
+        _dt: Real,
+        _bodies: &RigidBodySet,
+        _colliders: &ColliderSet,
+        pair: &ContactPair,
+        _total_force_magnitude: Real,
+    ) {
+        if let Ok(mut pairs) = self.0.lock() {
+            pairs.push((pair.collider1, pair.collider2));
+        }
+    }
+
+    fn handle_soft_body_tear_event(&self, _: &SoftBodySet, _: &SoftBodyTearEvent) {}
+}
+
+fn v3(v: Vector) -> V3 {
+    let a = v.to_array();
+    [f64::from(a[0]), f64::from(a[1]), f64::from(a[2])]
+}
+
+fn vector(v: V3) -> Vector {
+    Vector::new(v[0] as Real, v[1] as Real, v[2] as Real)
+}
+
+/// (w, x, y, z) from rapier's rotation.
+fn quat(q: &Rotation) -> [f64; 4] {
+    let a = q.to_array(); // x, y, z, w
+    [f64::from(a[3]), f64::from(a[0]), f64::from(a[1]), f64::from(a[2])]
+}
+
+/// The bin's fixed colliders: floor and the four walls, in this order.
+fn bin_colliders(geometry: &BoxGeometry, thickness: f64, materials: &Materials) -> [(Surface, ColliderBuilder); 5] {
+    let (hl, hw, h, t) = (geometry.length / 2.0, geometry.width / 2.0, geometry.height, thickness);
+    let cuboid = |half: V3, centre: V3, restitution: f64| {
+        ColliderBuilder::cuboid(half[0] as Real, half[1] as Real, half[2] as Real)
+            .translation(vector(centre))
+            .restitution(restitution as Real)
+            .restitution_combine_rule(CoefficientCombineRule::Max)
+            .friction(materials.friction as Real)
+            .active_events(ActiveEvents::CONTACT_FORCE_EVENTS)
+            .contact_force_event_threshold(0.0)
+    };
+    let (ef, ew) = (materials.floor_restitution, materials.wall_restitution);
+    let x_wall = [t / 2.0, hw + t, h / 2.0];
+    let y_wall = [hl + t, t / 2.0, h / 2.0];
+    [
+        (Surface::Floor, cuboid([hl + t, hw + t, t / 2.0], [0.0, 0.0, -t / 2.0], ef)),
+        (Surface::Wall(Wall::MinusX), cuboid(x_wall, [-hl - t / 2.0, 0.0, h / 2.0], ew)),
+        (Surface::Wall(Wall::PlusY), cuboid(y_wall, [0.0, hw + t / 2.0, h / 2.0], ew)),
+        (Surface::Wall(Wall::PlusX), cuboid(x_wall, [hl + t / 2.0, 0.0, h / 2.0], ew)),
+        (Surface::Wall(Wall::MinusY), cuboid(y_wall, [0.0, -hw - t / 2.0, h / 2.0], ew)),
+    ]
+}
+
+/// What reading one step's contacts needs besides the world.
+#[derive(Debug, Clone, Copy)]
+struct StepContext {
+    /// Block state before the step.
+    pre: BodyState,
+    /// Start time of the step, seconds.
+    t0: f64,
+    /// Step length, seconds.
+    dt: f64,
+    /// Slower approaches are resting load, m/s.
+    min_speed: f64,
+    /// Block mass, kg.
+    mass: f64,
+    /// Block principal moments of inertia, kg m^2.
+    inertia: V3,
+}
+
+/// The rapier world of one drop.
+struct DropWorld {
+    world: PhysicsWorld,
+    body: RigidBodyHandle,
+    block: ColliderHandle,
+    surfaces: [(ColliderHandle, Surface); 5],
+}
+
+impl DropWorld {
+    fn new(
+        size: V3,
+        config: &DynamicsConfig,
+        materials: &Materials,
+        geometry: &BoxGeometry,
+        start: &DropStart,
+    ) -> Self {
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -GRAVITY as Real);
+        let p = &mut world.integration_parameters;
+        p.dt = config.dt as Real;
+        p.length_unit = config.length_unit as Real;
+        p.num_solver_iterations = config.solver_iterations;
+
+        let surfaces = bin_colliders(geometry, config.wall_thickness, materials)
+            .map(|(surface, builder)| (world.insert_collider(builder, None), surface));
+
+        let [w, x, y, z] = start.rotation;
+        let rotation = Rotation::from_xyzw(x as Real, y as Real, z as Real, w as Real).normalize();
+        let body = RigidBodyBuilder::dynamic()
+            .pose(Pose::from_parts(vector(start.position), rotation))
+            .linvel(vector(start.linvel))
+            .angvel(vector(start.angvel))
+            .ccd_enabled(config.ccd);
+        let collider =
+            ColliderBuilder::cuboid((size[0] / 2.0) as Real, (size[1] / 2.0) as Real, (size[2] / 2.0) as Real)
+                .density(config.density as Real)
+                .restitution(0.0)
+                .restitution_combine_rule(CoefficientCombineRule::Max)
+                .friction(materials.friction as Real)
+                .active_events(ActiveEvents::CONTACT_FORCE_EVENTS)
+                .contact_force_event_threshold(0.0);
+        let (body, block) = world.insert(body, collider);
+        Self { world, body, block, surfaces }
+    }
+
+    fn state(&self) -> Option<BodyState> {
+        let rb = self.world.bodies.get(self.body)?;
+        Some(BodyState {
+            position: v3(rb.translation()),
+            rotation: quat(rb.rotation()),
+            linvel: v3(rb.linvel()),
+            angvel: v3(rb.angvel()),
+        })
+    }
+
+    fn is_sleeping(&self) -> bool {
+        self.world.bodies.get(self.body).is_some_and(|rb| rb.is_sleeping())
+    }
+
+    fn surface_of(&self, collider: ColliderHandle) -> Option<Surface> {
+        self.surfaces.iter().find(|(h, _)| *h == collider).map(|(_, s)| *s)
+    }
+
+    /// Reads the solver contacts of the pair (block, surface collider) after a step into `out`.
+    fn read_pair(&self, pair: (ColliderHandle, ColliderHandle), step: &StepContext, out: &mut Vec<ContactRecord>) {
+        let StepContext { pre, t0, dt, min_speed, mass, inertia } = *step;
+        let other = if pair.0 == self.block { pair.1 } else { pair.0 };
+        let Some(surface) = self.surface_of(other) else { return };
+        let Some(contact_pair) = self.world.narrow_phase.contact_pair(pair.0, pair.1) else { return };
+        for manifold in contact_pair.solver_manifolds() {
+            let block_is_first = manifold.data.rigid_body1 == Some(self.body);
+            // The manifold normal points from the first collider to the second.
+            let n = v3(manifold.data.normal);
+            let normal = if block_is_first { scale(n, -1.0) } else { n };
+            // One manifold is one contact patch: its approaching points make one record.
+            let (mut impulse, mut point, mut speed, mut time) = (0.0, [0.0; 3], 0.0, f64::INFINITY);
+            for sc in &manifold.data.solver_contacts {
+                let Some(pt) = manifold.points.get(sc.contact_indices()[0] as usize) else { continue };
+                let j = f64::from(pt.data.impulse);
+                if j <= 0.0 {
+                    continue;
+                }
+                let (block_anchor, surface_anchor) =
+                    if block_is_first { (sc.anchor1, sc.anchor2) } else { (sc.anchor2, sc.anchor1) };
+                let r = quat_rotate(pre.rotation, v3(block_anchor));
+                let normal_speed = -dot(pre.point_velocity(r), normal);
+                if normal_speed < min_speed {
+                    continue;
+                }
+                let gap = f64::from(pt.dist).max(0.0);
+                time = time.min(t0 + (gap / normal_speed).min(dt));
+                impulse += j;
+                point = add(point, scale(v3(surface_anchor), j));
+                speed += normal_speed * j;
+            }
+            if impulse > 0.0 {
+                let point = scale(point, 1.0 / impulse);
+                let effective_mass = pre.effective_mass(mass, inertia, sub(point, pre.position), normal);
+                out.push(ContactRecord {
+                    time,
+                    point,
+                    surface,
+                    impulse,
+                    normal,
+                    normal_speed: speed / impulse,
+                    effective_mass,
+                });
+            }
+        }
+    }
+}
+
+fn finite(state: &BodyState, time: f64) -> Result<()> {
+    let checks = [
+        ("position", state.position.as_slice()),
+        ("rotation", state.rotation.as_slice()),
+        ("linvel", state.linvel.as_slice()),
+        ("angvel", state.angvel.as_slice()),
+    ];
+    for (what, values) in checks {
+        if let Some(&value) = values.iter().find(|v| !v.is_finite()) {
+            return Err(SimError::Diverged { time, what, value });
+        }
+    }
+    Ok(())
+}
+
+/// Whether a block of `size` resting at `state` is tilted (no block axis within 3 degrees of
+/// vertical) with a corner within 2 mm of a wall's inner face.
+fn is_leaning(size: V3, state: &BodyState, geometry: &BoxGeometry) -> bool {
+    let cos_tol = 3f64.to_radians().cos();
+    let flat = (0..3).any(|i| {
+        let mut axis = [0.0; 3];
+        axis[i] = 1.0;
+        quat_rotate(state.rotation, axis)[2].abs() >= cos_tol
+    });
+    if flat {
+        return false;
+    }
+    let (hl, hw) = (geometry.length / 2.0, geometry.width / 2.0);
+    start::corners(size, state.position, state.rotation)
+        .iter()
+        .any(|c| c[0].abs() > hl - 2e-3 || c[1].abs() > hw - 2e-3)
+}
+
+/// Simulates one drop from a given start (no randomness). With `trace`, the block's state after every
+/// step is appended to it (the first sample is the release state).
+pub fn simulate_drop_from(
+    shape: Shape,
+    config: &DynamicsConfig,
+    materials: &Materials,
+    geometry: &BoxGeometry,
+    start: &DropStart,
+    mut trace: Option<&mut Vec<TraceSample>>,
+) -> Result<DropDynamics> {
+    config.validate()?;
+    materials.validate()?;
+    geometry.validate()?;
+    check_fits(shape, config, geometry)?;
+    let size = config.sizes.get(shape);
+    let mass = config.density * size[0] * size[1] * size[2];
+    let inertia = cuboid_inertia(mass, size);
+
+    let mut world = DropWorld::new(size, config, materials, geometry, start);
+    let events = ForcePairs(Mutex::new(Vec::with_capacity(8)));
+    let mut pairs = Vec::with_capacity(8);
+    let mut records = Vec::with_capacity(16);
+    let mut merger = ImpactMerger::new(config.merge_window, config.merge_distance);
+
+    let dt = config.dt;
+    let max_steps = (config.max_time / dt).ceil() as u64;
+    let mut state = world.state().ok_or(SimError::Diverged { time: 0.0, what: "block", value: f64::NAN })?;
+    let sample = |time: f64, s: &BodyState| TraceSample {
+        time,
+        position: s.position,
+        rotation: s.rotation,
+        linvel: s.linvel,
+        angvel: s.angvel,
+        kinetic_energy: s.kinetic_energy(mass, inertia),
+    };
+    if let Some(trace) = trace.as_deref_mut() {
+        trace.push(sample(0.0, &state));
+    }
+
+    let mut rest_since: Option<f64> = None;
+    let mut stop = StopReason::TimeCap;
+    let mut settle_time = config.max_time;
+    for step in 0..max_steps {
+        let t0 = step as f64 * dt;
+        let t1 = (step + 1) as f64 * dt;
+        let pre = state;
+        world.world.step_with_events(&(), &events);
+        state = world.state().ok_or(SimError::Diverged { time: t1, what: "block", value: f64::NAN })?;
+        finite(&state, t1)?;
+
+        pairs.clear();
+        if let Ok(mut fired) = events.0.lock() {
+            pairs.extend(fired.drain(..));
+        }
+        records.clear();
+        let context = StepContext { pre, t0, dt, min_speed: config.min_normal_speed, mass, inertia };
+        for &pair in &pairs {
+            world.read_pair(pair, &context, &mut records);
+        }
+        for record in &records {
+            merger.push(record);
+        }
+        merger.close_before(t1);
+        if let Some(trace) = trace.as_deref_mut() {
+            trace.push(sample(t1, &state));
+        }
+
+        if world.is_sleeping() {
+            stop = StopReason::Asleep;
+            settle_time = rest_since.unwrap_or(t1);
+            break;
+        }
+        let quiet = state.kinetic_energy(mass, inertia) < config.rest_kinetic_energy
+            && norm(state.angvel) < config.rest_angular_speed;
+        if quiet {
+            let since = *rest_since.get_or_insert(t0);
+            if t1 - since >= config.rest_hold_time - 0.5 * dt {
+                stop = StopReason::AtRest;
+                settle_time = since;
+                break;
+            }
+        } else {
+            rest_since = None;
+        }
+    }
+
+    let leaning = is_leaning(size, &state, geometry);
+    Ok(DropDynamics {
+        impacts: merger.finish(),
+        final_position: state.position,
+        final_rotation: state.rotation,
+        settle_time,
+        leaning,
+        start: *start,
+        mass,
+        stop,
+    })
+}

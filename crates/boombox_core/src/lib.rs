@@ -211,6 +211,222 @@ pub struct Pose {
     pub yaw: f64,
 }
 
+/// A face of a block, named by the outward normal in the block's own frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Face {
+    /// The face whose outward normal is the block's +x (an end face of a cuboid).
+    PlusX,
+    /// The face whose outward normal is the block's -x (an end face of a cuboid).
+    MinusX,
+    /// The face whose outward normal is the block's +y.
+    PlusY,
+    /// The face whose outward normal is the block's -y.
+    MinusY,
+    /// The face whose outward normal is the block's +z.
+    PlusZ,
+    /// The face whose outward normal is the block's -z.
+    MinusZ,
+}
+
+impl Face {
+    /// All faces, in the order +x, -x, +y, -y, +z, -z.
+    pub const ALL: [Face; 6] = [Face::PlusX, Face::MinusX, Face::PlusY, Face::MinusY, Face::PlusZ, Face::MinusZ];
+
+    /// The block axis (0 = x, 1 = y, 2 = z) the face is normal to.
+    pub fn axis(self) -> usize {
+        match self {
+            Face::PlusX | Face::MinusX => 0,
+            Face::PlusY | Face::MinusY => 1,
+            Face::PlusZ | Face::MinusZ => 2,
+        }
+    }
+
+    /// +1.0 for the faces on the positive side of their axis, -1.0 otherwise.
+    pub fn sign(self) -> f64 {
+        match self {
+            Face::PlusX | Face::PlusY | Face::PlusZ => 1.0,
+            Face::MinusX | Face::MinusY | Face::MinusZ => -1.0,
+        }
+    }
+}
+
+/// The full 3-D pose of a block: its centre in the box frame and its orientation.
+///
+/// The block's own frame has its origin at the block's centre and its axes along the block's
+/// edges, with the size given as (x, y, z) extents; for the data set's cuboids x is the long axis
+/// (see [`Shape::default_size`]). `rotation` maps block-frame vectors to box-frame vectors.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlockPose {
+    /// Centre of the block in the box frame, metres.
+    pub position: [f64; 3],
+    /// Orientation as a unit quaternion (w, x, y, z). A quaternion that is not of unit norm is
+    /// normalised wherever it is used.
+    pub rotation: [f64; 4],
+}
+
+impl Default for BlockPose {
+    /// At the box-frame origin with the identity rotation.
+    fn default() -> Self {
+        Self { position: [0.0; 3], rotation: [1.0, 0.0, 0.0, 0.0] }
+    }
+}
+
+/// Hamilton product a * b of two (w, x, y, z) quaternions.
+fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+/// Wraps an angle into [0, period).
+fn wrap_positive(angle: f64, period: f64) -> f64 {
+    let r = angle.rem_euclid(period);
+    // rem_euclid can round up to exactly `period` for tiny negative inputs.
+    if r >= period { 0.0 } else { r }
+}
+
+impl BlockPose {
+    /// The pose with `position` and the rotation of `angle` radians about `axis` (any non-zero
+    /// length; a zero axis gives the identity rotation).
+    pub fn from_axis_angle(position: [f64; 3], axis: [f64; 3], angle: f64) -> Self {
+        let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
+        if n == 0.0 || !n.is_finite() {
+            return Self { position, rotation: [1.0, 0.0, 0.0, 0.0] };
+        }
+        let (s, c) = (angle / 2.0).sin_cos();
+        Self { position, rotation: [c, s * axis[0] / n, s * axis[1] / n, s * axis[2] / n] }
+    }
+
+    /// A block of `size` (x, y, z extents, metres) lying on the floor on its -z face, centred at
+    /// (x, y), its x axis at `yaw` radians from the box's x axis.
+    pub fn lying(x: f64, y: f64, yaw: f64, size: [f64; 3]) -> Self {
+        Self::from_axis_angle([x, y, size[2] / 2.0], [0.0, 0.0, 1.0], yaw)
+    }
+
+    /// A block of `size` standing on its -x end face (its x axis, the long axis of a cuboid,
+    /// pointing up), centred at (x, y); the block's z axis points along -(cos yaw, sin yaw), so
+    /// [`BlockPose::yaw`] gives back `yaw` (mod pi).
+    pub fn standing(x: f64, y: f64, yaw: f64, size: [f64; 3]) -> Self {
+        // Rotate -90 degrees about y (block x -> box z), then by yaw about z.
+        let tilt = Self::from_axis_angle([0.0; 3], [0.0, 1.0, 0.0], -std::f64::consts::FRAC_PI_2).rotation;
+        let turn = Self::from_axis_angle([0.0; 3], [0.0, 0.0, 1.0], yaw).rotation;
+        Self { position: [x, y, size[0] / 2.0], rotation: quat_mul(turn, tilt) }
+    }
+
+    /// Checks that the position is finite and the quaternion finite with a non-zero norm.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        for (field, v) in [("position.x", self.position[0]), ("position.y", self.position[1])] {
+            if !v.is_finite() {
+                return Err(CoreError::OutOfRange { field, value: v, expected: "a finite value".into() });
+            }
+        }
+        if !self.position[2].is_finite() {
+            let value = self.position[2];
+            return Err(CoreError::OutOfRange { field: "position.z", value, expected: "a finite value".into() });
+        }
+        let n = self.rotation.iter().map(|q| q * q).sum::<f64>().sqrt();
+        if n.is_finite() && n > 1e-9 {
+            Ok(())
+        } else {
+            Err(CoreError::OutOfRange {
+                field: "rotation",
+                value: n,
+                expected: "a finite quaternion with norm > 1e-9".into(),
+            })
+        }
+    }
+
+    /// The rotation as a 3 x 3 matrix, row-major: column j is the box-frame direction of the
+    /// block's axis j. The quaternion is normalised first; a zero quaternion gives the identity.
+    pub fn rotation_matrix(&self) -> [[f64; 3]; 3] {
+        let n = self.rotation.iter().map(|q| q * q).sum::<f64>().sqrt();
+        if n == 0.0 || !n.is_finite() {
+            return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        }
+        let [w, x, y, z] = self.rotation.map(|q| q / n);
+        [
+            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+            [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+        ]
+    }
+
+    /// Box-frame position of a point given in the block's own frame.
+    pub fn to_box_frame(&self, p: [f64; 3]) -> [f64; 3] {
+        let r = self.rotation_matrix();
+        let mut out = self.position;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o += r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2];
+        }
+        out
+    }
+
+    /// The eight corners of a block of `size` (x, y, z extents) in the box frame, in the order
+    /// (-,-,-), (+,-,-), (-,+,-), (+,+,-), (-,-,+), (+,-,+), (-,+,+), (+,+,+) of the block's axes.
+    pub fn corners(&self, size: [f64; 3]) -> [[f64; 3]; 8] {
+        std::array::from_fn(|i| {
+            let s = |bit: usize, k: usize| if i & bit != 0 { size[k] / 2.0 } else { -size[k] / 2.0 };
+            self.to_box_frame([s(1, 0), s(2, 1), s(4, 2)])
+        })
+    }
+
+    /// The face that points most nearly up (+z of the box frame).
+    pub fn up_face(&self) -> Face {
+        let r = self.rotation_matrix();
+        let mut best = 0;
+        for k in 1..3 {
+            if r[2][k].abs() > r[2][best].abs() {
+                best = k;
+            }
+        }
+        let positive = r[2][best] >= 0.0;
+        match (best, positive) {
+            (0, true) => Face::PlusX,
+            (0, false) => Face::MinusX,
+            (1, true) => Face::PlusY,
+            (1, false) => Face::MinusY,
+            (_, true) => Face::PlusZ,
+            (_, false) => Face::MinusZ,
+        }
+    }
+
+    /// Yaw in [0, pi) of the block's long axis projected on the floor: the angle from the box's
+    /// x axis to the projection of the block's x axis. When the x axis is the most vertical one
+    /// (the block stands on an end face, [`BlockPose::up_face`] is +x or -x), the projection of
+    /// the block's z axis is used instead, so that [`BlockPose::standing`] round-trips.
+    pub fn yaw(&self) -> f64 {
+        let r = self.rotation_matrix();
+        let k = if self.up_face().axis() == 0 { 2 } else { 0 };
+        wrap_positive(r[1][k].atan2(r[0][k]), std::f64::consts::PI)
+    }
+
+    /// The yaw period of what the camera sees of a block of `size` in this pose: pi/2 when the
+    /// two horizontal extents are equal (a cube, or a cuboid standing on its square end), else pi.
+    pub fn yaw_symmetry(&self, size: [f64; 3]) -> f64 {
+        let up = self.up_face().axis();
+        let (a, b) = match up {
+            0 => (size[1], size[2]),
+            1 => (size[0], size[2]),
+            _ => (size[0], size[1]),
+        };
+        if (a - b).abs() <= 1e-6 * a.abs().max(b.abs()) {
+            std::f64::consts::FRAC_PI_2
+        } else {
+            std::f64::consts::PI
+        }
+    }
+
+    /// The planar pick pose: centre x, y and [`BlockPose::yaw`].
+    pub fn planar(&self) -> Pose {
+        Pose { x: self.position[0], y: self.position[1], yaw: self.yaw() }
+    }
+}
+
 /// Pinhole camera looking straight down at the floor, and the crop that makes the image.
 ///
 /// Pixel u grows with x and pixel v grows with -y (image rows run from the +y wall to the -y
@@ -248,6 +464,26 @@ impl CameraModel {
             width: size,
             height_px: size,
         }
+    }
+
+    /// Checks that the height and focal lengths are finite and positive, the principal point
+    /// finite and the image at least one pixel in each direction.
+    pub fn validate(&self) -> Result<(), CoreError> {
+        positive("camera height", self.height)?;
+        positive("fx", self.fx)?;
+        positive("fy", self.fy)?;
+        for (field, value) in [("cx", self.cx), ("cy", self.cy)] {
+            if !value.is_finite() {
+                return Err(CoreError::OutOfRange { field, value, expected: "a finite value".into() });
+            }
+        }
+        positive("image width", f64::from(self.width))?;
+        positive("image height", f64::from(self.height_px))
+    }
+
+    /// Number of pixels, width x height.
+    pub fn pixel_count(&self) -> usize {
+        self.width as usize * self.height_px as usize
     }
 
     /// Projects a box-frame point to pixel coordinates (u, v); `None` at or above the camera.
@@ -314,5 +550,37 @@ mod tests {
         assert_eq!(layout, back);
         let bad = text.replace("height", "hieght");
         assert!(toml::from_str::<MicLayout>(&bad).is_err());
+    }
+
+    #[test]
+    fn block_pose_helpers() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let size = Shape::LargeCuboid.default_size();
+        let p = BlockPose::lying(0.01, -0.02, 0.3, size);
+        assert_eq!(p.up_face(), Face::PlusZ);
+        assert!((p.yaw() - 0.3).abs() < 1e-12);
+        assert!((p.position[2] - 0.0125).abs() < 1e-15);
+        assert_eq!(p.yaw_symmetry(size), PI);
+        let r = p.rotation_matrix();
+        assert!((r[0][0] - 0.3f64.cos()).abs() < 1e-12 && (r[1][0] - 0.3f64.sin()).abs() < 1e-12);
+        // yaw is mod pi
+        assert!((BlockPose::lying(0.0, 0.0, -0.3, size).yaw() - (PI - 0.3)).abs() < 1e-12);
+        let s = BlockPose::standing(0.0, 0.0, 0.7, size);
+        assert_eq!(s.up_face(), Face::PlusX);
+        assert!((s.yaw() - 0.7).abs() < 1e-12, "{}", s.yaw());
+        assert!((s.position[2] - 0.05).abs() < 1e-15);
+        assert_eq!(s.yaw_symmetry(size), FRAC_PI_2);
+        let c = s.corners(size);
+        let top = c.iter().map(|c| c[2]).fold(f64::MIN, f64::max);
+        assert!((top - 0.1).abs() < 1e-12);
+        // Upside down: -z up.
+        let flipped = BlockPose::from_axis_angle([0.0; 3], [1.0, 0.0, 0.0], PI);
+        assert_eq!(flipped.up_face(), Face::MinusZ);
+        assert_eq!(BlockPose::lying(0.0, 0.0, 0.2, Shape::Cube.default_size()).yaw_symmetry([0.025; 3]), FRAC_PI_2);
+        let text = serde_json::to_string(&p).unwrap();
+        assert_eq!(serde_json::from_str::<BlockPose>(&text).unwrap(), p);
+        assert!(BlockPose { rotation: [0.0; 4], ..p }.validate().is_err());
+        assert!(CameraModel::default().validate().is_ok());
+        assert!(CameraModel { fx: 0.0, ..CameraModel::default() }.validate().is_err());
     }
 }

@@ -414,11 +414,7 @@ impl BlockPose {
             1 => (size[0], size[2]),
             _ => (size[0], size[1]),
         };
-        if (a - b).abs() <= 1e-6 * a.abs().max(b.abs()) {
-            std::f64::consts::FRAC_PI_2
-        } else {
-            std::f64::consts::PI
-        }
+        if (a - b).abs() <= 1e-6 * a.abs().max(b.abs()) { std::f64::consts::FRAC_PI_2 } else { std::f64::consts::PI }
     }
 
     /// The planar pick pose: centre x, y and [`BlockPose::yaw`].

@@ -15,7 +15,11 @@ fn benches(c: &mut Criterion) {
     let mut group = c.benchmark_group("render_128x128_ss4");
     for (name, shape, pose) in [
         ("cube_lying", Shape::Cube, BlockPose::lying(0.02, -0.01, 0.4, Shape::Cube.default_size())),
-        ("large_cuboid_lying", Shape::LargeCuboid, BlockPose::lying(0.02, -0.01, 0.4, Shape::LargeCuboid.default_size())),
+        (
+            "large_cuboid_lying",
+            Shape::LargeCuboid,
+            BlockPose::lying(0.02, -0.01, 0.4, Shape::LargeCuboid.default_size()),
+        ),
         (
             "large_cuboid_standing",
             Shape::LargeCuboid,

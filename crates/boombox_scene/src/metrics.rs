@@ -82,7 +82,8 @@ pub fn evaluate(
     height: f64,
 ) -> Result<Metrics> {
     let iou = iou(pred_mask, truth_mask)?;
-    let truth_rect = pose_from_mask(truth_mask, camera, height)?.ok_or(SceneError::EmptyTruth { what: "truth mask" })?;
+    let truth_rect =
+        pose_from_mask(truth_mask, camera, height)?.ok_or(SceneError::EmptyTruth { what: "truth mask" })?;
     // Check the period and the true yaw even when nothing is detected.
     yaw_error_deg(truth.yaw, truth.yaw, yaw_period)?;
     let Some(pred) = pose_from_mask(pred_mask, camera, height)? else {

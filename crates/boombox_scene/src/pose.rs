@@ -7,8 +7,8 @@
 //! yaw of a 12-pixel side by several degrees. Its convex hull also works in `i32` (coordinates must
 //! be whole numbers whose differences multiply without overflow) and its sort needs distinct
 //! points. [`pose_from_mask`] therefore hands it the contour's distinct points on a fine integer
-//! grid (2^14 steps across the contour's extent: under 0.01 px, or about 6 um on a 10 cm
-//! block), so the rounding is negligible and what is left
+//! grid (at least 2^13 steps across the contour's extent: under 0.02 px, or about 12 um on a
+//! 10 cm block), so the rounding is negligible and what is left
 //! is the mask's own quantisation: the rectangle runs through the centres of the outline pixels
 //! (as OpenCV's does), so its sides come out about one pixel shorter than the block's, while its
 //! centre and direction are unbiased. For sub-pixel accuracy (about 0.1 px on a rendered mask
@@ -53,7 +53,8 @@ fn fine_min_area_rect(points: &[[f64; 2]]) -> [[f64; 2]; 4] {
         y1 = y1.max(p[1]);
     }
     let extent = (x1 - x0).max(y1 - y0);
-    let scale = if extent > 0.0 { GRID / extent } else { 1.0 };
+    // A power of two, so that half-pixel coordinates land exactly on the grid.
+    let scale = if extent > 0.0 { (GRID / extent).log2().floor().exp2() } else { 1.0 };
     let mut grid: Vec<Point<i64>> = points
         .iter()
         .map(|p| Point::new(((p[0] - x0) * scale).round() as i64, ((p[1] - y0) * scale).round() as i64))
@@ -120,7 +121,11 @@ fn check_height(camera: &CameraModel, height: f64) -> Result<()> {
     if height.is_finite() && height < camera.height {
         Ok(())
     } else {
-        Err(out_of_range("unproject height", height, &format!("a finite height below the camera's {} m", camera.height)))
+        Err(out_of_range(
+            "unproject height",
+            height,
+            &format!("a finite height below the camera's {} m", camera.height),
+        ))
     }
 }
 
@@ -141,7 +146,15 @@ pub fn pose_from_mask(mask: &[u8], camera: &CameraModel, height: f64) -> Result<
     camera.validate()?;
     check_image_len("mask", mask.len(), camera, 1)?;
     check_height(camera, height)?;
-    let image = GrayImage::from_raw(camera.width, camera.height_px, mask.to_vec()).ok_or(SceneError::ImageSize {
+    // imageproc's border following starts an outer border only at a foreground pixel whose left
+    // neighbour is background, so a blob touching the image's left edge would be missed (or taken
+    // for a hole): pad the mask with one background pixel all round.
+    let (w, h) = (camera.width as usize, camera.height_px as usize);
+    let mut padded = vec![0u8; (w + 2) * (h + 2)];
+    for (row, src) in mask.chunks_exact(w).enumerate() {
+        padded[(row + 1) * (w + 2) + 1..(row + 1) * (w + 2) + 1 + w].copy_from_slice(src);
+    }
+    let image = GrayImage::from_raw(camera.width + 2, camera.height_px + 2, padded).ok_or(SceneError::ImageSize {
         what: "mask",
         expected: camera.pixel_count(),
         actual: mask.len(),
@@ -159,7 +172,8 @@ pub fn pose_from_mask(mask: &[u8], camera: &CameraModel, height: f64) -> Result<
     };
 
     // The paper's rectangle, in pixels (pixel centres at half-integers).
-    let centres: Vec<[f64; 2]> = points.iter().map(|p| [p.x as f64 + 0.5, p.y as f64 + 0.5]).collect();
+    // Padded pixel (x, y) is mask pixel (x - 1, y - 1), whose centre is at (x - 0.5, y - 0.5).
+    let centres: Vec<[f64; 2]> = points.iter().map(|p| [p.x as f64 - 0.5, p.y as f64 - 0.5]).collect();
     let corners_px = fine_min_area_rect(&centres).map(|p| [p[0] as f32, p[1] as f32]);
     // The pose's rectangle, on the plane at `height`, metres.
     let floor: Vec<[f64; 2]> = centres

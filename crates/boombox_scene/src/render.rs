@@ -630,9 +630,8 @@ impl BoxCaster {
     fn new(block: &BlockPose, size: [f64; 3], cam: &CameraModel, light: [f64; 3], albedo: [u8; 3]) -> Self {
         let r = block.rotation_matrix();
         let rel = [-block.position[0], -block.position[1], cam.height - block.position[2]];
-        let rt = |v: [f64; 3]| -> [f64; 3] {
-            std::array::from_fn(|k| r[0][k] * v[0] + r[1][k] * v[1] + r[2][k] * v[2])
-        };
+        let rt =
+            |v: [f64; 3]| -> [f64; 3] { std::array::from_fn(|k| r[0][k] * v[0] + r[1][k] * v[1] + r[2][k] * v[2]) };
         let face_rgb = std::array::from_fn(|f| {
             let axis = f / 2;
             let sign = if f % 2 == 0 { 1.0 } else { -1.0 };

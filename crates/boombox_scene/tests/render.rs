@@ -10,7 +10,7 @@ use common::*;
 use rand::RngExt;
 
 fn noise_free(cam: &CameraModel) -> Renderer {
-    Renderer::new(cam, &BoxGeometry::default(), &RenderConfig::noise_free()).unwrap()
+    Renderer::new(cam, &BoxGeometry::default(), &RenderConfig::noise_free()).expect("valid defaults")
 }
 
 fn shade(albedo: [u8; 3], n: [f64; 3], cfg: &RenderConfig) -> [f64; 3] {
@@ -33,7 +33,8 @@ fn assorted_poses() -> Vec<(Shape, BlockPose)> {
     for _ in 0..4 {
         // Uniform random rotation from a normalised 4-D Gaussian-ish vector (any spread will do).
         let q: [f64; 4] = std::array::from_fn(|_| r.random_range(-1.0..1.0));
-        let pose = BlockPose { position: [r.random_range(-0.05..0.05), r.random_range(-0.03..0.03), 0.04], rotation: q };
+        let pose =
+            BlockPose { position: [r.random_range(-0.05..0.05), r.random_range(-0.03..0.03), 0.04], rotation: q };
         poses.push((Shape::SmallCuboid, pose));
     }
     poses
@@ -66,7 +67,10 @@ fn coverage_matches_the_exact_projected_silhouette() {
             }
         }
         let tol = coverage_area_tolerance(&hull);
-        assert!((rendered_total - exact_total).abs() < tol, "{shape:?}: coverage {rendered_total} vs area {exact_total}");
+        assert!(
+            (rendered_total - exact_total).abs() < tol,
+            "{shape:?}: coverage {rendered_total} vs area {exact_total}"
+        );
         assert!((signed_area(&hull).abs() - exact_total).abs() < 1e-6 * exact_total, "silhouette inside the image");
     }
 }
@@ -322,7 +326,8 @@ fn wood_separates_from_the_floor_by_colour() {
         for row in 2..126usize {
             for col in 2..126usize {
                 let around = |radius: usize| {
-                    (row - radius..=row + radius).flat_map(move |y| (col - radius..=col + radius).map(move |x| y * 128 + x))
+                    (row - radius..=row + radius)
+                        .flat_map(move |y| (col - radius..=col + radius).map(move |x| y * 128 + x))
                 };
                 let mean = |ch: usize| around(1).map(|i| f64::from(img.rgb[3 * i + ch])).sum::<f64>() / 9.0;
                 let diff = mean(0) - mean(2);
@@ -349,7 +354,10 @@ fn same_seed_gives_identical_images() {
     let a = render_seeded(&pose, size, &cam, &g, &cfg, 42).unwrap();
     let b = render_seeded(&pose, size, &cam, &g, &cfg, 42).unwrap();
     assert_eq!(a, b);
-    assert_eq!(a.depth_mm.iter().map(|d| d.to_bits()).collect::<Vec<_>>(), b.depth_mm.iter().map(|d| d.to_bits()).collect::<Vec<_>>());
+    assert_eq!(
+        a.depth_mm.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
+        b.depth_mm.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+    );
     let c = render_seeded(&pose, size, &cam, &g, &cfg, 43).unwrap();
     assert_ne!(a.rgb, c.rgb);
     assert_eq!(a.mask, c.mask, "noise never moves the mask");

@@ -20,6 +20,13 @@
 //! the image and the image-space rectangle's long side is not the block's long axis. The pixel
 //! rectangle (`corners_px`) is kept for the paper's localization metric, which is defined in
 //! pixels.
+//!
+//! Perspective. A block's silhouette is the hull of its magnified top face and of the side
+//! faces that look towards the camera, so its centre is not the projection of the block's
+//! centre: for the 2.5 cm blocks lying down it is the projection of a point between half height
+//! and the top, up to about 1 px from the projected centre near the floor's edges (2 px and more
+//! for a standing stick). Unprojecting at [`DEFAULT_UNPROJECT_HEIGHT`] (half height) then errs
+//! by up to about 1.8 mm (0.9 px) at the floor's edges; about 0.019 m would halve that.
 
 use boombox_core::{CameraModel, Pose};
 use image::GrayImage;

@@ -1,0 +1,210 @@
+//! Log-mel features of one event, matching librosa's `melspectrogram` + `power_to_db`.
+
+use rayon::prelude::*;
+
+use crate::config::FeatureConfig;
+use crate::fastmath::ln_positive;
+use crate::mel::{BLOCK, MelFilterbank};
+use crate::stft::{Stft, StftScratch};
+use crate::{DspError, Result, Sample, check_planar};
+
+/// The log-mel plan for one [`FeatureConfig`]. For each channel it computes
+/// `S = librosa.feature.melspectrogram(y, sr, n_fft, hop_length, win_length, window, center,
+/// pad_mode, power, n_mels, fmin, fmax, htk, norm)`, then over the stacked `[C, n_mels, frames]`
+/// array `dB = librosa.power_to_db(S, ref=S.max(), amin, top_db)` (floored at -top_db dB below the
+/// event's maximum over all channels), and outputs `(dB + top_db) / top_db` in [0, 1].
+///
+/// Plan once, then [`process_into`](Self::process_into) with a [`LogMelScratch`] per thread: it
+/// does not allocate. The plan is `Send + Sync`.
+#[derive(Debug, Clone)]
+pub struct LogMel {
+    config: FeatureConfig,
+    stft: Stft,
+    mel: MelFilterbank,
+}
+
+/// Per-thread buffers for [`LogMel::process_into`]; make them with [`LogMel::make_scratch`].
+#[derive(Debug, Clone)]
+pub struct LogMelScratch {
+    padded: Vec<f32>,
+    stft: StftScratch,
+}
+
+impl LogMel {
+    /// Validates `config` and plans the STFT and the mel filterbank. An odd `n_fft` with `center`
+    /// is refused: librosa then yields `frames - 1` frames for the event window.
+    pub fn new(config: &FeatureConfig) -> Result<Self> {
+        config.validate()?;
+        if config.center && config.n_fft % 2 == 1 {
+            return Err(DspError::InvalidArgument(format!(
+                "log-mel with center = true needs an even n_fft (librosa gives {} frames, not {}, for odd n_fft), \
+                 got n_fft {}",
+                config.frames - 1,
+                config.frames,
+                config.n_fft
+            )));
+        }
+        if config.amin < f64::from(f32::MIN_POSITIVE) {
+            return Err(DspError::InvalidArgument(format!(
+                "amin {} is below the smallest normal f32 {:e}; expected amin >= {:e}",
+                config.amin,
+                f32::MIN_POSITIVE,
+                f32::MIN_POSITIVE
+            )));
+        }
+        let stft = Stft::new(config)?;
+        let mel = MelFilterbank::new(config)?;
+        debug_assert_eq!(stft.frames(config.window_samples()), config.frames);
+        Ok(Self { config: config.clone(), stft, mel })
+    }
+
+    /// The configuration this plan computes.
+    pub fn config(&self) -> &FeatureConfig {
+        &self.config
+    }
+
+    /// The STFT plan.
+    pub fn stft(&self) -> &Stft {
+        &self.stft
+    }
+
+    /// The mel filterbank.
+    pub fn mel(&self) -> &MelFilterbank {
+        &self.mel
+    }
+
+    /// Values in one output: channels * n_mels * frames.
+    pub fn output_len(&self) -> usize {
+        self.config.feature_len()
+    }
+
+    /// Buffers for one thread.
+    pub fn make_scratch(&self) -> LogMelScratch {
+        LogMelScratch {
+            padded: vec![0.0; self.stft.padded_len(self.config.window_samples())],
+            stft: self.stft.make_scratch(),
+        }
+    }
+
+    /// Checks one event: `config.channels` finite channels of `config.window_samples()` samples.
+    fn check_event<T: Sample>(&self, audio: &[&[T]]) -> Result<()> {
+        let len = check_planar(audio, Some(self.config.channels))?;
+        let expected = self.config.window_samples();
+        if len != expected {
+            return Err(DspError::Length { what: "log-mel event window", expected, actual: len });
+        }
+        Ok(())
+    }
+
+    /// Computes the features of one event. `audio` holds exactly `config.channels` planar
+    /// channels of exactly `config.window_samples()` samples (i16 or f32); `out` receives
+    /// `[channels][n_mels][frames]` row-major values in [0, 1]. Does not allocate.
+    ///
+    /// Errors: `ChannelCount`, `ChannelLength`, `NonFinite` (from [`check_planar`]), `Length`
+    /// for a window of the wrong length, `OutputSize` when `out.len() != output_len()`, and
+    /// `InvalidArgument` for a scratch made by another plan.
+    pub fn process_into<T: Sample>(&self, audio: &[&[T]], out: &mut [f32], scratch: &mut LogMelScratch) -> Result<()> {
+        self.check_event(audio)?;
+        if out.len() != self.output_len() {
+            return Err(DspError::OutputSize { expected: self.output_len(), actual: out.len() });
+        }
+        let padded_len = self.stft.padded_len(self.config.window_samples());
+        if scratch.padded.len() != padded_len {
+            return Err(DspError::InvalidArgument(format!(
+                "log-mel scratch holds a padded window of {} samples, expected {padded_len}: use make_scratch of \
+                 this plan",
+                scratch.padded.len()
+            )));
+        }
+        let frames = self.config.frames;
+        let plane = self.mel.n_mels() * frames;
+        let mut max = 0.0f32;
+        for (channel, dst) in audio.iter().zip(out.chunks_exact_mut(plane)) {
+            self.stft.pad_into(channel, &mut scratch.padded)?;
+            for t0 in (0..frames).step_by(BLOCK) {
+                let n = BLOCK.min(frames - t0);
+                self.stft.power_block(&scratch.padded, t0, n, &mut scratch.stft)?;
+                let block_max = self.mel.apply_block(scratch.stft.block(), n, &mut dst[t0..], frames);
+                max = max.max(block_max);
+            }
+        }
+        self.to_unit_db(out, max);
+        Ok(())
+    }
+
+    /// Maps mel powers to `(max(10 log10(max(S, amin)) - 10 log10(max(amin, ref)), -top_db) + top_db) / top_db`
+    /// in place, with `ref` = `max`, the largest value of the event.
+    ///
+    /// With a = 10 / (top_db ln 10): out = a ln(max(S, amin)) - a ln(max(amin, ref)) + 1, clamped at 0.
+    /// Every S below `floor` = max(amin, ref 10^(-top_db / 10)) maps to the same value as `floor`,
+    /// so S is clamped to `floor` first and the log only ever sees positive normal numbers.
+    fn to_unit_db(&self, out: &mut [f32], max: f32) {
+        let amin = self.config.amin;
+        let top_db = self.config.top_db;
+        let reference = amin.max(f64::from(max));
+        let a = 10.0 / (top_db * std::f64::consts::LN_10);
+        let b = a * reference.ln() - 1.0;
+        let floor = amin.max(reference * 10f64.powf(-top_db / 10.0)).max(f64::from(f32::MIN_POSITIVE));
+        let floor32 = floor as f32;
+        // The floor's own value, computed in f64: 0 unless amin lifts the floor, and exactly 1
+        // for silence (then floor = amin = ref).
+        let at_floor = (a * floor.ln() - b).clamp(0.0, 1.0) as f32;
+        let (a32, b32) = (a as f32, b as f32);
+        for v in out.iter_mut() {
+            let s = *v;
+            let y = (a32 * ln_positive(s.max(floor32)) - b32).clamp(0.0, 1.0);
+            *v = if s > floor32 { y } else { at_floor };
+        }
+    }
+
+    /// [`process_into`](Self::process_into) into a new vector.
+    pub fn process<T: Sample>(&self, audio: &[&[T]]) -> Result<Vec<f32>> {
+        let mut out = vec![0.0; self.output_len()];
+        self.process_into(audio, &mut out, &mut self.make_scratch())?;
+        Ok(out)
+    }
+
+    /// Computes many events in parallel (rayon, one scratch per worker task). `out` holds
+    /// `events.len() * output_len()` values, event i at `i * output_len()`. On bad input the
+    /// error of the first (lowest-index) bad event is returned.
+    pub fn process_batch_into<T: Sample>(&self, events: &[&[&[T]]], out: &mut [f32]) -> Result<()> {
+        let len = self.output_len();
+        if out.len() != events.len() * len {
+            return Err(DspError::OutputSize { expected: events.len() * len, actual: out.len() });
+        }
+        let result = out
+            .par_chunks_mut(len)
+            .zip(events.par_iter())
+            .try_for_each_init(|| self.make_scratch(), |scratch, (dst, event)| self.process_into(event, dst, scratch));
+        if let Err(err) = result {
+            // Report deterministically: the first event that fails its checks.
+            for event in events {
+                self.check_event(event)?;
+            }
+            return Err(err);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plan_is_send_and_sync() {
+        fn assert_send_sync<T: Send + Sync>() {}
+        assert_send_sync::<LogMel>();
+        assert_send_sync::<LogMelScratch>();
+    }
+
+    #[test]
+    fn refuses_odd_centred_fft_and_tiny_amin() {
+        let c = FeatureConfig { n_fft: 2047, win_length: 2047, ..Default::default() };
+        assert!(matches!(LogMel::new(&c), Err(DspError::InvalidArgument(m)) if m.contains("even n_fft")));
+        let c = FeatureConfig { amin: 1e-40, ..Default::default() };
+        assert!(matches!(LogMel::new(&c), Err(DspError::InvalidArgument(m)) if m.contains("amin")));
+        let c = FeatureConfig { n_fft: 2047, win_length: 2047, center: false, ..Default::default() };
+        assert!(LogMel::new(&c).is_ok());
+    }
+}

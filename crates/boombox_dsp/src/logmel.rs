@@ -3,7 +3,7 @@
 use rayon::prelude::*;
 
 use crate::config::FeatureConfig;
-use crate::fastmath::ln_positive;
+use crate::fastmath::ScaledLn;
 use crate::mel::{BLOCK, MelFilterbank};
 use crate::stft::{Stft, StftScratch};
 use crate::{DspError, Result, Sample, check_planar};
@@ -87,11 +87,17 @@ impl LogMel {
     }
 
     /// Checks one event: `config.channels` finite channels of `config.window_samples()` samples.
+    /// A vectorised scan accepts good input; anything else goes to [`check_planar`], so the error
+    /// is always the one it reports.
     fn check_event<T: Sample>(&self, audio: &[&[T]]) -> Result<()> {
-        let len = check_planar(audio, Some(self.config.channels))?;
         let expected = self.config.window_samples();
-        if len != expected {
-            return Err(DspError::Length { what: "log-mel event window", expected, actual: len });
+        let good = audio.len() == self.config.channels
+            && audio.iter().all(|channel| channel.len() == expected && all_finite(channel));
+        if !good {
+            let len = check_planar(audio, Some(self.config.channels))?;
+            if len != expected {
+                return Err(DspError::Length { what: "log-mel event window", expected, actual: len });
+            }
         }
         Ok(())
     }
@@ -124,9 +130,14 @@ impl LogMel {
             for t0 in (0..frames).step_by(BLOCK) {
                 let n = BLOCK.min(frames - t0);
                 self.stft.power_block(&scratch.padded, t0, n, &mut scratch.stft)?;
-                let block_max = self.mel.apply_block(scratch.stft.block(), n, &mut dst[t0..], frames);
-                max = max.max(block_max);
+                max = max.max(self.mel.apply_block(scratch.stft.block(), n, &mut dst[t0..], frames));
             }
+        }
+        if !max.is_finite() {
+            return Err(DspError::InvalidArgument(format!(
+                "the event's mel power overflows f32 (largest band {max}): expected samples of at most about 1e15 in \
+                 magnitude (full scale is 1)"
+            )));
         }
         self.to_unit_db(out, max);
         Ok(())
@@ -135,25 +146,27 @@ impl LogMel {
     /// Maps mel powers to `(max(10 log10(max(S, amin)) - 10 log10(max(amin, ref)), -top_db) + top_db) / top_db`
     /// in place, with `ref` = `max`, the largest value of the event.
     ///
-    /// With a = 10 / (top_db ln 10): out = a ln(max(S, amin)) - a ln(max(amin, ref)) + 1, clamped at 0.
-    /// Every S below `floor` = max(amin, ref 10^(-top_db / 10)) maps to the same value as `floor`,
-    /// so S is clamped to `floor` first and the log only ever sees positive normal numbers.
+    /// With a = 10 / (top_db ln 10): out = a ln(max(S, amin)) - a ln(max(amin, ref)) + 1, clamped
+    /// to [0, 1] (it cannot exceed 1 as S <= ref). Every S below `floor` = max(amin,
+    /// ref 10^(-top_db / 10)) gives the same value as `floor`, so S is clamped to `floor` first
+    /// and the log only ever sees positive normal numbers.
     fn to_unit_db(&self, out: &mut [f32], max: f32) {
         let amin = self.config.amin;
         let top_db = self.config.top_db;
-        let reference = amin.max(f64::from(max));
+        if f64::from(max) <= amin {
+            // Every S <= ref <= amin: both logs are log10(amin), exactly 1 (silence).
+            out.fill(1.0);
+            return;
+        }
+        let reference = f64::from(max);
         let a = 10.0 / (top_db * std::f64::consts::LN_10);
-        let b = a * reference.ln() - 1.0;
-        let floor = amin.max(reference * 10f64.powf(-top_db / 10.0)).max(f64::from(f32::MIN_POSITIVE));
-        let floor32 = floor as f32;
-        // The floor's own value, computed in f64: 0 unless amin lifts the floor, and exactly 1
-        // for silence (then floor = amin = ref).
-        let at_floor = (a * floor.ln() - b).clamp(0.0, 1.0) as f32;
-        let (a32, b32) = (a as f32, b as f32);
+        let b = (a * reference.ln() - 1.0) as f32;
+        let floor = amin.max(reference * 10f64.powf(-top_db / 10.0)).max(f64::from(f32::MIN_POSITIVE)) as f32;
+        let ln = ScaledLn::new(a);
         for v in out.iter_mut() {
-            let s = *v;
-            let y = (a32 * ln_positive(s.max(floor32)) - b32).clamp(0.0, 1.0);
-            *v = if s > floor32 { y } else { at_floor };
+            let s = if *v > floor { *v } else { floor };
+            let y = ln.eval(s) - b;
+            *v = if y > 0.0 { if y < 1.0 { y } else { 1.0 } } else { 0.0 };
         }
     }
 
@@ -187,6 +200,20 @@ impl LogMel {
     }
 }
 
+/// Whether every sample is finite, without an early exit so that it vectorises.
+fn all_finite<T: Sample>(samples: &[T]) -> bool {
+    let (chunks, rest) = samples.as_chunks::<16>();
+    let mut finite = true;
+    for chunk in chunks {
+        let mut all = true;
+        for &s in chunk {
+            all &= s.is_finite();
+        }
+        finite &= all;
+    }
+    finite && rest.iter().all(|s| s.is_finite())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -196,6 +223,33 @@ mod tests {
         fn assert_send_sync<T: Send + Sync>() {}
         assert_send_sync::<LogMel>();
         assert_send_sync::<LogMelScratch>();
+    }
+
+    #[test]
+    fn overflowing_audio_is_an_error_not_garbage() {
+        let c = FeatureConfig { channels: 1, frames: 4, ..Default::default() };
+        let plan = LogMel::new(&c).unwrap();
+        let loud = vec![1e30f32; c.window_samples()];
+        let err = plan.process(&[&loud[..]]).unwrap_err();
+        assert!(matches!(&err, DspError::InvalidArgument(m) if m.contains("overflows f32")), "{err}");
+        let fine = vec![1e6f32; c.window_samples()];
+        assert!(plan.process(&[&fine[..]]).unwrap().iter().all(|v| (0.0..=1.0).contains(v)));
+    }
+
+    #[test]
+    fn finite_scan_finds_every_bad_position() {
+        for n in [0usize, 1, 15, 16, 17, 40] {
+            let mut x = vec![0.5f32; n];
+            assert!(all_finite(&x));
+            for i in 0..n {
+                x[i] = f32::INFINITY;
+                assert!(!all_finite(&x), "{n} {i}");
+                x[i] = f32::NAN;
+                assert!(!all_finite(&x), "{n} {i}");
+                x[i] = 0.5;
+            }
+        }
+        assert!(all_finite(&[i16::MIN, 0, i16::MAX]));
     }
 
     #[test]

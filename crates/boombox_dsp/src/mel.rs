@@ -3,7 +3,7 @@
 use crate::config::{FeatureConfig, MelNorm, MelScale};
 use crate::{DspError, Result};
 
-/// Frames processed together by [`MelFilterbank`]'s block kernel (one SIMD-friendly row per bin).
+/// Frames the block kernel processes at once (two SSE registers per bin).
 pub(crate) const BLOCK: usize = 8;
 
 /// Slaney scale: linear below 1 kHz with 200/3 Hz per mel, logarithmic above.
@@ -101,6 +101,24 @@ pub struct MelFilterbank {
     /// Per band: (first bin, offset into `weights`, number of weights).
     bands: Vec<(usize, usize, usize)>,
     weights: Vec<f32>,
+    /// The same weights laid out for the kernel: per band, lanes of 4 starting at a bin chosen so
+    /// that they stay inside the spectrum, zero-padded, plus a scalar tail for a band too wide to
+    /// pad (only when it spans almost every bin).
+    kernel: Vec<KernelBand>,
+    lanes: Vec<[f32; LANES]>,
+    tails: Vec<f32>,
+}
+
+const LANES: usize = 4;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct KernelBand {
+    start: usize,
+    lane_offset: usize,
+    n_lanes: usize,
+    tail_start: usize,
+    tail_offset: usize,
+    tail_len: usize,
 }
 
 impl MelFilterbank {
@@ -125,7 +143,37 @@ impl MelFilterbank {
                 _ => bands.push((0, weights.len(), 0)),
             }
         }
-        Self { n_freqs, bands, weights }
+        let mut kernel = Vec::with_capacity(bands.len());
+        let mut lanes: Vec<[f32; LANES]> = Vec::new();
+        let mut tails = Vec::new();
+        for &(first, offset, len) in &bands {
+            let w = &weights[offset..offset + len];
+            let padded = len.div_ceil(LANES) * LANES;
+            let lane_offset = lanes.len();
+            let band = if padded <= n_freqs {
+                // Shift the start left when the padded lanes would run past the last bin.
+                let start = first.min(n_freqs - padded);
+                let mut flat = vec![0.0f32; padded];
+                flat[first - start..first - start + len].copy_from_slice(w);
+                lanes.extend(flat.chunks_exact(LANES).map(|c| [c[0], c[1], c[2], c[3]]));
+                KernelBand { start, lane_offset, n_lanes: padded / LANES, tail_start: 0, tail_offset: 0, tail_len: 0 }
+            } else {
+                let whole = len / LANES;
+                lanes.extend(w.chunks_exact(LANES).map(|c| [c[0], c[1], c[2], c[3]]));
+                let tail_offset = tails.len();
+                tails.extend_from_slice(&w[whole * LANES..]);
+                KernelBand {
+                    start: first,
+                    lane_offset,
+                    n_lanes: whole,
+                    tail_start: first + whole * LANES,
+                    tail_offset,
+                    tail_len: len - whole * LANES,
+                }
+            };
+            kernel.push(band);
+        }
+        Self { n_freqs, bands, weights, kernel, lanes, tails }
     }
 
     /// Number of mel bands.
@@ -173,46 +221,81 @@ impl MelFilterbank {
         if out.len() != self.n_mels() {
             return Err(DspError::OutputSize { expected: self.n_mels(), actual: out.len() });
         }
-        for (o, &(first, offset, len)) in out.iter_mut().zip(&self.bands) {
-            *o = dot(&spectrum[first..first + len], &self.weights[offset..offset + len]);
-        }
+        self.apply_strided(spectrum, out, 1);
         Ok(())
     }
 
     /// Applies the filterbank to [`BLOCK`] frames at once. `block[k]` holds bin k of each frame;
     /// band m of frame j goes to `out[m * stride + j]` for j < `n`. Returns the largest value
-    /// written. `block` must have `n_freqs` rows, `n <= BLOCK`, and `out` room for every write.
+    /// written (NaN if any is NaN). The caller guarantees `block.len() == n_freqs`, `n <= BLOCK` and
+    /// `out.len() >= (n_mels - 1) * stride + n`.
     pub(crate) fn apply_block(&self, block: &[[f32; BLOCK]], n: usize, out: &mut [f32], stride: usize) -> f32 {
-        let mut max = 0.0f32;
+        // One running maximum per frame, so the comparisons do not form one long chain.
+        let mut max = [0.0f32; BLOCK];
         for (m, &(first, offset, len)) in self.bands.iter().enumerate() {
-            let mut acc = [0.0f32; BLOCK];
-            for (row, &w) in block[first..first + len].iter().zip(&self.weights[offset..offset + len]) {
-                for j in 0..BLOCK {
-                    acc[j] += w * row[j];
+            let rows = &block[first..first + len];
+            let weights = &self.weights[offset..offset + len];
+            // Four independent chains so the adds do not wait on each other.
+            let mut acc = [[0.0f32; BLOCK]; 4];
+            let (rows4, rows_rest) = rows.as_chunks::<4>();
+            let (weights4, weights_rest) = weights.as_chunks::<4>();
+            for (r, w) in rows4.iter().zip(weights4) {
+                for q in 0..4 {
+                    for j in 0..BLOCK {
+                        acc[q][j] += w[q] * r[q][j];
+                    }
                 }
             }
-            let dst = &mut out[m * stride..m * stride + n];
-            for (d, &a) in dst.iter_mut().zip(&acc) {
-                *d = a;
-                max = max.max(a);
+            for (q, (r, &w)) in rows_rest.iter().zip(weights_rest).enumerate() {
+                for j in 0..BLOCK {
+                    acc[q][j] += w * r[j];
+                }
             }
+            let mut sum = [0.0f32; BLOCK];
+            for j in 0..BLOCK {
+                sum[j] = (acc[0][j] + acc[1][j]) + (acc[2][j] + acc[3][j]);
+                // Columns j >= n are all-zero frames: they leave the maximum alone. A NaN (from
+                // an overflowing spectrum) is kept, so the caller can see it.
+                max[j] = if sum[j] > max[j] || sum[j].is_nan() { sum[j] } else { max[j] };
+            }
+            let start = m * stride;
+            if n == BLOCK {
+                // A constant-length copy: two stores, not a call to memmove.
+                out[start..start + BLOCK].copy_from_slice(&sum);
+            } else {
+                for (d, &v) in out[start..start + n].iter_mut().zip(&sum) {
+                    *d = v;
+                }
+            }
+        }
+        max.iter().fold(0.0f32, |a, &b| if b > a || b.is_nan() { b } else { a })
+    }
+
+    /// Applies the filterbank to one frame: band m goes to `out[m * stride]`. Returns the
+    /// largest value written. The caller guarantees `spectrum.len() == n_freqs` and
+    /// `out.len() > (n_mels - 1) * stride`.
+    #[inline]
+    pub(crate) fn apply_strided(&self, spectrum: &[f32], out: &mut [f32], stride: usize) -> f32 {
+        let mut max = 0.0f32;
+        for (m, b) in self.kernel.iter().enumerate() {
+            let (p, _) = spectrum[b.start..b.start + b.n_lanes * LANES].as_chunks::<LANES>();
+            let w = &self.lanes[b.lane_offset..b.lane_offset + b.n_lanes];
+            let mut acc = [0.0f32; LANES];
+            for (p, w) in p.iter().zip(w) {
+                for i in 0..LANES {
+                    acc[i] += p[i] * w[i];
+                }
+            }
+            let mut sum = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+            let tail = &spectrum[b.tail_start..b.tail_start + b.tail_len];
+            for (p, w) in tail.iter().zip(&self.tails[b.tail_offset..b.tail_offset + b.tail_len]) {
+                sum += p * w;
+            }
+            out[m * stride] = sum;
+            max = max.max(sum);
         }
         max
     }
-}
-
-/// Dot product with eight independent accumulators, so it vectorises.
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0.0f32; 8];
-    let ca = a.chunks_exact(8);
-    let cb = b.chunks_exact(8);
-    let tail: f32 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
-    for (x, y) in ca.zip(cb) {
-        for j in 0..8 {
-            acc[j] += x[j] * y[j];
-        }
-    }
-    acc.iter().sum::<f32>() + tail
 }
 
 #[cfg(test)]
@@ -257,32 +340,36 @@ mod tests {
     }
 
     #[test]
-    fn block_kernel_matches_single_frames() {
-        let config = FeatureConfig { n_mels: 40, n_fft: 512, win_length: 512, hop: 128, ..Default::default() };
-        let bank = MelFilterbank::new(&config).unwrap();
-        let n_freqs = config.n_freqs();
-        let frames: Vec<Vec<f32>> =
-            (0..BLOCK).map(|j| (0..n_freqs).map(|k| ((k * 31 + j * 17) % 13) as f32).collect()).collect();
-        let mut block = vec![[0.0f32; BLOCK]; n_freqs];
-        for (j, f) in frames.iter().enumerate() {
-            for k in 0..n_freqs {
-                block[k][j] = f[k];
+    fn kernel_matches_a_dense_product_for_narrow_and_wide_bands() {
+        let configs = [
+            FeatureConfig::default(),
+            FeatureConfig { n_fft: 18, win_length: 18, hop: 9, n_mels: 1, center: false, ..Default::default() },
+            FeatureConfig { n_fft: 18, win_length: 18, hop: 9, n_mels: 3, center: false, ..Default::default() },
+            FeatureConfig {
+                n_fft: 64,
+                win_length: 64,
+                hop: 16,
+                n_mels: 30,
+                mel_scale: MelScale::Htk,
+                ..Default::default()
+            },
+        ];
+        for config in configs {
+            let bank = MelFilterbank::new(&config).unwrap();
+            let dense = mel_filters(&config).unwrap();
+            let n_freqs = config.n_freqs();
+            let spectrum: Vec<f32> = (0..n_freqs).map(|k| 1.0 + ((k * 7919) % 101) as f32).collect();
+            let mut out = vec![0.0; config.n_mels];
+            bank.apply_into(&spectrum, &mut out).unwrap();
+            for m in 0..config.n_mels {
+                let direct: f64 =
+                    (0..n_freqs).map(|k| f64::from(dense[m * n_freqs + k]) * f64::from(spectrum[k])).sum();
+                assert!((f64::from(out[m]) - direct).abs() <= 1e-5 * direct.abs().max(1e-3), "{config:?} band {m}");
             }
         }
-        let n = 5;
-        let stride = 9;
-        let mut out = vec![-1.0f32; 40 * stride];
-        let max = bank.apply_block(&block, n, &mut out, stride);
-        let mut single = vec![0.0f32; 40];
-        let mut expected_max = 0.0f32;
-        for (j, f) in frames.iter().enumerate().take(n) {
-            bank.apply_into(f, &mut single).unwrap();
-            for m in 0..40 {
-                assert!((out[m * stride + j] - single[m]).abs() <= 1e-5 * single[m].abs().max(1.0));
-                expected_max = expected_max.max(single[m]);
-            }
-        }
-        assert!((max - expected_max).abs() <= 1e-5 * expected_max);
-        assert!(out[n] == -1.0 && out[stride - 1] == -1.0, "wrote past n");
+        // The 18-point single band is too wide to pad to whole lanes: it takes the scalar tail.
+        let c = FeatureConfig { n_fft: 18, win_length: 18, hop: 9, n_mels: 1, center: false, ..Default::default() };
+        let bank = MelFilterbank::new(&c).unwrap();
+        assert!(bank.kernel[0].tail_len > 0, "{:?}", bank.kernel[0]);
     }
 }

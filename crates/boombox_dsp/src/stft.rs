@@ -46,14 +46,33 @@ impl std::fmt::Debug for Stft {
     }
 }
 
-/// Buffers one thread needs to run an [`Stft`]: the FFT input frame, its spectrum, the FFT's
-/// own scratch and a block of spectra.
+/// Frames whose spectra are held at once while their powers are transposed into a block.
+const QUAD: usize = 4;
+
+/// Buffers one thread needs to run an [`Stft`]: the FFT input frame, the spectra of four frames,
+/// the FFT's own scratch and a bin-major block of |X|^power for [`BLOCK`] frames.
 #[derive(Debug, Clone)]
 pub struct StftScratch {
     frame: Vec<f32>,
-    spectrum: Vec<Complex<f32>>,
+    spectra: Vec<Complex<f32>>,
     fft: Vec<Complex<f32>>,
     block: Vec<[f32; BLOCK]>,
+}
+
+/// Writes f(|X|^2) of four spectra (`spectra` holds them back to back) into columns
+/// `j .. j + 4` of `block`, one row per bin.
+#[inline(always)]
+fn quad_power(block: &mut [[f32; BLOCK]], spectra: &[Complex<f32>], j: usize, f: impl Fn(f32) -> f32) {
+    let n = block.len();
+    let (s0, rest) = spectra.split_at(n);
+    let (s1, rest) = rest.split_at(n);
+    let (s2, s3) = rest.split_at(n);
+    for ((((row, a), b), c), d) in block.iter_mut().zip(s0).zip(s1).zip(s2).zip(&s3[..n]) {
+        row[j] = f(a.re * a.re + a.im * a.im);
+        row[j + 1] = f(b.re * b.re + b.im * b.im);
+        row[j + 2] = f(c.re * c.re + c.im * c.im);
+        row[j + 3] = f(d.re * d.re + d.im * d.im);
+    }
 }
 
 /// The periodic window of `len` samples (`scipy.signal.get_window(.., fftbins=True)`), in f64.
@@ -69,7 +88,7 @@ fn periodic_window(window: Window, len: usize) -> Vec<f64> {
 }
 
 impl StftScratch {
-    /// The last block of spectra computed by `power_block`, bin-major.
+    /// The block computed by the last `Stft::power_block`: `block[k][j]` is bin k of frame j.
     pub(crate) fn block(&self) -> &[[f32; BLOCK]] {
         &self.block
     }
@@ -138,7 +157,7 @@ impl Stft {
     pub fn make_scratch(&self) -> StftScratch {
         StftScratch {
             frame: vec![0.0; self.n_fft],
-            spectrum: vec![Complex::new(0.0, 0.0); self.n_freqs()],
+            spectra: vec![Complex::new(0.0, 0.0); QUAD * self.n_freqs()],
             fft: vec![Complex::new(0.0, 0.0); self.fft.get_scratch_len()],
             block: vec![[0.0; BLOCK]; self.n_freqs()],
         }
@@ -146,7 +165,7 @@ impl Stft {
 
     fn check_scratch(&self, scratch: &StftScratch) -> Result<()> {
         if scratch.frame.len() != self.n_fft
-            || scratch.spectrum.len() != self.n_freqs()
+            || scratch.spectra.len() != QUAD * self.n_freqs()
             || scratch.fft.len() != self.fft.get_scratch_len()
             || scratch.block.len() != self.n_freqs()
         {
@@ -208,8 +227,10 @@ impl Stft {
         input: &mut [f32],
         fft_scratch: &mut [Complex<f32>],
     ) -> Result<()> {
-        for ((i, &x), &w) in input.iter_mut().zip(frame).zip(&self.window) {
-            *i = x * w;
+        let n = self.n_fft;
+        let (input, frame, window) = (&mut input[..n], &frame[..n], &self.window[..n]);
+        for i in 0..n {
+            input[i] = frame[i] * window[i];
         }
         self.fft
             .process_with_scratch(input, out, fft_scratch)
@@ -239,36 +260,25 @@ impl Stft {
         Ok(())
     }
 
-    /// |X|^power of frames `t0 .. t0 + n` (n <= BLOCK) of `padded` into `scratch.block`, bin-major:
-    /// `block[k][j]` is bin k of frame t0 + j; columns j >= n are zero. The caller has checked the
-    /// scratch and that the frames lie inside `padded`.
+    /// |X|^power of frames `t0 .. t0 + n` (n <= BLOCK) of `padded` into `scratch.block`,
+    /// bin-major: `block[k][j]` is bin k of frame t0 + j; columns j >= n are zero. The caller
+    /// has checked the scratch and that the frames lie inside `padded`.
     pub(crate) fn power_block(&self, padded: &[f32], t0: usize, n: usize, scratch: &mut StftScratch) -> Result<()> {
-        let StftScratch { frame, spectrum, fft, block } = scratch;
-        for j in 0..BLOCK {
-            if j >= n {
-                for row in block.iter_mut() {
-                    row[j] = 0.0;
+        let n_freqs = self.n_freqs();
+        let StftScratch { frame, spectra, fft, block } = scratch;
+        for j in (0..BLOCK).step_by(QUAD) {
+            for (i, spectrum) in spectra.chunks_exact_mut(n_freqs).enumerate() {
+                if j + i < n {
+                    let start = (t0 + j + i) * self.hop;
+                    self.transform(&padded[start..start + self.n_fft], spectrum, frame, fft)?;
+                } else {
+                    spectrum.fill(Complex::new(0.0, 0.0));
                 }
-                continue;
             }
-            let start = (t0 + j) * self.hop;
-            self.transform(&padded[start..start + self.n_fft], spectrum, frame, fft)?;
             match self.exponent {
-                Exponent::Power => {
-                    for (row, c) in block.iter_mut().zip(spectrum.iter()) {
-                        row[j] = c.re * c.re + c.im * c.im;
-                    }
-                }
-                Exponent::Magnitude => {
-                    for (row, c) in block.iter_mut().zip(spectrum.iter()) {
-                        row[j] = (c.re * c.re + c.im * c.im).sqrt();
-                    }
-                }
-                Exponent::Other(half) => {
-                    for (row, c) in block.iter_mut().zip(spectrum.iter()) {
-                        row[j] = (c.re * c.re + c.im * c.im).powf(half);
-                    }
-                }
+                Exponent::Power => quad_power(block, spectra, j, |p| p),
+                Exponent::Magnitude => quad_power(block, spectra, j, f32::sqrt),
+                Exponent::Other(half) => quad_power(block, spectra, j, |p| p.powf(half)),
             }
         }
         Ok(())

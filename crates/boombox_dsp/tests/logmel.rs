@@ -379,6 +379,37 @@ proptest! {
     }
 }
 
+#[test]
+fn edge_configs_match_the_direct_reference() {
+    // Reflect padding with hop > win_length and a 3-sample window; an odd n_fft without centring.
+    let a = FeatureConfig {
+        sample_rate: 1000,
+        channels: 1,
+        n_fft: 16,
+        win_length: 3,
+        hop: 9,
+        center: true,
+        pad_mode: PadMode::Reflect,
+        power: 1.0,
+        n_mels: 1,
+        fmax: Some(300.0),
+        mel_norm: MelNorm::None,
+        top_db: 20.0,
+        frames: 2,
+        pre_roll_ms: 0.0,
+        ..Default::default()
+    };
+    let b = FeatureConfig { n_fft: 33, win_length: 20, hop: 7, center: false, n_mels: 6, frames: 5, ..a.clone() };
+    for c in [a, b] {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let x: Vec<f32> = (0..c.window_samples()).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+        let out = LogMel::new(&c).unwrap().process(&[&x[..]]).unwrap();
+        let expected = direct_reference(&c, &[x.iter().map(|&v| f64::from(v)).collect()]);
+        let diff = out.iter().zip(&expected).map(|(&o, &e)| (f64::from(o) - e).abs()).fold(0.0, f64::max);
+        assert!(diff <= 1e-4, "max abs diff {diff:e} for {c:?}");
+    }
+}
+
 // ---- API contract ------------------------------------------------------------------------------
 
 fn noise_event(c: &FeatureConfig, seed: u64) -> Vec<Vec<i16>> {

@@ -7,7 +7,12 @@ use pyo3::prelude::*;
 
 create_exception!(boombox_rs, BoomboxError, PyValueError, "Base class of every error raised by boombox_rs.");
 create_exception!(boombox_rs, ConfigError, BoomboxError, "A configuration value is impossible or cannot be parsed.");
-create_exception!(boombox_rs, AudioError, BoomboxError, "Audio of the wrong shape, length, dtype or with non-finite samples.");
+create_exception!(
+    boombox_rs,
+    AudioError,
+    BoomboxError,
+    "Audio of the wrong shape, length, dtype or with non-finite samples."
+);
 
 /// Maps a DSP error to the matching Python exception, keeping the Rust message.
 pub fn dsp_err(e: DspError) -> PyErr {

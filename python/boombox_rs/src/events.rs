@@ -17,8 +17,8 @@ pub struct PyDetectorConfig {
 }
 
 fn parse_detector(json: &str) -> PyResult<DetectorConfig> {
-    let config: DetectorConfig = serde_json::from_str(json)
-        .map_err(|e| ConfigError::new_err(format!("cannot parse detector config: {e}")))?;
+    let config: DetectorConfig =
+        serde_json::from_str(json).map_err(|e| ConfigError::new_err(format!("cannot parse detector config: {e}")))?;
     config.validate().map_err(dsp_err)?;
     Ok(config)
 }

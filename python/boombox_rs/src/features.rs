@@ -95,7 +95,10 @@ pub fn log_mel_batch<'py>(
 /// The mel filterbank as float32 `[n_mels, n_fft // 2 + 1]`, as `librosa.filters.mel` gives it.
 #[pyfunction]
 #[pyo3(signature = (config=None))]
-pub fn mel_filters<'py>(py: Python<'py>, config: Option<PyRef<'py, PyFeatureConfig>>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+pub fn mel_filters<'py>(
+    py: Python<'py>,
+    config: Option<PyRef<'py, PyFeatureConfig>>,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let config = or_default(config.as_deref());
     let weights = rust_mel_filters(&config).map_err(dsp_err)?;
     let arr = Array2::from_shape_vec((config.n_mels, config.n_freqs()), weights)

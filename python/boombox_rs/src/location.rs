@@ -1,7 +1,9 @@
 //! GCC-PHAT delays, TDoA location and the wave-speed fit for Python.
 
 use boombox_core::BoxGeometry;
-use boombox_dsp::{GccConfig, PairDelay, Sample, TdoaLocator, fit_wave_speed as rust_fit_wave_speed, gcc_phat as rust_gcc};
+use boombox_dsp::{
+    GccConfig, PairDelay, Sample, TdoaLocator, fit_wave_speed as rust_fit_wave_speed, gcc_phat as rust_gcc,
+};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -38,9 +40,13 @@ pub fn gcc_phat<'py>(
         Audio2::I16(a) => delays_of(py, a.as_array(), sample_rate, &config)?,
         Audio2::F32(a) => delays_of(py, a.as_array(), sample_rate, &config)?,
     };
-    let pairs = ndarray::Array2::from_shape_fn((delays.len(), 2), |(k, c)| {
-        if c == 0 { delays[k].i as i64 } else { delays[k].j as i64 }
-    });
+    let pairs =
+        ndarray::Array2::from_shape_fn(
+            (delays.len(), 2),
+            |(k, c)| {
+                if c == 0 { delays[k].i as i64 } else { delays[k].j as i64 }
+            },
+        );
     let out = PyDict::new(py);
     out.set_item("pairs", pairs.into_pyarray(py))?;
     out.set_item("delay", delays.iter().map(|d| d.delay).collect::<Vec<_>>().into_pyarray(py))?;

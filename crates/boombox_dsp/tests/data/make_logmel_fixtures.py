@@ -20,25 +20,12 @@ File format (little endian), one case per `.bin` file:
 
 import json
 import struct
-import sys
-import types
 from pathlib import Path
 
+import librosa
 import numpy as np
-
-# The venv's torchaudio wheel does not match its torch build (libtorchaudio.so fails to load:
-# undefined symbol torch_exception_get_what_without_backtrace). Only its pure-Python parts are
-# needed here (melscale_fbanks, MelSpectrogram on torch.stft), so skip the native extension.
-_stub = types.ModuleType("torchaudio._extension")
-_stub._IS_TORCHAUDIO_EXT_AVAILABLE = False
-_stub._IS_ALIGN_AVAILABLE = False
-_stub.fail_if_no_align = lambda f: f
-_stub._check_cuda_version = lambda: None
-sys.modules.setdefault("torchaudio._extension", _stub)
-
-import librosa  # noqa: E402
-import torch  # noqa: E402
-import torchaudio  # noqa: E402
+import torch
+import torchaudio
 
 OUT = Path(__file__).resolve().parent
 

@@ -1,0 +1,286 @@
+//! §2 of the simulator design: the force pulse of one impact.
+//!
+//! Hertz contact between a rounded wooden corner (radius R) and the polypropylene plate,
+//! `F = K d^(3/2)` with `K = (4/3) E* sqrt(R)` and `1/E* = sum (1 - nu^2) / E`. The plate is not
+//! rigid: its local compliance lets it give way at `w' = s F / Z`, where `Z = 8 sqrt(D rho h)` is
+//! the point impedance of the free plate and `s` the compliance factor (floor resting on a table
+//! `s ~ U(0.05, 0.2)`, free walls `s = 1`). Integrating `m x'' = -K (x - w)^(3/2)` with RK4 gives
+//! a pulse that is longer and softer than the rigid Hertz pulse `1.84 (J / tau) sin^(3/2)(pi t / tau)`;
+//! it is then scaled to the impulse the dynamics reported.
+
+use serde::{Deserialize, Serialize};
+
+use crate::acoustics_error::{AcousticsResult, check_in, check_positive, check_range, invalid};
+
+/// Material and geometry ranges of the Hertz contact model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HertzConfig {
+    /// Young's modulus of the wood, Pa, drawn once per session (the blocks are one wood).
+    pub wood_modulus: [f64; 2],
+    /// Poisson's ratio of the wood.
+    pub wood_poisson: f64,
+    /// Young's modulus of the plate at the contact (polypropylene), Pa.
+    pub plate_modulus: f64,
+    /// Poisson's ratio of the plate at the contact.
+    pub plate_poisson: f64,
+    /// Radius of the striking corner or edge, m, drawn log-uniformly per impact.
+    pub corner_radius: [f64; 2],
+    /// Local compliance factor `s` of the floor (resting on a table), drawn per impact.
+    pub floor_compliance: [f64; 2],
+    /// Local compliance factor `s` of the walls (free plates: 1), drawn per impact.
+    pub wall_compliance: [f64; 2],
+    /// Integration steps per rigid Hertz contact time (the integration runs until release, at
+    /// most 64 times as many).
+    pub steps: usize,
+}
+
+impl Default for HertzConfig {
+    fn default() -> Self {
+        Self {
+            wood_modulus: [1.0e9, 10.0e9],
+            wood_poisson: 0.3,
+            plate_modulus: 1.5e9,
+            plate_poisson: 0.4,
+            corner_radius: [0.5e-3, 5.0e-3],
+            floor_compliance: [0.05, 0.2],
+            wall_compliance: [1.0, 1.0],
+            steps: 1000,
+        }
+    }
+}
+
+impl HertzConfig {
+    /// Checks every field; the error names the field and states the expected and actual value.
+    pub fn validate(&self) -> AcousticsResult<()> {
+        check_range("hertz.wood_modulus", self.wood_modulus, 1.0e6, 1.0e12)?;
+        if self.wood_modulus[0] <= 0.0 {
+            return Err(invalid("hertz.wood_modulus", format!("expected > 0, got {:?}", self.wood_modulus)));
+        }
+        check_in("hertz.wood_poisson", self.wood_poisson, 0.0, 0.499)?;
+        check_positive("hertz.plate_modulus", self.plate_modulus)?;
+        check_in("hertz.plate_poisson", self.plate_poisson, 0.0, 0.499)?;
+        check_range("hertz.corner_radius", self.corner_radius, 1.0e-6, 0.1)?;
+        check_range("hertz.floor_compliance", self.floor_compliance, 1.0e-4, 10.0)?;
+        check_range("hertz.wall_compliance", self.wall_compliance, 1.0e-4, 10.0)?;
+        if !(10..=100_000).contains(&self.steps) {
+            return Err(invalid("hertz.steps", format!("expected 10..=100000, got {}", self.steps)));
+        }
+        Ok(())
+    }
+}
+
+/// Effective contact modulus `E*` with `1/E* = (1 - nu1^2)/E1 + (1 - nu2^2)/E2`, Pa.
+pub fn effective_modulus(e1: f64, nu1: f64, e2: f64, nu2: f64) -> f64 {
+    1.0 / ((1.0 - nu1 * nu1) / e1 + (1.0 - nu2 * nu2) / e2)
+}
+
+/// Hertz stiffness `K = (4/3) E* sqrt(R)`, N / m^(3/2).
+pub fn hertz_stiffness(e_star: f64, radius: f64) -> f64 {
+    4.0 / 3.0 * e_star * radius.sqrt()
+}
+
+/// Duration of the rigid-plate Hertz pulse, `tau = 2.94 d_max / v` with
+/// `d_max = (5 m v^2 / 4 K)^(2/5)`, seconds.
+pub fn rigid_contact_time(mass: f64, speed: f64, stiffness: f64) -> f64 {
+    let d_max = (5.0 * mass * speed * speed / (4.0 * stiffness)).powf(0.4);
+    2.94 * d_max / speed
+}
+
+/// One integrated contact force pulse, kept as its cumulative impulse on a fine uniform grid
+/// (so that sampling it onto the audio grid by cell averages conserves the impulse exactly).
+#[derive(Debug, Clone, Default)]
+pub struct ContactPulse {
+    dt: f64,
+    cumulative: Vec<f64>,
+}
+
+impl ContactPulse {
+    /// Integrates `m x'' = -K (x - w)^(3/2)`, `w' = s F / Z` from first touch (`x = w = 0`,
+    /// `x' = speed`) to release, reusing this pulse's buffer. Non-positive or non-finite inputs
+    /// give an empty pulse.
+    pub fn integrate(&mut self, mass: f64, speed: f64, stiffness: f64, compliance: f64, impedance: f64, steps: usize) {
+        self.cumulative.clear();
+        self.dt = 0.0;
+        let ok = [mass, speed, stiffness, impedance].iter().all(|v| v.is_finite() && *v > 0.0)
+            && compliance.is_finite()
+            && compliance >= 0.0
+            && steps > 0;
+        if !ok {
+            return;
+        }
+        let dt = rigid_contact_time(mass, speed, stiffness) / steps as f64;
+        self.dt = dt;
+        let force = |d: f64| if d > 0.0 { stiffness * d * d.sqrt() } else { 0.0 };
+        // state: x, u = x', w
+        let deriv = |x: f64, u: f64, w: f64| {
+            let f = force(x - w);
+            (u, -f / mass, compliance * f / impedance)
+        };
+        let (mut x, mut u, mut w) = (0.0f64, speed, 0.0f64);
+        let mut total = 0.0;
+        let mut f_prev = 0.0;
+        self.cumulative.push(0.0);
+        for _ in 0..steps * 64 {
+            let (k1x, k1u, k1w) = deriv(x, u, w);
+            let (k2x, k2u, k2w) = deriv(x + 0.5 * dt * k1x, u + 0.5 * dt * k1u, w + 0.5 * dt * k1w);
+            let (k3x, k3u, k3w) = deriv(x + 0.5 * dt * k2x, u + 0.5 * dt * k2u, w + 0.5 * dt * k2w);
+            let (k4x, k4u, k4w) = deriv(x + dt * k3x, u + dt * k3u, w + dt * k3w);
+            x += dt / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x);
+            u += dt / 6.0 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u);
+            w += dt / 6.0 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w);
+            let f = force(x - w);
+            total += 0.5 * (f_prev + f) * dt;
+            self.cumulative.push(total);
+            f_prev = f;
+            if x - w <= 0.0 {
+                break;
+            }
+        }
+    }
+
+    /// Contact duration, seconds.
+    pub fn duration(&self) -> f64 {
+        self.dt * self.cumulative.len().saturating_sub(1) as f64
+    }
+
+    /// Total impulse of the integrated pulse, N s (before scaling to the dynamics' impulse).
+    pub fn impulse(&self) -> f64 {
+        self.cumulative.last().copied().unwrap_or(0.0)
+    }
+
+    /// Peak force, N.
+    pub fn peak_force(&self) -> f64 {
+        if self.dt <= 0.0 {
+            return 0.0;
+        }
+        self.cumulative.windows(2).map(|w| (w[1] - w[0]) / self.dt).fold(0.0, f64::max)
+    }
+
+    /// Cumulative impulse at time `t` since first touch (linear between grid points).
+    fn cumulative_at(&self, t: f64) -> f64 {
+        let n = self.cumulative.len();
+        if n < 2 || t <= 0.0 {
+            return 0.0;
+        }
+        let q = t / self.dt;
+        let i = q.floor() as usize;
+        if i + 1 >= n {
+            return self.cumulative[n - 1];
+        }
+        let a = q - i as f64;
+        self.cumulative[i] * (1.0 - a) + self.cumulative[i + 1] * a
+    }
+
+    /// Magnitude of the pulse's Fourier transform at `freq` Hz, N s (the impulse at 0 Hz).
+    pub fn spectrum_magnitude(&self, freq: f64) -> f64 {
+        let w = 2.0 * std::f64::consts::PI * freq;
+        let (mut re, mut im) = (0.0, 0.0);
+        for (q, pair) in self.cumulative.windows(2).enumerate() {
+            let di = pair[1] - pair[0];
+            let t = (q as f64 + 0.5) * self.dt;
+            re += di * (w * t).cos();
+            im -= di * (w * t).sin();
+        }
+        (re * re + im * im).sqrt()
+    }
+
+    /// Lowest frequency at which the pulse spectrum has fallen 3 dB below its 0 Hz value, Hz.
+    pub fn minus_3db_frequency(&self) -> f64 {
+        let dc = self.impulse();
+        if dc <= 0.0 {
+            return 0.0;
+        }
+        let target = dc / std::f64::consts::SQRT_2;
+        let (mut lo, mut hi) = (0.0, 10.0);
+        while self.spectrum_magnitude(hi) > target && hi < 1.0e6 {
+            lo = hi;
+            hi *= 1.25;
+        }
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if self.spectrum_magnitude(mid) > target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    /// Adds the pulse, scaled by `scale`, to `out` as cell averages on a grid of `sample_rate`
+    /// whose sample `n` covers `[n - 1/2, n + 1/2)`; first touch is at sample position `start`.
+    /// The sum of the added samples over `sample_rate` is `scale * impulse()` when the pulse fits.
+    pub(crate) fn render(&self, scale: f64, start: f64, sample_rate: f64, out: &mut [f32]) {
+        if self.cumulative.len() < 2 || !(scale.is_finite() && start.is_finite()) {
+            return;
+        }
+        let len = self.duration() * sample_rate;
+        let first = (start - 0.5).floor().max(0.0) as usize;
+        let last = ((start + len + 1.5).ceil().max(0.0) as usize).min(out.len());
+        for n in first..last {
+            let lo = (n as f64 - 0.5 - start) / sample_rate;
+            let hi = (n as f64 + 0.5 - start) / sample_rate;
+            let di = self.cumulative_at(hi) - self.cumulative_at(lo);
+            out[n] += (scale * di * sample_rate) as f32;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rigid_limit_matches_the_closed_form_pulse() {
+        // With no plate compliance the pulse is the rigid Hertz pulse: duration 2.94 d_max / v,
+        // elastic (impulse 2 m v), and its peak 1.84 J / tau.
+        let (m, v) = (0.006, 1.5);
+        let k = hertz_stiffness(effective_modulus(5e9, 0.3, 1.5e9, 0.4), 2e-3);
+        let mut p = ContactPulse::default();
+        p.integrate(m, v, k, 0.0, 11.7, 1000);
+        let tau = rigid_contact_time(m, v, k);
+        assert!((p.duration() - tau).abs() / tau < 0.01, "{} vs {tau}", p.duration());
+        assert!((p.impulse() - 2.0 * m * v).abs() / (2.0 * m * v) < 1e-3, "{}", p.impulse());
+        let peak = 1.84 * p.impulse() / tau;
+        assert!((p.peak_force() - peak).abs() / peak < 0.01, "{} vs {peak}", p.peak_force());
+    }
+
+    #[test]
+    fn compliance_lengthens_and_softens_the_pulse() {
+        let k = hertz_stiffness(effective_modulus(5e9, 0.3, 1.5e9, 0.4), 2e-3);
+        let mut rigid = ContactPulse::default();
+        rigid.integrate(0.006, 1.5, k, 0.0, 11.7, 1000);
+        let mut soft = ContactPulse::default();
+        soft.integrate(0.006, 1.5, k, 0.15, 11.7, 1000);
+        assert!(soft.duration() > rigid.duration() * 1.1);
+        assert!(soft.impulse() < rigid.impulse(), "the plate's dashpot takes energy");
+        assert!(soft.minus_3db_frequency() < rigid.minus_3db_frequency());
+    }
+
+    #[test]
+    fn render_conserves_the_impulse_at_any_fractional_onset() {
+        let k = hertz_stiffness(effective_modulus(5e9, 0.3, 1.5e9, 0.4), 2e-3);
+        let mut p = ContactPulse::default();
+        p.integrate(0.006, 1.5, k, 0.1, 11.7, 1000);
+        for start in [10.0, 10.25, 10.5, 10.99] {
+            let mut out = vec![0.0f32; 64];
+            p.render(2.0, start, 44_100.0, &mut out);
+            let sum: f64 = out.iter().map(|&v| f64::from(v)).sum::<f64>() / 44_100.0;
+            assert!((sum - 2.0 * p.impulse()).abs() < 1e-6 * p.impulse(), "{start}: {sum}");
+            assert!(out[..9].iter().all(|&v| v == 0.0));
+        }
+    }
+
+    #[test]
+    fn bad_inputs_give_an_empty_pulse() {
+        let mut p = ContactPulse::default();
+        p.integrate(0.0, 1.0, 1e8, 0.1, 11.7, 1000);
+        assert_eq!(p.impulse(), 0.0);
+        p.integrate(0.01, f64::NAN, 1e8, 0.1, 11.7, 1000);
+        assert_eq!(p.duration(), 0.0);
+        let mut out = vec![0.0f32; 8];
+        p.render(1.0, 0.0, 44_100.0, &mut out);
+        assert!(out.iter().all(|&v| v == 0.0));
+    }
+}

@@ -1,0 +1,51 @@
+//! The virtual Boombox, acoustic half: Hertz impact forces ([`hertz`]), dispersive bending-wave
+//! propagation on the unfolded bin with image sources and a late tail ([`plate`],
+//! [`plate_images`], [`synth_reverb`]), the contact microphones and the ADC ([`sensor`]), tied
+//! together by the per-session [`Synthesizer`] ([`synth`]).
+//!
+//! ```
+//! use boombox_core::{BoxGeometry, Impact, MicLayout, Surface};
+//! use boombox_sim::{AcousticsConfig, ClockConfig, SensorConfig, SessionAcoustics, Synthesizer};
+//! use rand::SeedableRng;
+//!
+//! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+//! let session = SessionAcoustics::draw(
+//!     &AcousticsConfig::default(),
+//!     &SensorConfig::default(),
+//!     &ClockConfig::default(),
+//!     &BoxGeometry::default(),
+//!     &MicLayout::default(),
+//!     44_100,
+//!     &mut rng,
+//! );
+//! let synth = Synthesizer::new(&session)?;
+//! let impact = Impact {
+//!     time: 0.01,
+//!     point: [0.03, -0.02, 0.0],
+//!     surface: Surface::Floor,
+//!     impulse: 0.02,
+//!     normal_speed: 1.5,
+//!     effective_mass: 0.006,
+//! };
+//! let clean = synth.synthesize(&[impact], 8192, &mut rng);
+//! let recorded = synth.record(&clean, 0, &mut rng);
+//! assert_eq!(recorded.len(), 4);
+//! # Ok::<(), boombox_sim::AcousticsError>(())
+//! ```
+
+pub mod acoustics_error;
+pub mod hertz;
+pub mod plate;
+pub mod plate_images;
+pub mod sensor;
+pub mod synth;
+mod synth_math;
+pub mod synth_reverb;
+
+pub use acoustics_error::{AcousticsError, AcousticsResult};
+pub use hertz::{ContactPulse, HertzConfig};
+pub use plate::PlateConfig;
+pub use plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint};
+pub use sensor::{ClockConfig, SensorConfig, SensorDraw};
+pub use synth::{AcousticsConfig, SessionAcoustics, SynthScratch, Synthesizer};
+pub use synth_reverb::ReverbConfig;

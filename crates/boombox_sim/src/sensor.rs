@@ -1,0 +1,412 @@
+//! §4 of the simulator design: the contact microphones and the ADC.
+//!
+//! Per session and microphone `S(f) = g * high-pass(f_hp) * resonance(f_r, Q) * disc averaging`,
+//! with `f_hp` log-uniform, a second-order mass-spring resonance, and the average of a plane
+//! bending wave over a disc of radius `a`, `2 J1(k a) / (k a)`. The sensor sits where it was
+//! glued (nominal position plus placement jitter; only the simulator knows the jittered one).
+//! The ADC adds white plus pink noise and mains hum (odd harmonics), scales the drop so that its
+//! peak lands in a drawn level (a few drops overshoot and clip) and quantises to int16. When the
+//! box uses four USB dongles each channel also has its own clock: a per-session offset, a drift,
+//! and a per-drop jitter.
+
+use realfft::num_complex::Complex64;
+use serde::{Deserialize, Serialize};
+
+use crate::acoustics_error::{AcousticsResult, check_in, check_range, invalid};
+use crate::synth_math::bessel_j1;
+
+/// Ranges of the sensor model and of the ADC, drawn per session and microphone (levels per drop).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorConfig {
+    /// Apply the high-pass, resonance and disc averaging (`false`: a flat response, gain only).
+    pub response: bool,
+    /// High-pass corner (first order, the piezo's RC), Hz, log-uniform.
+    pub highpass_hz: [f64; 2],
+    /// Mounted resonance, Hz.
+    pub resonance_hz: [f64; 2],
+    /// Quality factor of the resonance.
+    pub resonance_q: [f64; 2],
+    /// Radius of the sensing disc, m.
+    pub disc_radius: [f64; 2],
+    /// Gain, dB.
+    pub gain_db: [f64; 2],
+    /// Placement jitter along the wall, m (uniform in +-value).
+    pub jitter_horizontal: f64,
+    /// Placement jitter in height, m (uniform in +-value).
+    pub jitter_vertical: f64,
+    /// Add the ADC's noise.
+    pub noise: bool,
+    /// Noise RMS, dBFS (full scale = 32767 counts, i.e. dB re 1.0 of the normalised sample).
+    pub noise_dbfs: [f64; 2],
+    /// Share of the noise power that is pink (the rest is white).
+    pub pink_fraction: [f64; 2],
+    /// Add mains hum.
+    pub hum: bool,
+    /// Total hum RMS, dBFS.
+    pub hum_dbfs: [f64; 2],
+    /// Mains frequencies to choose from per session, Hz.
+    pub mains_hz: Vec<f64>,
+    /// Number of odd harmonics of the hum (1 = the fundamental only; 4 = 1st, 3rd, 5th, 7th).
+    pub hum_harmonics: usize,
+    /// Amplitude ratio between successive odd harmonics.
+    pub hum_harmonic_decay: [f64; 2],
+    /// Peak level of a drop (maximum over all channels before noise), dBFS.
+    pub peak_dbfs: [f64; 2],
+    /// Probability that a drop's peak is instead set above full scale, so that it clips.
+    pub clip_probability: f64,
+    /// How far above full scale a clipping drop's peak is set, dB.
+    pub clip_overshoot_db: [f64; 2],
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            response: true,
+            highpass_hz: [20.0, 2000.0],
+            resonance_hz: [2000.0, 5000.0],
+            resonance_q: [2.0, 6.0],
+            disc_radius: [0.009, 0.011],
+            gain_db: [-3.0, 3.0],
+            jitter_horizontal: 0.01,
+            jitter_vertical: 0.005,
+            noise: true,
+            noise_dbfs: [-75.0, -65.0],
+            pink_fraction: [0.3, 0.7],
+            hum: true,
+            hum_dbfs: [-60.0, -40.0],
+            mains_hz: vec![50.0, 60.0],
+            hum_harmonics: 4,
+            hum_harmonic_decay: [0.2, 0.6],
+            peak_dbfs: [-25.0, -3.0],
+            clip_probability: 0.015,
+            clip_overshoot_db: [0.5, 6.0],
+        }
+    }
+}
+
+impl SensorConfig {
+    /// Identical flat sensors at their nominal positions, no noise, no hum, no clipping, peaks at
+    /// -6 dBFS: the configuration of the "clean impact" checks.
+    pub fn ideal() -> Self {
+        Self {
+            response: false,
+            gain_db: [0.0, 0.0],
+            jitter_horizontal: 0.0,
+            jitter_vertical: 0.0,
+            noise: false,
+            hum: false,
+            peak_dbfs: [-6.0, -6.0],
+            clip_probability: 0.0,
+            ..Self::default()
+        }
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> AcousticsResult<()> {
+        check_range("sensor.highpass_hz", self.highpass_hz, 0.1, 20_000.0)?;
+        check_range("sensor.resonance_hz", self.resonance_hz, 10.0, 100_000.0)?;
+        check_range("sensor.resonance_q", self.resonance_q, 0.1, 1000.0)?;
+        check_range("sensor.disc_radius", self.disc_radius, 0.0, 0.05)?;
+        check_range("sensor.gain_db", self.gain_db, -60.0, 60.0)?;
+        check_in("sensor.jitter_horizontal", self.jitter_horizontal, 0.0, 0.05)?;
+        check_in("sensor.jitter_vertical", self.jitter_vertical, 0.0, 0.05)?;
+        check_range("sensor.noise_dbfs", self.noise_dbfs, -200.0, 0.0)?;
+        check_range("sensor.pink_fraction", self.pink_fraction, 0.0, 1.0)?;
+        check_range("sensor.hum_dbfs", self.hum_dbfs, -200.0, 0.0)?;
+        if self.mains_hz.is_empty() || self.mains_hz.iter().any(|f| !(f.is_finite() && *f > 0.0 && *f < 1000.0)) {
+            return Err(invalid(
+                "sensor.mains_hz",
+                format!("expected one or more frequencies in (0, 1000) Hz, got {:?}", self.mains_hz),
+            ));
+        }
+        if !(1..=32).contains(&self.hum_harmonics) {
+            return Err(invalid("sensor.hum_harmonics", format!("expected 1..=32, got {}", self.hum_harmonics)));
+        }
+        check_range("sensor.hum_harmonic_decay", self.hum_harmonic_decay, 0.0, 1.0)?;
+        check_range("sensor.peak_dbfs", self.peak_dbfs, -120.0, 0.0)?;
+        check_in("sensor.clip_probability", self.clip_probability, 0.0, 1.0)?;
+        check_range("sensor.clip_overshoot_db", self.clip_overshoot_db, 0.0, 40.0)
+    }
+}
+
+/// Per-channel clocks of a box recorded with one USB dongle per microphone.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClockConfig {
+    /// Model separate clocks (off: one 4-channel device, all channels sample-aligned).
+    pub enabled: bool,
+    /// Per-session offset of each channel, uniform in +-value, samples.
+    pub offset_samples: f64,
+    /// Per-drop jitter of each channel's offset, standard deviation, samples.
+    pub jitter_samples: f64,
+    /// Clock-rate error of each channel, standard deviation, ppm (accumulates from the drop's
+    /// first sample: every drop is its own synchronised recording).
+    pub drift_ppm: f64,
+}
+
+impl Default for ClockConfig {
+    fn default() -> Self {
+        Self { enabled: false, offset_samples: 10.0, jitter_samples: 1.0, drift_ppm: 20.0 }
+    }
+}
+
+impl ClockConfig {
+    /// Checks every field.
+    pub fn validate(&self) -> AcousticsResult<()> {
+        check_in("clock.offset_samples", self.offset_samples, 0.0, 10_000.0)?;
+        check_in("clock.jitter_samples", self.jitter_samples, 0.0, 1000.0)?;
+        check_in("clock.drift_ppm", self.drift_ppm, 0.0, 10_000.0)
+    }
+}
+
+/// Everything drawn for one microphone and its ADC channel in one session.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorDraw {
+    /// Gain, dB.
+    pub gain_db: f64,
+    /// High-pass corner, Hz.
+    pub highpass_hz: f64,
+    /// Resonance frequency, Hz.
+    pub resonance_hz: f64,
+    /// Resonance quality factor.
+    pub resonance_q: f64,
+    /// Disc radius, m.
+    pub disc_radius: f64,
+    /// Noise RMS, dBFS (`-inf` when the noise is off).
+    pub noise_dbfs: f64,
+    /// Pink share of the noise power.
+    pub pink_fraction: f64,
+    /// Total hum RMS, dBFS (`-inf` when the hum is off).
+    pub hum_dbfs: f64,
+    /// Peak amplitude of each odd harmonic (1st, 3rd, ...) of the hum, in full-scale units.
+    pub hum_amplitudes: Vec<f64>,
+    /// Phase of each harmonic at session sample 0, radians.
+    pub hum_phases: Vec<f64>,
+    /// Clock offset of the channel, samples (0 without the clock model).
+    pub clock_offset: f64,
+    /// Clock-rate error of the channel, as a fraction (20 ppm = 2e-5).
+    pub clock_drift: f64,
+}
+
+impl SensorDraw {
+    /// Response at angular frequency `omega` (DFT convention, `s = i w`) to a bending wave of
+    /// wavenumber `k`; `filters` off gives the gain alone.
+    pub fn response(&self, omega: f64, k: f64, filters: bool) -> Complex64 {
+        let g = 10f64.powf(self.gain_db / 20.0);
+        if !filters {
+            return Complex64::new(g, 0.0);
+        }
+        let s = Complex64::new(0.0, omega);
+        let w_hp = 2.0 * std::f64::consts::PI * self.highpass_hz;
+        let hp = s / (s + w_hp);
+        let wr = 2.0 * std::f64::consts::PI * self.resonance_hz;
+        let res = wr * wr / (s * s + s * (wr / self.resonance_q) + wr * wr);
+        let x = k * self.disc_radius;
+        let disc = if x < 1e-6 { 1.0 } else { 2.0 * bessel_j1(x) / x };
+        hp * res * (g * disc)
+    }
+}
+
+/// Paul Kellet's refined pink-noise filter (poles adapted to the sample rate), normalised to
+/// unit output power for unit-variance white input.
+#[derive(Debug, Clone)]
+pub(crate) struct PinkFilter {
+    poles: [f64; 6],
+    gains: [f64; 6],
+    direct: f64,
+    delayed: f64,
+    norm: f64,
+}
+
+impl PinkFilter {
+    pub(crate) fn new(sample_rate: f64) -> Self {
+        let base: [f64; 6] = [0.99886, 0.99332, 0.96900, 0.86650, 0.55000, -0.7616];
+        let gains = [0.0555179, 0.0750759, 0.1538520, 0.3104856, 0.5329522, -0.0168980];
+        let ratio = 44_100.0 / sample_rate;
+        let mut poles = base;
+        for p in poles.iter_mut().take(5) {
+            *p = p.powf(ratio);
+        }
+        let mut f = Self { poles, gains, direct: 0.5362, delayed: 0.115926, norm: 1.0 };
+        // Output power for unit white input = energy of the impulse response.
+        let mut state = PinkState::default();
+        let mut energy = 0.0;
+        for n in 0..200_000 {
+            let y = f.step(&mut state, if n == 0 { 1.0 } else { 0.0 });
+            energy += y * y;
+        }
+        f.norm = 1.0 / energy.sqrt();
+        f
+    }
+
+    #[inline]
+    pub(crate) fn step(&self, st: &mut PinkState, white: f64) -> f64 {
+        let mut sum = st.delayed;
+        for i in 0..6 {
+            st.b[i] = self.poles[i] * st.b[i] + self.gains[i] * white;
+            sum += st.b[i];
+        }
+        st.delayed = self.delayed * white;
+        (sum + self.direct * white) * self.norm
+    }
+}
+
+/// State of a [`PinkFilter`].
+#[derive(Debug, Clone, Default)]
+pub(crate) struct PinkState {
+    b: [f64; 6],
+    delayed: f64,
+}
+
+/// Windowed-sinc fractional delay with a polyphase table (for the clock model).
+#[derive(Debug, Clone)]
+pub(crate) struct FractionalDelay {
+    table: Vec<f32>,
+}
+
+const PHASES: usize = 256;
+const TAPS: usize = 16;
+
+impl FractionalDelay {
+    pub(crate) fn new() -> Self {
+        let mut table = vec![0.0f32; (PHASES + 1) * TAPS];
+        for ph in 0..=PHASES {
+            let frac = ph as f64 / PHASES as f64;
+            let mut row = [0.0f64; TAPS];
+            for (t, v) in row.iter_mut().enumerate() {
+                // tap t multiplies x[i0 + t - 7]; its distance from the read position i0 + frac
+                let x = t as f64 - 7.0 - frac;
+                let sinc =
+                    if x.abs() < 1e-12 { 1.0 } else { (std::f64::consts::PI * x).sin() / (std::f64::consts::PI * x) };
+                let u = (x / 8.5).clamp(-1.0, 1.0);
+                let window =
+                    0.42 + 0.5 * (std::f64::consts::PI * u).cos() + 0.08 * (2.0 * std::f64::consts::PI * u).cos();
+                *v = sinc * window;
+            }
+            let sum: f64 = row.iter().sum();
+            for (t, v) in row.iter().enumerate() {
+                table[ph * TAPS + t] = (v / sum) as f32;
+            }
+        }
+        Self { table }
+    }
+
+    /// `out[n] = x(n - delay - drift * n)` (band-limited interpolation; zero outside `x`).
+    pub(crate) fn apply(&self, x: &[f32], delay: f64, drift: f64, out: &mut [f32]) {
+        for (n, o) in out.iter_mut().enumerate() {
+            let pos = n as f64 - delay - drift * n as f64;
+            let i0 = pos.floor();
+            let ph = ((pos - i0) * PHASES as f64).round() as usize;
+            let row = &self.table[ph.min(PHASES) * TAPS..][..TAPS];
+            let base = i0 as i64 - 7;
+            let mut acc = 0.0f32;
+            if base >= 0 && (base as usize + TAPS) <= x.len() {
+                let xs = &x[base as usize..base as usize + TAPS];
+                for t in 0..TAPS {
+                    acc += xs[t] * row[t];
+                }
+            } else {
+                for t in 0..TAPS {
+                    let idx = base + t as i64;
+                    if idx >= 0 && (idx as usize) < x.len() {
+                        acc += x[idx as usize] * row[t];
+                    }
+                }
+            }
+            *o = acc;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn response_has_the_drawn_corner_and_resonance() {
+        let d = SensorDraw {
+            gain_db: 0.0,
+            highpass_hz: 100.0,
+            resonance_hz: 3000.0,
+            resonance_q: 4.0,
+            disc_radius: 0.0,
+            noise_dbfs: f64::NEG_INFINITY,
+            pink_fraction: 0.5,
+            hum_dbfs: f64::NEG_INFINITY,
+            hum_amplitudes: vec![],
+            hum_phases: vec![],
+            clock_offset: 0.0,
+            clock_drift: 0.0,
+        };
+        let w = |f: f64| 2.0 * std::f64::consts::PI * f;
+        // High-pass: -3 dB at the corner (the resonance is flat there).
+        let r = d.response(w(100.0), 0.0, true).norm();
+        assert!((20.0 * r.log10() + 3.01).abs() < 0.05, "{}", 20.0 * r.log10());
+        // Resonance: |H| = Q at f_r.
+        assert!((d.response(w(3000.0), 0.0, true).norm() - 4.0).abs() < 0.01);
+        let g = SensorDraw { gain_db: 3.0, ..d.clone() };
+        assert!((g.response(1.0, 0.0, false).norm() - 10f64.powf(0.15)).abs() < 1e-12);
+        // Disc averaging: first zero of J1 at k a = 3.8317.
+        let disc = SensorDraw { disc_radius: 0.01, ..d };
+        assert!(disc.response(w(3000.0), 383.17, true).norm() < 1e-4);
+    }
+
+    #[test]
+    fn pink_filter_has_unit_power_and_equal_energy_per_octave() {
+        use crate::synth_math::Gauss;
+        use rand::SeedableRng;
+        let fs = 44_100.0;
+        let f = PinkFilter::new(fs);
+        let mut st = PinkState::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut g = Gauss::default();
+        let long = 1 << 19;
+        let mut x = vec![0.0; long + 8192];
+        for v in x.iter_mut() {
+            *v = f.step(&mut st, g.sample(&mut rng));
+        }
+        let x = &x[8192..];
+        let p: f64 = x.iter().map(|v| v * v).sum::<f64>() / long as f64;
+        assert!((p - 1.0).abs() < 0.05, "{p}");
+        let n = 1 << 14;
+        let x = &x[..n];
+        // Mean periodogram value over sampled bins of a band (direct DFT sums).
+        let band = |lo: f64, hi: f64, stride: usize| {
+            let (mut e, mut count) = (0.0, 0);
+            let mut k = (lo / fs * n as f64) as usize;
+            let kh = (hi / fs * n as f64) as usize;
+            while k < kh {
+                let w = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                let (mut re, mut im) = (0.0, 0.0);
+                for (i, v) in x.iter().enumerate() {
+                    re += v * (w * i as f64).cos();
+                    im += v * (w * i as f64).sin();
+                }
+                e += re * re + im * im;
+                count += 1;
+                k += stride;
+            }
+            e / count as f64
+        };
+        // Pink: power per Hz falls 3 dB per octave; the mean frequencies of the two octaves are
+        // 8x apart, so -9 dB.
+        let ratio_db = 10.0 * (band(4000.0, 8000.0, 24) / band(500.0, 1000.0, 3)).log10();
+        assert!((ratio_db + 9.03).abs() < 2.0, "{ratio_db}");
+    }
+
+    #[test]
+    fn fractional_delay_moves_a_sine() {
+        let fd = FractionalDelay::new();
+        let n = 2000;
+        let f = 0.05;
+        let x: Vec<f32> = (0..n).map(|i| (2.0 * std::f64::consts::PI * f * i as f64).sin() as f32).collect();
+        let mut y = vec![0.0f32; n];
+        fd.apply(&x, 3.3, 0.0, &mut y);
+        for i in 100..1900 {
+            let want = (2.0 * std::f64::consts::PI * f * (i as f64 - 3.3)).sin();
+            assert!((f64::from(y[i]) - want).abs() < 2e-3, "{i}: {} vs {want}", y[i]);
+        }
+    }
+}

@@ -1,7 +1,9 @@
 //! §4 of the simulator design: the contact microphones and the ADC.
 //!
 //! Per session and microphone `S(f) = g * high-pass(f_hp) * resonance(f_r, Q) * disc averaging`,
-//! with `f_hp` log-uniform, a second-order mass-spring resonance, and the average of a plane
+//! with `f_hp` log-uniform, a resonant peak of height Q at `f_r` on a flat response
+//! (`(s^2 + s w_r + w_r^2) / (s^2 + s w_r / Q + w_r^2)`: the bonded disc's own resonance; the
+//! plate, the contact and the disc already roll the top end off), and the average of a plane
 //! bending wave over a disc of radius `a`, `2 J1(k a) / (k a)`. The sensor sits where it was
 //! glued (nominal position plus placement jitter; only the simulator knows the jittered one).
 //! The ADC adds white plus pink noise and mains hum (odd harmonics), scales the drop so that its
@@ -202,7 +204,8 @@ impl SensorDraw {
         let w_hp = 2.0 * std::f64::consts::PI * self.highpass_hz;
         let hp = s / (s + w_hp);
         let wr = 2.0 * std::f64::consts::PI * self.resonance_hz;
-        let res = wr * wr / (s * s + s * (wr / self.resonance_q) + wr * wr);
+        // A resonant peak of height Q on a flat response (minimum phase, 1 at 0 and at infinity).
+        let res = (s * s + s * wr + wr * wr) / (s * s + s * (wr / self.resonance_q) + wr * wr);
         let x = k * self.disc_radius;
         let disc = if x < 1e-6 { 1.0 } else { 2.0 * bessel_j1(x) / x };
         hp * res * (g * disc)
@@ -344,8 +347,9 @@ mod tests {
         // High-pass: -3 dB at the corner (the resonance is flat there).
         let r = d.response(w(100.0), 0.0, true).norm();
         assert!((20.0 * r.log10() + 3.01).abs() < 0.05, "{}", 20.0 * r.log10());
-        // Resonance: |H| = Q at f_r.
+        // Resonance: |H| = Q at f_r, flat far above it.
         assert!((d.response(w(3000.0), 0.0, true).norm() - 4.0).abs() < 0.01);
+        assert!((d.response(w(300_000.0), 0.0, true).norm() - 1.0).abs() < 0.01);
         let g = SensorDraw { gain_db: 3.0, ..d.clone() };
         assert!((g.response(1.0, 0.0, false).norm() - 10f64.powf(0.15)).abs() < 1e-12);
         // Disc averaging: first zero of J1 at k a = 3.8317.

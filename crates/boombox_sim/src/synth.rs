@@ -52,6 +52,10 @@ pub struct AcousticsConfig {
     pub image_order: u32,
     /// Add each path's echo off the free top rim above the sensor.
     pub rim_reflection: bool,
+    /// Keep the phase of the edge coefficients (corner `t`, `r` and the rim's `-i`). `false`
+    /// replaces each path's coefficient by its magnitude with the sign of its real part: no
+    /// channel-dependent phase shift, so clean arrivals line up with the geometry exactly.
+    pub edge_phase: bool,
     /// Relative level below which a path's high frequencies are dropped (-80 dB).
     pub image_cutoff: f64,
     /// Late reverberant tail.
@@ -71,6 +75,7 @@ impl Default for AcousticsConfig {
             hertz: HertzConfig::default(),
             image_order: 8,
             rim_reflection: true,
+            edge_phase: true,
             image_cutoff: 1e-4,
             reverb: ReverbConfig::default(),
             grid: 8192,
@@ -80,11 +85,12 @@ impl Default for AcousticsConfig {
 }
 
 impl AcousticsConfig {
-    /// No dispersion (fixed wave speed), direct paths only, no tail: arrivals whose delays are
-    /// pure geometry (the "clean impact" checks).
+    /// No dispersion (fixed wave speed), direct paths only, real edge coefficients, no tail:
+    /// arrivals whose delays are pure geometry (the "clean impact" checks).
     pub fn ideal() -> Self {
         let mut c = Self::default();
         c.plate.dispersion = false;
+        c.edge_phase = false;
         c.image_order = 0;
         c.rim_reflection = false;
         c.reverb.enabled = false;
@@ -522,7 +528,12 @@ impl Synthesizer {
                 if j_max <= 1 {
                     continue;
                 }
-                let c = p.coefficient.conj() * y_phys;
+                let coefficient = if cfg.edge_phase {
+                    p.coefficient
+                } else {
+                    Complex64::new(p.coefficient.norm().copysign(p.coefficient.re), 0.0)
+                };
+                let c = coefficient.conj() * y_phys;
                 accumulate_path(
                     &self.k[1..j_max],
                     &mut sc.h_re[1..j_max],
@@ -573,7 +584,6 @@ impl Synthesizer {
         let cfg = &self.session.acoustics.reverb;
         let content_end = n - MARGIN;
         let fade_out = n / 8;
-        let fade_in = (cfg.fade_in * fs).max(1.0);
         let mut any = false;
         sc.tail.fill(0.0);
         for (bi, band) in self.bands.iter().enumerate() {
@@ -604,6 +614,9 @@ impl Synthesizer {
             if self.inverse.process_with_scratch(&mut sc.tail_spec, &mut sc.time, &mut sc.fft_scratch).is_err() {
                 continue;
             }
+            // At least four periods of the band's centre: a faster ramp would splatter this band's
+            // tail over the bands above it.
+            let fade_in = (cfg.fade_in.max(4.0 / band.centre) * fs).max(1.0);
             let norm = 1.0 / (2.0 * (band.hi - band.lo) as f64).sqrt();
             let rate = (-6.91 / (tail.t60 * fs)).exp();
             let t0 = (first as f64 - onset_buf) / fs;

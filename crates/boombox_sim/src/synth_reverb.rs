@@ -21,7 +21,8 @@ pub struct ReverbConfig {
     pub enabled: bool,
     /// The constant in `T60 = constant / (f eta)`, s (2.2 = 6.91 / pi).
     pub t60_constant: f64,
-    /// Raised-cosine fade-in of each band's tail at its start, s.
+    /// Raised-cosine fade-in of each band's tail at its start, s (at least four periods of the
+    /// band's centre frequency).
     pub fade_in: f64,
 }
 

@@ -88,13 +88,14 @@ impl AcousticsConfig {
     /// No dispersion (fixed wave speed), direct paths only, real edge coefficients, no tail:
     /// arrivals whose delays are pure geometry (the "clean impact" checks).
     pub fn ideal() -> Self {
-        let mut c = Self::default();
-        c.plate.dispersion = false;
-        c.edge_phase = false;
-        c.image_order = 0;
-        c.rim_reflection = false;
-        c.reverb.enabled = false;
-        c
+        Self {
+            plate: PlateConfig { dispersion: false, ..PlateConfig::default() },
+            edge_phase: false,
+            image_order: 0,
+            rim_reflection: false,
+            reverb: ReverbConfig { enabled: false, ..ReverbConfig::default() },
+            ..Self::default()
+        }
     }
 
     /// Checks every field.

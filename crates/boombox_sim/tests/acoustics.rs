@@ -3,7 +3,8 @@
 
 use boombox_core::{BoxGeometry, Impact, MicLayout, Surface, Wall};
 use boombox_sim::{
-    AcousticsConfig, AcousticsError, ClockConfig, PlateConfig, SensorConfig, SessionAcoustics, Synthesizer,
+    AcousticsConfig, AcousticsError, ClockConfig, PlateConfig, ReverbConfig, SensorConfig, SessionAcoustics,
+    Synthesizer,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -63,6 +64,16 @@ fn xcorr_lag(a: &[f32], b: &[f32], max_lag: i64) -> f64 {
     let (l, c, r) = (corr(best - 1), best_v, corr(best + 1));
     let den = l - 2.0 * c + r;
     best as f64 + if den.abs() > 0.0 { 0.5 * (l - r) / den } else { 0.0 }
+}
+
+/// The default (dispersive) plate with the direct paths only: no images, no rim, no tail.
+fn direct_only() -> AcousticsConfig {
+    AcousticsConfig {
+        image_order: 0,
+        rim_reflection: false,
+        reverb: ReverbConfig { enabled: false, ..ReverbConfig::default() },
+        ..AcousticsConfig::default()
+    }
 }
 
 /// Identical sensors on every channel (degenerate ranges), no jitter, no noise.
@@ -130,10 +141,7 @@ fn hertz_pulses_have_the_designed_duration_and_bandwidth() {
 
 #[test]
 fn phase_speed_is_0_902_sqrt_omega() {
-    let mut acoustics = AcousticsConfig::default();
-    acoustics.image_order = 0;
-    acoustics.rim_reflection = false;
-    acoustics.reverb.enabled = false;
+    let acoustics = direct_only();
     let synth = synth_with(&acoustics, &SensorConfig::ideal(), &ClockConfig::default(), 3);
     let x0 = 0.05;
     let n = 16_384;
@@ -175,10 +183,7 @@ fn phase_speed_is_0_902_sqrt_omega() {
 
 #[test]
 fn arrival_delays_across_the_box_are_10_to_90_samples() {
-    let mut acoustics = AcousticsConfig::default();
-    acoustics.image_order = 0;
-    acoustics.rim_reflection = false;
-    acoustics.reverb.enabled = false;
+    let acoustics = direct_only();
     let synth = synth_with(
         &acoustics,
         &SensorConfig { jitter_horizontal: 0.0, jitter_vertical: 0.0, ..SensorConfig::default() },
@@ -207,8 +212,8 @@ fn arrival_delays_across_the_box_are_10_to_90_samples() {
     }
     let (lo, hi) = (delays.iter().cloned().fold(f64::MAX, f64::min), delays.iter().cloned().fold(f64::MIN, f64::max));
     eprintln!("arrival delays {lo:.0}..{hi:.0} samples, largest TDoA {tdoa_max:.0} samples");
-    assert!(lo >= 5.0 && lo <= 20.0, "{lo}");
-    assert!(hi >= 60.0 && hi <= 110.0, "{hi}");
+    assert!((5.0..=20.0).contains(&lo), "{lo}");
+    assert!((60.0..=110.0).contains(&hi), "{hi}");
 }
 
 #[test]
@@ -230,9 +235,9 @@ fn clean_nondispersive_arrivals_match_geometry() {
 
 #[test]
 fn mirror_symmetry_swaps_channels_0_and_2() {
-    let mut acoustics = AcousticsConfig::default();
-    acoustics.reverb.enabled = false; // the tail is noise; everything else is deterministic
-    acoustics.eta_walls = [0.045, 0.045];
+    // The tail is noise (drawn per channel); everything else is deterministic.
+    let acoustics = AcousticsConfig { eta_walls: [0.045, 0.045], ..direct_only() };
+    let acoustics = AcousticsConfig { image_order: 8, rim_reflection: true, ..acoustics };
     let synth = synth_with(&acoustics, &identical_sensors(), &ClockConfig::default(), 9);
     let n = 12_000;
     let a = synth.synthesize(&[floor_impact(0.01, 0.06, 0.025, 0.02)], n, &mut ChaCha8Rng::seed_from_u64(10));
@@ -422,8 +427,7 @@ fn impacts_below_two_percent_are_skipped() {
 
 #[test]
 fn wall_impacts_are_loudest_at_their_own_mic() {
-    let mut acoustics = AcousticsConfig::default();
-    acoustics.reverb.enabled = false;
+    let acoustics = AcousticsConfig { image_order: 8, rim_reflection: true, ..direct_only() };
     let synth = synth_with(&acoustics, &identical_sensors(), &ClockConfig::default(), 90);
     let imp = Impact {
         time: 0.01,
@@ -443,8 +447,7 @@ fn wall_impacts_are_loudest_at_their_own_mic() {
 fn late_tail_decays_with_t60() {
     // After the early part, the energy in an octave decays like exp(-13.8 t / T60) with
     // T60 = 2.2 / (f eta_floor) (flat sensors, so the decay is the plate's).
-    let mut acoustics = AcousticsConfig::default();
-    acoustics.eta_floor = [0.08, 0.08];
+    let acoustics = AcousticsConfig { eta_floor: [0.08, 0.08], ..AcousticsConfig::default() };
     let synth = synth_with(&acoustics, &SensorConfig::ideal(), &ClockConfig::default(), 95);
     let n = 8192;
     let clean = synth.synthesize(&[floor_impact(0.0, 0.02, 0.01, 0.02)], n, &mut ChaCha8Rng::seed_from_u64(96));

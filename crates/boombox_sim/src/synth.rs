@@ -25,7 +25,7 @@ use crate::hertz::{ContactPulse, HertzConfig, effective_modulus, hertz_stiffness
 use crate::plate::PlateConfig;
 use crate::plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint, wall_index};
 use crate::sensor::{ClockConfig, FractionalDelay, PinkFilter, PinkState, SensorConfig, SensorDraw};
-use crate::synth_math::{Gauss, accumulate_path, log_uniform, uniform};
+use crate::synth_math::{Gauss, accumulate_path, fast_normal, log_uniform, uniform};
 use crate::synth_reverb::{Band, ReverbConfig, band_tail, octave_bands};
 
 /// Samples of the grid before an impact's first touch (room for the acausal leading edge of the
@@ -313,6 +313,8 @@ pub struct Synthesizer {
     inverse: Arc<dyn ComplexToReal<f32>>,
     pink: PinkFilter,
     delay: FractionalDelay,
+    /// Raised-cosine fade-out of the tail over the last eighth of the grid's content, rising.
+    fade_out: Vec<f32>,
 }
 
 impl std::fmt::Debug for Synthesizer {
@@ -372,6 +374,9 @@ impl Synthesizer {
             inverse,
             pink: PinkFilter::new(fs),
             delay: FractionalDelay::new(),
+            fade_out: (0..n / 8)
+                .map(|i| (0.5 - 0.5 * (std::f64::consts::PI * i as f64 / (n / 8) as f64).cos()) as f32)
+                .collect(),
         })
     }
 
@@ -584,7 +589,7 @@ impl Synthesizer {
         let fs = self.fs;
         let cfg = &self.session.acoustics.reverb;
         let content_end = n - MARGIN;
-        let fade_out = n / 8;
+        let fade_out = self.fade_out.len();
         let mut any = false;
         sc.tail.fill(0.0);
         for (bi, band) in self.bands.iter().enumerate() {
@@ -625,13 +630,9 @@ impl Synthesizer {
             for t in first..content_end {
                 let a = (t - first) as f64;
                 let fin = if a < fade_in { 0.5 - 0.5 * (std::f64::consts::PI * a / fade_in).cos() } else { 1.0 };
-                let left = (content_end - t) as f64;
-                let fout = if left < fade_out as f64 {
-                    0.5 - 0.5 * (std::f64::consts::PI * left / fade_out as f64).cos()
-                } else {
-                    1.0
-                };
-                sc.tail[t] += sc.time[t] * (env * fin * fout) as f32;
+                let left = content_end - t;
+                let fout = if left < fade_out { self.fade_out[left] } else { 1.0 };
+                sc.tail[t] += sc.time[t] * (env * fin) as f32 * fout;
                 env *= rate;
                 if env < 1e-30 {
                     break;
@@ -686,11 +687,11 @@ impl Synthesizer {
                 let (w_rms, p_rms) = (rms * (1.0 - s.pink_fraction).sqrt(), rms * s.pink_fraction.sqrt());
                 let mut st = PinkState::default();
                 for _ in 0..4096 {
-                    self.pink.step(&mut st, gauss.sample(rng));
+                    self.pink.step(&mut st, fast_normal(rng));
                 }
                 for v in acc.iter_mut() {
-                    let w = gauss.sample(rng);
-                    let p = self.pink.step(&mut st, gauss.sample(rng));
+                    let w = fast_normal(rng);
+                    let p = self.pink.step(&mut st, fast_normal(rng));
                     *v += w_rms * w + p_rms * p;
                 }
             }

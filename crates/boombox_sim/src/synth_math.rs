@@ -40,6 +40,26 @@ impl Gauss {
     }
 }
 
+/// Approximately N(0, 1): the sum of four 16-bit uniforms from one `u64`, centred and scaled
+/// (Irwin-Hall; tails end at 3.46 sigma). Ten times cheaper than [`Gauss`], for the ADC's noise.
+#[inline]
+pub(crate) fn fast_normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
+    let u = rng.next_u64();
+    let sum = (u & 0xffff) + ((u >> 16) & 0xffff) + ((u >> 32) & 0xffff) + (u >> 48);
+    // Each term is uniform on {0..65535}: mean 32767.5, variance (65536^2 - 1) / 12.
+    const SCALE: f64 = 1.0 / 37_837.23; // 1 / sqrt(4 (65536^2 - 1) / 12)
+    (sum as f64 - 131_070.0) * SCALE
+}
+
+/// `1 / sqrt(x)` for normal positive `x` (bit-level estimate and two Newton steps, relative
+/// error ~5e-6): no division or square root, so it vectorises on any x86-64.
+#[inline(always)]
+pub(crate) fn fast_inv_sqrt(x: f32) -> f32 {
+    let y = f32::from_bits(0x5f37_59df - (x.to_bits() >> 1));
+    let y = y * (1.5 - 0.5 * x * y * y);
+    y * (1.5 - 0.5 * x * y * y)
+}
+
 const MAGIC_ROUND: f32 = 12_582_912.0; // 1.5 * 2^23: adding and subtracting rounds to nearest.
 
 /// `e^x` for `x <= 0` (relative error ~3e-6, flushes to 0 below e^-87).
@@ -77,7 +97,7 @@ pub(crate) fn accumulate_path(k: &[f32], re: &mut [f32], im: &mut [f32], c: [f32
     let rho_pi = rho * std::f32::consts::PI;
     for j in 0..n {
         let x = k[j];
-        let amp = 1.0 / (x * rho_pi + 2.0).sqrt();
+        let amp = fast_inv_sqrt(x * rho_pi + 2.0);
         let m = amp * fast_exp_neg(-x * beta);
         let (s, co) = fast_sincos(-x * rho);
         re[j] += m * (c[0] * co - c[1] * s);
@@ -138,6 +158,35 @@ mod tests {
             worst = worst.max((f64::from(s) - xd.sin()).abs()).max((f64::from(c) - xd.cos()).abs());
         }
         assert!(worst < 2e-5, "{worst}");
+    }
+
+    #[test]
+    fn fast_inv_sqrt_matches_std() {
+        let mut worst = 0.0f64;
+        for i in 0..100_000 {
+            let x = 2.0 + i as f32 * 0.37;
+            let r = 1.0 / f64::from(x).sqrt();
+            worst = worst.max((f64::from(fast_inv_sqrt(x)) - r).abs() / r);
+        }
+        assert!(worst < 1e-5, "{worst}");
+    }
+
+    #[test]
+    fn fast_normal_has_unit_variance() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let n = 200_000;
+        let (mut s1, mut s2, mut s4) = (0.0, 0.0, 0.0);
+        for _ in 0..n {
+            let v = fast_normal(&mut rng);
+            s1 += v;
+            s2 += v * v;
+            s4 += v * v * v * v;
+        }
+        let (mean, var) = (s1 / n as f64, s2 / n as f64);
+        assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.01, "{mean} {var}");
+        // Irwin-Hall(4) kurtosis is 2.7 (Gaussian 3).
+        assert!((s4 / n as f64 - 2.7).abs() < 0.1);
     }
 
     #[test]

@@ -2,6 +2,8 @@
 
 use boombox_core::CoreError;
 
+use crate::AcousticsError;
+
 /// Everything that can go wrong in `boombox_sim`. Messages state the expected and the actual value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
@@ -42,6 +44,9 @@ pub enum SimError {
         /// The value found.
         value: f64,
     },
+    /// An acoustic model value or input is invalid.
+    #[error(transparent)]
+    Acoustics(#[from] AcousticsError),
 }
 
 /// Result with [`SimError`].

@@ -155,15 +155,19 @@ def mel_case(name, c, reference, description):
         )
     else:
         fmax = c["fmax"] if c["fmax"] is not None else c["sample_rate"] / 2
-        dense = torchaudio.functional.melscale_fbanks(
-            c["n_fft"] // 2 + 1,
-            c["fmin"],
-            fmax,
-            c["n_mels"],
-            c["sample_rate"],
-            norm="slaney" if c["mel_norm"] == "slaney" else None,
-            mel_scale=c["mel_scale"],
-        ).numpy().T
+        dense = (
+            torchaudio.functional.melscale_fbanks(
+                c["n_fft"] // 2 + 1,
+                c["fmin"],
+                fmax,
+                c["n_mels"],
+                c["sample_rate"],
+                norm="slaney" if c["mel_norm"] == "slaney" else None,
+                mel_scale=c["mel_scale"],
+            )
+            .numpy()
+            .T
+        )
     dense = np.asarray(dense, dtype=np.float32)
     first, length, weights = [], [], []
     for row in dense:
@@ -197,28 +201,45 @@ def main():
     mel_case("mel_default_44k", config(), "librosa", "the default: Slaney scale, Slaney norm")
     mel_case(
         "mel_htk_none_48k",
-        config(sample_rate=48000, n_fft=1024, win_length=1024, n_mels=64, fmin=50.0, fmax=16000.0,
-               mel_scale="htk", mel_norm="none"),
+        config(
+            sample_rate=48000,
+            n_fft=1024,
+            win_length=1024,
+            n_mels=64,
+            fmin=50.0,
+            fmax=16000.0,
+            mel_scale="htk",
+            mel_norm="none",
+        ),
         "librosa",
         "HTK scale, no norm, fmin/fmax",
     )
     mel_case(
         "mel_htk_slaney_16k",
-        config(sample_rate=16000, n_fft=512, win_length=512, hop=160, n_mels=40, fmin=20.0, fmax=7600.0,
-               mel_scale="htk"),
+        config(
+            sample_rate=16000, n_fft=512, win_length=512, hop=160, n_mels=40, fmin=20.0, fmax=7600.0, mel_scale="htk"
+        ),
         "librosa",
         "HTK scale, Slaney norm",
     )
-    mel_case("mel_slaney_none_22k", config(sample_rate=22050, n_mels=96, mel_norm="none"), "librosa",
-             "Slaney scale, no norm, odd Nyquist")
+    mel_case(
+        "mel_slaney_none_22k",
+        config(sample_rate=22050, n_mels=96, mel_norm="none"),
+        "librosa",
+        "Slaney scale, no norm, odd Nyquist",
+    )
     mel_case(
         "mel_slaney_96k",
         config(sample_rate=96000, n_fft=4096, win_length=4096, fmin=100.0, fmax=40000.0),
         "librosa",
         "96 kHz, n_fft 4096, band-limited",
     )
-    mel_case("mel_torchaudio_htk_none_48k", config(sample_rate=48000, mel_scale="htk", mel_norm="none"),
-             "torchaudio", "torchaudio melscale_fbanks defaults (HTK, no norm), transposed")
+    mel_case(
+        "mel_torchaudio_htk_none_48k",
+        config(sample_rate=48000, mel_scale="htk", mel_norm="none"),
+        "torchaudio",
+        "torchaudio melscale_fbanks defaults (HTK, no norm), transposed",
+    )
     mel_case(
         "mel_torchaudio_slaney_16k",
         config(sample_rate=16000, n_fft=512, win_length=512, hop=160, n_mels=40, fmin=20.0, fmax=7600.0),
@@ -230,8 +251,13 @@ def main():
     c = config(channels=2, frames=6)
     n = window_samples(c)
     noise = rng.standard_normal((2, n)) * np.array([[0.25], [0.025]])
-    logmel_case("logmel_noise_44k_i16", c, to_i16(noise), "librosa",
-                "white noise, channel 1 20 dB quieter (the reference is the max over both channels)")
+    logmel_case(
+        "logmel_noise_44k_i16",
+        c,
+        to_i16(noise),
+        "librosa",
+        "white noise, channel 1 20 dB quieter (the reference is the max over both channels)",
+    )
 
     c = config(sample_rate=48000, channels=1, frames=8)
     n = window_samples(c)
@@ -243,8 +269,13 @@ def main():
     x = np.zeros((2, n), np.int16)
     x[0, 1000] = 32767
     x[1, 1700] = -8000
-    logmel_case("logmel_impulse_44k_i16", c, x, "librosa",
-                "one impulse per channel: exact zeros far from it, the window's tails near the -80 dB floor")
+    logmel_case(
+        "logmel_impulse_44k_i16",
+        c,
+        x,
+        "librosa",
+        "one impulse per channel: exact zeros far from it, the window's tails near the -80 dB floor",
+    )
 
     c = config(channels=2, frames=6)
     n = window_samples(c)
@@ -254,54 +285,115 @@ def main():
     logmel_case("logmel_clipped_44k_i16", c, to_i16(x), "librosa", "a 440 Hz tone clipped hard at full scale")
 
     c = config(channels=2, frames=4)
-    logmel_case("logmel_silence_44k_i16", c, np.zeros((2, window_samples(c)), np.int16), "librosa",
-                "all zeros: 1.0 everywhere")
+    logmel_case(
+        "logmel_silence_44k_i16", c, np.zeros((2, window_samples(c)), np.int16), "librosa", "all zeros: 1.0 everywhere"
+    )
 
     c = config(channels=1, frames=5, win_length=1024, window="hamming", center=False, power=1.0)
     n = window_samples(c)
     t = np.arange(n) / 44100
     x = (0.3 * np.sin(2 * np.pi * 3000 * t) + 0.01 * rng.standard_normal(n))[None, :].astype(np.float32)
-    logmel_case("logmel_hamming_short_window_nocenter_power1_44k_f32", c, x, "librosa",
-                "win_length 1024 < n_fft 2048, Hamming, center false, magnitude (power 1)")
+    logmel_case(
+        "logmel_hamming_short_window_nocenter_power1_44k_f32",
+        c,
+        x,
+        "librosa",
+        "win_length 1024 < n_fft 2048, Hamming, center false, magnitude (power 1)",
+    )
 
-    c = config(sample_rate=16000, channels=2, frames=10, n_fft=512, win_length=400, hop=160, n_mels=40,
-               fmin=20.0, fmax=7600.0, mel_scale="htk", mel_norm="none", pad_mode="reflect")
+    c = config(
+        sample_rate=16000,
+        channels=2,
+        frames=10,
+        n_fft=512,
+        win_length=400,
+        hop=160,
+        n_mels=40,
+        fmin=20.0,
+        fmax=7600.0,
+        mel_scale="htk",
+        mel_norm="none",
+        pad_mode="reflect",
+    )
     n = window_samples(c)
     x = np.stack([0.4 * chirp(n, 16000, 100.0, 7000.0), 0.05 * rng.standard_normal(n)]).astype(np.float32)
-    logmel_case("logmel_reflect_htk_nonorm_16k_f32", c, x, "librosa",
-                "reflect padding, HTK scale, no norm, fmin 20 / fmax 7600, win_length 400 of 512")
+    logmel_case(
+        "logmel_reflect_htk_nonorm_16k_f32",
+        c,
+        x,
+        "librosa",
+        "reflect padding, HTK scale, no norm, fmin 20 / fmax 7600, win_length 400 of 512",
+    )
 
-    c = config(sample_rate=48000, channels=2, frames=8, n_fft=1024, win_length=1024, hop=256, n_mels=64,
-               mel_scale="htk", mel_norm="none", pad_mode="reflect")
+    c = config(
+        sample_rate=48000,
+        channels=2,
+        frames=8,
+        n_fft=1024,
+        win_length=1024,
+        hop=256,
+        n_mels=64,
+        mel_scale="htk",
+        mel_norm="none",
+        pad_mode="reflect",
+    )
     n = window_samples(c)
     x = np.stack([0.3 * chirp(n, 48000, 200.0, 23000.0), 0.1 * rng.standard_normal(n)]).astype(np.float32)
-    logmel_case("logmel_torchaudio_htk_48k_f32", c, x, "torchaudio",
-                "torchaudio.transforms.MelSpectrogram defaults (HTK, no norm, reflect), power 2")
+    logmel_case(
+        "logmel_torchaudio_htk_48k_f32",
+        c,
+        x,
+        "torchaudio",
+        "torchaudio.transforms.MelSpectrogram defaults (HTK, no norm, reflect), power 2",
+    )
 
-    c = config(sample_rate=22050, channels=1, frames=8, n_fft=1024, win_length=800, hop=256, n_mels=64,
-               mel_scale="htk", power=1.0)
+    c = config(
+        sample_rate=22050,
+        channels=1,
+        frames=8,
+        n_fft=1024,
+        win_length=800,
+        hop=256,
+        n_mels=64,
+        mel_scale="htk",
+        power=1.0,
+    )
     n = window_samples(c)
     t = np.arange(n) / 22050
     x = 0.2 * np.sin(2 * np.pi * 1234 * t) + 0.02 * rng.standard_normal(n)
-    logmel_case("logmel_torchaudio_htk_slaney_power1_22k_i16", c, to_i16(x)[None, :], "torchaudio",
-                "torchaudio MelSpectrogram: HTK scale, Slaney norm, magnitude, constant padding, win 800 of 1024")
+    logmel_case(
+        "logmel_torchaudio_htk_slaney_power1_22k_i16",
+        c,
+        to_i16(x)[None, :],
+        "torchaudio",
+        "torchaudio MelSpectrogram: HTK scale, Slaney norm, magnitude, constant padding, win 800 of 1024",
+    )
 
     c = config(sample_rate=8000, channels=8, frames=6, n_fft=256, win_length=256, hop=64, n_mels=32)
     n = window_samples(c)
     levels = 10.0 ** (-np.arange(8)[:, None] / 2.0) * 0.5
-    logmel_case("logmel_eight_channels_8k_i16", c, to_i16(levels * rng.standard_normal((8, n))), "librosa",
-                "8 channels, 10 dB apart each, 8 kHz")
+    logmel_case(
+        "logmel_eight_channels_8k_i16",
+        c,
+        to_i16(levels * rng.standard_normal((8, n))),
+        "librosa",
+        "8 channels, 10 dB apart each, 8 kHz",
+    )
 
     c = config(channels=2, frames=6)
     n = window_samples(c)
     t = np.arange(n) / 44100
     tone = 0.9 * np.sin(2 * np.pi * 1000 * t)
     x = np.stack([tone + 2e-4 * rng.standard_normal(n), 1e-2 * tone + 1e-5 * rng.standard_normal(n)])
-    logmel_case("logmel_near_floor_44k_f32", c, x.astype(np.float32), "librosa",
-                "a loud tone over noise at about -70 dB: many bands sit just above the -80 dB floor")
+    logmel_case(
+        "logmel_near_floor_44k_f32",
+        c,
+        x.astype(np.float32),
+        "librosa",
+        "a loud tone over noise at about -70 dB: many bands sit just above the -80 dB floor",
+    )
 
-    c = config(sample_rate=96000, channels=1, frames=6, n_fft=4096, win_length=4096, hop=1024, fmin=100.0,
-               fmax=40000.0)
+    c = config(sample_rate=96000, channels=1, frames=6, n_fft=4096, win_length=4096, hop=1024, fmin=100.0, fmax=40000.0)
     n = window_samples(c)
     x = (0.5 * chirp(n, 96000, 100.0, 45000.0) + 0.001 * rng.standard_normal(n))[None, :].astype(np.float32)
     logmel_case("logmel_96k_f32", c, x, "librosa", "96 kHz, n_fft 4096, fmin 100 / fmax 40000")

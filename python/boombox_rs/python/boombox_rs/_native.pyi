@@ -7,7 +7,7 @@ import numpy.typing as npt
 
 __version__: str
 
-AudioArray = npt.NDArray[np.int16] | npt.NDArray[np.float32]
+_Audio = npt.NDArray[np.int16] | npt.NDArray[np.float32]
 
 class BoomboxError(ValueError):
     """Base class of every error raised by boombox_rs."""
@@ -22,8 +22,8 @@ class AudioError(BoomboxError):
 class FeatureConfig:
     """The feature contract: every parameter that decides the features a model sees."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         *,
         sample_rate: int = 44100,
         channels: int = 4,
@@ -43,7 +43,7 @@ class FeatureConfig:
         top_db: float = 80.0,
         frames: int = 128,
         pre_roll_ms: float = 20.0,
-    ) -> None: ...
+    ) -> FeatureConfig: ...
     @classmethod
     def from_toml(cls, text: str) -> FeatureConfig:
         """Parses TOML; missing fields take the defaults, unknown fields are an error."""
@@ -101,25 +101,25 @@ class FeatureConfig:
     def frames(self) -> int: ...
     @property
     def pre_roll_ms(self) -> float: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
 
 @final
 class DetectorConfig:
     """Settings of the event detector: thresholds, noise-floor tracking, grouping of onsets."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         *,
         frame_ms: float = 2.0,
         threshold_db: float = 20.0,
         hysteresis_db: float = 6.0,
         floor_rise_db_per_s: float = 10.0,
-        floor_min_dbfs: float = -100.0,
+        floor_min_dbfs: float = ...,  # -100.0
         association_ms: float = 10.0,
         min_gap_ms: float = 250.0,
-        clip_level: float = 0.999969482421875,
+        clip_level: float = ...,  # 32767 / 32768
         max_active_ms: float = 5000.0,
-    ) -> None: ...
+    ) -> DetectorConfig: ...
     @classmethod
     def from_toml(cls, text: str) -> DetectorConfig:
         """Parses TOML; missing fields take the defaults, unknown fields are an error."""
@@ -146,7 +146,7 @@ class DetectorConfig:
     def clip_level(self) -> float: ...
     @property
     def max_active_ms(self) -> float: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
 
 @final
 class Event:
@@ -180,7 +180,7 @@ class Event:
     def truncated(self) -> bool:
         """Whether the stream ended before the window was complete."""
 
-def log_mel(audio: AudioArray, config: FeatureConfig | None = None) -> npt.NDArray[np.float32]:
+def log_mel(audio: _Audio, config: FeatureConfig | None = None) -> npt.NDArray[np.float32]:
     """Log-mel features [channels, n_mels, frames] in [0, 1] of one event window."""
 
 def log_mel_batch(
@@ -192,7 +192,7 @@ def mel_filters(config: FeatureConfig | None = None) -> npt.NDArray[np.float32]:
     """The mel filterbank [n_mels, n_fft // 2 + 1]."""
 
 def detect_events(
-    audio: AudioArray,
+    audio: _Audio,
     sample_rate: int,
     config: FeatureConfig | None = None,
     detector: DetectorConfig | None = None,
@@ -200,7 +200,7 @@ def detect_events(
     """Events in a whole recording, found by the streaming detector."""
 
 def gcc_phat(
-    audio: AudioArray,
+    audio: _Audio,
     sample_rate: int,
     *,
     band_hz: tuple[float, float] | None = None,
@@ -239,5 +239,5 @@ def fit_wave_speed(
 ) -> float:
     """Least-squares effective wave speed (m/s) from labelled examples."""
 
-def resample(audio: AudioArray, from_hz: int, to_hz: int) -> npt.NDArray[np.float32]:
+def resample(audio: _Audio, from_hz: int, to_hz: int) -> npt.NDArray[np.float32]:
     """Resamples [channels, samples] with the service's rubato resampler."""

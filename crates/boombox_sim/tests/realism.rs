@@ -146,8 +146,9 @@ fn gcc_phat_locates_a_clean_impact_within_half_a_centimetre() {
 /// jittered positions, noise, hum); the locator knows the nominal mics and the speed its
 /// session's tap calibration fitted.
 ///
-/// Measured (seed 20211108, 60 impacts): median about 2 cm and p90 about 5 cm: the model is
-/// harder than the clean case by an order of magnitude, but not as hard as the design's numbers.
+/// Measured (seed 20211108): median 2.6 cm, p90 5.5 cm over 60 impacts; 2.75 cm and 6.2 cm over
+/// 240 (`BOOMBOX_REALISM_SCALE=4`). The model is two orders of magnitude harder than the clean
+/// case (0.3 mm), but the p90 misses the design's > 10 cm.
 /// The bounds below bracket what it does, so a change in either direction is seen.
 #[test]
 fn gcc_phat_on_one_full_model_impact_is_centimetres_off() {

@@ -1,0 +1,220 @@
+"""Realism report of the virtual Boombox: PNG figures a person can judge, and the numbers behind them.
+
+    .venv/bin/python crates/boombox_sim/docs/make_report.py [--drops 150] [--out crates/boombox_sim/docs/figures]
+
+Everything comes from the simulator through boombox_rs (the same Rust code the data sets use):
+one drop's four waveforms with its impacts, their spectrograms, the rendered RGB and depth, the
+histogram of audible bounces per drop, settle times, and the GCC-PHAT location errors of the
+classical baseline (per impact and per drop) using boombox_dsp's locator. Prints a JSON summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+import boombox_rs
+
+SHAPES = ["cube", "small_cuboid", "large_cuboid"]
+WALL_NORMALS = {"minus_x": (-1.0, 0.0), "plus_y": (0.0, 1.0), "plus_x": (1.0, 0.0), "minus_y": (0.0, -1.0)}
+
+
+def nominal_mics(config: dict) -> np.ndarray:
+    """Unfolded floor-plane positions of the nominal mic layout (what a baseline knows)."""
+    length, width = config["geometry"]["length"], config["geometry"]["width"]
+    out = []
+    for mic in config["mics"]["mics"]:
+        nx, ny = WALL_NORMALS[mic["wall"]]
+        if nx:
+            p = (nx * length / 2, mic["along"])
+        else:
+            p = (mic["along"], ny * width / 2)
+        out.append((p[0] + nx * mic["height"], p[1] + ny * mic["height"]))
+    return np.array(out)
+
+
+def audible_onsets(audio: np.ndarray, sr: int, rel_db: float = -25.0, gap_s: float = 0.010) -> list[float]:
+    """Onset times (s): 1 ms frame energy over all channels rising to rel_db of the loudest frame
+    after having been 6 dB below that, at least gap_s apart. High-passed at 1 kHz to drop the hum."""
+    x = audio.astype(np.float64)
+    spec = np.fft.rfft(x, axis=1)
+    spec[:, np.fft.rfftfreq(x.shape[1], 1 / sr) < 1000.0] = 0.0
+    x = np.fft.irfft(spec, x.shape[1], axis=1)
+    hop = sr // 1000
+    frames = x[:, : x.shape[1] // hop * hop].reshape(x.shape[0], -1, hop)
+    energy = (frames**2).sum(axis=(0, 2))
+    db = 10 * np.log10(np.maximum(energy, 1e-20) / energy.max())
+    onsets: list[float] = []
+    armed = True
+    for k, level in enumerate(db):
+        if armed and level >= rel_db and (not onsets or k * hop / sr - onsets[-1] >= gap_s):
+            onsets.append(k * hop / sr)
+            armed = False
+        elif level < rel_db - 6.0:
+            armed = True
+    return onsets
+
+
+def impact_window(drop: dict, index: int, n: int = 2048) -> np.ndarray | None:
+    """Audio from just before impact `index` for n samples, None if the next impact falls inside."""
+    sr, times = drop["sample_rate"], drop["impacts"]["time"]
+    start = drop["release_sample"] + int(round(times[index] * sr)) - 64
+    if index + 1 < len(times) and times[index + 1] - times[index] < n / sr:
+        return None
+    if start < 0 or start + n > drop["audio"].shape[1]:
+        return None
+    return np.ascontiguousarray(drop["audio"][:, start : start + n].astype(np.float32) / 32768.0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--drops", type=int, default=150)
+    parser.add_argument("--seed", type=int, default=2021)
+    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "figures")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    box = boombox_rs.BoxConfig()
+    cfg = box.to_dict()
+    sr = box.sample_rate
+    mics = nominal_mics(cfg)
+    drops = [boombox_rs.simulate_drop(args.seed, SHAPES[k % 3], box, drop_id=k) for k in range(args.drops)]
+
+    # 1. One drop: waveforms with impact markers, spectrograms, the settled scene.
+    drop = max(drops[:12], key=lambda d: len(d["impacts"]["time"]))
+    t = (np.arange(drop["audio"].shape[1]) - drop["release_sample"]) / sr
+    fig, axes = plt.subplots(4, 1, figsize=(11, 8), sharex=True)
+    for c, ax in enumerate(axes):
+        ax.plot(t, drop["audio"][c] / 32768.0, lw=0.5, color="k")
+        for ti, surface in zip(drop["impacts"]["time"], drop["impacts"]["surface"], strict=True):
+            ax.axvline(ti, color="tab:red" if surface == "floor" else "tab:blue", lw=0.8, alpha=0.7)
+        ax.set_ylabel(f"ch {c}\n(full scale)")
+    axes[0].set_title(
+        f"{drop['shape'] if 'shape' in drop else ''} drop: 4 contact mics; impacts (red floor, blue wall) "
+        f"from the rigid-body simulation"
+    )
+    axes[-1].set_xlabel("time since release (s)")
+    fig.tight_layout()
+    fig.savefig(args.out / "drop_waveforms.png", dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6), sharex=True, sharey=True)
+    for c, ax in enumerate(axes.flat):
+        ax.specgram(drop["audio"][c] / 32768.0, NFFT=512, Fs=sr, noverlap=384, cmap="magma", vmin=-140)
+        ax.set_title(f"channel {c}")
+        ax.set_ylim(0, 12000)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("Hz")
+    for ax in axes[-1]:
+        ax.set_xlabel("s from recording start")
+    fig.tight_layout()
+    fig.savefig(args.out / "drop_spectrograms.png", dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 3, figsize=(12, 4))
+    axes[0].imshow(drop["rgb"])
+    axes[0].set_title("camera RGB (128 x 128)")
+    im = axes[1].imshow(drop["depth"], cmap="viridis")
+    axes[1].set_title("depth (mm from the camera)")
+    fig.colorbar(im, ax=axes[1], fraction=0.046)
+    axes[2].imshow(drop["mask"], cmap="gray")
+    axes[2].set_title(f"mask; pose x={drop['pose']['x'] * 100:.1f} cm y={drop['pose']['y'] * 100:.1f} cm")
+    for ax in axes:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(args.out / "drop_scene.png", dpi=110)
+    plt.close(fig)
+
+    # 2. Bounces per drop (on the audio) and settle times.
+    bounces = np.array([len(audible_onsets(d["audio"], sr)) for d in drops])
+    settle = np.array([d["settle_time"] for d in drops])
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    axes[0].hist(bounces, bins=np.arange(bounces.max() + 2) - 0.5, color="tab:gray", edgecolor="k")
+    axes[0].axvspan(1.5, 6.5, color="tab:green", alpha=0.15, label="target 2-6")
+    axes[0].set_xlabel("audible onsets per drop (-25 dB, >= 10 ms apart)")
+    axes[0].set_ylabel("drops")
+    axes[0].legend()
+    axes[1].hist(settle, bins=30, color="tab:gray", edgecolor="k")
+    axes[1].axvline(np.median(settle), color="tab:red", label=f"median {np.median(settle):.2f} s")
+    axes[1].set_xlabel("settle time (s)")
+    axes[1].legend()
+    fig.tight_layout()
+    fig.savefig(args.out / "bounces_and_settle.png", dpi=110)
+    plt.close(fig)
+
+    # 3. GCC-PHAT baseline: fit a wave speed on half the isolated first impacts, locate the rest.
+    windows, points = [], []
+    for d in drops:
+        w = impact_window(d, 0)
+        if w is not None and d["impacts"]["surface"][0] == "floor":
+            windows.append(w)
+            points.append(d["impacts"]["point"][0][:2])
+    band = (300.0, 6000.0)
+    delays = np.stack([boombox_rs.gcc_phat(w, sr, band_hz=band, max_lag=100.0)["delay"] for w in windows])
+    points_arr = np.array(points)
+    half = len(windows) // 2
+    speed = boombox_rs.fit_wave_speed(mics, points_arr[:half], delays[:half], sr)
+    impact_err = np.array(
+        [
+            math.hypot(loc["x"] - p[0], loc["y"] - p[1])
+            for p, dl in zip(points_arr[half:], delays[half:], strict=True)
+            for loc in [boombox_rs.tdoa_locate(dl, mics, speed, sr)]
+        ]
+    )
+    drop_err, centre_err = [], []
+    features = boombox_rs.FeatureConfig()
+    for d in drops:
+        events = boombox_rs.detect_events(d["audio"], sr, features)
+        if not events:
+            continue
+        e = events[0]
+        window = np.ascontiguousarray(d["audio"][:, e.start : min(e.stop, d["audio"].shape[1])])
+        dl = boombox_rs.gcc_phat(window.astype(np.float32) / 32768.0, sr, band_hz=band, max_lag=100.0)["delay"]
+        loc = boombox_rs.tdoa_locate(dl, mics, speed, sr)
+        drop_err.append(math.hypot(loc["x"] - d["pose"]["x"], loc["y"] - d["pose"]["y"]))
+        centre_err.append(math.hypot(d["pose"]["x"], d["pose"]["y"]))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    axes[0].hist(100 * impact_err, bins=30, color="tab:gray", edgecolor="k")
+    axes[0].axvline(100 * np.median(impact_err), color="tab:red", label=f"median {100 * np.median(impact_err):.1f} cm")
+    axes[0].axvline(100 * np.quantile(impact_err, 0.9), color="tab:orange", label="p90")
+    axes[0].set_xlabel("GCC-PHAT location error of one impact (cm)")
+    axes[0].set_title(f"isolated first impacts, fitted speed {speed:.0f} m/s")
+    axes[0].legend()
+    bins = np.linspace(0, 100 * max(max(drop_err), max(centre_err)), 30)
+    axes[1].hist(100 * np.array(drop_err), bins=bins, alpha=0.6, label="GCC-PHAT over the event window")
+    axes[1].hist(100 * np.array(centre_err), bins=bins, alpha=0.6, label="always guess the bin centre")
+    axes[1].set_xlabel("error vs the resting centre (cm)")
+    axes[1].legend()
+    fig.tight_layout()
+    fig.savefig(args.out / "gcc_phat_errors.png", dpi=110)
+    plt.close(fig)
+
+    summary = {
+        "drops": len(drops),
+        "bounces_median": float(np.median(bounces)),
+        "bounces_in_2_6": float(np.mean((bounces >= 2) & (bounces <= 6))),
+        "settle_median_s": float(np.median(settle)),
+        "settle_p90_s": float(np.quantile(settle, 0.9)),
+        "settle_max_s": float(settle.max()),
+        "fitted_speed_m_s": float(speed),
+        "impact_error_median_cm": float(100 * np.median(impact_err)),
+        "impact_error_p90_cm": float(100 * np.quantile(impact_err, 0.9)),
+        "impacts_located": int(len(impact_err)),
+        "drop_gcc_error_median_cm": float(100 * np.median(drop_err)),
+        "drop_centre_guess_error_median_cm": float(100 * np.median(centre_err)),
+    }
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -47,6 +47,17 @@ pub enum SimError {
     /// An acoustic model value or input is invalid.
     #[error(transparent)]
     Acoustics(#[from] AcousticsError),
+    /// Rendering the camera's view of the settled block failed (a render config or pose out of range).
+    #[error(transparent)]
+    Scene(#[from] boombox_scene::SceneError),
+    /// Creating or writing a session file (or its directory) failed.
+    #[error("session file {path}: {message}")]
+    Output {
+        /// The file or directory.
+        path: std::path::PathBuf,
+        /// What went wrong (the I/O or MCAP writer's message).
+        message: String,
+    },
 }
 
 /// Result with [`SimError`].

@@ -35,17 +35,22 @@
 //! ```
 
 pub mod acoustics_error;
+pub mod box_config;
+pub mod drop_sim;
 pub mod dynamics;
 pub mod error;
 pub mod hertz;
 pub mod plate;
 pub mod plate_images;
 pub mod sensor;
+pub mod session;
 pub mod synth;
 mod synth_math;
 pub mod synth_reverb;
 
 pub use acoustics_error::{AcousticsError, AcousticsResult};
+pub use box_config::{BoxConfig, SessionConfig};
+pub use drop_sim::{DropScratch, DropSimulator, SimulatedDrop, Stream, simulate_drop, stream_rng, stream_seed, surface_name};
 pub use dynamics::{
     BlockSizes, DropDynamics, DropStart, DynamicsConfig, MaterialRanges, Materials, StartRanges, StopReason,
     TraceSample, drop_rng, simulate_drop_dynamics, simulate_drop_from,
@@ -55,5 +60,9 @@ pub use hertz::{ContactPulse, HertzConfig};
 pub use plate::PlateConfig;
 pub use plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint};
 pub use sensor::{ClockConfig, SensorConfig, SensorDraw};
+pub use session::{
+    SessionSummary, frames_to_ns, session_file_name, session_shapes, simulate_dataset, simulate_session,
+    simulate_session_shapes, simulate_session_to,
+};
 pub use synth::{AcousticsConfig, SessionAcoustics, SynthScratch, Synthesizer};
 pub use synth_reverb::ReverbConfig;

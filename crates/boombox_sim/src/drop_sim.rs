@@ -1,0 +1,389 @@
+//! [`DropSimulator`]: one recording session's state (materials, acoustics, sensors, the planned
+//! synthesizer and the renderer) and the drops simulated in it, each a [`SimulatedDrop`]: what the
+//! box and the camera record plus the ground truth.
+//!
+//! Random streams. Every output is a pure function of `(seed, session_id, drop_id)` and the
+//! config: [`stream_seed`] derives one seed per session and [`Stream`]; the session's draws
+//! (materials, then acoustics) come from the [`Stream::Session`] generator, and every drop draws
+//! from its own generators, [`drop_rng`]`(stream_seed(seed, session_id, stream), drop_id)`, one per
+//! [`Stream`] (dynamics, audio, render, gap). Drops therefore do not depend on each other or on
+//! the order they are simulated in.
+//!
+//! ```no_run
+//! use boombox_core::Shape;
+//! use boombox_sim::{BoxConfig, simulate_drop};
+//! let drop = simulate_drop(&BoxConfig::default(), 7, Shape::Cube, 0)?;
+//! assert_eq!(drop.release_sample, 11_025); // 0.25 s of lead-in at 44.1 kHz
+//! # Ok::<(), boombox_sim::SimError>(())
+//! ```
+
+use boombox_core::{BlockPose, Face, Impact, Pose, Shape, Surface, Wall};
+use boombox_mcap::{DropTruth, ImpactTruth, PoseTruth, Quaternion, Vector3};
+use boombox_scene::{Renderer, Rendered};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::box_config::BoxConfig;
+use crate::dynamics::{DropDynamics, Materials, drop_rng, simulate_drop_dynamics};
+use crate::error::Result;
+use crate::synth::{SessionAcoustics, SynthScratch, Synthesizer};
+use crate::synth_math::uniform;
+
+/// The independent random streams of a session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Stream {
+    /// The session's draws: materials, then acoustics and sensors.
+    Session,
+    /// The order of the shapes in a session.
+    Order,
+    /// Per drop: the start of the drop (see [`simulate_drop_dynamics`]).
+    Dynamics,
+    /// Per drop: the synthesis (corner radii, tails) and the recording (clip draw, level, noise).
+    Audio,
+    /// Per drop: the camera image's noise.
+    Render,
+    /// Per drop: the quiet gap before its release in a session.
+    Gap,
+}
+
+impl Stream {
+    fn tag(self) -> u64 {
+        match self {
+            Stream::Session => 0x5E55_1011,
+            Stream::Order => 0x0DE2_0002,
+            Stream::Dynamics => 0xD1A0_0003,
+            Stream::Audio => 0xA0D1_0004,
+            Stream::Render => 0x2E4D_0005,
+            Stream::Gap => 0x6A90_0006,
+        }
+    }
+}
+
+/// SplitMix64's finaliser: a bijective 64-bit mix.
+fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The seed of `stream` in session `session_id` of `seed`: distinct (with overwhelming
+/// probability) for every combination, so sessions and streams are independent.
+pub fn stream_seed(seed: u64, session_id: u64, stream: Stream) -> u64 {
+    splitmix64(splitmix64(splitmix64(seed) ^ session_id) ^ stream.tag())
+}
+
+/// The generator of a per-drop `stream` of drop `drop_id` (see the module docs).
+pub fn stream_rng(seed: u64, session_id: u64, stream: Stream, drop_id: u64) -> ChaCha8Rng {
+    drop_rng(stream_seed(seed, session_id, stream), drop_id)
+}
+
+/// Everything one simulated drop produces: what the box and camera record, plus ground truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulatedDrop {
+    /// The drop's id (unique in its session).
+    pub drop_id: u64,
+    /// The block's shape.
+    pub shape: Shape,
+    /// The block's extents (x, y, z), metres.
+    pub size: [f64; 3],
+    /// Audio sample rate, Hz.
+    pub sample_rate: u32,
+    /// `[channels][samples]` as recorded (noise, hum, sensor, int16): `lead_in_s` before the release
+    /// and `drop_s` after it for a standalone drop; the drop's whole span (gap, then the drop) in a
+    /// session.
+    pub audio: Vec<Vec<i16>>,
+    /// Index in `audio` of the release (t = 0 of the impacts).
+    pub release_sample: usize,
+    /// Impacts in time order, times relative to the release, seconds.
+    pub impacts: Vec<Impact>,
+    /// Resting 3-D pose.
+    pub pose: BlockPose,
+    /// Planar pose: x, y, yaw (yaw = `pose.yaw()`, in [0, pi)).
+    pub planar: Pose,
+    /// The yaw period of what the camera sees: pi, or pi/2 for a cube or a cuboid on its square end.
+    pub yaw_period: f64,
+    /// The block's face that points up.
+    pub face_up: Face,
+    /// Whether the block rests tilted against a wall.
+    pub leaning: bool,
+    /// Seconds after the release when the block came to rest.
+    pub settle_time: f64,
+    /// The camera's view of the settled scene: rgb, depth (mm), mask and coverage.
+    pub image: Rendered,
+}
+
+/// The `boombox_mcap` name of the surface an impact struck: "floor", or the wall's name in
+/// `boombox_core::Wall`'s serde spelling ("minus_x", "plus_y", "plus_x", "minus_y").
+pub fn surface_name(surface: Surface) -> &'static str {
+    match surface {
+        Surface::Floor => "floor",
+        Surface::Wall(Wall::MinusX) => "minus_x",
+        Surface::Wall(Wall::PlusY) => "plus_y",
+        Surface::Wall(Wall::PlusX) => "plus_x",
+        Surface::Wall(Wall::MinusY) => "minus_y",
+    }
+}
+
+fn mcap_face(face: Face) -> boombox_mcap::Face {
+    match face {
+        Face::PlusX => boombox_mcap::Face::PlusX,
+        Face::MinusX => boombox_mcap::Face::MinusX,
+        Face::PlusY => boombox_mcap::Face::PlusY,
+        Face::MinusY => boombox_mcap::Face::MinusY,
+        Face::PlusZ => boombox_mcap::Face::PlusZ,
+        Face::MinusZ => boombox_mcap::Face::MinusZ,
+    }
+}
+
+/// Nanoseconds of `seconds`, rounded, clamped at 0.
+fn seconds_to_ns(seconds: f64) -> u64 {
+    (seconds * 1e9).round().max(0.0) as u64
+}
+
+impl SimulatedDrop {
+    /// Samples per channel of the recording.
+    pub fn samples(&self) -> usize {
+        self.audio.first().map_or(0, Vec::len)
+    }
+
+    /// Index in `audio` of the sample recorded when the block came to rest (release + settle time,
+    /// at most the last sample).
+    pub fn settle_sample(&self) -> usize {
+        let settle = (self.settle_time * f64::from(self.sample_rate)).round().max(0.0) as usize;
+        (self.release_sample + settle).min(self.samples().saturating_sub(1))
+    }
+
+    /// The drop's ground truth as `boombox_mcap` writes it, for a release at `release_ns` on the
+    /// session clock (impact and settle times are that plus their times after the release).
+    pub fn truth(&self, release_ns: u64) -> DropTruth {
+        let [w, x, y, z] = self.pose.rotation;
+        let pose = PoseTruth {
+            drop_id: self.drop_id,
+            shape: self.shape,
+            x: self.planar.x,
+            y: self.planar.y,
+            yaw: self.planar.yaw,
+            position: Vector3::from(self.pose.position),
+            orientation: Quaternion { x, y, z, w },
+            face_up: mcap_face(self.face_up),
+            leaning: self.leaning,
+            settle_time_ns: release_ns.saturating_add(seconds_to_ns(self.settle_time)),
+        };
+        let impacts = self
+            .impacts
+            .iter()
+            .map(|i| ImpactTruth {
+                time_ns: release_ns.saturating_add(seconds_to_ns(i.time)),
+                point: Vector3::from(i.point),
+                surface: surface_name(i.surface).to_string(),
+                impulse: i.impulse,
+                normal_speed: i.normal_speed,
+            })
+            .collect();
+        DropTruth { pose, impacts }
+    }
+}
+
+/// How a drop's recording is laid out: samples before the release, samples after it, and its first
+/// sample's index in the session (for the hum's phase).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Span {
+    /// Samples before the release.
+    pub before: usize,
+    /// Samples from the release on (at least).
+    pub after: usize,
+    /// Keep recording after `after` until the block has settled (session drops).
+    pub until_settled: bool,
+    /// Index of the span's first sample in the session.
+    pub first_sample: u64,
+}
+
+/// Reusable per-thread buffers of [`DropSimulator::simulate_with`]: the synthesizer's scratch, a
+/// renderer (it keeps its own scratch) and the clean signal.
+#[derive(Debug, Clone)]
+pub struct DropScratch {
+    synth: SynthScratch,
+    renderer: Renderer,
+    clean: Vec<Vec<f32>>,
+    shifted: Vec<Impact>,
+}
+
+/// The per-session state: materials, acoustics and sensors drawn for this "day", plans and renderer.
+///
+/// `Sync`: simulate drops of one session on several threads with [`DropSimulator::simulate_with`]
+/// and one [`DropScratch`] per thread; the result does not depend on the thread or the order.
+#[derive(Debug)]
+pub struct DropSimulator {
+    config: BoxConfig,
+    seed: u64,
+    session_id: u64,
+    materials: Materials,
+    acoustics: SessionAcoustics,
+    synth: Synthesizer,
+    renderer: Renderer,
+    scratch: Option<DropScratch>,
+}
+
+impl DropSimulator {
+    /// Validates `config` and draws session `session_id` of `seed`: the materials, then the
+    /// acoustics and sensors (from the [`Stream::Session`] generator), and plans the synthesizer
+    /// and the renderer.
+    pub fn new(config: &BoxConfig, seed: u64, session_id: u64) -> Result<Self> {
+        config.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(seed, session_id, Stream::Session));
+        let materials = Materials::draw(&config.dynamics, &mut rng);
+        let acoustics = SessionAcoustics::draw(
+            &config.acoustics,
+            &config.sensor,
+            &config.clock,
+            &config.geometry,
+            &config.mics,
+            config.sample_rate,
+            &mut rng,
+        );
+        let synth = Synthesizer::new(&acoustics)?;
+        let renderer = Renderer::new(&config.camera, &config.geometry, &config.render)?;
+        Ok(Self { config: config.clone(), seed, session_id, materials, acoustics, synth, renderer, scratch: None })
+    }
+
+    /// The box config.
+    pub fn config(&self) -> &BoxConfig {
+        &self.config
+    }
+
+    /// The seed this session was drawn from.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The session's id.
+    pub fn session_id(&self) -> u64 {
+        self.session_id
+    }
+
+    /// The session's acoustics: the jittered mic positions, loss factors, sensors, noise and hum
+    /// (the ground truth of the session).
+    pub fn acoustics(&self) -> &SessionAcoustics {
+        &self.acoustics
+    }
+
+    /// The session's materials (restitution and friction).
+    pub fn materials(&self) -> &Materials {
+        &self.materials
+    }
+
+    /// Fresh buffers for [`DropSimulator::simulate_with`] (one per thread).
+    pub fn make_scratch(&self) -> DropScratch {
+        DropScratch {
+            synth: self.synth.make_scratch(),
+            renderer: self.renderer.clone(),
+            clean: Vec::new(),
+            shifted: Vec::new(),
+        }
+    }
+
+    /// The gap before drop `drop_id`'s release in a session, seconds: uniform in
+    /// `session.gap_s`, from the drop's [`Stream::Gap`] generator.
+    pub fn gap(&self, drop_id: u64) -> f64 {
+        let mut rng = stream_rng(self.seed, self.session_id, Stream::Gap, drop_id);
+        uniform(&mut rng, self.config.session.gap_s)
+    }
+
+    /// The rigid-body simulation of drop `drop_id` (no audio, no image).
+    pub fn dynamics(&self, shape: Shape, drop_id: u64) -> Result<DropDynamics> {
+        let seed = stream_seed(self.seed, self.session_id, Stream::Dynamics);
+        simulate_drop_dynamics(shape, &self.config.dynamics, &self.materials, &self.config.geometry, seed, drop_id)
+    }
+
+    /// One standalone drop (deterministic in (seed, session_id, drop_id)): `lead_in_s` of recording
+    /// before the release and `drop_s` after it.
+    pub fn simulate(&mut self, shape: Shape, drop_id: u64) -> Result<SimulatedDrop> {
+        let mut scratch = self.scratch.take().unwrap_or_else(|| self.make_scratch());
+        let result = self.simulate_with(shape, drop_id, &mut scratch);
+        self.scratch = Some(scratch);
+        result
+    }
+
+    /// [`DropSimulator::simulate`] with caller-provided buffers, from a shared simulator.
+    pub fn simulate_with(&self, shape: Shape, drop_id: u64, scratch: &mut DropScratch) -> Result<SimulatedDrop> {
+        let s = &self.config.session;
+        let span = Span {
+            before: self.config.samples(s.lead_in_s),
+            after: self.config.samples(s.drop_s),
+            until_settled: false,
+            first_sample: 0,
+        };
+        self.simulate_span(shape, drop_id, span, scratch)
+    }
+
+    /// A drop recorded over `span`.
+    pub(crate) fn simulate_span(
+        &self,
+        shape: Shape,
+        drop_id: u64,
+        span: Span,
+        scratch: &mut DropScratch,
+    ) -> Result<SimulatedDrop> {
+        let dynamics = self.dynamics(shape, drop_id)?;
+        self.record_drop(shape, drop_id, dynamics, span, scratch)
+    }
+
+    /// The recorded length of a drop with these dynamics over `span`, samples.
+    pub(crate) fn span_samples(&self, dynamics: &DropDynamics, span: &Span) -> usize {
+        let mut after = span.after.max(1);
+        if span.until_settled {
+            after = after.max(self.config.samples(dynamics.settle_time) + 1);
+        }
+        span.before + after
+    }
+
+    /// The audio and the image of a drop whose dynamics are known, recorded over `span`.
+    pub(crate) fn record_drop(
+        &self,
+        shape: Shape,
+        drop_id: u64,
+        dynamics: DropDynamics,
+        span: Span,
+        scratch: &mut DropScratch,
+    ) -> Result<SimulatedDrop> {
+        let size = self.config.block_size(shape);
+        let fs = f64::from(self.config.sample_rate);
+        let n = self.span_samples(&dynamics, &span);
+
+        // Audio: the clean vibration with the impacts shifted to the release sample, then the ADC.
+        let mut rng = stream_rng(self.seed, self.session_id, Stream::Audio, drop_id);
+        let offset = span.before as f64 / fs;
+        scratch.shifted.clear();
+        scratch.shifted.extend(dynamics.impacts.iter().map(|i| Impact { time: i.time + offset, ..*i }));
+        self.synth.synthesize_into(&scratch.shifted, n, &mut scratch.clean, &mut scratch.synth, &mut rng);
+        let audio = self.synth.record(&scratch.clean, span.first_sample, &mut rng);
+
+        // The camera's view of the settled block.
+        let pose = BlockPose { position: dynamics.final_position, rotation: dynamics.final_rotation };
+        let mut rng = stream_rng(self.seed, self.session_id, Stream::Render, drop_id);
+        let image = scratch.renderer.render(&pose, size, &mut rng)?;
+
+        Ok(SimulatedDrop {
+            drop_id,
+            shape,
+            size,
+            sample_rate: self.config.sample_rate,
+            audio,
+            release_sample: span.before,
+            impacts: dynamics.impacts,
+            pose,
+            planar: pose.planar(),
+            yaw_period: pose.yaw_symmetry(size),
+            face_up: pose.up_face(),
+            leaning: dynamics.leaning,
+            settle_time: dynamics.settle_time,
+            image,
+        })
+    }
+}
+
+/// A standalone drop in session 0 of `seed`.
+pub fn simulate_drop(config: &BoxConfig, seed: u64, shape: Shape, drop_id: u64) -> Result<SimulatedDrop> {
+    DropSimulator::new(config, seed, 0)?.simulate(shape, drop_id)
+}

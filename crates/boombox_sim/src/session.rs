@@ -1,0 +1,263 @@
+//! Recording sessions and data sets: many drops in one continuous recording, written as MCAP with
+//! `boombox_mcap` exactly as a real box and camera would write them, plus the ground truth.
+//!
+//! Timeline of a session (the sample clock, t = 0 at the first sample; timestamps are ns from the
+//! session start). Drop `i` (id `i`) spans a quiet gap of U(`session.gap_s`) followed by `drop_s` of
+//! recording from its release on (longer if the block settles later than that): the session's audio
+//! is the concatenation of the spans, so noise and hum never stop. At release + settle time (on
+//! the sample clock) the session gets the drop's RGB image, depth image and truth (pose and
+//! impacts, whose times are on the session clock too). Audio goes to the writer drop by drop, in
+//! 1024-frame blocks stamped with the capture time of their first frame; a session is never held
+//! in memory as a whole.
+//!
+//! Drops are simulated in parallel (rayon) a few at a time and written in order; every drop is a
+//! pure function of (seed, session id, drop id), so the file does not depend on the threads.
+
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use boombox_core::Shape;
+use boombox_mcap::{Compression, SessionInfo, SessionWriter};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::drop_sim::{DropSimulator, SimulatedDrop, Span, Stream, stream_seed};
+use crate::dynamics::DropDynamics;
+use crate::error::{Result, SimError};
+use crate::BoxConfig;
+
+/// What one written session holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SessionSummary {
+    /// The MCAP file (empty for a session written to a caller's writer).
+    pub path: PathBuf,
+    /// The session's id.
+    pub session_id: u64,
+    /// Drops in the session.
+    pub drops: usize,
+    /// Length of the session's audio, seconds.
+    pub duration_s: f64,
+    /// Drops per shape, in [`Shape::ALL`] order (cube, small cuboid, large cuboid).
+    pub per_shape: [usize; 3],
+}
+
+/// The file name of session `session_id` in a data set: `session_000.mcap`, `session_001.mcap`, ...
+pub fn session_file_name(session_id: u64) -> String {
+    format!("session_{session_id:03}.mcap")
+}
+
+/// The shapes of the `drops` drops of session `session_id`: balanced (counts differ by at most one,
+/// in [`Shape::ALL`] order for the remainder), order shuffled by the session's [`Stream::Order`]
+/// generator (Fisher-Yates).
+pub fn session_shapes(seed: u64, session_id: u64, drops: usize) -> Vec<Shape> {
+    let mut shapes: Vec<Shape> = (0..drops).map(|i| Shape::ALL[i % 3]).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(seed, session_id, Stream::Order));
+    for i in (1..shapes.len()).rev() {
+        let j = rng.random_range(0..=i);
+        shapes.swap(i, j);
+    }
+    shapes
+}
+
+fn shape_index(shape: Shape) -> usize {
+    match shape {
+        Shape::Cube => 0,
+        Shape::SmallCuboid => 1,
+        Shape::LargeCuboid => 2,
+    }
+}
+
+/// The duration of `frames` frames at `sample_rate` Hz, ns, rounded to the nearest ns (the
+/// rounding `boombox_mcap` uses for its sample clock).
+pub fn frames_to_ns(frames: u64, sample_rate: u32) -> u64 {
+    let sr = u128::from(sample_rate.max(1));
+    ((u128::from(frames) * 1_000_000_000 + sr / 2) / sr) as u64
+}
+
+fn output_error(path: &Path, error: impl ToString) -> SimError {
+    SimError::Output { path: path.to_path_buf(), message: error.to_string() }
+}
+
+/// The session's metadata: the box config (the `boombox.box_config` record) and, in the
+/// `boombox.session` record, `source = boombox_sim`, the seed, the session id, the drop count and
+/// the session's draws as JSON (`materials`, `acoustics`: jittered mic positions, sensors, noise).
+fn session_info(sim: &DropSimulator, drops: usize) -> SessionInfo {
+    let config = sim.config();
+    let mut metadata = BTreeMap::new();
+    metadata.insert("source".to_string(), "boombox_sim".to_string());
+    metadata.insert("seed".to_string(), sim.seed().to_string());
+    metadata.insert("session_id".to_string(), sim.session_id().to_string());
+    metadata.insert("drops".to_string(), drops.to_string());
+    if let Ok(json) = serde_json::to_string(sim.materials()) {
+        metadata.insert("materials".to_string(), json);
+    }
+    if let Ok(json) = serde_json::to_string(sim.acoustics()) {
+        metadata.insert("acoustics".to_string(), json);
+    }
+    SessionInfo {
+        sample_rate: config.sample_rate,
+        channels: config.mics.mics.len(),
+        box_config: Some(config.to_toml()),
+        metadata,
+    }
+}
+
+/// Writes one simulated drop whose span starts at session frame `first_frame`: the audio up to the
+/// settle sample, the images and the truth at it, then the rest of the audio.
+fn write_drop<W: Write + Seek>(
+    writer: &mut SessionWriter<W>,
+    drop: &SimulatedDrop,
+    first_frame: u64,
+) -> boombox_mcap::Result<()> {
+    let fs = drop.sample_rate;
+    let settle = drop.settle_sample();
+    let head: Vec<&[i16]> = drop.audio.iter().map(|c| &c[..settle]).collect();
+    writer.write_audio_planar(frames_to_ns(first_frame, fs), &head)?;
+    let t_image = frames_to_ns(first_frame + settle as u64, fs);
+    let release_ns = frames_to_ns(first_frame + drop.release_sample as u64, fs);
+    let image = &drop.image;
+    writer.write_rgb(t_image, image.width, image.height, &image.rgb)?;
+    writer.write_depth(t_image, image.width, image.height, &image.depth_mm)?;
+    writer.write_truth(t_image, &drop.truth(release_ns))?;
+    let tail: Vec<&[i16]> = drop.audio.iter().map(|c| &c[settle..]).collect();
+    writer.write_audio_planar(t_image, &tail)
+}
+
+/// Simulates the drops `shapes` (drop id = index) of session `session_id` of `seed` and writes
+/// them to `out` as MCAP; returns the writer and the summary (with an empty path).
+/// `progress(done, total)` is called after each drop is written.
+pub fn simulate_session_to<W: Write + Seek>(
+    config: &BoxConfig,
+    seed: u64,
+    session_id: u64,
+    shapes: &[Shape],
+    out: W,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(W, SessionSummary)> {
+    write_session(config, seed, session_id, shapes, out, Path::new("<writer>"), progress)
+}
+
+fn write_session<W: Write + Seek>(
+    config: &BoxConfig,
+    seed: u64,
+    session_id: u64,
+    shapes: &[Shape],
+    out: W,
+    path: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(W, SessionSummary)> {
+    let sim = DropSimulator::new(config, seed, session_id)?;
+    let mut writer = SessionWriter::new_with(out, &session_info(&sim, shapes.len()), Compression::Zstd)
+        .map_err(|e| output_error(path, e))?;
+    let s = &config.session;
+    let chunk = (2 * rayon::current_num_threads()).max(2);
+    let ids: Vec<(u64, Shape)> = shapes.iter().enumerate().map(|(i, &shape)| (i as u64, shape)).collect();
+    let mut frame = 0u64;
+    let mut per_shape = [0usize; 3];
+    let mut done = 0;
+    for batch in ids.chunks(chunk) {
+        // Each drop is independent of the others: the dynamics first (they fix the spans' lengths
+        // and so each span's first frame, which sets the hum's phase), then audio and image.
+        let dynamics: Vec<Result<DropDynamics>> =
+            batch.par_iter().map(|&(id, shape)| sim.dynamics(shape, id)).collect();
+        let mut jobs = Vec::with_capacity(batch.len());
+        let mut first = frame;
+        for (&(id, shape), dynamics) in batch.iter().zip(dynamics) {
+            let dynamics = dynamics?;
+            let span = Span {
+                before: config.samples(sim.gap(id)),
+                after: config.samples(s.drop_s),
+                until_settled: true,
+                first_sample: first,
+            };
+            first += sim.span_samples(&dynamics, &span) as u64;
+            jobs.push((id, shape, dynamics, span));
+        }
+        let drops: Vec<Result<SimulatedDrop>> = jobs
+            .into_par_iter()
+            .map_init(
+                || sim.make_scratch(),
+                |scratch, (id, shape, dynamics, span)| sim.record_drop(shape, id, dynamics, span, scratch),
+            )
+            .collect();
+        for drop in drops {
+            let drop = drop?;
+            write_drop(&mut writer, &drop, frame).map_err(|e| output_error(path, e))?;
+            frame += drop.samples() as u64;
+            per_shape[shape_index(drop.shape)] += 1;
+            done += 1;
+            progress(done, shapes.len());
+        }
+    }
+    let out = writer.finish().map_err(|e| output_error(path, e))?;
+    let summary = SessionSummary {
+        path: PathBuf::new(),
+        session_id,
+        drops: shapes.len(),
+        duration_s: frame as f64 / f64::from(config.sample_rate),
+        per_shape,
+    };
+    Ok((out, summary))
+}
+
+/// A session of the given drops (drop id = index in `shapes`) written to `path`.
+pub fn simulate_session_shapes(
+    config: &BoxConfig,
+    seed: u64,
+    session_id: u64,
+    shapes: &[Shape],
+    path: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<SessionSummary> {
+    let file = std::fs::File::create(path).map_err(|e| output_error(path, format!("cannot create: {e}")))?;
+    let out = std::io::BufWriter::with_capacity(1 << 20, file);
+    let (out, mut summary) = write_session(config, seed, session_id, shapes, out, path, progress)?;
+    out.into_inner().map_err(|e| output_error(path, e.error()))?.sync_all().map_err(|e| output_error(path, e))?;
+    summary.path = path.to_path_buf();
+    Ok(summary)
+}
+
+/// A session: `config.session.drops` drops (shapes balanced, order shuffled by the seed, see
+/// [`session_shapes`]) at random intervals with quiet gaps where noise and hum continue, written
+/// as an MCAP with boombox_mcap (audio in 1024-frame blocks, one RGB and one depth image per drop
+/// at its settle time, truth per drop, the box TOML as metadata). `progress(done, total)` is
+/// called after each drop.
+pub fn simulate_session(
+    config: &BoxConfig,
+    seed: u64,
+    session_id: u64,
+    path: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<SessionSummary> {
+    let shapes = session_shapes(seed, session_id, config.session.drops);
+    simulate_session_shapes(config, seed, session_id, &shapes, path, progress)
+}
+
+/// The data set: `sessions` sessions (ids 0, 1, ...) named `session_000.mcap` .. in `out_dir`
+/// (created if missing); runs sessions in parallel (rayon, and the drops of each session too).
+/// `progress(done, total)` counts drops over all sessions.
+pub fn simulate_dataset(
+    config: &BoxConfig,
+    seed: u64,
+    sessions: usize,
+    out_dir: &Path,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<SessionSummary>> {
+    config.validate()?;
+    std::fs::create_dir_all(out_dir).map_err(|e| output_error(out_dir, format!("cannot create directory: {e}")))?;
+    let total = sessions * config.session.drops;
+    let done = AtomicUsize::new(0);
+    (0..sessions as u64)
+        .into_par_iter()
+        .map(|session_id| {
+            let path = out_dir.join(session_file_name(session_id));
+            simulate_session(config, seed, session_id, &path, &mut |_, _| {
+                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                progress(d, total);
+            })
+        })
+        .collect()
+}

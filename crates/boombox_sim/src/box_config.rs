@@ -141,9 +141,10 @@ fn acoustics_error(table: &str, error: AcousticsError) -> SimError {
 
 fn scene_error(error: SceneError) -> SimError {
     match error {
-        SceneError::OutOfRange { field, value, expected } => {
-            SimError::InvalidConfig { field, message: format!("{value} is out of range: expected {expected} (in [render])") }
-        }
+        SceneError::OutOfRange { field, value, expected } => SimError::InvalidConfig {
+            field,
+            message: format!("{value} is out of range: expected {expected} (in [render])"),
+        },
         other => SimError::Scene(other),
     }
 }

@@ -19,7 +19,7 @@
 
 use boombox_core::{BlockPose, Face, Impact, Pose, Shape, Surface, Wall};
 use boombox_mcap::{DropTruth, ImpactTruth, PoseTruth, Quaternion, Vector3};
-use boombox_scene::{Renderer, Rendered};
+use boombox_scene::{Rendered, Renderer};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

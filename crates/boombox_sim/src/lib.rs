@@ -50,7 +50,9 @@ pub mod synth_reverb;
 
 pub use acoustics_error::{AcousticsError, AcousticsResult};
 pub use box_config::{BoxConfig, SessionConfig};
-pub use drop_sim::{DropScratch, DropSimulator, SimulatedDrop, Stream, simulate_drop, stream_rng, stream_seed, surface_name};
+pub use drop_sim::{
+    DropScratch, DropSimulator, SimulatedDrop, Stream, simulate_drop, stream_rng, stream_seed, surface_name,
+};
 pub use dynamics::{
     BlockSizes, DropDynamics, DropStart, DynamicsConfig, MaterialRanges, Materials, StartRanges, StopReason,
     TraceSample, drop_rng, simulate_drop_dynamics, simulate_drop_from,
@@ -61,8 +63,8 @@ pub use plate::PlateConfig;
 pub use plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint};
 pub use sensor::{ClockConfig, SensorConfig, SensorDraw};
 pub use session::{
-    SessionSummary, frames_to_ns, session_file_name, session_shapes, simulate_dataset, simulate_session,
-    simulate_session_shapes, simulate_session_to,
+    SessionSummary, frames_to_ns, session_file_name, session_shapes, simulate_dataset, simulate_drop_session,
+    simulate_session, simulate_session_shapes, simulate_session_to,
 };
 pub use synth::{AcousticsConfig, SessionAcoustics, SynthScratch, Synthesizer};
 pub use synth_reverb::ReverbConfig;

@@ -24,10 +24,10 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+use crate::BoxConfig;
 use crate::drop_sim::{DropSimulator, SimulatedDrop, Span, Stream, stream_seed};
 use crate::dynamics::DropDynamics;
 use crate::error::{Result, SimError};
-use crate::BoxConfig;
 
 /// What one written session holds.
 #[derive(Debug, Clone, PartialEq)]
@@ -149,12 +149,25 @@ fn write_session<W: Write + Seek>(
     path: &Path,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(W, SessionSummary)> {
+    let ids: Vec<(u64, Shape)> = shapes.iter().enumerate().map(|(i, &shape)| (i as u64, shape)).collect();
+    write_drops(config, seed, session_id, &ids, out, path, progress)
+}
+
+/// Writes the drops `ids` (id, shape), in this order, as one session to `out`.
+fn write_drops<W: Write + Seek>(
+    config: &BoxConfig,
+    seed: u64,
+    session_id: u64,
+    ids: &[(u64, Shape)],
+    out: W,
+    path: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(W, SessionSummary)> {
     let sim = DropSimulator::new(config, seed, session_id)?;
-    let mut writer = SessionWriter::new_with(out, &session_info(&sim, shapes.len()), Compression::Zstd)
+    let mut writer = SessionWriter::new_with(out, &session_info(&sim, ids.len()), Compression::Zstd)
         .map_err(|e| output_error(path, e))?;
     let s = &config.session;
     let chunk = (2 * rayon::current_num_threads()).max(2);
-    let ids: Vec<(u64, Shape)> = shapes.iter().enumerate().map(|(i, &shape)| (i as u64, shape)).collect();
     let mut frame = 0u64;
     let mut per_shape = [0usize; 3];
     let mut done = 0;
@@ -189,14 +202,14 @@ fn write_session<W: Write + Seek>(
             frame += drop.samples() as u64;
             per_shape[shape_index(drop.shape)] += 1;
             done += 1;
-            progress(done, shapes.len());
+            progress(done, ids.len());
         }
     }
     let out = writer.finish().map_err(|e| output_error(path, e))?;
     let summary = SessionSummary {
         path: PathBuf::new(),
         session_id,
-        drops: shapes.len(),
+        drops: ids.len(),
         duration_s: frame as f64 / f64::from(config.sample_rate),
         per_shape,
     };
@@ -212,9 +225,35 @@ pub fn simulate_session_shapes(
     path: &Path,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<SessionSummary> {
+    let ids: Vec<(u64, Shape)> = shapes.iter().enumerate().map(|(i, &shape)| (i as u64, shape)).collect();
+    write_file(config, seed, session_id, &ids, path, progress)
+}
+
+/// A one-drop session file holding drop `drop_id` of session `session_id` of `seed` as `shape`: the
+/// same dynamics, image and clean sound as that drop in any session (the gap and the noise are
+/// those of a session starting with it).
+pub fn simulate_drop_session(
+    config: &BoxConfig,
+    seed: u64,
+    session_id: u64,
+    drop_id: u64,
+    shape: Shape,
+    path: &Path,
+) -> Result<SessionSummary> {
+    write_file(config, seed, session_id, &[(drop_id, shape)], path, &mut |_, _| {})
+}
+
+fn write_file(
+    config: &BoxConfig,
+    seed: u64,
+    session_id: u64,
+    ids: &[(u64, Shape)],
+    path: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<SessionSummary> {
     let file = std::fs::File::create(path).map_err(|e| output_error(path, format!("cannot create: {e}")))?;
     let out = std::io::BufWriter::with_capacity(1 << 20, file);
-    let (out, mut summary) = write_session(config, seed, session_id, shapes, out, path, progress)?;
+    let (out, mut summary) = write_drops(config, seed, session_id, ids, out, path, progress)?;
     out.into_inner().map_err(|e| output_error(path, e.error()))?.sync_all().map_err(|e| output_error(path, e))?;
     summary.path = path.to_path_buf();
     Ok(summary)

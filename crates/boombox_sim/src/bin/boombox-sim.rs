@@ -1,1 +1,175 @@
-fn main() {}
+//! `boombox-sim`: the virtual Boombox on the command line.
+//!
+//! ```text
+//! boombox-sim dataset --out DIR [--seed 0] [--sessions 5] [--drops 315] [--config box.toml]
+//! boombox-sim drop --shape cube [--seed 1] [--drop-id 0] --out drop.mcap [--config box.toml]
+//! boombox-sim config                      # prints the default box config (TOML)
+//! boombox-sim bench [--drops 24] [--seed 0] [--config box.toml]   # drops/s, written to memory
+//! ```
+
+use std::io::Cursor;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use boombox_core::Shape;
+use boombox_sim::{
+    BoxConfig, SessionSummary, session_shapes, simulate_dataset, simulate_drop_session, simulate_session_to,
+};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+#[derive(Parser)]
+#[command(name = "boombox-sim", version, about = "Simulate Boombox drops and sessions as MCAP files")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a data set: SESSIONS session files session_000.mcap .. in OUT.
+    Dataset {
+        /// Output directory (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Seed of the whole data set.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Number of sessions.
+        #[arg(long, default_value_t = 5)]
+        sessions: usize,
+        /// Drops per session (default: the config's `session.drops`, 315).
+        #[arg(long)]
+        drops: Option<usize>,
+        /// Box config TOML (default: the built-in box).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Simulate one drop, written as a one-drop session.
+    Drop {
+        /// Block shape: cube, small_cuboid or large_cuboid.
+        #[arg(long, default_value = "cube")]
+        shape: String,
+        /// Seed (session 0 of this seed).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Drop id in the session (the drop's random streams).
+        #[arg(long, default_value_t = 0)]
+        drop_id: u64,
+        /// Output MCAP file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Box config TOML (default: the built-in box).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Print the default box config as TOML.
+    Config,
+    /// Measure the simulator's speed: a session of DROPS drops written to memory; prints drops/s.
+    Bench {
+        /// Drops to simulate.
+        #[arg(long, default_value_t = 24)]
+        drops: usize,
+        /// Seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Box config TOML (default: the built-in box).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+}
+
+fn load_config(path: Option<&Path>) -> Result<BoxConfig> {
+    match path {
+        None => Ok(BoxConfig::default()),
+        Some(path) => {
+            let text =
+                std::fs::read_to_string(path).with_context(|| format!("reading box config {}", path.display()))?;
+            BoxConfig::from_toml(&text).with_context(|| format!("box config {}", path.display()))
+        }
+    }
+}
+
+fn progress_bar(total: usize) -> ProgressBar {
+    let bar = ProgressBar::new(total as u64);
+    let style =
+        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} drops  {per_sec}  {elapsed} elapsed, ETA {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar
+}
+
+fn summary_line(s: &SessionSummary) -> String {
+    format!(
+        "{}: session {}, {} drops ({} cube, {} small_cuboid, {} large_cuboid), {:.1} s of audio",
+        s.path.display(),
+        s.session_id,
+        s.drops,
+        s.per_shape[0],
+        s.per_shape[1],
+        s.per_shape[2],
+        s.duration_s
+    )
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Dataset { out, seed, sessions, drops, config } => {
+            let mut config = load_config(config.as_deref())?;
+            if let Some(drops) = drops {
+                config.session.drops = drops;
+                config.validate().context("--drops")?;
+            }
+            let total = sessions * config.session.drops;
+            let bar = progress_bar(total);
+            let start = Instant::now();
+            let summaries = simulate_dataset(&config, seed, sessions, &out, &|done, _| bar.set_position(done as u64))
+                .with_context(|| format!("simulating the data set into {}", out.display()))?;
+            bar.finish_and_clear();
+            for s in &summaries {
+                println!("{}", summary_line(s));
+            }
+            let secs = start.elapsed().as_secs_f64();
+            println!(
+                "{total} drops in {} sessions in {secs:.1} s ({:.2} drops/s)",
+                summaries.len(),
+                total as f64 / secs
+            );
+        }
+        Command::Drop { shape, seed, drop_id, out, config } => {
+            let config = load_config(config.as_deref())?;
+            let shape: Shape = shape.parse().context("--shape (cube, small_cuboid or large_cuboid)")?;
+            let summary = simulate_drop_session(&config, seed, 0, drop_id, shape, &out)
+                .with_context(|| format!("simulating drop {drop_id} into {}", out.display()))?;
+            println!("{}", summary_line(&summary));
+        }
+        Command::Config => print!("{}", BoxConfig::default().to_toml()),
+        Command::Bench { drops, seed, config } => {
+            let mut config = load_config(config.as_deref())?;
+            config.session.drops = drops.max(1);
+            config.validate()?;
+            let shapes = session_shapes(seed, 0, config.session.drops);
+            let bar = progress_bar(shapes.len());
+            let start = Instant::now();
+            let (bytes, summary) =
+                simulate_session_to(&config, seed, 0, &shapes, Cursor::new(Vec::new()), &mut |done, _| {
+                    bar.set_position(done as u64)
+                })?;
+            bar.finish_and_clear();
+            let secs = start.elapsed().as_secs_f64();
+            let threads = rayon::current_num_threads();
+            let rate = summary.drops as f64 / secs;
+            println!(
+                "{} drops ({:.1} s of audio, {:.1} MB of MCAP) in {secs:.2} s: {rate:.2} drops/s on {threads} threads \
+                 ({:.2} drops/s per thread)",
+                summary.drops,
+                summary.duration_s,
+                bytes.get_ref().len() as f64 / 1e6,
+                rate / threads as f64
+            );
+        }
+    }
+    Ok(())
+}

@@ -4,6 +4,12 @@
 //! [`plate_images`], [`synth_reverb`]), the contact microphones and the ADC ([`sensor`]), tied
 //! together by the per-session [`Synthesizer`] ([`synth`]).
 //!
+//! On top: one TOML file per box ([`BoxConfig`], [`box_config`]); a session's state and its drops,
+//! each a [`SimulatedDrop`] with audio, the camera's RGB-D view and ground truth ([`DropSimulator`],
+//! [`drop_sim`]); sessions and data sets written as MCAP with `boombox_mcap`
+//! ([`simulate_session`], [`simulate_dataset`], [`session`]); and the `boombox-sim` binary
+//! (`dataset`, `drop`, `config`, `bench`).
+//!
 //! ```
 //! use boombox_core::{BoxGeometry, Impact, MicLayout, Surface};
 //! use boombox_sim::{AcousticsConfig, ClockConfig, SensorConfig, SessionAcoustics, Synthesizer};

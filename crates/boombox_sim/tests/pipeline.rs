@@ -34,8 +34,7 @@ fn rms(x: &[i16]) -> f64 {
 
 #[test]
 fn box_config_toml_round_trip_with_changed_values() {
-    let mut config = BoxConfig::default();
-    config.sample_rate = 48_000;
+    let mut config = BoxConfig { sample_rate: 48_000, ..BoxConfig::default() };
     config.session.drops = 12;
     config.session.gap_s = [0.1, 0.2];
     config.dynamics.dt = 5e-4;

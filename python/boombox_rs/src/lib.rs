@@ -8,6 +8,8 @@ mod events;
 mod features;
 mod location;
 mod resample;
+mod scene;
+mod session;
 
 use pyo3::prelude::*;
 
@@ -27,6 +29,12 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(location::tdoa_predict, m)?)?;
     m.add_function(wrap_pyfunction!(location::fit_wave_speed, m)?)?;
     m.add_function(wrap_pyfunction!(resample::resample, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::render, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::background, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::pose_from_mask, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::iou, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(session::read_session, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,5 +1,7 @@
 """Stubs of the native module; the public API is re-exported by ``boombox_rs``."""
 
+import os
+from collections.abc import Mapping, Sequence
 from typing import Any, Literal, final
 
 import numpy as np
@@ -10,13 +12,25 @@ __version__: str
 AudioArray = npt.NDArray[np.int16] | npt.NDArray[np.float32]
 
 class BoomboxError(ValueError):
-    """Base class of every error raised by boombox_rs."""
+    """Base class of every bad-input error raised by boombox_rs (file problems raise FileError, an OSError)."""
 
 class ConfigError(BoomboxError):
     """A configuration value is impossible or cannot be parsed."""
 
 class AudioError(BoomboxError):
     """Audio of the wrong shape, length, dtype or with non-finite samples."""
+
+class SceneError(BoomboxError):
+    """Bad input to rendering, mask -> pose or the metrics (image sizes, poses, block sizes, periods)."""
+
+class SimError(BoomboxError):
+    """The simulator refused its input (a block that does not fit, a diverged simulation, bad acoustics)."""
+
+class McapError(BoomboxError):
+    """A session MCAP is malformed or does not hold what a Boombox session must (schemas, fields, truth)."""
+
+class FileError(OSError):
+    """A file or folder could not be created, read or written; the message names it and the OS error."""
 
 @final
 class FeatureConfig:
@@ -241,3 +255,53 @@ def fit_wave_speed(
 
 def resample(audio: AudioArray, from_hz: int, to_hz: int) -> npt.NDArray[np.float32]:
     """Resamples [channels, samples] with the service's rubato resampler."""
+
+# --- scenes: rendering, mask -> pose, metrics (default camera: 128 x 128, 0.42 m above the floor) ---
+
+_ShapeName = Literal["cube", "small_cuboid", "large_cuboid"]
+_MaskArray = npt.NDArray[np.uint8] | npt.NDArray[np.bool_]
+_Numbers = Sequence[float] | npt.NDArray[np.floating[Any]]
+
+def render(
+    position: _Numbers,
+    rotation: _Numbers | None = None,
+    shape: _ShapeName | None = None,
+    *,
+    size: _Numbers | None = None,
+    seed: int = 0,
+    noise: bool = True,
+) -> dict[str, npt.NDArray[Any]]:
+    """Renders a block (centre position (x, y, z) m, rotation (w, x, y, z)) seen by the default camera.
+
+    The block is ``shape``'s default size or ``size`` (x, y, z extents, m); a cube when neither is given.
+    Returns rgb [H, W, 3] uint8, depth [H, W] float32 mm, mask [H, W] uint8 and coverage [H, W] float32.
+    """
+
+def background() -> dict[str, npt.NDArray[Any]]:
+    """The empty bin, noise-free: rgb [H, W, 3] uint8 and depth [H, W] float32 mm."""
+
+def pose_from_mask(mask: _MaskArray, *, height: float = 0.0125) -> dict[str, Any] | None:
+    """The paper's min-area-rectangle pose of the largest blob: x, y, yaw, corners_px [4, 2], area_px, length,
+    width; None for an empty mask."""
+
+def iou(a: _MaskArray, b: _MaskArray) -> float:
+    """Intersection over union of two masks of the same shape; 1.0 when both are empty."""
+
+def evaluate(
+    pred_mask: _MaskArray,
+    truth_mask: _MaskArray,
+    truth_pose: _Numbers | Mapping[str, float],
+    yaw_period: float | None = None,
+    *,
+    height: float = 0.0125,
+) -> dict[str, Any]:
+    """iou, detected, localized, centre_error_cm and yaw_error_deg (None when nothing was detected).
+
+    ``yaw_period`` is pi (the default) for a cuboid lying down, pi/2 for a cube.
+    """
+
+# --- sessions ---
+
+def read_session(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Reads a session MCAP: audio [C, N] int16, sample_rate, channels, audio_start_ns, rgb [D, H, W, 3],
+    image_times_ns, depth [D, H, W] mm, depth_times_ns, truth (list of dicts), metadata, gaps, other_topics."""

@@ -1,0 +1,232 @@
+//! Rendering, mask -> pose and the metrics of `boombox_scene` for Python, with the default camera
+//! (`CameraModel::default()`: 128 x 128, 0.42 m above the floor of the default bin).
+
+use boombox_core::{BlockPose, BoxGeometry, CameraModel, Pose, Shape};
+use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, MaskPose, RenderConfig, Rendered};
+use ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyMapping};
+
+use crate::errors::{BoomboxError, SceneError, scene_err};
+
+// The Python defaults are written out as literals (so that the signature Python shows has the
+// numbers); these checks keep them equal to the Rust constants.
+const _: () = assert!(DEFAULT_UNPROJECT_HEIGHT == 0.0125);
+
+/// Reads `n` numbers from any iterable (tuple, list, numpy array), naming `what` in the error.
+pub fn numbers<const N: usize>(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<[f64; N]> {
+    let mut values = Vec::with_capacity(N);
+    let iter = obj.try_iter().map_err(|_| {
+        let type_name = obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+        BoomboxError::new_err(format!("{what} must be {N} numbers, got {type_name}"))
+    })?;
+    for item in iter {
+        let v: f64 = item?.extract().map_err(|_| BoomboxError::new_err(format!("{what} must hold numbers")))?;
+        values.push(v);
+    }
+    values
+        .try_into()
+        .map_err(|v: Vec<f64>| BoomboxError::new_err(format!("{what} must be {N} numbers, got {}", v.len())))
+}
+
+/// The block size: `size` if given, else the default size of `shape` (a cube when neither is given).
+pub fn block_size(shape: Option<&str>, size: Option<&Bound<'_, PyAny>>) -> PyResult<(Option<Shape>, [f64; 3])> {
+    match (shape, size) {
+        (Some(_), Some(_)) => Err(BoomboxError::new_err(
+            "give either shape or size, not both: expected one of them (size overrides a shape's default size)",
+        )),
+        (None, Some(size)) => Ok((None, numbers::<3>(size, "size (x, y, z extents, m)")?)),
+        (shape, None) => {
+            let shape = parse_shape(shape.unwrap_or("cube"))?;
+            Ok((Some(shape), shape.default_size()))
+        }
+    }
+}
+
+/// Parses a shape name ("cube", "small_cuboid", "large_cuboid").
+pub fn parse_shape(name: &str) -> PyResult<Shape> {
+    name.parse::<Shape>().map_err(|e| BoomboxError::new_err(e.to_string()))
+}
+
+/// The row-major image buffers of a render as numpy arrays in `out`.
+pub fn set_images(py: Python<'_>, out: &Bound<'_, PyDict>, image: Rendered) -> PyResult<()> {
+    let (h, w) = (image.height as usize, image.width as usize);
+    let shape_err = |e: ndarray::ShapeError| SceneError::new_err(format!("rendered image: {e}"));
+    out.set_item("rgb", Array3::from_shape_vec((h, w, 3), image.rgb).map_err(shape_err)?.into_pyarray(py))?;
+    out.set_item("depth", Array2::from_shape_vec((h, w), image.depth_mm).map_err(shape_err)?.into_pyarray(py))?;
+    out.set_item("mask", Array2::from_shape_vec((h, w), image.mask).map_err(shape_err)?.into_pyarray(py))?;
+    out.set_item("coverage", Array2::from_shape_vec((h, w), image.coverage).map_err(shape_err)?.into_pyarray(py))?;
+    Ok(())
+}
+
+/// Renders one block at rest (or anywhere) in the bin, seen by the default top-down camera.
+///
+/// `position` (x, y, z) is the block's centre in the box frame, metres; `rotation` (w, x, y, z) the
+/// unit quaternion taking the block's frame (x = its long axis) to the box frame. The block is
+/// `shape`'s default size, or `size` (x, y, z extents, metres); a cube when neither is given.
+/// `noise=False` renders without the sensor's imperfections (no jitter, noise, blur or holes).
+/// Returns rgb [H, W, 3] uint8, depth [H, W] float32 mm, mask [H, W] uint8 (1 = block) and
+/// coverage [H, W] float32 (fraction of each pixel the block covers).
+#[pyfunction]
+#[pyo3(signature = (position, rotation=None, shape=None, *, size=None, seed=0, noise=true))]
+pub fn render<'py>(
+    py: Python<'py>,
+    position: &Bound<'py, PyAny>,
+    rotation: Option<&Bound<'py, PyAny>>,
+    shape: Option<&str>,
+    size: Option<&Bound<'py, PyAny>>,
+    seed: u64,
+    noise: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let position = numbers::<3>(position, "position (x, y, z, m)")?;
+    let rotation = match rotation {
+        Some(r) => numbers::<4>(r, "rotation (w, x, y, z)")?,
+        None => [1.0, 0.0, 0.0, 0.0],
+    };
+    let (_, size) = block_size(shape, size)?;
+    let block = BlockPose { position, rotation };
+    let config = if noise { RenderConfig::default() } else { RenderConfig::noise_free() };
+    let image = py
+        .detach(|| {
+            boombox_scene::render_seeded(&block, size, &CameraModel::default(), &BoxGeometry::default(), &config, seed)
+        })
+        .map_err(scene_err)?;
+    let out = PyDict::new(py);
+    set_images(py, &out, image)?;
+    Ok(out)
+}
+
+/// The empty bin seen by the default camera, noise-free: rgb [H, W, 3] uint8 and depth [H, W]
+/// float32 mm.
+#[pyfunction]
+pub fn background(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let bg = boombox_scene::background(&CameraModel::default(), &BoxGeometry::default(), &RenderConfig::default())
+        .map_err(scene_err)?;
+    let (h, w) = (bg.height as usize, bg.width as usize);
+    let shape_err = |e: ndarray::ShapeError| SceneError::new_err(format!("background image: {e}"));
+    let out = PyDict::new(py);
+    out.set_item("rgb", Array3::from_shape_vec((h, w, 3), bg.rgb).map_err(shape_err)?.into_pyarray(py))?;
+    out.set_item("depth", Array2::from_shape_vec((h, w), bg.depth_mm).map_err(shape_err)?.into_pyarray(py))?;
+    Ok(out)
+}
+
+fn dtype_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.getattr("dtype").and_then(|d| d.str()).map(|s| s.to_string()).unwrap_or_else(|_| "unknown".into())
+}
+
+/// A mask as bytes (non-zero = block) with its shape: a uint8 or bool numpy array of any shape.
+fn mask_bytes(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<u8>, Vec<usize>)> {
+    if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, u8>>() {
+        return Ok((a.as_array().iter().copied().collect(), a.shape().to_vec()));
+    }
+    if let Ok(a) = obj.extract::<PyReadonlyArrayDyn<'_, bool>>() {
+        return Ok((a.as_array().iter().map(|&b| u8::from(b)).collect(), a.shape().to_vec()));
+    }
+    if obj.hasattr("dtype")? {
+        return Err(SceneError::new_err(format!(
+            "{what} must be a uint8 or bool array, got {} (threshold it first, e.g. mask > 0.5)",
+            dtype_name(obj)
+        )));
+    }
+    let type_name = obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+    Err(SceneError::new_err(format!("{what} must be a numpy uint8 or bool array, got {type_name}")))
+}
+
+/// A mask of the default camera's image size, [height, width].
+fn camera_mask(obj: &Bound<'_, PyAny>, what: &str, camera: &CameraModel) -> PyResult<Vec<u8>> {
+    let (bytes, shape) = mask_bytes(obj, what)?;
+    let expected = [camera.height_px as usize, camera.width as usize];
+    if shape != expected {
+        return Err(SceneError::new_err(format!(
+            "{what} has shape {shape:?}: expected {expected:?} (height x width of the camera image)"
+        )));
+    }
+    Ok(bytes)
+}
+
+fn mask_pose_dict<'py>(py: Python<'py>, p: &MaskPose) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("x", p.x)?;
+    out.set_item("y", p.y)?;
+    out.set_item("yaw", p.yaw)?;
+    let corners = Array2::from_shape_fn((4, 2), |(i, k)| p.corners_px[i][k]);
+    out.set_item("corners_px", corners.into_pyarray(py))?;
+    out.set_item("area_px", p.area_px)?;
+    out.set_item("length", p.length)?;
+    out.set_item("width", p.width)?;
+    Ok(out)
+}
+
+/// The pose of the largest blob of `mask` ([H, W] uint8 or bool, non-zero = block) by the paper's
+/// minimum-area rectangle: x, y (metres, box frame, unprojected at `height` above the floor), yaw
+/// (radians in [0, pi)), corners_px [4, 2] (the pixel rectangle), area_px, length and width
+/// (metres). None for an empty mask.
+#[pyfunction]
+#[pyo3(signature = (mask, *, height=0.0125))]
+pub fn pose_from_mask<'py>(
+    py: Python<'py>,
+    mask: &Bound<'py, PyAny>,
+    height: f64,
+) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let camera = CameraModel::default();
+    let bytes = camera_mask(mask, "mask", &camera)?;
+    let pose = py.detach(|| boombox_scene::pose_from_mask(&bytes, &camera, height)).map_err(scene_err)?;
+    pose.map(|p| mask_pose_dict(py, &p)).transpose()
+}
+
+/// Intersection over union of two masks of the same shape (non-zero = foreground); 1.0 when both
+/// are empty.
+#[pyfunction]
+pub fn iou(a: &Bound<'_, PyAny>, b: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let (a, shape_a) = mask_bytes(a, "a")?;
+    let (b, shape_b) = mask_bytes(b, "b")?;
+    if shape_a != shape_b {
+        return Err(SceneError::new_err(format!("iou masks: shapes differ: expected {shape_a:?}, got {shape_b:?}")));
+    }
+    boombox_scene::iou(&a, &b).map_err(scene_err)
+}
+
+/// A planar pose from a (x, y, yaw) sequence or a mapping with keys x, y and yaw.
+fn planar_pose(obj: &Bound<'_, PyAny>) -> PyResult<Pose> {
+    if let Ok(map) = obj.cast::<PyMapping>() {
+        let get = |key: &str| -> PyResult<f64> {
+            map.get_item(key)
+                .map_err(|_| BoomboxError::new_err(format!("truth_pose has no {key:?}: expected keys x, y and yaw")))?
+                .extract()
+        };
+        return Ok(Pose { x: get("x")?, y: get("y")?, yaw: get("yaw")? });
+    }
+    let [x, y, yaw] = numbers::<3>(obj, "truth_pose (x, y, yaw)")?;
+    Ok(Pose { x, y, yaw })
+}
+
+/// Scores a predicted mask against the true mask and pose: iou, detected, localized (the paper's
+/// rule), centre_error_cm and yaw_error_deg (None when nothing was detected). `truth_pose` is
+/// (x, y, yaw) or a dict with those keys; `yaw_period` is pi (the default, None) for a cuboid
+/// lying down, pi/2 for a cube. The true mask must not be empty.
+#[pyfunction]
+#[pyo3(signature = (pred_mask, truth_mask, truth_pose, yaw_period=None, *, height=0.0125))]
+pub fn evaluate<'py>(
+    py: Python<'py>,
+    pred_mask: &Bound<'py, PyAny>,
+    truth_mask: &Bound<'py, PyAny>,
+    truth_pose: &Bound<'py, PyAny>,
+    yaw_period: Option<f64>,
+    height: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let yaw_period = yaw_period.unwrap_or(std::f64::consts::PI);
+    let camera = CameraModel::default();
+    let pred = camera_mask(pred_mask, "pred_mask", &camera)?;
+    let truth = camera_mask(truth_mask, "truth_mask", &camera)?;
+    let pose = planar_pose(truth_pose)?;
+    let m =
+        py.detach(|| boombox_scene::evaluate(&pred, &truth, &pose, yaw_period, &camera, height)).map_err(scene_err)?;
+    let out = PyDict::new(py);
+    out.set_item("iou", m.iou)?;
+    out.set_item("detected", m.detected)?;
+    out.set_item("localized", m.localized)?;
+    out.set_item("centre_error_cm", m.centre_error_cm)?;
+    out.set_item("yaw_error_deg", m.yaw_error_deg)?;
+    Ok(out)
+}

@@ -10,6 +10,7 @@ mod location;
 mod resample;
 mod scene;
 mod session;
+mod sim;
 
 use pyo3::prelude::*;
 
@@ -35,6 +36,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scene::iou, m)?)?;
     m.add_function(wrap_pyfunction!(scene::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(session::read_session, m)?)?;
+    m.add_class::<sim::PyBoxConfig>()?;
+    m.add_function(wrap_pyfunction!(sim::simulate_drop, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::simulate_session, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::simulate_dataset, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

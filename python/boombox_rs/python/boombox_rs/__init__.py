@@ -10,6 +10,7 @@ Arrays in and out are numpy: audio ``[channels, samples]`` int16 or float32, fea
 from ._native import (
     AudioError,
     BoomboxError,
+    BoxConfig,
     ConfigError,
     DetectorConfig,
     Event,
@@ -32,6 +33,9 @@ from ._native import (
     read_session,
     render,
     resample,
+    simulate_dataset,
+    simulate_drop,
+    simulate_session,
     tdoa_locate,
     tdoa_predict,
 )
@@ -39,6 +43,7 @@ from ._native import (
 __all__ = [
     "AudioError",
     "BoomboxError",
+    "BoxConfig",
     "ConfigError",
     "DetectorConfig",
     "Event",
@@ -61,6 +66,9 @@ __all__ = [
     "read_session",
     "render",
     "resample",
+    "simulate_dataset",
+    "simulate_drop",
+    "simulate_session",
     "tdoa_locate",
     "tdoa_predict",
 ]

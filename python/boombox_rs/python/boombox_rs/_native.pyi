@@ -305,3 +305,55 @@ def evaluate(
 def read_session(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Reads a session MCAP: audio [C, N] int16, sample_rate, channels, audio_start_ns, rgb [D, H, W, 3],
     image_times_ns, depth [D, H, W] mm, depth_times_ns, truth (list of dicts), metadata, gaps, other_topics."""
+
+# --- the simulator ---
+
+@final
+class BoxConfig:
+    """Every parameter of the virtual Boombox; ``BoxConfig()`` is the paper's bin."""
+
+    def __init__(self) -> None: ...
+    @classmethod
+    def from_toml(cls, text: str) -> BoxConfig:
+        """Parses TOML; missing fields take the defaults, unknown fields are an error."""
+    def to_toml(self) -> str:
+        """The config as a TOML document."""
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> BoxConfig:
+        """Builds a config from a (possibly partial, nested) dict of field values."""
+    def to_dict(self) -> dict[str, Any]:
+        """Every field as nested plain dicts."""
+    @property
+    def sample_rate(self) -> int:
+        """Audio sample rate, Hz."""
+    @property
+    def drops(self) -> int:
+        """Drops per session."""
+    def __eq__(self, other: object, /) -> bool: ...
+
+def simulate_drop(seed: int, shape: _ShapeName, config: BoxConfig | None = None, *, drop_id: int = 0) -> dict[str, Any]:
+    """One standalone drop: audio [C, N] int16, sample_rate, release_sample, rgb, depth, mask, coverage, pose
+    {x, y, yaw}, position, rotation (w, x, y, z), size, yaw_period, face_up, leaning, settle_time, impacts
+    {time, point [K, 3], surface, impulse, normal_speed}, shape, drop_id."""
+
+def simulate_session(
+    path: str | os.PathLike[str],
+    *,
+    seed: int = 0,
+    session_id: int = 0,
+    drops: int | None = None,
+    config: BoxConfig | None = None,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Simulates one session into an MCAP file; its summary: path, session_id, drops, duration_s, per_shape."""
+
+def simulate_dataset(
+    out_dir: str | os.PathLike[str],
+    *,
+    seed: int = 0,
+    sessions: int = 5,
+    drops: int | None = None,
+    config: BoxConfig | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Simulates session_000.mcap .. in out_dir in parallel, with a progress bar on stderr; the summaries."""

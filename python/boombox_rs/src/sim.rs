@@ -1,0 +1,309 @@
+//! The virtual Boombox for Python: the box configuration, one drop, a session MCAP and a data set
+//! of sessions, with the heavy work done with the GIL released.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use boombox_core::Shape;
+use boombox_sim::{BoxConfig, SessionSummary, SimError as RustSimError, SimulatedDrop};
+use ndarray::Array2;
+use numpy::IntoPyArray;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyType};
+
+use crate::config::{dict_to_json, json_to_py};
+use crate::errors::{ConfigError, sim_err};
+use crate::scene::{parse_shape, set_images};
+
+/// Every parameter of the virtual Boombox (geometry, mics, camera, dynamics, acoustics, sensor,
+/// clock, rendering, sessions); `BoxConfig()` is the paper's bin.
+#[pyclass(frozen, eq, name = "BoxConfig", module = "boombox_rs")]
+#[derive(Clone, PartialEq)]
+pub struct PyBoxConfig {
+    /// The Rust config.
+    pub inner: BoxConfig,
+}
+
+fn checked(config: BoxConfig) -> PyResult<PyBoxConfig> {
+    config.validate().map_err(sim_err)?;
+    Ok(PyBoxConfig { inner: config })
+}
+
+fn to_json(config: &BoxConfig) -> PyResult<String> {
+    serde_json::to_string(config).map_err(|e| ConfigError::new_err(format!("cannot encode the box config: {e}")))
+}
+
+#[pymethods]
+impl PyBoxConfig {
+    /// The defaults: the paper's bin.
+    #[new]
+    fn new() -> Self {
+        Self { inner: BoxConfig::default() }
+    }
+
+    /// Parses a TOML document (missing fields take the defaults, unknown fields are an error).
+    #[classmethod]
+    fn from_toml(_cls: &Bound<'_, PyType>, text: &str) -> PyResult<Self> {
+        checked(BoxConfig::from_toml(text).map_err(sim_err)?)
+    }
+
+    /// The config as a TOML document (what `boombox-sim config` prints and sessions store).
+    fn to_toml(&self) -> String {
+        self.inner.to_toml()
+    }
+
+    /// Builds a config from a (possibly partial, nested) dict of field values, as `to_dict` returns.
+    #[classmethod]
+    fn from_dict(_cls: &Bound<'_, PyType>, values: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let config: BoxConfig = serde_json::from_str(&dict_to_json(values)?)
+            .map_err(|e| sim_err(RustSimError::Parse { format: "JSON", message: e.to_string() }))?;
+        checked(config)
+    }
+
+    /// Every field as nested plain dicts.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_to_py(py, &to_json(&self.inner)?)
+    }
+
+    /// Audio sample rate, Hz.
+    #[getter]
+    fn sample_rate(&self) -> u32 {
+        self.inner.sample_rate
+    }
+
+    /// Drops per session.
+    #[getter]
+    fn drops(&self) -> usize {
+        self.inner.session.drops
+    }
+
+    fn __repr__(&self) -> PyResult<String> {
+        Ok(format!("BoxConfig({})", to_json(&self.inner)?))
+    }
+}
+
+/// The config given (with `drops` per session if given), or the defaults.
+fn config_with(config: Option<&PyBoxConfig>, drops: Option<usize>) -> PyResult<BoxConfig> {
+    let mut config = config.map(|c| c.inner.clone()).unwrap_or_default();
+    if let Some(drops) = drops {
+        config.session.drops = drops;
+        config.validate().map_err(sim_err)?;
+    }
+    Ok(config)
+}
+
+/// The plain name of a serde enum value: "floor", "minus_x" for `{"wall": "minus_x"}`, and faces
+/// as "+x" .. "-z" (the names of the ground-truth messages).
+fn plain_name<T: serde::Serialize>(value: &T) -> String {
+    let mut v = serde_json::to_value(value).unwrap_or(serde_json::Value::Null);
+    while let serde_json::Value::Object(map) = v {
+        v = map.into_iter().next().map_or(serde_json::Value::Null, |(_, inner)| inner);
+    }
+    match v {
+        serde_json::Value::String(s) => s,
+        other => other.to_string(),
+    }
+}
+
+/// The face name "+x" .. "-z" of a face value, whichever crate's face type it is.
+fn face_name<T: serde::Serialize>(face: &T) -> String {
+    let name = plain_name(face);
+    let mapped = match name.as_str() {
+        "plus_x" => "+x",
+        "minus_x" => "-x",
+        "plus_y" => "+y",
+        "minus_y" => "-y",
+        "plus_z" => "+z",
+        "minus_z" => "-z",
+        other => other,
+    };
+    mapped.to_owned()
+}
+
+fn drop_dict<'py>(py: Python<'py>, d: SimulatedDrop) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("drop_id", d.drop_id)?;
+    out.set_item("shape", d.shape.name())?;
+    out.set_item("size", d.size.to_vec().into_pyarray(py))?;
+    out.set_item("sample_rate", d.sample_rate)?;
+    let channels = d.audio.len();
+    let n = d.audio.first().map_or(0, Vec::len);
+    let audio = Array2::from_shape_vec((channels, n), d.audio.into_iter().flatten().collect())
+        .map_err(|e| crate::errors::SimError::new_err(format!("simulated audio channels differ in length: {e}")))?;
+    out.set_item("audio", audio.into_pyarray(py))?;
+    out.set_item("release_sample", d.release_sample)?;
+    set_images(py, &out, d.image)?;
+    let pose = PyDict::new(py);
+    pose.set_item("x", d.planar.x)?;
+    pose.set_item("y", d.planar.y)?;
+    pose.set_item("yaw", d.planar.yaw)?;
+    out.set_item("pose", pose)?;
+    out.set_item("position", d.pose.position.to_vec().into_pyarray(py))?;
+    out.set_item("rotation", d.pose.rotation.to_vec().into_pyarray(py))?;
+    out.set_item("yaw_period", d.yaw_period)?;
+    out.set_item("face_up", face_name(&d.face_up))?;
+    out.set_item("leaning", d.leaning)?;
+    out.set_item("settle_time", d.settle_time)?;
+    let k = d.impacts.len();
+    let impacts = PyDict::new(py);
+    impacts.set_item("time", d.impacts.iter().map(|i| i.time).collect::<Vec<f64>>().into_pyarray(py))?;
+    let points = Array2::from_shape_fn((k, 3), |(j, c)| d.impacts[j].point[c]);
+    impacts.set_item("point", points.into_pyarray(py))?;
+    impacts.set_item("surface", d.impacts.iter().map(|i| plain_name(&i.surface)).collect::<Vec<String>>())?;
+    impacts.set_item("impulse", d.impacts.iter().map(|i| i.impulse).collect::<Vec<f64>>().into_pyarray(py))?;
+    impacts
+        .set_item("normal_speed", d.impacts.iter().map(|i| i.normal_speed).collect::<Vec<f64>>().into_pyarray(py))?;
+    out.set_item("impacts", impacts)?;
+    Ok(out)
+}
+
+/// One standalone drop of `shape` in session 0 of `seed` (deterministic in seed, shape and
+/// drop_id): what the mics and the camera record, and the ground truth.
+#[pyfunction]
+#[pyo3(signature = (seed, shape, config=None, *, drop_id=0))]
+pub fn simulate_drop<'py>(
+    py: Python<'py>,
+    seed: u64,
+    shape: &str,
+    config: Option<&PyBoxConfig>,
+    drop_id: u64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let shape: Shape = parse_shape(shape)?;
+    let config = config_with(config, None)?;
+    let drop = py.detach(|| boombox_sim::simulate_drop(&config, seed, shape, drop_id)).map_err(sim_err)?;
+    drop_dict(py, drop)
+}
+
+fn summary_dict<'py>(py: Python<'py>, s: &SessionSummary) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("path", s.path.to_string_lossy().into_owned())?;
+    out.set_item("session_id", s.session_id)?;
+    out.set_item("drops", s.drops)?;
+    out.set_item("duration_s", s.duration_s)?;
+    let per_shape = PyDict::new(py);
+    for (shape, n) in Shape::ALL.iter().zip(s.per_shape) {
+        per_shape.set_item(shape.name(), n)?;
+    }
+    out.set_item("per_shape", per_shape)?;
+    Ok(out)
+}
+
+/// A text progress bar on Python's `sys.stderr`, redrawn at most ten times a second.
+struct ProgressBar {
+    label: &'static str,
+    start: Instant,
+    last_draw: Option<Instant>,
+}
+
+/// Minutes and seconds, e.g. "3:07".
+fn clock(d: Duration) -> String {
+    let s = d.as_secs();
+    format!("{}:{:02}", s / 60, s % 60)
+}
+
+impl ProgressBar {
+    fn new(label: &'static str) -> Self {
+        Self { label, start: Instant::now(), last_draw: None }
+    }
+
+    /// The bar's line for `done` of `total`.
+    fn line(&self, done: usize, total: usize) -> String {
+        const WIDTH: usize = 30;
+        let fraction = if total == 0 { 1.0 } else { (done as f64 / total as f64).min(1.0) };
+        let filled = (fraction * WIDTH as f64).round() as usize;
+        let elapsed = self.start.elapsed();
+        let left = if done > 0 && done < total {
+            format!(", {} left", clock(elapsed.mul_f64((total - done) as f64 / done as f64)))
+        } else {
+            String::new()
+        };
+        format!(
+            "\r{} [{}{}] {done}/{total} ({:.0}%) {} elapsed{left}",
+            self.label,
+            "#".repeat(filled),
+            "-".repeat(WIDTH - filled),
+            100.0 * fraction,
+            clock(elapsed)
+        )
+    }
+
+    /// Draws the bar (always at the start and the end), ending the line when all is done.
+    fn update(&mut self, done: usize, total: usize) {
+        let now = Instant::now();
+        let finished = done >= total;
+        if !finished && self.last_draw.is_some_and(|t| now.duration_since(t) < Duration::from_millis(100)) {
+            return;
+        }
+        self.last_draw = Some(now);
+        let mut line = self.line(done, total);
+        if finished {
+            line.push('\n');
+        }
+        Python::attach(|py| {
+            let written: PyResult<()> = (|| {
+                let stderr = py.import("sys")?.getattr("stderr")?;
+                stderr.call_method1("write", (line,))?;
+                stderr.call_method0("flush")?;
+                Ok(())
+            })();
+            // A closed or missing stderr must not stop the simulation.
+            drop(written);
+        });
+    }
+}
+
+/// Simulates one session (`config.session.drops` drops, or `drops`) into the MCAP file at `path`,
+/// with the GIL released; returns its summary (path, session_id, drops, duration_s, per_shape).
+#[pyfunction]
+#[pyo3(signature = (path, *, seed=0, session_id=0, drops=None, config=None, progress=false))]
+pub fn simulate_session<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    seed: u64,
+    session_id: u64,
+    drops: Option<usize>,
+    config: Option<&PyBoxConfig>,
+    progress: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let config = config_with(config, drops)?;
+    let mut bar = progress.then(|| ProgressBar::new("simulate session"));
+    let mut report = |done: usize, total: usize| {
+        if let Some(bar) = bar.as_mut() {
+            bar.update(done, total);
+        }
+    };
+    let summary = py
+        .detach(|| boombox_sim::simulate_session(&config, seed, session_id, &path, &mut report))
+        .map_err(sim_err)?;
+    summary_dict(py, &summary)
+}
+
+/// Simulates a data set: `sessions` sessions named session_000.mcap .. in `out_dir`, in parallel,
+/// with the GIL released and a progress bar on stderr; returns the sessions' summaries.
+#[pyfunction]
+#[pyo3(signature = (out_dir, *, seed=0, sessions=5, drops=None, config=None, progress=true))]
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_dataset<'py>(
+    py: Python<'py>,
+    out_dir: PathBuf,
+    seed: u64,
+    sessions: usize,
+    drops: Option<usize>,
+    config: Option<&PyBoxConfig>,
+    progress: bool,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let config = config_with(config, drops)?;
+    let bar = progress.then(|| Mutex::new(ProgressBar::new("simulate")));
+    let report = |done: usize, total: usize| {
+        if let Some(bar) = bar.as_ref() {
+            // A poisoned lock only means an earlier draw panicked; keep drawing.
+            let mut bar = bar.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            bar.update(done, total);
+        }
+    };
+    let summaries = py
+        .detach(|| boombox_sim::simulate_dataset(&config, seed, sessions, &out_dir, &report))
+        .map_err(sim_err)?;
+    summaries.iter().map(|s| summary_dict(py, s)).collect()
+}

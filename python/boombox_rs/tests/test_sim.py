@@ -1,0 +1,168 @@
+"""The simulator from Python: BoxConfig, one drop, sessions and a data set, and the command line."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import boombox_rs
+from boombox_rs import BoxConfig, ConfigError
+
+SHAPES = ["cube", "small_cuboid", "large_cuboid"]
+FACES = {"+x", "-x", "+y", "-y", "+z", "-z"}
+
+
+def test_box_config_defaults_and_round_trips() -> None:
+    c = BoxConfig()
+    assert c == BoxConfig.from_toml("")
+    assert BoxConfig.from_toml(c.to_toml()) == c
+    assert BoxConfig.from_dict(c.to_dict()) == c
+    d = c.to_dict()
+    assert c.sample_rate == d["sample_rate"] == 44100
+    assert c.drops == d["session"]["drops"] == 315
+    assert d["session"]["lead_in_s"] == 0.25 and d["session"]["drop_s"] == 2.0
+    assert d["geometry"] == {"length": 0.26, "width": 0.155, "height": 0.13}
+    assert d["camera"]["width"] == 128 and d["camera"]["height"] == 0.42
+    # A partial, nested dict: the rest take the defaults.
+    small = BoxConfig.from_dict({"session": {"drops": 12}})
+    assert small.drops == 12 and small != c
+    assert small.to_dict()["session"]["drop_s"] == 2.0
+    assert BoxConfig.from_toml("[session]\ndrops = 12\n") == small
+    assert "BoxConfig(" in repr(c)
+    with pytest.raises(AttributeError):
+        c.sample_rate = 48000  # type: ignore[misc]
+
+
+def test_box_config_errors_are_config_errors() -> None:
+    with pytest.raises(ConfigError, match="TOML"):
+        BoxConfig.from_toml("no_such_field = 1")
+    with pytest.raises(ConfigError, match="JSON"):
+        BoxConfig.from_dict({"no_such_field": 1})
+    with pytest.raises(ConfigError, match="sample_rate"):
+        BoxConfig.from_dict({"sample_rate": 0})
+    assert issubclass(ConfigError, ValueError)
+
+
+@pytest.fixture(scope="module")
+def drops() -> dict[str, dict]:
+    return {shape: boombox_rs.simulate_drop(7, shape) for shape in SHAPES}
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_simulate_drop_layout(drops: dict[str, dict], shape: str) -> None:
+    d = drops[shape]
+    assert d["shape"] == shape and d["drop_id"] == 0 and d["sample_rate"] == 44100
+    audio = d["audio"]
+    rate = d["sample_rate"]
+    assert audio.dtype == np.int16 and audio.shape == (4, round((0.25 + 2.0) * rate))
+    assert d["release_sample"] == round(0.25 * rate)
+    for key, shape_, dtype in [
+        ("rgb", (128, 128, 3), np.uint8),
+        ("depth", (128, 128), np.float32),
+        ("mask", (128, 128), np.uint8),
+        ("coverage", (128, 128), np.float32),
+    ]:
+        assert d[key].shape == shape_ and d[key].dtype == dtype, key
+    assert d["size"].shape == (3,) and d["position"].shape == (3,) and d["rotation"].shape == (4,)
+    assert np.linalg.norm(d["rotation"]) == pytest.approx(1.0, abs=1e-6)
+    assert d["pose"]["x"] == pytest.approx(d["position"][0]) and d["pose"]["y"] == pytest.approx(d["position"][1])
+    assert 0.0 <= d["pose"]["yaw"] < math.pi
+    assert d["yaw_period"] in (pytest.approx(math.pi), pytest.approx(math.pi / 2))
+    if shape == "cube":
+        assert d["yaw_period"] == pytest.approx(math.pi / 2)
+    assert d["face_up"] in FACES and isinstance(d["leaning"], bool)
+    # At rest on the floor (or leaning, a little higher): the centre is inside the bin and above the floor.
+    assert abs(d["position"][0]) < 0.13 and abs(d["position"][1]) < 0.0775 and 0.0 < d["position"][2] < 0.1
+    imp = d["impacts"]
+    k = len(imp["time"])
+    assert k > 0 and imp["point"].shape == (k, 3) and len(imp["surface"]) == k
+    assert np.all(np.diff(imp["time"]) >= 0) and imp["time"][0] > 0
+    assert 0 < d["settle_time"] <= 2.0 and d["settle_time"] >= imp["time"][0]
+    assert set(imp["surface"]) <= {"floor", "minus_x", "plus_y", "plus_x", "minus_y"}
+    assert np.all(imp["impulse"] >= 0) and np.all(imp["normal_speed"] >= 0)
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_simulated_sound_starts_at_the_first_impact(drops: dict[str, dict], shape: str) -> None:
+    d = drops[shape]
+    x = d["audio"].astype(np.float64)
+    first = d["release_sample"] + int(d["impacts"]["time"][0] * d["sample_rate"])
+    before = np.sqrt(np.mean(x[:, : d["release_sample"]] ** 2))
+    after = np.sqrt(np.mean(x[:, first : first + 2205] ** 2))
+    assert after > 10 * before, (before, after)
+    # The detector finds the drop near the first impact.
+    events = boombox_rs.detect_events(d["audio"], d["sample_rate"])
+    assert len(events) >= 1
+    assert abs(events[0].onset - first) < 0.01 * d["sample_rate"]
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_simulated_image_matches_the_truth(drops: dict[str, dict], shape: str) -> None:
+    d = drops[shape]
+    # The scene renderer, fed the resting pose, draws the same block outline.
+    again = boombox_rs.render(d["position"], d["rotation"], size=d["size"], noise=False)
+    assert boombox_rs.iou(again["mask"], d["mask"]) > 0.95
+    pose = boombox_rs.pose_from_mask(d["mask"])
+    assert pose is not None
+    if not d["leaning"]:
+        assert math.hypot(pose["x"] - d["pose"]["x"], pose["y"] - d["pose"]["y"]) < 0.004
+        if d["face_up"] in ("+z", "-z", "+y", "-y") and shape != "cube":
+            m = boombox_rs.evaluate(d["mask"], d["mask"], d["pose"], d["yaw_period"])
+            assert m["yaw_error_deg"] < 5.0
+
+
+def test_simulate_drop_is_deterministic() -> None:
+    a = boombox_rs.simulate_drop(3, "small_cuboid", drop_id=4)
+    b = boombox_rs.simulate_drop(3, "small_cuboid", BoxConfig(), drop_id=4)
+    assert np.array_equal(a["audio"], b["audio"]) and np.array_equal(a["rgb"], b["rgb"])
+    assert a["position"].tolist() == b["position"].tolist()
+    c = boombox_rs.simulate_drop(3, "small_cuboid", drop_id=5)
+    assert not np.array_equal(a["audio"], c["audio"])
+    with pytest.raises(ValueError, match='unknown shape "ball"'):
+        boombox_rs.simulate_drop(3, "ball")
+
+
+def test_simulate_dataset_with_progress(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "data"
+    summaries = boombox_rs.simulate_dataset(out, seed=1, sessions=2, drops=2)
+    assert [s["session_id"] for s in summaries] == [0, 1]
+    assert [Path(s["path"]).name for s in summaries] == ["session_000.mcap", "session_001.mcap"]
+    for s in summaries:
+        assert s["drops"] == 2 and Path(s["path"]).is_file()
+        assert len(boombox_rs.read_session(s["path"])["truth"]) == 2
+    err = capsys.readouterr().err
+    assert "simulate [" in err and "100%" in err and err.endswith("\n")
+
+    quiet = boombox_rs.simulate_dataset(tmp_path / "quiet", seed=1, sessions=1, drops=1, progress=False)
+    assert len(quiet) == 1
+    assert capsys.readouterr().err == ""
+    # The same seed gives the same first session.
+    a = boombox_rs.read_session(summaries[0]["path"])
+    b = boombox_rs.read_session(boombox_rs.simulate_session(tmp_path / "again.mcap", seed=1, drops=2)["path"])
+    assert np.array_equal(a["audio"], b["audio"])
+
+
+def test_command_line(tmp_path: Path) -> None:
+    out = tmp_path / "cli"
+    cli = [sys.executable, "-m", "boombox_rs.simulate", "--out", str(out)]
+    run = subprocess.run(
+        [*cli, "--seed", "2", "--sessions", "1", "--drops", "1"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert run.returncode == 0, run.stderr
+    assert (out / "session_000.mcap").is_file()
+    assert "session_000.mcap" in run.stdout
+    bad = subprocess.run(
+        [*cli, "--sessions", "-1"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert bad.returncode != 0

@@ -273,9 +273,8 @@ pub fn simulate_session<'py>(
             bar.update(done, total);
         }
     };
-    let summary = py
-        .detach(|| boombox_sim::simulate_session(&config, seed, session_id, &path, &mut report))
-        .map_err(sim_err)?;
+    let summary =
+        py.detach(|| boombox_sim::simulate_session(&config, seed, session_id, &path, &mut report)).map_err(sim_err)?;
     summary_dict(py, &summary)
 }
 
@@ -302,8 +301,7 @@ pub fn simulate_dataset<'py>(
             bar.update(done, total);
         }
     };
-    let summaries = py
-        .detach(|| boombox_sim::simulate_dataset(&config, seed, sessions, &out_dir, &report))
-        .map_err(sim_err)?;
+    let summaries =
+        py.detach(|| boombox_sim::simulate_dataset(&config, seed, sessions, &out_dir, &report)).map_err(sim_err)?;
     summaries.iter().map(|s| summary_dict(py, s)).collect()
 }

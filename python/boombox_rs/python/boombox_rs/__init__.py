@@ -1,7 +1,8 @@
 """The Boombox Rust core for Python.
 
 The same Rust code the ``boomboxd`` service runs — log-mel features, the streaming event detector,
-GCC-PHAT and TDoA location, resampling — so training sees exactly the features the service computes.
+GCC-PHAT and TDoA location, resampling — so training sees exactly the features the service computes;
+and the same scene code (rendering, mask -> pose, metrics), session MCAP reader and simulator.
 Arrays in and out are numpy: audio ``[channels, samples]`` int16 or float32, features
 ``[channels, n_mels, frames]`` float32.
 """
@@ -9,18 +10,32 @@ Arrays in and out are numpy: audio ``[channels, samples]`` int16 or float32, fea
 from ._native import (
     AudioError,
     BoomboxError,
+    BoxConfig,
     ConfigError,
     DetectorConfig,
     Event,
     FeatureConfig,
+    FileError,
+    McapError,
+    SceneError,
+    SimError,
     __version__,
+    background,
     detect_events,
+    evaluate,
     fit_wave_speed,
     gcc_phat,
+    iou,
     log_mel,
     log_mel_batch,
     mel_filters,
+    pose_from_mask,
+    read_session,
+    render,
     resample,
+    simulate_dataset,
+    simulate_drop,
+    simulate_session,
     tdoa_locate,
     tdoa_predict,
 )
@@ -28,18 +43,32 @@ from ._native import (
 __all__ = [
     "AudioError",
     "BoomboxError",
+    "BoxConfig",
     "ConfigError",
     "DetectorConfig",
     "Event",
     "FeatureConfig",
+    "FileError",
+    "McapError",
+    "SceneError",
+    "SimError",
     "__version__",
+    "background",
     "detect_events",
+    "evaluate",
     "fit_wave_speed",
     "gcc_phat",
+    "iou",
     "log_mel",
     "log_mel_batch",
     "mel_filters",
+    "pose_from_mask",
+    "read_session",
+    "render",
     "resample",
+    "simulate_dataset",
+    "simulate_drop",
+    "simulate_session",
     "tdoa_locate",
     "tdoa_predict",
 ]

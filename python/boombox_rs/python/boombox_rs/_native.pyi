@@ -1,5 +1,7 @@
 """Stubs of the native module; the public API is re-exported by ``boombox_rs``."""
 
+import os
+from collections.abc import Mapping, Sequence
 from typing import Any, Literal, final
 
 import numpy as np
@@ -10,13 +12,25 @@ __version__: str
 _Audio = npt.NDArray[np.int16] | npt.NDArray[np.float32]
 
 class BoomboxError(ValueError):
-    """Base class of every error raised by boombox_rs."""
+    """Base class of every bad-input error raised by boombox_rs (file problems raise FileError, an OSError)."""
 
 class ConfigError(BoomboxError):
     """A configuration value is impossible or cannot be parsed."""
 
 class AudioError(BoomboxError):
     """Audio of the wrong shape, length, dtype or with non-finite samples."""
+
+class SceneError(BoomboxError):
+    """Bad input to rendering, mask -> pose or the metrics (image sizes, poses, block sizes, periods)."""
+
+class SimError(BoomboxError):
+    """The simulator refused its input (a block that does not fit, a diverged simulation, bad acoustics)."""
+
+class McapError(BoomboxError):
+    """A session MCAP is malformed or does not hold what a Boombox session must (schemas, fields, truth)."""
+
+class FileError(OSError):
+    """A file or folder could not be created, read or written; the message names it and the OS error."""
 
 @final
 class FeatureConfig:
@@ -241,3 +255,105 @@ def fit_wave_speed(
 
 def resample(audio: _Audio, from_hz: int, to_hz: int) -> npt.NDArray[np.float32]:
     """Resamples [channels, samples] with the service's rubato resampler."""
+
+# --- scenes: rendering, mask -> pose, metrics (default camera: 128 x 128, 0.42 m above the floor) ---
+
+_ShapeName = Literal["cube", "small_cuboid", "large_cuboid"]
+_MaskArray = npt.NDArray[np.uint8] | npt.NDArray[np.bool_]
+_Numbers = Sequence[float] | npt.NDArray[np.floating[Any]]
+
+def render(
+    position: _Numbers,
+    rotation: _Numbers | None = None,
+    shape: _ShapeName | None = None,
+    *,
+    size: _Numbers | None = None,
+    seed: int = 0,
+    noise: bool = True,
+) -> dict[str, npt.NDArray[Any]]:
+    """Renders a block (centre position (x, y, z) m, rotation (w, x, y, z)) seen by the default camera.
+
+    The block is ``shape``'s default size or ``size`` (x, y, z extents, m); a cube when neither is given.
+    Returns rgb [H, W, 3] uint8, depth [H, W] float32 mm, mask [H, W] uint8 and coverage [H, W] float32.
+    """
+
+def background() -> dict[str, npt.NDArray[Any]]:
+    """The empty bin, noise-free: rgb [H, W, 3] uint8 and depth [H, W] float32 mm."""
+
+def pose_from_mask(mask: _MaskArray, *, height: float = 0.0125) -> dict[str, Any] | None:
+    """The paper's min-area-rectangle pose of the largest blob: x, y, yaw, corners_px [4, 2], area_px, length,
+    width; None for an empty mask."""
+
+def iou(a: _MaskArray, b: _MaskArray) -> float:
+    """Intersection over union of two masks of the same shape; 1.0 when both are empty."""
+
+def evaluate(
+    pred_mask: _MaskArray,
+    truth_mask: _MaskArray,
+    truth_pose: _Numbers | Mapping[str, float],
+    yaw_period: float | None = None,
+    *,
+    height: float = 0.0125,
+) -> dict[str, Any]:
+    """iou, detected, localized, centre_error_cm and yaw_error_deg (None when nothing was detected).
+
+    ``yaw_period`` is pi (the default) for a cuboid lying down, pi/2 for a cube.
+    """
+
+# --- sessions ---
+
+def read_session(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Reads a session MCAP: audio [C, N] int16, sample_rate, channels, audio_start_ns, rgb [D, H, W, 3],
+    image_times_ns, depth [D, H, W] mm, depth_times_ns, truth (list of dicts), metadata, gaps, other_topics."""
+
+# --- the simulator ---
+
+@final
+class BoxConfig:
+    """Every parameter of the virtual Boombox; ``BoxConfig()`` is the paper's bin."""
+
+    def __init__(self) -> None: ...
+    @classmethod
+    def from_toml(cls, text: str) -> BoxConfig:
+        """Parses TOML; missing fields take the defaults, unknown fields are an error."""
+    def to_toml(self) -> str:
+        """The config as a TOML document."""
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> BoxConfig:
+        """Builds a config from a (possibly partial, nested) dict of field values."""
+    def to_dict(self) -> dict[str, Any]:
+        """Every field as nested plain dicts."""
+    @property
+    def sample_rate(self) -> int:
+        """Audio sample rate, Hz."""
+    @property
+    def drops(self) -> int:
+        """Drops per session."""
+    def __eq__(self, other: object, /) -> bool: ...
+
+def simulate_drop(seed: int, shape: _ShapeName, config: BoxConfig | None = None, *, drop_id: int = 0) -> dict[str, Any]:
+    """One standalone drop: audio [C, N] int16, sample_rate, release_sample, rgb, depth, mask, coverage, pose
+    {x, y, yaw}, position, rotation (w, x, y, z), size, yaw_period, face_up, leaning, settle_time, impacts
+    {time, point [K, 3], surface, impulse, normal_speed}, shape, drop_id."""
+
+def simulate_session(
+    path: str | os.PathLike[str],
+    *,
+    seed: int = 0,
+    session_id: int = 0,
+    drops: int | None = None,
+    config: BoxConfig | None = None,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Simulates one session into an MCAP file; its summary: path, session_id, drops, duration_s, per_shape."""
+
+def simulate_dataset(
+    out_dir: str | os.PathLike[str],
+    *,
+    seed: int = 0,
+    sessions: int = 5,
+    drops: int | None = None,
+    config: BoxConfig | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Simulates session_000.mcap .. in out_dir in parallel, with a progress bar on stderr; the summaries."""

@@ -96,6 +96,8 @@ pub fn sim_err(e: RustSimError) -> PyErr {
     }
     match e {
         RustSimError::InvalidConfig { .. } | RustSimError::Parse { .. } => ConfigError::new_err(message),
+        // Creating or writing a session file failed: a file problem, whatever layer reported it.
+        RustSimError::Output { .. } => FileError::new_err(message),
         _ => SimError::new_err(message),
     }
 }

@@ -50,9 +50,9 @@ def test_summary_and_layout(simulated: tuple[Path, dict[str, Any], dict[str, Any
     assert np.array_equal(times, s["depth_times_ns"])
     assert len(s["gaps"]["frame"]) == 0
     assert s["other_topics"] == {}
-    # The session stores the box config it was simulated with: the defaults here.
+    # The session stores the box config it was simulated with: the defaults with its drop count.
     toml = s["metadata"]["boombox.box_config"]["toml"]
-    assert boombox_rs.BoxConfig.from_toml(toml) == boombox_rs.BoxConfig()
+    assert boombox_rs.BoxConfig.from_toml(toml) == boombox_rs.BoxConfig.from_dict({"session": {"drops": DROPS}})
     assert s["metadata"]["boombox.session"]["sample_rate"] == "44100"
 
 
@@ -65,7 +65,7 @@ def test_truth_is_consistent_with_the_images(simulated: tuple[Path, dict[str, An
     audio_end = s["audio_start_ns"] + s["audio"].shape[1] * 1e9 / s["sample_rate"]
     for t, image_time, depth in zip(truth, s["image_times_ns"], s["depth"], strict=True):
         assert t["face_up"] in FACES
-        assert np.linalg.norm(t["orientation"]) == pytest.approx(1.0, abs=1e-9)
+        assert np.linalg.norm(t["orientation"]) == pytest.approx(1.0, abs=1e-6)  # rapier works in f32
         assert t["position"][:2].tolist() == pytest.approx([t["x"], t["y"]], abs=1e-9)
         # The image is taken when the block has settled, and the audio covers the impacts.
         assert image_time >= t["settle_time_ns"]

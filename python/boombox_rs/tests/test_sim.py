@@ -93,7 +93,9 @@ def test_simulated_sound_starts_at_the_first_impact(drops: dict[str, dict], shap
     x = d["audio"].astype(np.float64)
     first = d["release_sample"] + int(d["impacts"]["time"][0] * d["sample_rate"])
     before = np.sqrt(np.mean(x[:, : d["release_sample"]] ** 2))
-    after = np.sqrt(np.mean(x[:, first : first + 2205] ** 2))
+    # The first impact's peak against the RMS before the release (noise and mains hum, which may lie
+    # only ~15 dB below a quiet drop's RMS).
+    after = np.abs(x[:, first : first + 2205]).max()
     assert after > 10 * before, (before, after)
     # The detector finds the drop near the first impact.
     events = boombox_rs.detect_events(d["audio"], d["sample_rate"])

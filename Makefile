@@ -12,7 +12,7 @@ export CARGO_TERM_COLOR ?= never
 
 WHEEL_SRC := $(shell find python/boombox_rs/src python/boombox_rs/python crates -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name 'Cargo.toml' | grep -v '/tests/') Cargo.toml python/boombox_rs/pyproject.toml
 
-.PHONY: help venv wheel test test-rust test-python bench lint fmt clean
+.PHONY: help venv wheel test test-rust test-python bench lint fmt clean dataset sim-report
 
 help: ## List the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -44,6 +44,8 @@ test: test-rust test-python ## Set up and run every test
 bench: wheel ## criterion benches and the Python feature benchmark (ratios vs librosa/torchaudio)
 	cargo bench -p boombox_dsp -- --warm-up-time 1 --measurement-time 3
 	$(PY) python/boombox_rs/benches/bench_features.py
+	cargo bench -p boombox_sim -- --warm-up-time 1 --measurement-time 3
+	cargo run --release -q -p boombox_sim --bin boombox-sim -- bench
 
 lint: wheel ## rustfmt, clippy (warnings denied), ruff, mypy stubtest
 	cargo fmt --all -- --check
@@ -51,6 +53,12 @@ lint: wheel ## rustfmt, clippy (warnings denied), ruff, mypy stubtest
 	$(VENV)/bin/ruff check python tests examples crates
 	$(VENV)/bin/ruff format --check python tests examples crates
 	$(VENV)/bin/python -m mypy.stubtest boombox_rs --allowlist python/boombox_rs/stubtest-allowlist.txt
+
+dataset: ## Simulate the default data set (5 sessions x 315 drops) into out/dataset
+	cargo run --release -q -p boombox_sim --bin boombox-sim -- dataset --out out/dataset
+
+sim-report: wheel ## Figures and numbers of the simulator's realism report (crates/boombox_sim/docs)
+	$(PY) crates/boombox_sim/docs/make_report.py
 
 fmt: ## Format Rust and Python sources
 	cargo fmt --all

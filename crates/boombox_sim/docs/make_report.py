@@ -63,7 +63,7 @@ def audible_onsets(audio: np.ndarray, sr: int, rel_db: float = -25.0, gap_s: flo
     return onsets
 
 
-def impact_window(drop: dict, index: int, n: int = 2048) -> np.ndarray | None:
+def impact_window(drop: dict, index: int, n: int = 1024) -> np.ndarray | None:
     """Audio from just before impact `index` for n samples, None if the next impact falls inside."""
     sr, times = drop["sample_rate"], drop["impacts"]["time"]
     start = drop["release_sample"] + int(round(times[index] * sr)) - 64
@@ -151,13 +151,16 @@ def main() -> None:
     fig.savefig(args.out / "bounces_and_settle.png", dpi=110)
     plt.close(fig)
 
-    # 3. GCC-PHAT baseline: fit a wave speed on half the isolated first impacts, locate the rest.
+    # 3. GCC-PHAT baseline: fit a wave speed on the isolated floor impacts of the first half of the
+    # drops (labelled taps), locate those of the second half.
     windows, points = [], []
     for d in drops:
-        w = impact_window(d, 0)
-        if w is not None and d["impacts"]["surface"][0] == "floor":
-            windows.append(w)
-            points.append(d["impacts"]["point"][0][:2])
+        for k, surface in enumerate(d["impacts"]["surface"]):
+            strong = d["impacts"]["impulse"][k] >= 0.1 * d["impacts"]["impulse"].max()
+            w = impact_window(d, k) if surface == "floor" and strong else None
+            if w is not None:
+                windows.append(w)
+                points.append(d["impacts"]["point"][k][:2])
     band = (300.0, 6000.0)
     delays = np.stack([boombox_rs.gcc_phat(w, sr, band_hz=band, max_lag=100.0)["delay"] for w in windows])
     points_arr = np.array(points)
@@ -187,7 +190,7 @@ def main() -> None:
     axes[0].axvline(100 * np.median(impact_err), color="tab:red", label=f"median {100 * np.median(impact_err):.1f} cm")
     axes[0].axvline(100 * np.quantile(impact_err, 0.9), color="tab:orange", label="p90")
     axes[0].set_xlabel("GCC-PHAT location error of one impact (cm)")
-    axes[0].set_title(f"isolated first impacts, fitted speed {speed:.0f} m/s")
+    axes[0].set_title(f"isolated floor impacts, fitted speed {speed:.0f} m/s")
     axes[0].legend()
     bins = np.linspace(0, 100 * max(max(drop_err), max(centre_err)), 30)
     axes[1].hist(100 * np.array(drop_err), bins=bins, alpha=0.6, label="GCC-PHAT over the event window")

@@ -89,6 +89,7 @@ impl LogMel {
     /// Checks one event: `config.channels` finite channels of `config.window_samples()` samples.
     /// A vectorised scan accepts good input; anything else goes to [`check_planar`], so the error
     /// is always the one it reports.
+    #[inline(always)]
     fn check_event<T: Sample>(&self, audio: &[&[T]]) -> Result<()> {
         let expected = self.config.window_samples();
         let good = audio.len() == self.config.channels
@@ -109,7 +110,28 @@ impl LogMel {
     /// Errors: `ChannelCount`, `ChannelLength`, `NonFinite` (from [`check_planar`]), `Length`
     /// for a window of the wrong length, `OutputSize` when `out.len() != output_len()`, and
     /// `InvalidArgument` for a scratch made by another plan.
+    #[allow(unsafe_code)]
     pub fn process_into<T: Sample>(&self, audio: &[&[T]], out: &mut [f32], scratch: &mut LogMelScratch) -> Result<()> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `process_avx2` only enables AVX2, which the running CPU was just checked to have.
+            return unsafe { self.process_avx2(audio, out, scratch) };
+        }
+        self.process_checked(audio, out, scratch)
+    }
+
+    /// [`process_checked`](Self::process_checked) compiled for AVX2, so that the input scan and the
+    /// window, power, mel and log loops run 8 lanes wide; chosen at run time. The FFTs dispatch on
+    /// their own.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn process_avx2<T: Sample>(&self, audio: &[&[T]], out: &mut [f32], scratch: &mut LogMelScratch) -> Result<()> {
+        self.process_checked(audio, out, scratch)
+    }
+
+    /// Checks the event, the output and the scratch, then computes the features.
+    #[inline(always)]
+    fn process_checked<T: Sample>(&self, audio: &[&[T]], out: &mut [f32], scratch: &mut LogMelScratch) -> Result<()> {
         self.check_event(audio)?;
         if out.len() != self.output_len() {
             return Err(DspError::OutputSize { expected: self.output_len(), actual: out.len() });
@@ -150,6 +172,7 @@ impl LogMel {
     /// to [0, 1] (it cannot exceed 1 as S <= ref). Every S below `floor` = max(amin,
     /// ref 10^(-top_db / 10)) gives the same value as `floor`, so S is clamped to `floor` first
     /// and the log only ever sees positive normal numbers.
+    #[inline(always)]
     fn to_unit_db(&self, out: &mut [f32], max: f32) {
         let amin = self.config.amin;
         let top_db = self.config.top_db;
@@ -201,6 +224,7 @@ impl LogMel {
 }
 
 /// Whether every sample is finite, without an early exit so that it vectorises.
+#[inline(always)]
 fn all_finite<T: Sample>(samples: &[T]) -> bool {
     let (chunks, rest) = samples.as_chunks::<16>();
     let mut finite = true;
@@ -223,6 +247,30 @@ mod tests {
         fn assert_send_sync<T: Send + Sync>() {}
         assert_send_sync::<LogMel>();
         assert_send_sync::<LogMelScratch>();
+    }
+
+    #[test]
+    fn dispatched_and_baseline_builds_agree_bit_for_bit() {
+        // process_into may take the AVX2 build; process_checked is the baseline build of the same code.
+        let c = FeatureConfig::default();
+        let plan = LogMel::new(&c).unwrap();
+        let mut state = 12345u32;
+        let channels: Vec<Vec<f32>> = (0..c.channels)
+            .map(|_| {
+                (0..c.window_samples())
+                    .map(|_| {
+                        state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                        (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+                    })
+                    .collect()
+            })
+            .collect();
+        let audio: Vec<&[f32]> = channels.iter().map(Vec::as_slice).collect();
+        let mut a = vec![0.0; plan.output_len()];
+        let mut b = vec![0.0; plan.output_len()];
+        plan.process_into(&audio, &mut a, &mut plan.make_scratch()).unwrap();
+        plan.process_checked(&audio, &mut b, &mut plan.make_scratch()).unwrap();
+        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
     }
 
     #[test]

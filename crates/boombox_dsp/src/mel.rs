@@ -229,6 +229,7 @@ impl MelFilterbank {
     /// band m of frame j goes to `out[m * stride + j]` for j < `n`. Returns the largest value
     /// written (NaN if any is NaN). The caller guarantees `block.len() == n_freqs`, `n <= BLOCK` and
     /// `out.len() >= (n_mels - 1) * stride + n`.
+    #[inline(always)]
     pub(crate) fn apply_block(&self, block: &[[f32; BLOCK]], n: usize, out: &mut [f32], stride: usize) -> f32 {
         // One running maximum per frame, so the comparisons do not form one long chain.
         let mut max = [0.0f32; BLOCK];

@@ -180,6 +180,7 @@ impl Stft {
 
     /// Converts `signal` to f32 and applies the centring padding (zeros, or numpy's "reflect"),
     /// writing [`padded_len`](Self::padded_len) samples to `padded`.
+    #[inline(always)]
     pub fn pad_into<T: Sample>(&self, signal: &[T], padded: &mut [f32]) -> Result<()> {
         let pad = self.pad();
         let len = signal.len();
@@ -263,6 +264,7 @@ impl Stft {
     /// |X|^power of frames `t0 .. t0 + n` (n <= BLOCK) of `padded` into `scratch.block`,
     /// bin-major: `block[k][j]` is bin k of frame t0 + j; columns j >= n are zero. The caller
     /// has checked the scratch and that the frames lie inside `padded`.
+    #[inline(always)]
     pub(crate) fn power_block(&self, padded: &[f32], t0: usize, n: usize, scratch: &mut StftScratch) -> Result<()> {
         let n_freqs = self.n_freqs();
         let StftScratch { frame, spectra, fft, block } = scratch;

@@ -10,17 +10,7 @@ use boombox_scene::{
     DEFAULT_UNPROJECT_HEIGHT, Metrics, RenderConfig, Renderer, SceneError, centre_error_cm, evaluate, iou,
     localization_success, mean, pose_from_mask, yaw_error_deg,
 };
-use common::rng;
-
-fn rect_mask(cols: std::ops::Range<usize>, rows: std::ops::Range<usize>) -> Vec<u8> {
-    let mut m = vec![0u8; 128 * 128];
-    for r in rows {
-        for c in cols.clone() {
-            m[r * 128 + c] = 1;
-        }
-    }
-    m
-}
+use common::{rect_mask, rng};
 
 #[test]
 fn iou_identities() {

@@ -10,16 +10,6 @@ use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, RenderConfig, Renderer, SceneError
 use common::*;
 use rand::RngExt;
 
-fn rect_mask(cols: std::ops::Range<usize>, rows: std::ops::Range<usize>) -> Vec<u8> {
-    let mut m = vec![0u8; 128 * 128];
-    for r in rows {
-        for c in cols.clone() {
-            m[r * 128 + c] = 1;
-        }
-    }
-    m
-}
-
 #[test]
 fn axis_aligned_rectangle_in_closed_form() {
     let cam = CameraModel::default();

@@ -157,3 +157,14 @@ pub fn perimeter(poly: &[[f64; 2]]) -> f64 {
 pub fn coverage_area_tolerance(poly: &[[f64; 2]]) -> f64 {
     perimeter(poly) / 8.0
 }
+
+/// A 128 x 128 mask with ones in the given columns and rows.
+pub fn rect_mask(cols: std::ops::Range<usize>, rows: std::ops::Range<usize>) -> Vec<u8> {
+    let mut m = vec![0u8; 128 * 128];
+    for r in rows {
+        for c in cols.clone() {
+            m[r * 128 + c] = 1;
+        }
+    }
+    m
+}

@@ -1,6 +1,5 @@
 //! Log-mel features and the mel filterbank for Python.
 
-use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
 use boombox_dsp::{FeatureConfig, LogMel, Sample, mel_filters as rust_mel_filters};
@@ -12,19 +11,18 @@ use crate::arrays::{Audio2, Audio3, events, rows};
 use crate::config::{PyFeatureConfig, or_default};
 use crate::errors::{AudioError, dsp_err};
 
-/// Plans by fingerprint, so repeated calls do not re-plan FFTs and filterbanks.
-static PLANS: Mutex<Option<HashMap<String, Arc<LogMel>>>> = Mutex::new(None);
+/// Plans made so far, so repeated calls do not re-plan FFTs and filterbanks. A handful of configs
+/// at most, so a linear scan with `==` beats hashing a fingerprint on every call.
+static PLANS: Mutex<Vec<(FeatureConfig, Arc<LogMel>)>> = Mutex::new(Vec::new());
 
 /// The shared plan for `config`.
 fn plan(config: &FeatureConfig) -> PyResult<Arc<LogMel>> {
-    let key = config.fingerprint();
-    let mut guard = PLANS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-    let plans = guard.get_or_insert_with(HashMap::new);
-    if let Some(p) = plans.get(&key) {
+    let mut plans = PLANS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    if let Some((_, p)) = plans.iter().find(|(c, _)| c == config) {
         return Ok(p.clone());
     }
     let p = Arc::new(LogMel::new(config).map_err(dsp_err)?);
-    plans.insert(key, p.clone());
+    plans.push((config.clone(), p.clone()));
     Ok(p)
 }
 

@@ -32,8 +32,25 @@ impl Sample for f32 {
     }
 }
 
+/// Whether every sample is finite, without an early exit so that it vectorises.
+#[inline(always)]
+pub(crate) fn all_finite<T: Sample>(samples: &[T]) -> bool {
+    let (chunks, rest) = samples.as_chunks::<16>();
+    let mut finite = true;
+    for chunk in chunks {
+        let mut all = true;
+        for &s in chunk {
+            all &= s.is_finite();
+        }
+        finite &= all;
+    }
+    finite && rest.iter().all(|s| s.is_finite())
+}
+
 /// Checks planar audio: `expected_channels` channels (when given), all of one length, all
-/// samples finite. Returns the common length.
+/// samples finite. Returns the common length. Good input costs one vectorised scan; the position
+/// of a bad sample is only searched for once the scan failed.
+#[inline]
 pub fn check_planar<T: Sample>(audio: &[&[T]], expected_channels: Option<usize>) -> Result<usize> {
     if let Some(expected) = expected_channels
         && audio.len() != expected
@@ -48,7 +65,9 @@ pub fn check_planar<T: Sample>(audio: &[&[T]], expected_channels: Option<usize>)
         if samples.len() != len {
             return Err(DspError::ChannelLength { channel, expected: len, actual: samples.len() });
         }
-        if let Some(index) = samples.iter().position(|s| !s.is_finite()) {
+        if !all_finite(samples)
+            && let Some(index) = samples.iter().position(|s| !s.is_finite())
+        {
             return Err(DspError::NonFinite { channel, index, value: samples[index].to_f32() });
         }
     }
@@ -67,6 +86,22 @@ mod tests {
         let err = check_planar(&[&a[..], &b[..]], Some(2)).unwrap_err();
         assert!(matches!(err, DspError::NonFinite { channel: 1, index: 5, value } if value.is_nan()), "{err:?}");
         assert!(err.to_string().contains("sample 5 of channel 1 is NaN"), "{err}");
+    }
+
+    #[test]
+    fn finite_scan_finds_every_bad_position() {
+        for n in [0usize, 1, 15, 16, 17, 40] {
+            let mut x = vec![0.5f32; n];
+            assert!(all_finite(&x));
+            for i in 0..n {
+                x[i] = f32::INFINITY;
+                assert!(!all_finite(&x), "{n} {i}");
+                x[i] = f32::NAN;
+                assert!(!all_finite(&x), "{n} {i}");
+                x[i] = 0.5;
+            }
+        }
+        assert!(all_finite(&[i16::MIN, 0, i16::MAX]));
     }
 
     #[test]

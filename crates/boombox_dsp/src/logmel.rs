@@ -87,18 +87,12 @@ impl LogMel {
     }
 
     /// Checks one event: `config.channels` finite channels of `config.window_samples()` samples.
-    /// A vectorised scan accepts good input; anything else goes to [`check_planar`], so the error
-    /// is always the one it reports.
     #[inline(always)]
     fn check_event<T: Sample>(&self, audio: &[&[T]]) -> Result<()> {
         let expected = self.config.window_samples();
-        let good = audio.len() == self.config.channels
-            && audio.iter().all(|channel| channel.len() == expected && all_finite(channel));
-        if !good {
-            let len = check_planar(audio, Some(self.config.channels))?;
-            if len != expected {
-                return Err(DspError::Length { what: "log-mel event window", expected, actual: len });
-            }
+        let len = check_planar(audio, Some(self.config.channels))?;
+        if len != expected {
+            return Err(DspError::Length { what: "log-mel event window", expected, actual: len });
         }
         Ok(())
     }
@@ -223,21 +217,6 @@ impl LogMel {
     }
 }
 
-/// Whether every sample is finite, without an early exit so that it vectorises.
-#[inline(always)]
-fn all_finite<T: Sample>(samples: &[T]) -> bool {
-    let (chunks, rest) = samples.as_chunks::<16>();
-    let mut finite = true;
-    for chunk in chunks {
-        let mut all = true;
-        for &s in chunk {
-            all &= s.is_finite();
-        }
-        finite &= all;
-    }
-    finite && rest.iter().all(|s| s.is_finite())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -282,22 +261,6 @@ mod tests {
         assert!(matches!(&err, DspError::InvalidArgument(m) if m.contains("overflows f32")), "{err}");
         let fine = vec![1e6f32; c.window_samples()];
         assert!(plan.process(&[&fine[..]]).unwrap().iter().all(|v| (0.0..=1.0).contains(v)));
-    }
-
-    #[test]
-    fn finite_scan_finds_every_bad_position() {
-        for n in [0usize, 1, 15, 16, 17, 40] {
-            let mut x = vec![0.5f32; n];
-            assert!(all_finite(&x));
-            for i in 0..n {
-                x[i] = f32::INFINITY;
-                assert!(!all_finite(&x), "{n} {i}");
-                x[i] = f32::NAN;
-                assert!(!all_finite(&x), "{n} {i}");
-                x[i] = 0.5;
-            }
-        }
-        assert!(all_finite(&[i16::MIN, 0, i16::MAX]));
     }
 
     #[test]

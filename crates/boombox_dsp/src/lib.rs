@@ -17,7 +17,7 @@ pub mod stft;
 
 pub use audio::{Sample, check_planar};
 pub use config::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
-pub use detector::{DetectorConfig, Event, EventDetector, detect_events};
+pub use detector::{Band, DetectorConfig, Event, EventDetector, detect_events};
 pub use error::{DspError, Result};
 pub use gcc::{GccConfig, GccPhat, PairDelay, channel_pairs, gcc_phat};
 pub use locate::{Location, TdoaLocator, fit_wave_speed};

@@ -1,6 +1,6 @@
 //! The streaming event detector for Python.
 
-use boombox_dsp::{DetectorConfig, Event, Sample};
+use boombox_dsp::{DetectorConfig, Event, EventDetector, FeatureConfig, Sample};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyType};
 
@@ -26,15 +26,20 @@ fn parse_detector(json: &str) -> PyResult<DetectorConfig> {
 #[pymethods]
 impl PyDetectorConfig {
     #[new]
-    #[pyo3(signature = (*, frame_ms=2.0, threshold_db=20.0, hysteresis_db=6.0, floor_rise_db_per_s=10.0,
-        floor_min_dbfs=-100.0, association_ms=10.0, min_gap_ms=250.0, clip_level=32767.0 / 32768.0,
-        max_active_ms=5000.0))]
+    #[pyo3(signature = (*, frame_ms=2.0, mains_hz=vec![50.0, 60.0], hum_periods=7, band_edges_hz=vec![250.0, 750.0, 1500.0, 4000.0], min_time_bandwidth=2.0,
+        threshold_db=12.0, hysteresis_db=6.0, floor_segment_ms=50.0, floor_segments=10, floor_min_dbfs=-100.0,
+        association_ms=10.0, min_gap_ms=250.0, clip_level=32767.0 / 32768.0, max_active_ms=1000.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         frame_ms: f64,
+        mains_hz: Vec<f64>,
+        hum_periods: usize,
+        band_edges_hz: Vec<f64>,
+        min_time_bandwidth: f64,
         threshold_db: f64,
         hysteresis_db: f64,
-        floor_rise_db_per_s: f64,
+        floor_segment_ms: f64,
+        floor_segments: usize,
         floor_min_dbfs: f64,
         association_ms: f64,
         min_gap_ms: f64,
@@ -43,9 +48,14 @@ impl PyDetectorConfig {
     ) -> PyResult<Self> {
         let inner = DetectorConfig {
             frame_ms,
+            mains_hz,
+            hum_periods,
+            band_edges_hz,
+            min_time_bandwidth,
             threshold_db,
             hysteresis_db,
-            floor_rise_db_per_s,
+            floor_segment_ms,
+            floor_segments,
             floor_min_dbfs,
             association_ms,
             min_gap_ms,
@@ -82,22 +92,47 @@ impl PyDetectorConfig {
     fn frame_ms(&self) -> f64 {
         self.inner.frame_ms
     }
-    /// Trigger level above the noise floor, dB.
+    /// Mains frequencies whose hum is removed before detection, Hz.
+    #[getter]
+    fn mains_hz(&self) -> Vec<f64> {
+        self.inner.mains_hz.clone()
+    }
+    /// Past mains periods the hum comb takes the median of.
+    #[getter]
+    fn hum_periods(&self) -> usize {
+        self.inner.hum_periods
+    }
+    /// Lower edges of the detection bands, Hz (the last band runs to Nyquist).
+    #[getter]
+    fn band_edges_hz(&self) -> Vec<f64> {
+        self.inner.band_edges_hz.clone()
+    }
+    /// Smallest time-bandwidth product of a band's energy window.
+    #[getter]
+    fn min_time_bandwidth(&self) -> f64 {
+        self.inner.min_time_bandwidth
+    }
+    /// Trigger level of a band above its noise floor, dB.
     #[getter]
     fn threshold_db(&self) -> f64 {
         self.inner.threshold_db
     }
-    /// How far below the trigger level a channel must fall to release, dB.
+    /// How far below the trigger level every band must fall to release, dB.
     #[getter]
     fn hysteresis_db(&self) -> f64 {
         self.inner.hysteresis_db
     }
-    /// How fast the noise floor may rise while idle, dB per second.
+    /// Length of the idle segments the noise floor is measured over, milliseconds.
     #[getter]
-    fn floor_rise_db_per_s(&self) -> f64 {
-        self.inner.floor_rise_db_per_s
+    fn floor_segment_ms(&self) -> f64 {
+        self.inner.floor_segment_ms
     }
-    /// Lowest noise floor, dBFS.
+    /// How many segments the floor is the median of.
+    #[getter]
+    fn floor_segments(&self) -> usize {
+        self.inner.floor_segments
+    }
+    /// Digital-silence level and lowest noise floor, dBFS.
     #[getter]
     fn floor_min_dbfs(&self) -> f64 {
         self.inner.floor_min_dbfs
@@ -117,7 +152,7 @@ impl PyDetectorConfig {
     fn clip_level(&self) -> f32 {
         self.inner.clip_level
     }
-    /// Longest time a channel may stay triggered before its floor adapts again, milliseconds.
+    /// Longest time a channel may stay triggered before its floor is learned again, milliseconds.
     #[getter]
     fn max_active_ms(&self) -> f64 {
         self.inner.max_active_ms
@@ -191,15 +226,30 @@ impl PyEvent {
     }
 }
 
+/// Refuses audio at another rate than the feature config's.
+fn check_rate(sample_rate: u32, features: &FeatureConfig) -> PyResult<()> {
+    if sample_rate != features.sample_rate {
+        return Err(AudioError::new_err(format!(
+            "audio is at {sample_rate} Hz but the feature config expects {} Hz; resample it first",
+            features.sample_rate
+        )));
+    }
+    Ok(())
+}
+
 fn detect<T: Sample + Clone>(
     py: Python<'_>,
     view: ndarray::ArrayView2<'_, T>,
-    features: &boombox_dsp::FeatureConfig,
+    features: &FeatureConfig,
     detector: &DetectorConfig,
 ) -> PyResult<Vec<Event>> {
     let mut storage = None;
     let channels = rows(&view, &mut storage);
     py.detach(|| boombox_dsp::detect_events(&channels, features, detector)).map_err(dsp_err)
+}
+
+fn wrap(events: Vec<Event>) -> Vec<PyEvent> {
+    events.into_iter().map(|inner| PyEvent { inner }).collect()
 }
 
 /// Events in a whole recording `[channels, samples]` (int16 or float32) at `sample_rate`, found by
@@ -215,16 +265,116 @@ pub fn detect_events<'py>(
     detector: Option<PyRef<'py, PyDetectorConfig>>,
 ) -> PyResult<Vec<PyEvent>> {
     let features = or_default(config.as_deref());
-    if sample_rate != features.sample_rate {
-        return Err(AudioError::new_err(format!(
-            "audio is at {sample_rate} Hz but the feature config expects {} Hz; resample it first",
-            features.sample_rate
-        )));
-    }
+    check_rate(sample_rate, &features)?;
     let detector = detector.map(|d| d.inner.clone()).unwrap_or_default();
     let found = match Audio2::extract(audio)? {
         Audio2::I16(a) => detect(py, a.as_array(), &features, &detector)?,
         Audio2::F32(a) => detect(py, a.as_array(), &features, &detector)?,
     };
-    Ok(found.into_iter().map(|inner| PyEvent { inner }).collect())
+    Ok(wrap(found))
+}
+
+/// The streaming event detector: push blocks of a live stream as they arrive, get each event once
+/// its window is complete. The events are those `detect_events` finds in the whole recording,
+/// however the stream is cut into blocks.
+#[pyclass(name = "EventDetector", module = "boombox_rs")]
+pub struct PyEventDetector {
+    inner: EventDetector,
+    features: FeatureConfig,
+}
+
+fn push_block<T: Sample + Clone>(
+    py: Python<'_>,
+    detector: &mut EventDetector,
+    view: ndarray::ArrayView2<'_, T>,
+) -> PyResult<Vec<Event>> {
+    let mut storage = None;
+    let channels = rows(&view, &mut storage);
+    let mut events = Vec::new();
+    py.detach(|| detector.push(&channels, &mut events)).map_err(dsp_err)?;
+    Ok(events)
+}
+
+#[pymethods]
+impl PyEventDetector {
+    #[new]
+    #[pyo3(signature = (sample_rate, config=None, detector=None))]
+    fn new(
+        sample_rate: u32,
+        config: Option<PyRef<'_, PyFeatureConfig>>,
+        detector: Option<PyRef<'_, PyDetectorConfig>>,
+    ) -> PyResult<Self> {
+        let features = or_default(config.as_deref());
+        check_rate(sample_rate, &features)?;
+        let detector = detector.map(|d| d.inner.clone()).unwrap_or_default();
+        let inner = EventDetector::new(&features, &detector).map_err(dsp_err)?;
+        Ok(Self { inner, features })
+    }
+
+    /// Feeds the next block `[channels, samples]` (int16 or float32, any length) and returns the
+    /// events whose window is now complete. A bad block is refused whole and changes nothing.
+    fn push(&mut self, py: Python<'_>, block: &Bound<'_, PyAny>) -> PyResult<Vec<PyEvent>> {
+        let found = match Audio2::extract(block)? {
+            Audio2::I16(a) => push_block(py, &mut self.inner, a.as_array())?,
+            Audio2::F32(a) => push_block(py, &mut self.inner, a.as_array())?,
+        };
+        Ok(wrap(found))
+    }
+
+    /// Ends the stream: returns the events still open (`truncated` where the stream ended inside
+    /// their window) and resets the detector for a new stream.
+    fn finish(&mut self) -> Vec<PyEvent> {
+        let mut events = Vec::new();
+        self.inner.finish(&mut events);
+        self.inner.reset();
+        wrap(events)
+    }
+
+    /// Forgets the stream, open events included, and starts a new one at sample 0.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// Samples per channel pushed since the stream began.
+    #[getter]
+    fn samples_seen(&self) -> u64 {
+        self.inner.samples_seen()
+    }
+
+    /// The detection bands at this rate: (low Hz, high Hz or None when open to Nyquist).
+    #[getter]
+    fn bands(&self) -> Vec<(f64, Option<f64>)> {
+        self.inner.bands().iter().map(|b| (b.low_hz, b.high_hz)).collect()
+    }
+
+    /// The feature config the event windows are cut for.
+    #[getter]
+    fn config(&self) -> PyFeatureConfig {
+        PyFeatureConfig { inner: self.features.clone() }
+    }
+
+    /// The detector's tuning.
+    #[getter]
+    fn detector(&self) -> PyDetectorConfig {
+        PyDetectorConfig { inner: self.inner.config().clone() }
+    }
+
+    /// The current noise floor of each band of `channel`, dBFS (mean square).
+    fn noise_floor_dbfs(&self, channel: usize) -> PyResult<Vec<f64>> {
+        self.inner.noise_floor_dbfs(channel).ok_or_else(|| {
+            AudioError::new_err(format!(
+                "channel {channel} does not exist, expected 0 ..= {}",
+                self.features.channels.saturating_sub(1)
+            ))
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "EventDetector(sample_rate={}, channels={}, samples_seen={})",
+            self.features.sample_rate,
+            self.features.channels,
+            self.inner.samples_seen()
+        )
+    }
 }

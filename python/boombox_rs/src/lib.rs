@@ -21,6 +21,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<config::PyFeatureConfig>()?;
     m.add_class::<events::PyDetectorConfig>()?;
     m.add_class::<events::PyEvent>()?;
+    m.add_class::<events::PyEventDetector>()?;
     m.add_function(wrap_pyfunction!(features::log_mel, m)?)?;
     m.add_function(wrap_pyfunction!(features::log_mel_batch, m)?)?;
     m.add_function(wrap_pyfunction!(features::mel_filters, m)?)?;

@@ -11,6 +11,18 @@
 //! with its fractional onset, the sum runs over the image paths ([`crate::plate_images`]), `G` is
 //! the damped plate Green's function ([`crate::plate`]) and `T_m` the late tail
 //! ([`crate::synth_reverb`]). The result is overlap-added at the impact's integer onset.
+//!
+//! Causality: nothing is heard before an impact's first touch. The undamped Green's functions
+//! are causal, and so is a path on the dispersive plate whose edge coefficients have a phase
+//! ([`crate::plate::PlateConfig::green_path`]); the Hertz pulse starts at the onset and the tail
+//! later. What still spreads before the onset (the symmetric smear of the damping
+//! `e^(-k r eta / 4)` and of the sensor's disc averaging, edge phases on the fixed-speed wave,
+//! the spectral cut of weak image paths, the circular wrap of the grid's end) is discarded:
+//! every grid sample before the fractional onset is set to zero before the overlap-add.
+//! `PRE_ROLL` (64) samples of the grid lie before the onset, so that what the kernels spread
+//! before it, and what wraps round from the grid's end, fall there and not onto the impact's
+//! own sound. On the default box that cut removes a median -77 dB (floor) and -67 dB (walls) re
+//! the channel's peak, -51 and -28 dB at most (`tests/causality.rs`).
 
 use std::sync::Arc;
 
@@ -25,11 +37,11 @@ use crate::hertz::{ContactPulse, HertzConfig, effective_modulus, hertz_stiffness
 use crate::plate::PlateConfig;
 use crate::plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint, wall_index};
 use crate::sensor::{ClockConfig, FractionalDelay, PinkFilter, PinkState, SensorConfig, SensorDraw};
-use crate::synth_math::{Gauss, accumulate_path, fast_normal, log_uniform, uniform};
+use crate::synth_math::{BinTables, Envelope, Gauss, accumulate_path, fast_normal, log_uniform, uniform};
 use crate::synth_reverb::{Band, ReverbConfig, band_tail, octave_bands};
 
-/// Samples of the grid before an impact's first touch (room for the acausal leading edge of the
-/// band-limited kernels).
+/// Samples of the grid before an impact's first touch: what the band-limited kernels spread before
+/// the onset, and what wraps round from the grid's end, lands there and is discarded.
 const PRE_ROLL: usize = 64;
 /// Samples at the end of the grid kept free of tail content (room for filter ringing).
 const MARGIN: usize = 512;
@@ -299,8 +311,10 @@ pub struct Synthesizer {
     session: SessionAcoustics,
     fs: f64,
     n: usize,
-    /// Wavenumber of every bin `0..=n/2`, rad/m.
-    k: Vec<f32>,
+    /// Wavenumber of every bin `0..=n/2` (rad/m), and its powers the propagation sum uses.
+    bins: BinTables,
+    /// Near-field envelope of the Green's function (DFT convention).
+    envelope: Envelope,
     sensor_tables: Vec<Vec<Complex32>>,
     receivers: Vec<Receiver>,
     tracer: ImageTracer,
@@ -361,7 +375,8 @@ impl Synthesizer {
             session: session.clone(),
             fs,
             n,
-            k,
+            envelope: Envelope::new(plate, &k),
+            bins: BinTables::new(k),
             sensor_tables,
             receivers,
             tracer: ImageTracer::new(&session.geometry, cfg.image_order, cfg.rim_reflection),
@@ -488,6 +503,8 @@ impl Synthesizer {
         }
         sc.pulse_time.fill(0.0);
         let onset_buf = PRE_ROLL as f64 + frac;
+        // First grid sample at or after the first touch.
+        let first_heard = (onset_buf.ceil() as usize).min(n);
         sc.pulse.render(impact.impulse / raw, onset_buf, self.fs, &mut sc.pulse_time);
         if self.forward.process_with_scratch(&mut sc.pulse_time, &mut sc.pulse_spec, &mut sc.fft_scratch).is_err() {
             return;
@@ -500,7 +517,6 @@ impl Synthesizer {
             Surface::Floor => self.session.eta_floor,
             Surface::Wall(w) => self.session.eta_walls[wall_index(w)],
         };
-        let y_phys = Complex64::from_polar(self.admittance * std::f64::consts::SQRT_2, std::f64::consts::FRAC_PI_4);
         let inv_n = 1.0 / n as f32;
 
         for (m, rx) in self.receivers.iter().enumerate() {
@@ -528,7 +544,7 @@ impl Synthesizer {
                     }
                     if beta > b0 {
                         let k_cut = excess / (beta - b0);
-                        j_max = self.k.partition_point(|&kv| f64::from(kv) <= k_cut).min(bins);
+                        j_max = self.bins.k.partition_point(|&kv| f64::from(kv) <= k_cut).min(bins);
                     }
                 }
                 if j_max <= 1 {
@@ -539,11 +555,15 @@ impl Synthesizer {
                 } else {
                     Complex64::new(p.coefficient.norm().copysign(p.coefficient.re), 0.0)
                 };
-                let c = coefficient.conj() * y_phys;
+                // Physics-convention coefficient -> the DFT's: conjugate (see crate::plate).
+                let c = coefficient.conj() * self.admittance;
                 accumulate_path(
-                    &self.k[1..j_max],
-                    &mut sc.h_re[1..j_max],
-                    &mut sc.h_im[1..j_max],
+                    &self.envelope,
+                    &self.bins,
+                    1,
+                    j_max,
+                    &mut sc.h_re,
+                    &mut sc.h_im,
                     [c.re as f32, c.im as f32],
                     p.distance as f32,
                     beta as f32,
@@ -567,6 +587,8 @@ impl Synthesizer {
             if self.inverse.process_with_scratch(&mut sc.spec, &mut sc.time, &mut sc.fft_scratch).is_err() {
                 continue;
             }
+            // Causality: nothing before the first touch (grid samples before `onset_buf`).
+            sc.time[..first_heard].fill(0.0);
             let dst = &mut out[m];
             let lo = (-start).max(0) as usize;
             let hi = ((n_samples as i64 - start).min(n as i64)).max(0) as usize;

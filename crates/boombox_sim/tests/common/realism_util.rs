@@ -332,10 +332,13 @@ pub fn gcc_config(locator: &TdoaLocator) -> GccConfig {
 }
 
 /// The PHAT guard of the baseline: bins more than 40 dB below the strongest cross-spectrum bin
-/// are not raised to unit weight. With the default 1e-6 the weak bins of a clean impact carry an
-/// artefact common to all channels at one instant (the synthesis segment starts 64 samples before
-/// the onset, where the non-dispersive kernel's leading part is cut), which pulls small delays to
-/// lag 0 (clean location errors up to 13 mm instead of 0.6 mm).
+/// are not raised to unit weight. It was chosen when the synthesis was not causal: the weak bins
+/// of a clean impact then carried an artefact common to all channels at one instant (the
+/// non-dispersive kernel's anti-causal leading part, cut where the synthesis segment began 64
+/// samples before the onset), which with the default 1e-6 pulled small delays to lag 0 (clean
+/// errors up to 68 mm). Since the kernels are causal the default gives the clean case 0.34 mm
+/// median, 0.67 mm max; the guard stays so that the full-model numbers below keep their meaning
+/// (with 1e-6 the fitted speeds rise from 150-205 to 190-240 m/s).
 pub const GCC_EPSILON: f32 = 1e-2;
 
 /// Channels `[start, start + len)` of `audio`, zero-padded past its end, as f32, with a half-Hann

@@ -101,7 +101,7 @@ fn long_bounces() -> Vec<(f64, f64)> {
     vec![(0.0, 1.0), (230.0, 0.5), (420.0, 0.35), (570.0, 0.25), (680.0, 0.18), (760.0, 0.12), (810.0, 0.08)]
 }
 
-/// A short drop (bounces over 0.15 s, 8 ms decay) so that a second drop 0.5 s later comes after
+/// A short drop (bounces over 0.15 s, 8 ms decay) so that a second drop 0.9 s later comes after
 /// the gap.
 fn short_bounces() -> Vec<(f64, f64)> {
     vec![(0.0, 1.0), (70.0, 0.4), (120.0, 0.2), (150.0, 0.1)]
@@ -177,11 +177,12 @@ fn one_event_per_drop_with_bounces_noise_and_sine_bursts() {
 }
 
 #[test]
-fn two_drops_half_a_second_apart_overlap_and_both_are_reported() {
+fn two_drops_0_9_s_apart_overlap_and_both_are_reported() {
     let f = FeatureConfig::default();
     let d = DetectorConfig::default();
+    // The first drop is quiet again well before 0.9 - 0.5 s (min_gap_ms) later.
     let a = drop_at(20_000, Ring::Noise, short_bounces(), 8.0);
-    let mut b = drop_at(20_000 + SR / 2, Ring::Sine(1500.0, 0.3), short_bounces(), 8.0);
+    let mut b = drop_at(20_000 + 9 * SR / 10, Ring::Sine(1500.0, 0.3), short_bounces(), 8.0);
     b.delays = vec![30, 0, 12, 51];
     b.peak_dbfs = -12.0;
     let audio = render(3 * SR, SR, CH, Some(-70.0), &[a.clone(), b.clone()], 7);
@@ -347,7 +348,7 @@ fn onset_in_the_last_samples_of_a_window_still_marks_it_overlapping() {
     let d = DetectorConfig::default();
     let a = drop_at(20_000, Ring::Noise, short_bounces(), 8.0);
     let alone =
-        detect_events(&planar(&render(3 * SR, SR, CH, Some(-70.0), std::slice::from_ref(&a), 21)), &f, &d).unwrap();
+        detect_events(&planar(&render(4 * SR, SR, CH, Some(-70.0), std::slice::from_ref(&a), 21)), &f, &d).unwrap();
     assert_eq!(alone.len(), 1);
     let end = alone[0].end() as usize;
     // Just inside the first window (detected up to two frames after it ends), and just after it.
@@ -388,7 +389,7 @@ fn one_sample_blocks_match_all_at_once() {
     let f = FeatureConfig::default();
     let d = DetectorConfig::default();
     let a = drop_at(20_000, Ring::Noise, short_bounces(), 8.0);
-    let b = drop_at(20_000 + SR / 2, Ring::Sine(1500.0, 0.3), short_bounces(), 8.0);
+    let b = drop_at(20_000 + 9 * SR / 10, Ring::Sine(1500.0, 0.3), short_bounces(), 8.0);
     let audio = render(2 * SR, SR, CH, Some(-70.0), &[a, b], 14);
     let whole = detect_events(&planar(&audio), &f, &d).unwrap();
     assert_eq!(whole.len(), 2);
@@ -445,13 +446,30 @@ fn config_errors_name_field_value_and_bound() {
         (DetectorConfig { frame_ms: 0.0, ..Default::default() }, "frame_ms", "frame_ms 0 ms"),
         (DetectorConfig { frame_ms: 0.001, ..Default::default() }, "frame_ms", "0 samples at 44100 Hz"),
         (DetectorConfig { threshold_db: f64::NAN, ..Default::default() }, "threshold_db", "NaN"),
-        (DetectorConfig { hysteresis_db: 25.0, ..Default::default() }, "hysteresis_db", "below threshold_db 20"),
-        (DetectorConfig { floor_rise_db_per_s: -1.0, ..Default::default() }, "floor_rise_db_per_s", "-1"),
+        (DetectorConfig { hysteresis_db: 25.0, ..Default::default() }, "hysteresis_db", "below threshold_db 12"),
+        (DetectorConfig { band_edges_hz: vec![], ..Default::default() }, "band_edges_hz", "has 0 edges"),
+        (
+            DetectorConfig { band_edges_hz: vec![250.0, 250.0], ..Default::default() },
+            "band_edges_hz",
+            "band_edges_hz[1] is 250 Hz, expected more than band_edges_hz[0] = 250 Hz",
+        ),
+        (DetectorConfig { band_edges_hz: vec![-1.0], ..Default::default() }, "band_edges_hz", "-1 Hz"),
+        (
+            DetectorConfig { band_edges_hz: vec![20_000.0], ..Default::default() },
+            "band_edges_hz",
+            "expected an edge below 19845 Hz",
+        ),
+        (DetectorConfig { mains_hz: vec![50.0, 5.0], ..Default::default() }, "mains_hz", "mains_hz[1] is 5 Hz"),
+        (DetectorConfig { hum_periods: 0, ..Default::default() }, "hum_periods", "1 ..= 31"),
+        (DetectorConfig { min_time_bandwidth: 0.0, ..Default::default() }, "min_time_bandwidth", "(0, 1000]"),
+        (DetectorConfig { floor_segment_ms: f64::INFINITY, ..Default::default() }, "floor_segment_ms", "inf"),
+        (DetectorConfig { floor_segments: 0, ..Default::default() }, "floor_segments", "1 ..= 64"),
         (DetectorConfig { floor_min_dbfs: 3.0, ..Default::default() }, "floor_min_dbfs", "[-300, 0)"),
         (DetectorConfig { association_ms: 2000.0, ..Default::default() }, "association_ms", "64142 samples"),
         (DetectorConfig { min_gap_ms: -5.0, ..Default::default() }, "min_gap_ms", "-5"),
         (DetectorConfig { clip_level: 0.0, ..Default::default() }, "clip_level", "clip_level 0"),
-        (DetectorConfig { max_active_ms: 0.0, ..Default::default() }, "max_active_ms", "> 0"),
+        (DetectorConfig { clip_level: 2.0, ..Default::default() }, "clip_level", "(0, 1]"),
+        (DetectorConfig { max_active_ms: 0.0, ..Default::default() }, "max_active_ms", "(0, 3600000]"),
     ];
     for (cfg, field, text) in cases {
         let err = EventDetector::new(&f, &cfg).unwrap_err();

@@ -28,7 +28,7 @@ impl PyDetectorConfig {
     #[new]
     #[pyo3(signature = (*, frame_ms=2.0, mains_hz=vec![50.0, 60.0], hum_periods=7, band_edges_hz=vec![250.0, 750.0, 1500.0, 4000.0], min_time_bandwidth=2.0,
         threshold_db=12.0, hysteresis_db=6.0, floor_segment_ms=50.0, floor_segments=10, floor_min_dbfs=-100.0,
-        association_ms=10.0, min_gap_ms=250.0, clip_level=32767.0 / 32768.0, max_active_ms=1000.0))]
+        association_ms=10.0, min_gap_ms=500.0, clip_level=32767.0 / 32768.0, max_active_ms=1000.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         frame_ms: f64,

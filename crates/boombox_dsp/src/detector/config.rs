@@ -48,6 +48,8 @@ pub struct DetectorConfig {
     /// longer than the largest delay between the microphones.
     pub association_ms: f64,
     /// A trigger starts a new event only after all channels have been released this long, ms.
+    /// The default, 500 ms, keeps each simulated drop one event: the longest silence between two
+    /// audible impacts of one drop was 482 ms in 1,500 drops (a block tipping over late).
     pub min_gap_ms: f64,
     /// A sample whose magnitude (full scale fraction, at most 1) reaches this level is clipped.
     /// The default, 32767 / 32768, flags i16 samples at either rail and f32 samples of magnitude
@@ -72,7 +74,7 @@ impl Default for DetectorConfig {
             floor_segments: 10,
             floor_min_dbfs: -100.0,
             association_ms: 10.0,
-            min_gap_ms: 250.0,
+            min_gap_ms: 500.0,
             clip_level: 32767.0 / 32768.0,
             max_active_ms: 1000.0,
         }

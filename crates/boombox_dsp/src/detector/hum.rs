@@ -1,105 +1,154 @@
-//! Removal of mains hum before detection: a median comb per mains frequency.
+//! Removal of mains hum before detection: a median comb at the mains period the channel hums at.
 //!
 //! Hum is periodic with the mains period `P` (882 samples for 50 Hz at 44.1 kHz), harmonics and
 //! all, so the hum in sample `n` is very nearly the hum in samples `n - P`, `n - 2P`, ... The comb
 //! subtracts the median of the last `periods` of them: the hum cancels, noise grows by about
 //! `pi / (2 periods)` in power (+0.9 dB for 7 periods), and a drop passes untouched — it is not in
 //! the past periods, and once it is, it is only one of them, which the median ignores (a mean
-//! would leave an echo of it one period later). A comb per configured frequency runs in cascade;
-//! each keeps the other's hum periodic, so the default pair (50 and 60 Hz) removes either.
+//! would leave an echo of it one period later).
 //!
-//! When sound starts from nothing (the stream's start, or the end of digital silence) the comb
-//! waits until it holds all its past periods, then fades its hum estimate in over one more
-//! period: what it subtracts never jumps, so the hum leaves the detection bands smoothly instead
-//! of with clicks. The next comb of the cascade starts once this one has warmed up, so it never
-//! learns hum that this one is still fading out.
+//! Which mains frequency, if any: when sound starts from nothing (the stream's start, or the end
+//! of digital silence) every configured frequency keeps a history of `periods` periods while the
+//! sound passes unchanged, and measures how much energy the plain difference `x[n] - x[n - P]`
+//! leaves. With the histories full, the frequency that leaves the least is chosen, if it leaves
+//! less than the sound itself has (hum stronger than the noise; without hum the difference doubles
+//! the energy). The chosen comb then fades its hum estimate in over one period, so the hum leaves
+//! the detection bands smoothly instead of with a click, and only it runs from then on. A wrong
+//! comb is never applied: the median of a 60 Hz hum sampled every 20 ms has kinks whose high
+//! harmonics would otherwise reach the detection bands.
 
-/// One median comb and the history of its input.
+/// One candidate mains period: the history of the input and the energy its difference leaves.
 #[derive(Debug, Clone)]
-pub(crate) struct MedianComb {
+struct Candidate {
     /// The mains period, samples.
     period: usize,
-    /// Past periods the median is taken over.
-    periods: usize,
     /// The last `periods * period` input samples, a ring.
     history: Vec<f32>,
-    /// Ring slot of the next sample.
+    /// Sum of `(x[n] - x[n - P])^2` over the comparison span.
+    residual: f64,
+}
+
+/// The hum remover of one channel.
+#[derive(Debug, Clone)]
+pub(crate) struct HumRemover {
+    candidates: Vec<Candidate>,
+    /// Past periods the median is taken over.
+    periods: usize,
+    /// Ring slot of the next sample (the same for every candidate: ring lengths differ, so each
+    /// keeps its own position `pos % len`).
     pos: usize,
-    /// Samples of history since the last restart (saturating at the ring length).
+    /// Samples since the last restart (saturating).
     filled: usize,
+    /// Sum of `x[n]^2` over the comparison span.
+    energy: f64,
+    /// Samples after a restart at which the choice is made (every history is full then).
+    choose_at: usize,
+    /// The comparison span starts here (every candidate has one period of history).
+    compare_from: usize,
+    /// The chosen candidate, once chosen.
+    chosen: Option<usize>,
     /// Scratch for the median.
     values: Vec<f32>,
 }
 
-impl MedianComb {
-    /// A comb for a period of `period` samples over `periods` past periods.
-    pub fn new(period: usize, periods: usize) -> Self {
-        let period = period.max(1);
+impl HumRemover {
+    /// A remover for the mains `periods_samples` (one per candidate frequency; may be empty)
+    /// taking the median over `periods` past periods.
+    pub fn new(periods_samples: &[usize], periods: usize) -> Self {
         let periods = periods.max(1);
+        let candidates: Vec<Candidate> = periods_samples
+            .iter()
+            .map(|&p| {
+                let period = p.max(1);
+                Candidate { period, history: vec![0.0; period * periods], residual: 0.0 }
+            })
+            .collect();
+        let longest = candidates.iter().map(|c| c.period).max().unwrap_or(0);
         Self {
-            period,
+            candidates,
             periods,
-            history: vec![0.0; period * periods],
             pos: 0,
             filled: 0,
+            energy: 0.0,
+            choose_at: longest * periods,
+            compare_from: longest,
+            chosen: None,
             values: Vec::with_capacity(periods),
         }
     }
 
-    /// Forgets the history (after digital silence, or for a new stream).
+    /// Forgets the history and the choice (after digital silence, or for a new stream).
     pub fn restart(&mut self) {
         self.filled = 0;
-    }
-
-    /// Samples from a restart until the comb removes all of its hum (`periods` periods of
-    /// history, one of fading in).
-    pub fn warmup(&self) -> usize {
-        (self.periods + 1) * self.period
-    }
-
-    /// Whether the comb has warmed up since its last restart.
-    pub fn ready(&self) -> bool {
-        self.filled >= self.warmup()
-    }
-
-    /// Takes the next input sample and returns it without its periodic part.
-    #[inline]
-    pub fn step(&mut self, input: f32) -> f32 {
-        let len = self.history.len();
-        let p = self.period;
-        let mut out = input;
-        if self.filled >= len {
-            self.values.clear();
-            for k in 1..=self.periods {
-                self.values.push(self.history[(self.pos + len - k * p) % len]);
-            }
-            let median = median(&mut self.values);
-            // Fade in over the period after the history is full.
-            let weight = ((self.filled - len) as f32 / p as f32).min(1.0);
-            out = input - weight * median;
+        self.energy = 0.0;
+        self.chosen = None;
+        for c in &mut self.candidates {
+            c.residual = 0.0;
         }
-        self.history[self.pos] = input;
-        self.pos = (self.pos + 1) % len;
-        self.filled = (self.filled + 1).min(len + p);
+    }
+
+    /// The mains period chosen since the last restart, samples, if any.
+    #[cfg(test)]
+    pub fn chosen_period(&self) -> Option<usize> {
+        self.chosen.map(|i| self.candidates[i].period)
+    }
+
+    /// Removes the hum from `x` in place.
+    pub fn process(&mut self, x: &mut [f32]) {
+        if self.candidates.is_empty() {
+            return;
+        }
+        for v in x.iter_mut() {
+            *v = self.step(*v);
+        }
+    }
+
+    #[inline]
+    fn step(&mut self, input: f32) -> f32 {
+        let n = self.filled;
+        let pos = self.pos;
+        let mut out = input;
+        match self.chosen {
+            None => {
+                if n >= self.compare_from {
+                    self.energy += f64::from(input) * f64::from(input);
+                    for c in &mut self.candidates {
+                        let len = c.history.len();
+                        let d = f64::from(input - c.history[(pos + len - c.period) % len]);
+                        c.residual += d * d;
+                    }
+                }
+                if n + 1 == self.choose_at {
+                    self.choose();
+                }
+            }
+            Some(i) => {
+                let c = &self.candidates[i];
+                let len = c.history.len();
+                self.values.clear();
+                for k in 1..=self.periods {
+                    self.values.push(c.history[(pos + len - (k * c.period) % len) % len]);
+                }
+                let median = median(&mut self.values);
+                let since = n + 1 - self.choose_at;
+                let weight = (since as f32 / c.period as f32).min(1.0);
+                out = input - weight * median;
+            }
+        }
+        for c in &mut self.candidates {
+            let len = c.history.len();
+            c.history[pos % len] = input;
+        }
+        self.pos = pos.wrapping_add(1);
+        self.filled = n.saturating_add(1);
         out
     }
-}
 
-/// Runs `x` through a cascade of combs in place. A comb starts only once the one before it has
-/// warmed up, so it never learns the hum that comb is still fading out.
-pub(crate) fn remove_hum(combs: &mut [MedianComb], x: &mut [f32]) {
-    if combs.is_empty() {
-        return;
-    }
-    for v in x.iter_mut() {
-        let mut ready = true;
-        for comb in combs.iter_mut() {
-            if !ready {
-                comb.restart();
-            }
-            *v = comb.step(*v);
-            ready = comb.ready();
-        }
+    /// Picks the candidate whose difference leaves the least energy, if it leaves less than the
+    /// sound has.
+    fn choose(&mut self) {
+        let best = self.candidates.iter().enumerate().min_by(|a, b| a.1.residual.total_cmp(&b.1.residual));
+        self.chosen = best.filter(|(_, c)| c.residual < self.energy).map(|(i, _)| i);
     }
 }
 
@@ -125,54 +174,73 @@ mod tests {
         (x.iter().map(|&v| f64::from(v) * f64::from(v)).sum::<f64>() / x.len() as f64).sqrt()
     }
 
-    /// Hum at `mains` Hz with odd harmonics to about 1 kHz, 44.1 kHz, `n` samples.
+    /// Hum at `mains` Hz with odd harmonics to about 1 kHz plus a little noise, 44.1 kHz.
     fn hum(mains: f64, n: usize) -> Vec<f32> {
+        let mut state = 1u64;
         (0..n)
             .map(|i| {
+                state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                let noise = ((state >> 40) as f64 / (1u64 << 24) as f64 - 0.5) * 1e-4;
                 let t = i as f64 / 44_100.0;
-                (0..10)
+                let hum: f64 = (0..10)
                     .map(|h| {
                         let k = (2 * h + 1) as f64;
                         0.01 * 0.7f64.powi(h) * (std::f64::consts::TAU * mains * k * t + h as f64).sin()
                     })
-                    .sum::<f64>() as f32
+                    .sum();
+                (hum + noise) as f32
             })
             .collect()
     }
 
     #[test]
-    fn cascade_removes_50_and_60_hz_hum_and_keeps_an_impulse() {
-        for mains in [50.0, 60.0] {
+    fn finds_the_mains_frequency_removes_its_hum_and_keeps_an_impulse() {
+        for (mains, period) in [(50.0, 882), (60.0, 735)] {
             let n = 44_100;
             let mut x = hum(mains, n);
-            // An impulse after 0.5 s.
             x[22_050] += 0.5;
             let before = rms(&x[30_000..]);
-            let mut combs = [MedianComb::new(882, 7), MedianComb::new(735, 7)];
-            remove_hum(&mut combs, &mut x);
-            let after = rms(&x[30_000..]);
-            let removed = 20.0 * (before / after).log10();
-            assert!(removed > 60.0, "{mains} Hz hum only {removed:.1} dB down");
-            // The impulse passes (it is in no past period), and leaves no echo a period later.
+            let mut h = HumRemover::new(&[882, 735], 7);
+            h.process(&mut x);
+            assert_eq!(h.chosen_period(), Some(period), "{mains} Hz");
+            let removed = 20.0 * (before / rms(&x[30_000..])).log10();
+            assert!(removed > 35.0, "{mains} Hz hum only {removed:.1} dB down");
+            // The impulse passes (it is in no past period) and leaves no echo a period later.
             assert!((x[22_050] - 0.5).abs() < 1e-3, "impulse became {}", x[22_050]);
-            for p in [882, 735] {
-                assert!(x[22_050 + p].abs() < 1e-3, "echo {} one {p}-sample period later", x[22_050 + p]);
-            }
+            assert!(x[22_050 + period].abs() < 1e-3, "echo {} one period later", x[22_050 + period]);
         }
     }
 
     #[test]
+    fn without_hum_nothing_is_chosen_or_changed() {
+        let mut state = 7u64;
+        let noise: Vec<f32> = (0..44_100)
+            .map(|_| {
+                state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                ((state >> 40) as f64 / (1u64 << 24) as f64 - 0.5) as f32 * 1e-3
+            })
+            .collect();
+        let mut x = noise.clone();
+        let mut h = HumRemover::new(&[882, 735], 7);
+        h.process(&mut x);
+        assert_eq!(h.chosen_period(), None);
+        assert_eq!(x, noise);
+    }
+
+    #[test]
     fn waits_for_its_history_then_fades_in() {
-        let mut c = MedianComb::new(4, 3);
-        let x: Vec<f32> = (0..20).map(|_| c.step(1.0)).collect();
+        let mut h = HumRemover::new(&[4], 3);
+        let mut x = vec![1.0f32; 20];
+        h.process(&mut x);
         // Nothing removed during the three periods of history, then a linear fade, then all of it.
-        let mut want = vec![1.0; 13];
-        want.extend([0.75, 0.5, 0.25, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(h.chosen_period(), Some(4));
+        let mut want = vec![1.0; 12];
+        want.extend([0.75, 0.5, 0.25, 0.0, 0.0, 0.0, 0.0, 0.0]);
         assert_eq!(x, want);
-        assert!(c.ready());
-        c.restart();
-        let y: Vec<f32> = (0..5).map(|_| c.step(1.0)).collect();
+        h.restart();
+        let mut y = vec![1.0f32; 5];
+        h.process(&mut y);
         assert_eq!(y, vec![1.0; 5]);
-        assert!(!c.ready());
+        assert_eq!(h.chosen_period(), None);
     }
 }

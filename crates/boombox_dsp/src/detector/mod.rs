@@ -5,13 +5,17 @@
 //!
 //! Contact microphones hear more than drops: mains hum at 50 or 60 Hz with harmonics to about
 //! 1 kHz (often the loudest thing in the background), white and pink noise, digital silence
-//! from muted devices, clipping. The detector therefore never looks at the raw signal's energy.
-//! Each channel is split into bands (`band_edges_hz`, by default 250-750, 750-1500, 1500-4000 Hz
-//! and 4 kHz to Nyquist; each a 2nd-order Butterworth high-pass and low-pass pair), so the mains
-//! fundamental and its first harmonics are gone and a hum-dominated band cannot mask the others.
-//! Per frame of `frame_ms` (aligned on absolute sample 0) every band's mean-square energy is
-//! measured; a band sums it over the fewest frames whose time-bandwidth product reaches
-//! `min_time_bandwidth`, so a narrow band fluctuates no more than a wide one.
+//! from muted devices, clipping. The detector never looks at the raw signal's energy. First, per
+//! channel, the hum is removed by a median comb at the mains period the channel hums at (chosen
+//! among `mains_hz` when the sound starts; see `hum.rs`): subtracting the median of the last
+//! `hum_periods` periods cancels the hum with all its harmonics and lets a drop through untouched.
+//! Then the channel is split into bands (`band_edges_hz`, by default 250-750, 750-1500,
+//! 1500-4000 Hz and 4 kHz to Nyquist; each a 2nd-order Butterworth high-pass and low-pass pair),
+//! so that what is left of the mains fundamental and its first harmonics never counts, and a
+//! loud low band cannot mask the others. Per frame of `frame_ms` (aligned on absolute sample 0)
+//! every band's mean-square energy is measured; a band sums it over the fewest frames whose
+//! time-bandwidth product reaches `min_time_bandwidth`, so a narrow band is swung by noise no
+//! more than a wide one.
 //!
 //! # The noise floor
 //!
@@ -20,18 +24,18 @@
 //! several mains periods, so periodic interference enters the floor with its mean power, and a
 //! frame of it can never stand more than its crest factor above that: the hum's phase cannot
 //! trigger the detector, as it could with a floor that followed the quietest frames. The median
-//! ignores the odd knock. A segment is only filled by idle frames, so a drop never raises the
+//! ignores the odd knock. Segments are filled by idle frames only, so a drop never raises the
 //! floor it is measured against.
 //!
 //! Where no floor is known — at the start of a stream and after digital silence (frames whose
-//! mean square is below `floor_min_dbfs`) — the channel learns one from the next
-//! `floor_segment_ms` of sound: the mean energy per band of those frames whose total band energy
-//! is within 3 dB of the quietest one. Noise that follows silence (a device unmuted, a dongle's
-//! first packet) is therefore learned at once and does not trigger; a drop inside those frames is
-//! far louder than the quietest of them and is still found; when sound starts with a drop and
-//! returns to silence, the floor is the silence. To look ahead, every decision is made
-//! `floor_segment_ms` after its frame, which only delays the event (it is emitted after its whole
-//! window anyway).
+//! mean square is below `floor_min_dbfs`) — the channel waits 10 ms for its filters to settle,
+//! then learns its floors from the next `floor_segment_ms` of sound: per band, the mean energy of
+//! the frames whose energy in the highest band (wide, and free of hum) is within 3 dB of the
+//! quietest one. Noise that follows silence (a device unmuted, a dongle's first packet) is
+//! therefore learned at once and does not trigger, while a drop among those frames is far louder
+//! than the quietest of them and is still found. To see that far ahead, every decision is made
+//! `floor_segment_ms` after its frame; that only delays the event, which is emitted after its
+//! whole window anyway.
 //!
 //! # Triggers, onsets and events
 //!
@@ -40,10 +44,12 @@
 //! triggered for `max_active_ms` is hearing a new background, not a drop: its floors are learned
 //! again from its last segment.
 //!
-//! A trigger's onset has sub-frame precision: in each band that reached the threshold, the first
-//! sample of the band's filtered signal whose square reaches both the band's trigger level and a
-//! tenth of the largest square (-10 dB) in the frames the band's window covered (and the frame
-//! before them, but not before the channel's last release); the onset is the earliest of them.
+//! A trigger's onset has sub-frame precision. The rise is followed back through the frames before
+//! the trigger that were already above the release level (a drop that began while the channel
+//! was settling is found this way too); from there, in each band that reached its trigger level,
+//! the onset is the first sample of the band's filtered signal whose square reaches both that
+//! level and -20 dB of the largest square of the span, and the channel's onset is the earliest
+//! over those bands.
 //!
 //! A trigger starts a new event only when every channel has been released for at least
 //! `min_gap_ms`, so the bounces of one drop stay one event. The event's channel onsets are the
@@ -51,8 +57,9 @@
 //! onset. A new event whose onset lies inside the window of an event not yet emitted marks both
 //! as overlapping; both are emitted.
 //!
-//! Everything is defined on absolute sample indices and evaluated at frame boundaries, so the
-//! events do not depend on how the audio is cut into blocks.
+//! Everything is defined on absolute sample indices and evaluated at frame boundaries (the hum
+//! comb and the band filters run sample by sample), so the events do not depend on how the audio
+//! is cut into blocks.
 
 mod bands;
 mod config;
@@ -66,17 +73,16 @@ pub use config::{Band, DetectorConfig};
 use bands::FilterBank;
 use config::ms_to_samples;
 use floor::FloorTracker;
-use hum::{MedianComb, remove_hum};
+use hum::HumRemover;
 
 use crate::{FeatureConfig, Result, Sample, check_planar};
 
 /// The onset is the first sample whose square reaches this fraction of the largest square in the
-/// frames searched (-10 dB), as well as the band's trigger level.
-const ONSET_PEAK_FRACTION: f32 = 0.1;
+/// frames searched (-20 dB), as well as the band's trigger level.
+const ONSET_PEAK_FRACTION: f32 = 0.01;
 
 /// How long the band filters ring after sound starts from nothing (a stream's first sample, or
-/// the jump out of digital silence), ms. The channel does not trigger before this and the warm-up
-/// of its hum combs have passed, and its first onset search does not reach back into it.
+/// the jump out of digital silence), ms: the channel does not trigger before this has passed.
 const SETTLE_MS: f64 = 10.0;
 
 /// One detected drop.
@@ -131,8 +137,6 @@ struct ChannelState {
     /// End of the frame at which the channel was last released, or the start of its first sound
     /// after digital silence (0 before any).
     idle_from: u64,
-    /// First sample of the first frame that may trigger (filters and combs have settled).
-    settled_at: u64,
 }
 
 /// How long all channels have been released.
@@ -163,9 +167,9 @@ pub struct EventDetector {
     min_gap: u64,
     max_active: u64,
     /// Samples the band filters need to settle (a multiple of the frame).
-    filter_settle: u64,
-    /// Samples the band filters and the hum combs need to settle (a multiple of the frame).
     settle: u64,
+    /// Frames an onset search may walk back over (the settling time and two frames).
+    max_walk_back: u64,
     /// Frames per floor segment.
     segment: usize,
     /// Frames each decision waits for (the learning span after its frame).
@@ -191,8 +195,8 @@ pub struct EventDetector {
     /// Sums of squares of the frame being filled, laid out like one frame of `hist`.
     acc: Vec<f64>,
     filters: Vec<FilterBank>,
-    /// Per channel, the hum combs (one per mains frequency, in cascade).
-    combs: Vec<Vec<MedianComb>>,
+    /// Per channel, the hum remover.
+    hum: Vec<HumRemover>,
     /// One block chunk of one channel as f32.
     chunk: Vec<f32>,
     /// Samples per channel seen so far.
@@ -234,24 +238,25 @@ impl EventDetector {
         // An event is emitted once the decided frames reach its end + 2 frames, while the samples
         // seen run `lookahead` frames (and an incomplete frame) ahead of the decisions.
         let ring_len = round_up(window + (lookahead + 5) * frame, frame);
-        // An onset search reaches `max_window` frames before its frame, decided `lookahead`
-        // frames (and an incomplete frame) behind the samples seen.
-        let band_ring_len = (lookahead + max_window + 3) * frame;
-        // Frames are read from `segment` back (relearning) to `lookahead` ahead of a decision.
-        let hist_len = segment + lookahead + max_window + 2;
+        let settle = round_up(ms_to_samples(SETTLE_MS, sr) as usize, frame);
+        let max_walk_back = settle / frame + 2;
+        // An onset search reaches `max_walk_back + max_window` frames before its frame, decided
+        // `lookahead` frames (and an incomplete frame) behind the samples seen.
+        let band_ring_len = (lookahead + max_walk_back + max_window + 3) * frame;
+        // Frames are read from `segment` (relearning) or `max_walk_back + max_window` (onsets)
+        // back to `lookahead` ahead of a decision.
+        let hist_len = segment.max(max_walk_back + max_window) + lookahead + 2;
         let min_gap = ms_to_samples(detector.min_gap_ms, sr);
         // New events are at least two frames (and min_gap) apart, so this many can be open.
         let max_open = (window + 3 * frame) / (2 * frame).max(min_gap as usize).max(1) + 2;
         let channels = features.channels;
         let floor_min = 10f64.powf(detector.floor_min_dbfs / 10.0);
         let filters = (0..channels).map(|_| FilterBank::new(&bands, sr)).collect::<Result<Vec<_>>>()?;
-        let combs: Vec<MedianComb> =
-            detector.mains_periods(sr).into_iter().map(|p| MedianComb::new(p, detector.hum_periods)).collect();
+        let hum = HumRemover::new(&detector.mains_periods(sr), detector.hum_periods);
         let initial = ChannelState {
             phase: Phase::Unknown,
             floors: vec![FloorTracker::new(detector.floor_segments, floor_min); nb],
             idle_from: 0,
-            settled_at: 0,
         };
         Ok(Self {
             config: detector.clone(),
@@ -262,11 +267,8 @@ impl EventDetector {
             assoc: ms_to_samples(detector.association_ms, sr),
             min_gap,
             max_active: ms_to_samples(detector.max_active_ms, sr).max(1),
-            filter_settle: round_up(ms_to_samples(SETTLE_MS, sr) as usize, frame) as u64,
-            settle: round_up(
-                ms_to_samples(SETTLE_MS, sr) as usize + combs.iter().map(MedianComb::warmup).sum::<usize>(),
-                frame,
-            ) as u64,
+            settle: settle as u64,
+            max_walk_back: max_walk_back as u64,
             segment,
             lookahead,
             trigger_ratio: 10f64.powf(detector.threshold_db / 10.0),
@@ -282,7 +284,7 @@ impl EventDetector {
             hist_len,
             acc: vec![0.0; channels * (nb + 1)],
             filters,
-            combs: vec![combs; channels],
+            hum: vec![hum; channels],
             chunk: vec![0.0; frame],
             seen: 0,
             next_frame_end: frame as u64,
@@ -341,8 +343,8 @@ impl EventDetector {
         for f in &mut self.filters {
             f.reset();
         }
-        for comb in self.combs.iter_mut().flatten() {
-            comb.restart();
+        for h in &mut self.hum {
+            h.restart();
         }
         self.seen = 0;
         self.next_frame_end = self.frame as u64;
@@ -351,7 +353,6 @@ impl EventDetector {
         for s in &mut self.states {
             s.phase = Phase::Unknown;
             s.idle_from = 0;
-            s.settled_at = 0;
             for f in &mut s.floors {
                 f.restart(self.floor_min);
             }
@@ -386,7 +387,7 @@ impl EventDetector {
                     *dst = x.abs();
                     raw += f64::from(x) * f64::from(x);
                 }
-                remove_hum(&mut self.combs[c], chunk);
+                self.hum[c].process(chunk);
                 let acc = &mut self.acc[c * (nb + 1)..(c + 1) * (nb + 1)];
                 acc[nb] += raw;
                 for (b, sum) in acc[..nb].iter_mut().enumerate() {
@@ -428,11 +429,9 @@ impl EventDetector {
                 *a = 0.0;
             }
             self.filters[c].flush_tiny_states();
-            // Digital silence: the hum combs start again with the sound that follows.
+            // Digital silence: the hum remover starts again with the sound that follows.
             if self.hist[(c * (nb + 1) + nb) * self.hist_len + slot] < self.floor_min {
-                for comb in &mut self.combs[c] {
-                    comb.restart();
-                }
+                self.hum[c].restart();
             }
         }
         self.frames_done += 1;
@@ -486,28 +485,38 @@ impl EventDetector {
         best
     }
 
-    /// Onset of a trigger of `channel` in `frame`: the earliest first crossing over the bands
-    /// that reached the trigger level (see the module docs).
+    /// The largest band energy ratio of `channel` in `frame` over its current floors.
+    fn best_ratio(&self, channel: usize, frame: u64) -> f64 {
+        (0..self.bands.len())
+            .map(|b| self.window_energy(channel, b, frame) / self.states[channel].floors[b].floor)
+            .fold(0.0, f64::max)
+    }
+
+    /// Onset of a trigger of `channel` in `frame` (see the module docs): the rise is followed back
+    /// through the frames before it that were already above the release level (at most the
+    /// settling time and two frames, never before the channel's last release); in each band that
+    /// reached its trigger level, the first sample from there (and the band's window before it)
+    /// whose square reaches that level and a hundredth of the largest square; the earliest of them.
     fn onset(&self, channel: usize, frame: u64) -> u64 {
         let nb = self.bands.len();
         let f = self.frame as u64;
         let end = (frame + 1) * f;
         let state = &self.states[channel];
-        // The first frame that may trigger after sound began from nothing looks back to the
-        // start of the sound (after the filters' own transient): a drop may have begun meanwhile.
-        let first_settled = frame * f < state.settled_at + f;
-        let mut onset = frame * f;
+        let mut first = frame;
+        while first > 0
+            && frame - first < self.max_walk_back
+            && (first - 1) * f >= state.idle_from
+            && self.best_ratio(channel, first - 1) >= self.release_ratio
+        {
+            first -= 1;
+        }
+        let mut onset = u64::MAX;
         for b in 0..nb {
             if self.ratios[b] < self.trigger_ratio {
                 continue;
             }
             let back = self.bands[b].window_frames as u64;
-            let from = if first_settled {
-                state.idle_from + self.filter_settle
-            } else {
-                (frame.saturating_sub(back) * f).max(state.idle_from)
-            };
-            let from = from.min(frame * f);
+            let from = (first.saturating_sub(back) * f).max(state.idle_from).min(frame * f);
             let base = (channel * nb + b) * self.band_ring_len;
             let ring = &self.band_ring[base..base + self.band_ring_len];
             let at = |n: u64| ring[(n % self.band_ring_len as u64) as usize];
@@ -518,7 +527,9 @@ impl EventDetector {
                 onset = onset.min(n);
             }
         }
-        onset
+        // A band's energy can only reach its level if one of its samples does; the frame start
+        // stands in should rounding ever disagree.
+        if onset == u64::MAX { frame * f } else { onset }
     }
 
     /// Decides the next undecided frame: floors, triggers, releases, events; then emits the
@@ -552,8 +563,7 @@ impl EventDetector {
             if self.states[c].phase == Phase::Unknown {
                 let state = &mut self.states[c];
                 state.idle_from = start;
-                state.settled_at = start + self.settle;
-                state.phase = Phase::Settling(state.settled_at);
+                state.phase = Phase::Settling(start + self.settle);
             }
             if let Phase::Settling(until) = self.states[c].phase {
                 if start < until {

@@ -4,120 +4,13 @@
 
 #![allow(clippy::unwrap_used)] // test helpers unwrap like the tests do
 
+mod common;
+
 use boombox_dsp::{DetectorConfig, DspError, Event, EventDetector, FeatureConfig, Sample, detect_events};
+use common::*;
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-const SR: usize = 44_100;
-const CH: usize = 4;
-
-/// How a bounce rings.
-#[derive(Debug, Clone, Copy)]
-enum Ring {
-    /// Gaussian noise of standard deviation peak / 3.
-    Noise,
-    /// A sine of this frequency (Hz) and phase (rad).
-    Sine(f64, f64),
-}
-
-/// One drop: bounces that arrive at channel c `delays[c]` samples after `at`, with the channel's
-/// level `peak_dbfs + gains_db[c]`.
-#[derive(Debug, Clone)]
-struct Drop {
-    at: usize,
-    delays: Vec<usize>,
-    gains_db: Vec<f64>,
-    peak_dbfs: f64,
-    /// (time after the first bounce in ms, amplitude relative to the first).
-    bounces: Vec<(f64, f64)>,
-    tau_ms: f64,
-    ring: Ring,
-}
-
-impl Drop {
-    fn arrival(&self, c: usize) -> u64 {
-        (self.at + self.delays[c]) as u64
-    }
-    fn first_arrival(&self) -> u64 {
-        (0..self.delays.len()).map(|c| self.arrival(c)).min().unwrap()
-    }
-}
-
-fn gauss(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-}
-
-/// Planar f32 audio: Gaussian noise of `noise_dbfs` RMS (none when `None`) plus the drops,
-/// limited to [-1, 1].
-fn render(len: usize, sr: usize, channels: usize, noise_dbfs: Option<f64>, drops: &[Drop], seed: u64) -> Vec<Vec<f32>> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut out = vec![vec![0.0f64; len]; channels];
-    if let Some(n) = noise_dbfs {
-        let sigma = 10f64.powf(n / 20.0);
-        for ch in &mut out {
-            for x in ch.iter_mut() {
-                *x = sigma * gauss(&mut rng);
-            }
-        }
-    }
-    for d in drops {
-        let tau = d.tau_ms * sr as f64 / 1000.0;
-        for (c, ch) in out.iter_mut().enumerate() {
-            let amp = 10f64.powf((d.peak_dbfs + d.gains_db[c]) / 20.0);
-            for &(t_ms, rel) in &d.bounces {
-                let n0 = d.at + d.delays[c] + (t_ms * sr as f64 / 1000.0).round() as usize;
-                let n_end = (n0 + (12.0 * tau) as usize).min(len);
-                for n in n0..n_end {
-                    let t = (n - n0) as f64;
-                    let env = amp * rel * (-t / tau).exp();
-                    let v = match d.ring {
-                        Ring::Noise => gauss(&mut rng) / 3.0,
-                        Ring::Sine(f, phase) => (2.0 * std::f64::consts::PI * f * t / sr as f64 + phase).sin(),
-                    };
-                    ch[n] += env * v;
-                }
-            }
-        }
-    }
-    out.into_iter().map(|ch| ch.into_iter().map(|x| x.clamp(-1.0, 1.0) as f32).collect()).collect()
-}
-
-fn to_i16(audio: &[Vec<f32>]) -> Vec<Vec<i16>> {
-    audio
-        .iter()
-        .map(|ch| ch.iter().map(|&x| (f64::from(x) * 32768.0).round().clamp(-32768.0, 32767.0) as i16).collect())
-        .collect()
-}
-
-fn planar<T>(audio: &[Vec<T>]) -> Vec<&[T]> {
-    audio.iter().map(|c| c.as_slice()).collect()
-}
-
-/// A wooden block's drop: several bounces over ~0.8 s, each ringing with a 25 ms decay.
-fn long_bounces() -> Vec<(f64, f64)> {
-    vec![(0.0, 1.0), (230.0, 0.5), (420.0, 0.35), (570.0, 0.25), (680.0, 0.18), (760.0, 0.12), (810.0, 0.08)]
-}
-
-/// A short drop (bounces over 0.15 s, 8 ms decay) so that a second drop 0.9 s later comes after
-/// the gap.
-fn short_bounces() -> Vec<(f64, f64)> {
-    vec![(0.0, 1.0), (70.0, 0.4), (120.0, 0.2), (150.0, 0.1)]
-}
-
-fn drop_at(at: usize, ring: Ring, bounces: Vec<(f64, f64)>, tau_ms: f64) -> Drop {
-    Drop {
-        at,
-        delays: vec![0, 17, 43, 8],
-        gains_db: vec![0.0, -6.0, -14.0, -3.0],
-        peak_dbfs: -8.0,
-        bounces,
-        tau_ms,
-        ring,
-    }
-}
 
 /// Peak of each channel over the event window, computed directly from the audio.
 fn direct_peaks(audio: &[Vec<f32>], e: &Event) -> Vec<f32> {
@@ -129,16 +22,6 @@ fn direct_peaks(audio: &[Vec<f32>], e: &Event) -> Vec<f32> {
             (20.0 * f64::from(peak).log10()).max(-100.0) as f32
         })
         .collect()
-}
-
-fn assert_onsets(e: &Event, d: &Drop, tol: u64) {
-    let truth = d.first_arrival();
-    assert!(e.onset >= truth && e.onset <= truth + tol, "onset {} vs true first arrival {truth}: {e:?}", e.onset);
-    for c in 0..d.delays.len() {
-        let got = e.channel_onsets[c].unwrap_or_else(|| panic!("channel {c} has no onset: {e:?}"));
-        let want = d.arrival(c);
-        assert!(got >= want && got <= want + tol, "channel {c} onset {got} vs true {want}: {e:?}");
-    }
 }
 
 fn check_shape(e: &Event, features: &FeatureConfig) {
@@ -274,7 +157,9 @@ fn pre_roll_saturates_at_stream_start() {
     let events = detect_events(&planar(&audio), &f, &d).unwrap();
     assert_eq!(events.len(), 1, "{events:#?}");
     let e = &events[0];
-    assert_onsets(e, &drop, 4);
+    // The stream begins with the drop, so its floors come from the drop's own tail: the weaker
+    // channels are timed within 0.5 ms.
+    assert_onsets_within(e, &drop, 4, 22);
     assert_eq!(e.start, 0);
     assert_eq!(e.len, 65_024);
     assert_eq!(e.peak_dbfs, direct_peaks(&audio, e));

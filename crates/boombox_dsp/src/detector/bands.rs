@@ -71,19 +71,20 @@ impl FilterBank {
         Ok(Self { initial: filters.clone(), filters })
     }
 
-    /// Filters `x` through band `band`, writing the squared output to `squares` and returning
-    /// its sum.
+    /// Filters `x` through every band: band `b` writes its squared output to
+    /// `squares[b * stride + offset ..][..x.len()]` and adds their sum to `sums[b]`. The bands run
+    /// side by side, sample by sample, so their independent recursions overlap in the CPU.
     #[inline]
-    pub fn run_band(&mut self, band: usize, x: &[f32], squares: &mut [f32]) -> f64 {
-        let f = &mut self.filters[band];
-        let mut sum = 0.0;
-        for (&v, out) in x.iter().zip(squares.iter_mut()) {
-            let y = f.run(f64::from(v));
-            let y2 = y * y;
-            sum += y2;
-            *out = y2 as f32;
+    pub fn run(&mut self, x: &[f32], squares: &mut [f32], stride: usize, offset: usize, sums: &mut [f64]) {
+        for (i, &v) in x.iter().enumerate() {
+            let v = f64::from(v);
+            for (b, (f, sum)) in self.filters.iter_mut().zip(sums.iter_mut()).enumerate() {
+                let y = f.run(v);
+                let y2 = y * y;
+                *sum += y2;
+                squares[b * stride + offset + i] = y2 as f32;
+            }
         }
-        sum
     }
 
     /// Sets tiny filter states to zero (called at frame ends, so it does not depend on blocks).
@@ -114,12 +115,12 @@ mod tests {
         let mut bank = FilterBank::new(&bands, sr).unwrap_or_else(|e| panic!("{e}"));
         let x: Vec<f32> =
             (0..44_100).map(|n| (std::f64::consts::TAU * hz * n as f64 / f64::from(sr)).sin() as f32).collect();
-        let mut sq = vec![0.0f32; x.len()];
+        let n = x.len();
+        let mut sq = vec![0.0f32; n * bands.len()];
+        let mut sums = vec![0.0; bands.len()];
+        bank.run(&x, &mut sq, n, 0, &mut sums);
         (0..bands.len())
-            .map(|b| {
-                bank.run_band(b, &x, &mut sq);
-                sq[22_050..].iter().map(|&v| f64::from(v)).sum::<f64>() / 22_050.0 / 0.5
-            })
+            .map(|b| sq[b * n + 22_050..(b + 1) * n].iter().map(|&v| f64::from(v)).sum::<f64>() / 22_050.0 / 0.5)
             .collect()
     }
 

@@ -152,9 +152,14 @@ impl HumRemover {
     }
 }
 
-/// Median of a few values (the mean of the middle two for an even count); reorders them.
+/// Median of a few values (the mean of the middle two for an even count); reorders them. Seven
+/// values, the default, go through a branch-free sorting network.
 fn median(values: &mut [f32]) -> f32 {
-    // Insertion sort: at most a few dozen values, usually seven.
+    if let Ok(v) = <&mut [f32; 7]>::try_from(&mut *values) {
+        sort7(v);
+        return v[3];
+    }
+    // Insertion sort: a few dozen values at most.
     for i in 1..values.len() {
         let mut j = i;
         while j > 0 && values[j - 1] > values[j] {
@@ -164,6 +169,34 @@ fn median(values: &mut [f32]) -> f32 {
     }
     let n = values.len();
     if n % 2 == 1 { values[n / 2] } else { 0.5 * (values[n / 2 - 1] + values[n / 2]) }
+}
+
+/// Sorts seven values with a 16-comparator network of depth 6.
+#[inline]
+fn sort7(v: &mut [f32; 7]) {
+    const NETWORK: [(usize, usize); 16] = [
+        (0, 6),
+        (2, 3),
+        (4, 5),
+        (0, 2),
+        (1, 4),
+        (3, 6),
+        (0, 1),
+        (2, 5),
+        (3, 4),
+        (1, 2),
+        (4, 6),
+        (2, 3),
+        (4, 5),
+        (1, 2),
+        (3, 4),
+        (5, 6),
+    ];
+    for (i, j) in NETWORK {
+        let (a, b) = (v[i], v[j]);
+        v[i] = a.min(b);
+        v[j] = a.max(b);
+    }
 }
 
 #[cfg(test)]
@@ -225,6 +258,20 @@ mod tests {
         h.process(&mut x);
         assert_eq!(h.chosen_period(), None);
         assert_eq!(x, noise);
+    }
+
+    #[test]
+    fn the_network_sorts_every_input() {
+        // The 0-1 principle: a comparator network that sorts every 0/1 input sorts everything.
+        for bits in 0u32..128 {
+            let mut v: [f32; 7] = std::array::from_fn(|i| ((bits >> i) & 1) as f32);
+            sort7(&mut v);
+            assert!(v.windows(2).all(|w| w[0] <= w[1]), "{bits:07b} -> {v:?}");
+        }
+        let mut v = [3.0, -1.0, 7.5, 0.0, 2.0, 2.0, -4.0];
+        assert_eq!(median(&mut v), 2.0);
+        let mut w = [5.0, 1.0, 3.0, 2.0];
+        assert_eq!(median(&mut w), 2.5);
     }
 
     #[test]

@@ -29,18 +29,20 @@
 //!
 //! Where no floor is known — at the start of a stream and after digital silence (frames whose
 //! mean square is below `floor_min_dbfs`) — the channel waits 10 ms for its filters to settle,
-//! then learns its floors from the next `floor_segment_ms` of sound: per band, the mean energy of
-//! the frames whose energy in the highest band (wide, and free of hum) is within 3 dB of the
-//! quietest one. Noise that follows silence (a device unmuted, a dongle's first packet) is
-//! therefore learned at once and does not trigger, while a drop among those frames is far louder
-//! than the quietest of them and is still found. To see that far ahead, every decision is made
-//! `floor_segment_ms` after its frame; that only delays the event, which is emitted after its
-//! whole window anyway.
+//! then learns its floors from the next `floor_segment_ms` of sound: per band, the median of the
+//! energies of those frames. The median ignores a drop that fills less than half of them, and
+//! the span holds a few mains periods, so the hum's phase cannot bias it. Noise that follows
+//! silence (a device unmuted, a dongle's first packet) is therefore learned at once and does not
+//! trigger. If the sound fades by the trigger level over the span, it began with a drop, and the
+//! floors come from the span's last quarter, so that the drop is still found. To see that far
+//! ahead, every decision is made `floor_segment_ms` after its frame; that only delays the event,
+//! which is emitted after its whole window anyway.
 //!
 //! # Triggers, onsets and events
 //!
 //! A channel triggers when any band's energy reaches `floor + threshold_db` and releases when
-//! every band has fallen below `floor + threshold_db - hysteresis_db`. A channel that stays
+//! every band has fallen below `floor + threshold_db - hysteresis_db`; a trigger that digital
+//! silence follows within two frames is the click of the step into silence, and is ignored. A channel that stays
 //! triggered for `max_active_ms` is hearing a new background, not a drop: its floors are learned
 //! again from its last segment.
 //!
@@ -78,8 +80,13 @@ use hum::HumRemover;
 use crate::{FeatureConfig, Result, Sample, check_planar};
 
 /// The onset is the first sample whose square reaches this fraction of the largest square in the
-/// frames searched (-20 dB), as well as the band's trigger level.
+/// frames searched (-20 dB) ...
 const ONSET_PEAK_FRACTION: f32 = 0.01;
+
+/// ... and this many times the band's trigger level (+6 dB), or the largest square if that is less:
+/// a sample of noise never gets there (8 sigma), so no noise sample before the arrival is taken for
+/// its onset.
+const ONSET_LEVEL_FACTOR: f64 = 4.0;
 
 /// How long the band filters ring after sound starts from nothing (a stream's first sample, or
 /// the jump out of digital silence), ms: the channel does not trigger before this has passed.
@@ -215,6 +222,8 @@ pub struct EventDetector {
     triggered: Vec<(usize, u64)>,
     /// Scratch: one band energy ratio per band.
     ratios: Vec<f64>,
+    /// Scratch: the window energies of a learning span.
+    scratch: Vec<f64>,
 }
 
 /// Rounds `n` up to a multiple of `m`.
@@ -295,6 +304,7 @@ impl EventDetector {
             open: VecDeque::with_capacity(max_open.min(4096)),
             triggered: Vec::with_capacity(channels),
             ratios: vec![0.0; nb],
+            scratch: Vec::with_capacity(segment.max(1)),
             bands,
         })
     }
@@ -390,10 +400,8 @@ impl EventDetector {
                 self.hum[c].process(chunk);
                 let acc = &mut self.acc[c * (nb + 1)..(c + 1) * (nb + 1)];
                 acc[nb] += raw;
-                for (b, sum) in acc[..nb].iter_mut().enumerate() {
-                    let at = (c * nb + b) * self.band_ring_len + band_pos;
-                    *sum += self.filters[c].run_band(b, chunk, &mut self.band_ring[at..at + take]);
-                }
+                let rings = &mut self.band_ring[c * nb * self.band_ring_len..(c + 1) * nb * self.band_ring_len];
+                self.filters[c].run(chunk, rings, self.band_ring_len, band_pos, &mut acc[..nb]);
             }
             self.seen += take as u64;
             i += take;
@@ -453,25 +461,45 @@ impl EventDetector {
         (frame + 1 - w..=frame).map(|j| self.energy(channel, band, j)).sum::<f64>() / w as f64
     }
 
-    /// Learns the floors of `channel` from frames `from ..= to`: per band, the mean energy of the
-    /// frames whose energy in the highest band (wide and free of hum, so its quietest frames are
-    /// the background's, whatever the hum does in the low bands) is at most twice the quietest
-    /// frame's.
-    fn learn(&mut self, channel: usize, from: u64, to: u64) {
+    /// Learns the floors of `channel` from frames `from ..= to`: per band, the median of its
+    /// window energies. The median ignores a drop that fills less than half the span, and the
+    /// span holds a few mains periods, so the phase of periodic interference does not bias it.
+    /// When `sound_began` (the span starts where sound began from nothing) and the last quarter
+    /// of the span is quieter than the first by the trigger ratio, the sound began with a drop:
+    /// the floors are the medians over that last quarter, so the drop still stands out.
+    fn learn(&mut self, channel: usize, from: u64, to: u64, sound_began: bool) {
         let nb = self.bands.len();
-        let top = nb - 1;
-        let quietest = (from..=to).map(|j| self.energy(channel, top, j)).fold(f64::INFINITY, f64::min);
-        for b in 0..nb {
-            let (mut sum, mut count) = (0.0, 0u32);
-            for j in from..=to {
-                if self.energy(channel, top, j) <= 2.0 * quietest {
-                    sum += self.energy(channel, b, j);
-                    count += 1;
-                }
+        let quarter = (to - from + 1) / 4;
+        let mut from = from;
+        if sound_began && quarter > 0 {
+            let total = |d: &Self, j: u64| (0..nb).map(|b| d.window_energy(channel, b, j)).sum::<f64>();
+            let early = self.median_of(from..from + quarter, |d, j| total(d, j));
+            let late = self.median_of(to + 1 - quarter..to + 1, |d, j| total(d, j));
+            if early >= self.trigger_ratio * late {
+                from = to + 1 - quarter;
             }
-            let floor = (sum / f64::from(count.max(1))).max(self.floor_min);
-            self.states[channel].floors[b].restart(floor);
         }
+        for b in 0..nb {
+            let floor = self.median_of(from..to + 1, |d, j| d.window_energy(channel, b, j));
+            self.states[channel].floors[b].restart(floor.max(self.floor_min));
+        }
+    }
+
+    /// The median of `value` over the frames of `span` (the mean of the middle two for an even
+    /// count).
+    fn median_of(&mut self, span: std::ops::Range<u64>, value: impl Fn(&Self, u64) -> f64) -> f64 {
+        let mut scratch = std::mem::take(&mut self.scratch);
+        scratch.clear();
+        scratch.extend(span.map(|j| value(self, j)));
+        scratch.sort_unstable_by(f64::total_cmp);
+        let n = scratch.len();
+        let median = match n {
+            0 => 0.0,
+            _ if n % 2 == 1 => scratch[n / 2],
+            _ => 0.5 * (scratch[n / 2 - 1] + scratch[n / 2]),
+        };
+        self.scratch = scratch;
+        median
     }
 
     /// The largest band energy ratio of `channel` in `frame` over its floors; fills `self.ratios`.
@@ -485,6 +513,12 @@ impl EventDetector {
         best
     }
 
+    /// Whether one of the two frames after `frame` (up to `last`) of `channel` is digital silence.
+    fn silence_follows(&self, channel: usize, frame: u64, last: u64) -> bool {
+        let nb = self.bands.len();
+        (frame + 1..=last.min(frame + 2)).any(|j| self.energy(channel, nb, j) < self.floor_min)
+    }
+
     /// The largest band energy ratio of `channel` in `frame` over its current floors.
     fn best_ratio(&self, channel: usize, frame: u64) -> f64 {
         (0..self.bands.len())
@@ -496,7 +530,8 @@ impl EventDetector {
     /// through the frames before it that were already above the release level (at most the
     /// settling time and two frames, never before the channel's last release); in each band that
     /// reached its trigger level, the first sample from there (and the band's window before it)
-    /// whose square reaches that level and a hundredth of the largest square; the earliest of them.
+    /// whose square reaches four times that level (or the largest square, if less) and a hundredth
+    /// of the largest square; the earliest of them.
     fn onset(&self, channel: usize, frame: u64) -> u64 {
         let nb = self.bands.len();
         let f = self.frame as u64;
@@ -521,8 +556,8 @@ impl EventDetector {
             let ring = &self.band_ring[base..base + self.band_ring_len];
             let at = |n: u64| ring[(n % self.band_ring_len as u64) as usize];
             let peak = (from..end).map(at).fold(0.0f32, f32::max);
-            let level = (self.trigger_ratio * state.floors[b].floor) as f32;
-            let level = level.max(peak * ONSET_PEAK_FRACTION);
+            let level = (ONSET_LEVEL_FACTOR * self.trigger_ratio * state.floors[b].floor) as f32;
+            let level = level.min(peak).max(peak * ONSET_PEAK_FRACTION);
             if let Some(n) = (from..end).find(|&n| at(n) >= level) {
                 onset = onset.min(n);
             }
@@ -569,11 +604,18 @@ impl EventDetector {
                 if start < until {
                     continue;
                 }
-                self.learn(c, k, last.min(k + self.lookahead as u64));
+                self.learn(c, k, last.min(k + self.lookahead as u64), true);
                 self.states[c].phase = Phase::Idle;
             }
             let best = self.ratios(c, k);
             match self.states[c].phase {
+                // The step into digital silence (a muted device, a lost buffer) clicks in every
+                // band; a trigger that silence follows at once is that click, not a drop.
+                Phase::Idle if best >= self.trigger_ratio && self.silence_follows(c, k, last) => {
+                    for fl in &mut self.states[c].floors {
+                        fl.interrupt();
+                    }
+                }
                 Phase::Idle if best >= self.trigger_ratio => {
                     let onset = self.onset(c, k);
                     let state = &mut self.states[c];
@@ -593,7 +635,7 @@ impl EventDetector {
                 Phase::Active(since) => {
                     let mut best = best;
                     if best >= self.release_ratio && end - since >= self.max_active {
-                        self.learn(c, (k + 1).saturating_sub(self.segment as u64), k);
+                        self.learn(c, (k + 1).saturating_sub(self.segment as u64), k, false);
                         best = self.ratios(c, k);
                         self.states[c].phase = Phase::Active(start);
                     }

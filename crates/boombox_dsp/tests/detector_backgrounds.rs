@@ -72,7 +72,11 @@ fn drops_in_loud_hum_are_found_once_at_their_onset() {
         // Without the hum comb the knocks drown in the hum: that is what the comb is for.
         let no_comb = DetectorConfig { mains_hz: vec![], ..DetectorConfig::default() };
         let without = detect_events(&planar(&audio), &f, &no_comb).unwrap();
-        assert_eq!(score(&without, &drops[6..], ONSET_TOL).0, 0, "{mains} Hz: knocks found without the comb: {without:#?}");
+        assert_eq!(
+            score(&without, &drops[6..], ONSET_TOL).0,
+            0,
+            "{mains} Hz: knocks found without the comb: {without:#?}"
+        );
     }
 }
 
@@ -94,10 +98,9 @@ fn digital_silence_then_noise_does_not_blind_the_detector() {
             add_hum(&mut audio, SR, mains, -40.0, 0.7, 0, 91);
         }
         zero(&mut audio, 0, 2 * SR);
-        for events in [
-            detect_events(&planar(&audio), &f, &d).unwrap(),
-            detect_events(&planar(&to_i16(&audio)), &f, &d).unwrap(),
-        ] {
+        for events in
+            [detect_events(&planar(&audio), &f, &d).unwrap(), detect_events(&planar(&to_i16(&audio)), &f, &d).unwrap()]
+        {
             assert_eq!(events.len(), 2, "hum {hum:?}: {events:#?}");
             for (e, drop) in events.iter().zip(&drops) {
                 assert_onsets_within(e, drop, ONSET_TOL, CHANNEL_TOL);

@@ -109,7 +109,10 @@ impl DetectorConfig {
             return Err(invalid("frame_ms", format!("frame_ms {} ms must be finite and in (0, 1000]", self.frame_ms)));
         }
         if self.mains_hz.len() > 4 {
-            return Err(invalid("mains_hz", format!("mains_hz has {} frequencies, expected at most 4", self.mains_hz.len())));
+            return Err(invalid(
+                "mains_hz",
+                format!("mains_hz has {} frequencies, expected at most 4", self.mains_hz.len()),
+            ));
         }
         for (i, &hz) in self.mains_hz.iter().enumerate() {
             if !(hz.is_finite() && (10.0..=1000.0).contains(&hz)) {
@@ -298,7 +301,8 @@ mod tests {
     fn default_bands_at_44k1() {
         let d = DetectorConfig::default();
         let bands = d.bands(44_100);
-        let got: Vec<(f64, Option<f64>, usize)> = bands.iter().map(|b| (b.low_hz, b.high_hz, b.window_frames)).collect();
+        let got: Vec<(f64, Option<f64>, usize)> =
+            bands.iter().map(|b| (b.low_hz, b.high_hz, b.window_frames)).collect();
         assert_eq!(
             got,
             vec![(250.0, Some(750.0), 2), (750.0, Some(1500.0), 2), (1500.0, Some(4000.0), 1), (4000.0, None, 1)]

@@ -93,14 +93,22 @@ impl HumRemover {
         self.chosen.map(|i| self.candidates[i].period)
     }
 
-    /// Removes the hum from `x` in place.
-    pub fn process(&mut self, x: &mut [f32]) {
+    /// Removes the hum from `x` in place. Returns the index in `x` of the sample from which the
+    /// chosen comb removes all of its hum, when that happens within `x`.
+    pub fn process(&mut self, x: &mut [f32]) -> Option<usize> {
         if self.candidates.is_empty() {
-            return;
+            return None;
         }
-        for v in x.iter_mut() {
+        let mut faded_in = None;
+        for (i, v) in x.iter_mut().enumerate() {
             *v = self.step(*v);
+            if let Some(c) = self.chosen
+                && self.filled == self.choose_at + self.candidates[c].period
+            {
+                faded_in = Some(i + 1);
+            }
         }
+        faded_in
     }
 
     #[inline]

@@ -34,7 +34,9 @@
 //! the span holds a few mains periods, so the hum's phase cannot bias it. Noise that follows
 //! silence (a device unmuted, a dongle's first packet) is therefore learned at once and does not
 //! trigger. If the sound fades by the trigger level over the span, it began with a drop, and the
-//! floors come from the span's last quarter, so that the drop is still found. To see that far
+//! floors come from the span's last quarter, so that the drop is still found. The hum comb
+//! comes on a little later (about 160 ms at 44.1 kHz); once it has, the floors are learned again
+//! the same way, without the hum. To see that far
 //! ahead, every decision is made `floor_segment_ms` after its frame; that only delays the event,
 //! which is emitted after its whole window anyway.
 //!
@@ -177,6 +179,8 @@ pub struct EventDetector {
     settle: u64,
     /// Frames an onset search may walk back over (the settling time and two frames).
     max_walk_back: u64,
+    /// The longest band window, frames.
+    max_window: u64,
     /// Frames per floor segment.
     segment: usize,
     /// Frames each decision waits for (the learning span after its frame).
@@ -204,6 +208,9 @@ pub struct EventDetector {
     filters: Vec<FilterBank>,
     /// Per channel, the hum remover.
     hum: Vec<HumRemover>,
+    /// Per channel, the sample from which its hum comb removes all the hum, until the floors have
+    /// been learned again without the hum.
+    relearn_at: Vec<Option<u64>>,
     /// One block chunk of one channel as f32.
     chunk: Vec<f32>,
     /// Samples per channel seen so far.
@@ -278,6 +285,7 @@ impl EventDetector {
             max_active: ms_to_samples(detector.max_active_ms, sr).max(1),
             settle: settle as u64,
             max_walk_back: max_walk_back as u64,
+            max_window: max_window as u64,
             segment,
             lookahead,
             trigger_ratio: 10f64.powf(detector.threshold_db / 10.0),
@@ -294,6 +302,7 @@ impl EventDetector {
             acc: vec![0.0; channels * (nb + 1)],
             filters,
             hum: vec![hum; channels],
+            relearn_at: vec![None; channels],
             chunk: vec![0.0; frame],
             seen: 0,
             next_frame_end: frame as u64,
@@ -335,13 +344,7 @@ impl EventDetector {
     pub fn noise_floor_dbfs(&self, channel: usize) -> Option<Vec<f64>> {
         let state = self.states.get(channel)?;
         let known = matches!(state.phase, Phase::Idle | Phase::Active(_));
-        Some(
-            state
-                .floors
-                .iter()
-                .map(|f| if known { 10.0 * f.floor.log10() } else { self.floor_min_db })
-                .collect(),
-        )
+        Some(state.floors.iter().map(|f| if known { 10.0 * f.floor.log10() } else { self.floor_min_db }).collect())
     }
 
     /// Forgets the stream (open events included) and starts a new one at sample 0.
@@ -356,6 +359,7 @@ impl EventDetector {
         for h in &mut self.hum {
             h.restart();
         }
+        self.relearn_at.fill(None);
         self.seen = 0;
         self.next_frame_end = self.frame as u64;
         self.frames_done = 0;
@@ -397,7 +401,9 @@ impl EventDetector {
                     *dst = x.abs();
                     raw += f64::from(x) * f64::from(x);
                 }
-                self.hum[c].process(chunk);
+                if let Some(i) = self.hum[c].process(chunk) {
+                    self.relearn_at[c] = Some(self.seen + i as u64);
+                }
                 let acc = &mut self.acc[c * (nb + 1)..(c + 1) * (nb + 1)];
                 acc[nb] += raw;
                 let rings = &mut self.band_ring[c * nb * self.band_ring_len..(c + 1) * nb * self.band_ring_len];
@@ -607,6 +613,16 @@ impl EventDetector {
                 self.learn(c, k, last.min(k + self.lookahead as u64), true);
                 self.states[c].phase = Phase::Idle;
             }
+            // The hum comb has just come on: the floors learned with the hum are too high. They are
+            // learned again once every band's window is free of it, and nothing before counts
+            // for an onset (the hum fading out is no drop).
+            if self.states[c].phase == Phase::Idle
+                && self.relearn_at[c].is_some_and(|r| start >= r + self.max_window * f)
+            {
+                self.learn(c, k, last.min(k + self.lookahead as u64), false);
+                self.states[c].idle_from = start;
+                self.relearn_at[c] = None;
+            }
             let best = self.ratios(c, k);
             match self.states[c].phase {
                 // The step into digital silence (a muted device, a lost buffer) clicks in every
@@ -761,7 +777,6 @@ impl EventDetector {
         event
     }
 }
-
 
 /// Runs a detector over the whole recording and returns every event, the last ones possibly
 /// truncated.

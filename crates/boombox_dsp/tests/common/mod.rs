@@ -51,7 +51,14 @@ pub fn gauss(rng: &mut ChaCha8Rng) -> f64 {
 
 /// Planar f32 audio: Gaussian noise of `noise_dbfs` RMS (none when `None`) plus the drops,
 /// limited to [-1, 1].
-pub fn render(len: usize, sr: usize, channels: usize, noise_dbfs: Option<f64>, drops: &[Drop], seed: u64) -> Vec<Vec<f32>> {
+pub fn render(
+    len: usize,
+    sr: usize,
+    channels: usize,
+    noise_dbfs: Option<f64>,
+    drops: &[Drop],
+    seed: u64,
+) -> Vec<Vec<f32>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = vec![vec![0.0f64; len]; channels];
     if let Some(n) = noise_dbfs {
@@ -133,7 +140,6 @@ pub fn assert_onsets_within(e: &Event, d: &Drop, event_tol: u64, channel_tol: u6
         assert!(got >= want && got <= want + channel_tol, "channel {c} onset {got} vs true {want}: {e:?}");
     }
 }
-
 
 /// Mains hum at `mains_hz` with its odd harmonics up to about 1 kHz, amplitudes falling by
 /// `decay` per harmonic, total RMS `dbfs`, a phase per channel and harmonic from `seed`; added to

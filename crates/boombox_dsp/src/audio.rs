@@ -47,6 +47,29 @@ pub(crate) fn all_finite<T: Sample>(samples: &[T]) -> bool {
     finite && rest.iter().all(|s| s.is_finite())
 }
 
+/// The largest |sample| of a channel (0 for an empty one); NaN is ignored, so check finiteness first.
+#[inline]
+pub(crate) fn peak<T: Sample>(samples: &[T]) -> f32 {
+    samples.iter().fold(0.0f32, |m, s| m.max(s.to_f32().abs()))
+}
+
+/// The binary exponent `e` of a finite `x > 0` with `2^(e-1) <= x < 2^e`, so that `x · 2^-e` lies
+/// in [0.5, 1); 0 for `x <= 0`. Subnormal `x` work too (the exponent is read from the f64).
+#[inline]
+pub(crate) fn binary_exponent(x: f32) -> i32 {
+    if x.is_nan() || x <= 0.0 {
+        return 0;
+    }
+    let biased = ((f64::from(x).to_bits() >> 52) & 0x7ff) as i32;
+    biased - 1022
+}
+
+/// `2^e` as f64, exact for `-1022 <= e <= 1023` (the exponents of any f32 are far inside).
+#[inline]
+pub(crate) fn pow2(e: i32) -> f64 {
+    f64::from_bits(((e.clamp(-1022, 1023) + 1023) as u64) << 52)
+}
+
 /// Checks planar audio: `expected_channels` channels (when given), all of one length, all
 /// samples finite. Returns the common length. Good input costs one vectorised scan; the position
 /// of a bad sample is only searched for once the scan failed.
@@ -102,6 +125,20 @@ mod tests {
             }
         }
         assert!(all_finite(&[i16::MIN, 0, i16::MAX]));
+    }
+
+    #[test]
+    fn binary_exponent_brings_any_finite_value_into_half_open_unit_range() {
+        for x in [1.0f32, 0.5, 0.75, 3.0, f32::MAX, f32::MIN_POSITIVE, 1e-45, 1e-40, 1e37, 3.4e38, 123.456] {
+            let e = binary_exponent(x);
+            let y = f64::from(x) * pow2(-e);
+            assert!((0.5..1.0).contains(&y), "{x}: e = {e}, scaled {y}");
+        }
+        assert_eq!(binary_exponent(0.0), 0);
+        assert_eq!(pow2(0), 1.0);
+        assert_eq!(pow2(-149), f64::from(f32::from_bits(1)));
+        assert_eq!(peak(&[0.5f32, -3.0, 2.0]), 3.0);
+        assert_eq!(peak::<f32>(&[]), 0.0);
     }
 
     #[test]

@@ -47,6 +47,42 @@ pub enum DspError {
         /// Samples given.
         actual: usize,
     },
+    /// The audio is shorter than the operation needs.
+    #[error("{what}: expected at least {min} samples per channel, got {actual}")]
+    TooShort {
+        /// What needed the samples.
+        what: &'static str,
+        /// Fewest samples accepted.
+        min: usize,
+        /// Samples given.
+        actual: usize,
+    },
+    /// A sample is finite but larger in magnitude than the operation can take without overflowing.
+    #[error("sample {index} of channel {channel} is {value:e}, expected a magnitude of at most {limit:e} ({why})")]
+    TooLoud {
+        /// Channel of the sample.
+        channel: usize,
+        /// Index of the sample within its channel.
+        index: usize,
+        /// The value found.
+        value: f32,
+        /// The largest magnitude accepted.
+        limit: f32,
+        /// Why there is a limit and how to stay within it.
+        why: &'static str,
+    },
+    /// A result is beyond the range of f32 although every input was finite.
+    #[error("{what}: sample {index} of channel {channel} would be {value:e}, expected a magnitude of at most {max:e} (the largest f32)", max = f32::MAX)]
+    OutputOverflow {
+        /// What was computed.
+        what: &'static str,
+        /// Channel of the sample.
+        channel: usize,
+        /// Index of the sample within its channel.
+        index: usize,
+        /// The value it would have.
+        value: f64,
+    },
     /// A sample is NaN or infinite.
     #[error("sample {index} of channel {channel} is {value}, expected a finite value")]
     NonFinite {

@@ -8,10 +8,21 @@
 //! into blocks: [`StreamResampler`] fed in any pieces and then flushed gives exactly what
 //! [`resample`] gives for the whole clip. A stream of `n` input frames yields
 //! `round(n · to_hz / from_hz)` output frames in total. Equal rates pass samples through unchanged.
+//!
+//! Range. The FFTs work in f32, and their sums grow with the block size, so a block of samples
+//! near the top of the f32 range would overflow inside the FFT. [`StreamResampler`] therefore
+//! refuses samples above [`StreamResampler::max_magnitude`] (about 3e34 for 48 kHz -> 44.1 kHz;
+//! full scale is 1) with [`DspError::TooLoud`]. [`resample`] sees the whole clip, so it resamples
+//! such a channel (and one whose peak is below 2^-64, where f32 would lose precision in the
+//! filter) scaled by a power of two, which is exact, and scales the result back: any finite
+//! input is resampled correctly, and only a result that itself exceeds the f32 range (the
+//! filter's overshoot on a peak within a few percent of f32::MAX) is an error,
+//! [`DspError::OutputOverflow`].
 
 use rubato::audioadapter_buffers::direct::SequentialSliceOfVecs;
 use rubato::{Fft, FixedSync, Resampler, WindowFunction};
 
+use crate::audio::{binary_exponent, peak, pow2};
 use crate::{DspError, Result, check_planar};
 
 /// Lowest sample rate accepted, Hz.
@@ -21,6 +32,8 @@ pub const MAX_RATE_HZ: u32 = 768_000;
 /// Input frames per FFT block aimed at (rounded up to fit the rate ratio): long enough to keep the
 /// anti-aliasing cutoff close to Nyquist, short enough to keep the delay near 12 ms at 48 kHz.
 const TARGET_BLOCK: usize = 1024;
+/// Below this peak a channel is resampled scaled up by [`resample`] (f32 would lose precision).
+const TINY_PEAK: f32 = 5.421_011e-20; // 2^-64
 
 fn check_rate(what: &'static str, hz: u32) -> Result<()> {
     if !(MIN_RATE_HZ..=MAX_RATE_HZ).contains(&hz) {
@@ -51,6 +64,8 @@ struct Engine {
     chunk_in: usize,
     chunk_out: usize,
     delay: usize,
+    /// Largest input magnitude whose FFT sums cannot overflow f32.
+    max_magnitude: f32,
     input: Vec<Vec<f32>>,
     output: Vec<Vec<f32>>,
 }
@@ -83,11 +98,19 @@ impl Engine {
                 blocks * (to / g) / 2
             )));
         }
+        // The forward FFT sums at most chunk_in samples, the filter's gain is at most about 1 and
+        // the inverse FFT sums at most chunk_out + 1 bins (rubato normalises the filter by the
+        // block size): every intermediate stays below max(chunk_in, chunk_out) · 2 · peak. A
+        // factor of 8 leaves room for the window's overshoot and the overlap-add, and a power of
+        // two keeps the limit exact.
+        let growth = 8.0 * chunk_in.max(chunk_out) as f64;
+        let max_magnitude = pow2(binary_exponent((f64::from(f32::MAX) / growth) as f32) - 1) as f32;
         Ok(Self {
             fft,
             chunk_in,
             chunk_out,
             delay,
+            max_magnitude,
             input: vec![vec![0.0; chunk_in]; channels],
             output: vec![vec![0.0; chunk_out]; channels],
         })
@@ -181,6 +204,13 @@ impl StreamResampler {
         self.engine.as_ref().map_or(0, |e| e.delay)
     }
 
+    /// Largest |sample| [`process`](Self::process) accepts: the FFTs work in f32, and their sums
+    /// over a block of louder samples could overflow. A power of two, about 3e34 for 48 kHz ->
+    /// 44.1 kHz (the largest f32 over 8 times the FFT block); `f32::MAX` for equal rates.
+    pub fn max_magnitude(&self) -> f32 {
+        self.engine.as_ref().map_or(f32::MAX, |e| e.max_magnitude)
+    }
+
     /// Most frames one [`process`](Self::process) or [`flush`](Self::flush) call writes per channel.
     pub fn output_frames_max(&self) -> usize {
         match &self.engine {
@@ -198,10 +228,28 @@ impl StreamResampler {
     /// Resamples one block (`channels` planar channels of equal length, at most `block_frames`)
     /// and writes the frames now ready to `out`, one vector per channel, each cleared first.
     /// Returns the number of frames written per channel.
+    ///
+    /// Errors: those of [`check_planar`], `Length` for a block longer than `block_frames`, and
+    /// `TooLoud` for a sample above [`max_magnitude`](Self::max_magnitude).
     pub fn process(&mut self, block: &[&[f32]], out: &mut [Vec<f32>]) -> Result<usize> {
         let n = check_planar(block, Some(self.channels))?;
         if n > self.block_frames {
             return Err(DspError::Length { what: "resampler block", expected: self.block_frames, actual: n });
+        }
+        let limit = self.max_magnitude();
+        for (channel, samples) in block.iter().enumerate() {
+            if peak(samples) > limit
+                && let Some(index) = samples.iter().position(|s| s.abs() > limit)
+            {
+                return Err(DspError::TooLoud {
+                    channel,
+                    index,
+                    value: samples[index],
+                    limit,
+                    why: "the resampler's f32 FFT would overflow; scale the audio down, or use resample() on the \
+                          whole clip",
+                });
+            }
         }
         self.check_out(out)?;
         out.iter_mut().for_each(Vec::clear);
@@ -294,16 +342,60 @@ fn emit(engine: &Engine, to_skip: &mut usize, limit: u64, frames_out: &mut u64, 
 /// One-shot resampling of planar f32 audio from `from_hz` to `to_hz` with rubato's FFT resampler,
 /// delay-compensated so output sample `k` corresponds to input time `k / to_hz`; each output
 /// channel has `round(n · to_hz / from_hz)` samples.
+///
+/// Any finite input is accepted: a channel louder than [`StreamResampler::max_magnitude`] (or
+/// quieter than 2^-64) is resampled scaled by a power of two and scaled back, which is exact.
+/// Errors with [`DspError::OutputOverflow`] only when a resampled sample itself exceeds the f32
+/// range (the filter's overshoot on a peak close to f32::MAX).
 pub fn resample(audio: &[&[f32]], from_hz: u32, to_hz: u32) -> Result<Vec<Vec<f32>>> {
     let n = check_planar(audio, None)?;
     let mut resampler = StreamResampler::new(from_hz, to_hz, audio.len(), n.max(1))?;
+    let limit = resampler.max_magnitude();
+    // Per channel (resampling is linear and channels are independent): the power of two the
+    // channel is divided by, 0 for none. Equal rates copy samples and need none.
+    let exponents: Vec<i32> = audio
+        .iter()
+        .map(|ch| {
+            let p = peak(ch);
+            let rescale = resampler.engine.is_some() && (p > limit || (p > 0.0 && p < TINY_PEAK));
+            if rescale { binary_exponent(p) } else { 0 }
+        })
+        .collect();
+    let scaled: Option<Vec<Vec<f32>>> = exponents.iter().any(|&e| e != 0).then(|| {
+        audio
+            .iter()
+            .zip(&exponents)
+            .map(|(ch, &e)| {
+                let k = pow2(-e);
+                ch.iter().map(|&s| (f64::from(s) * k) as f32).collect()
+            })
+            .collect()
+    });
+    let input: Vec<&[f32]> = match &scaled {
+        Some(channels) => channels.iter().map(Vec::as_slice).collect(),
+        None => audio.to_vec(),
+    };
     let total = output_len(n as u64, from_hz, to_hz) as usize;
     let mut out: Vec<Vec<f32>> = (0..audio.len()).map(|_| Vec::with_capacity(total)).collect();
     let mut tail: Vec<Vec<f32>> = (0..audio.len()).map(|_| Vec::new()).collect();
-    resampler.process(audio, &mut out)?;
+    resampler.process(&input, &mut out)?;
     resampler.flush(&mut tail)?;
     for (o, t) in out.iter_mut().zip(&tail) {
         o.extend_from_slice(t);
+    }
+    for (channel, (o, &e)) in out.iter_mut().zip(&exponents).enumerate() {
+        if e == 0 {
+            continue;
+        }
+        let k = pow2(e);
+        for (index, v) in o.iter_mut().enumerate() {
+            let value = f64::from(*v) * k;
+            let back = value as f32;
+            if !back.is_finite() {
+                return Err(DspError::OutputOverflow { what: "resampled audio", channel, index, value });
+            }
+            *v = back;
+        }
     }
     Ok(out)
 }

@@ -204,3 +204,62 @@ fn bad_rates_and_channels_are_errors() {
     let err = stream.process(&[&x[..64], &x[..64]], &mut one).unwrap_err();
     assert!(err.to_string().contains("1 channel vectors, expected 2"), "{err}");
 }
+
+/// Noise that uses the whole f32 range when scaled by `gain`.
+fn noise(n: usize, seed: u64) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n).map(|_| rng.random_range(-1.0f32..1.0)).collect()
+}
+
+#[test]
+fn loud_and_quiet_audio_resample_exactly_like_unit_audio() {
+    // A constant 1e37 used to overflow rubato's f32 FFT (and panic in realfft); a single
+    // 3.4e38 sample came back non-finite. Resampling is linear: the loud clip must give the
+    // unit clip's output times the gain.
+    let unit = noise(4800, 1);
+    let expected = resample(&[&unit[..]], 48_000, 44_100).unwrap();
+    for gain in [1e37f32, 1e38, 1e-30, 1e-40] {
+        let loud: Vec<f32> = unit.iter().map(|&s| s * gain).collect();
+        let out = resample(&[&loud[..]], 48_000, 44_100).unwrap();
+        assert_eq!(out[0].len(), expected[0].len());
+        for (k, (&o, &e)) in out[0].iter().zip(&expected[0]).enumerate() {
+            let want = f64::from(e) * f64::from(gain);
+            let tol = 1e-5 * f64::from(gain) + f64::from(f32::from_bits(1)) * 4.0;
+            assert!(
+                o.is_finite() && (f64::from(o) - want).abs() <= tol,
+                "gain {gain:e}, sample {k}: {o:e} vs {want:e}"
+            );
+        }
+    }
+    let constant = vec![1e37f32; 4800];
+    let out = resample(&[&constant[..], &constant[..], &constant[..], &constant[..]], 48_000, 44_100).unwrap();
+    assert!(out.iter().flatten().all(|v| v.is_finite()));
+    let mut impulse = vec![0.0f32; 4800];
+    impulse[2000] = f32::MAX;
+    let out = resample(&[&impulse[..]], 48_000, 44_100).unwrap();
+    assert!(out[0].iter().all(|v| v.is_finite()));
+    let peak = out[0].iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    assert!(peak > 1e38, "{peak:e}");
+}
+
+#[test]
+fn an_output_beyond_f32_is_an_error_and_the_stream_names_its_limit() {
+    // A square wave at f32::MAX overshoots in the filter (Gibbs): the result is not representable.
+    let square: Vec<f32> = (0..4800).map(|k| if (k / 100) % 2 == 0 { f32::MAX } else { -f32::MAX }).collect();
+    let err = resample(&[&square[..]], 48_000, 44_100).unwrap_err();
+    assert!(matches!(err, DspError::OutputOverflow { channel: 0, .. }), "{err}");
+    assert!(err.to_string().contains("largest f32"), "{err}");
+    let mut stream = StreamResampler::new(48_000, 44_100, 1, 4800).unwrap();
+    let limit = stream.max_magnitude();
+    assert!(limit > 1e30 && limit < 1e36 && limit.to_bits().trailing_zeros() >= 23, "{limit:e}");
+    let mut out = vec![Vec::new()];
+    let loud = vec![limit; 4800];
+    stream.process(&[&loud[..]], &mut out).unwrap();
+    assert!(out[0].iter().all(|v| v.is_finite()));
+    let mut louder = loud.clone();
+    louder[17] = limit * 2.0;
+    let err = stream.process(&[&louder[..]], &mut out).unwrap_err();
+    assert!(matches!(err, DspError::TooLoud { channel: 0, index: 17, .. }), "{err}");
+    assert!(err.to_string().contains("expected a magnitude of at most"), "{err}");
+    assert_eq!(StreamResampler::new(44_100, 44_100, 1, 16).unwrap().max_magnitude(), f32::MAX);
+}

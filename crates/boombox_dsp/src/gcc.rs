@@ -10,6 +10,18 @@
 //!
 //! The peak is searched within `±max_lag` (the physical maximum) and refined to a sub-sample delay by
 //! fitting a parabola through the peak and its two neighbours.
+//!
+//! Range. PHAT is invariant to the level of either channel, so each channel is scaled by a power
+//! of two that brings its peak into [0.5, 1) before its FFT (exact in floating point): the
+//! cross-spectrum can then neither overflow (samples near the top of the f32 range) nor underflow
+//! to an apparent silence (samples of 1e-25), and any finite input gives the delay of the
+//! normalised signals. Only an all-zero channel is silent.
+//!
+//! Band. A band of `B` Hz gives a correlation whose main lobe is about `fs / B` samples wide on
+//! each side; when that is wider than the search range `±max_lag`, the peak within the range is
+//! set by the lobe's slope, not by the delay (with one bin the PHAT correlation is a pure cosine
+//! whose "peak" is always 1). [`GccPhat::new`] therefore refuses a band with fewer than
+//! [`MIN_BAND_BINS`] bins, or narrower than `fs / max_lag` Hz when `max_lag >= 1`.
 
 use std::sync::Arc;
 
@@ -17,7 +29,12 @@ use realfft::num_complex::Complex;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use serde::{Deserialize, Serialize};
 
+use crate::audio::{binary_exponent, peak, pow2};
 use crate::{DspError, Result, Sample, check_planar};
+
+/// Fewest cross-spectrum bins a band must hold: with fewer, PHAT's normalised correlation is a
+/// sum of a few unit cosines and peaks near 1 whatever the signals.
+pub const MIN_BAND_BINS: usize = 4;
 
 /// Settings of [`GccPhat`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -136,11 +153,12 @@ impl std::fmt::Debug for GccPhat {
 
 impl GccPhat {
     /// Plans GCC-PHAT for signals of `len` samples at `sample_rate` Hz (FFT size: the next power of
-    /// two at or above `2·len`). Errors on `len == 0`, a bad config, or a band that holds no bin.
+    /// two at or above `2·len`). Errors on `len == 0` (`TooShort`), a bad config, or a band too
+    /// narrow to resolve a delay (see the module docs).
     pub fn new(len: usize, sample_rate: u32, config: &GccConfig) -> Result<Self> {
         config.validate(sample_rate)?;
         if len == 0 {
-            return Err(DspError::Length { what: "GCC-PHAT plan", expected: 1, actual: 0 });
+            return Err(DspError::TooShort { what: "GCC-PHAT", min: 1, actual: 0 });
         }
         let nfft = len
             .checked_mul(2)
@@ -167,6 +185,24 @@ impl GccPhat {
         };
         let max_lag = config.max_lag.map_or((len - 1) as f64, |m| m.min((len - 1) as f64));
         let search_lag = max_lag.floor() as usize;
+        if let Some((lo, hi)) = config.band_hz {
+            let hz_per_bin = f64::from(sample_rate) / nfft as f64;
+            let count = bins.1 - bins.0 + 1;
+            let width_hz = count as f64 * hz_per_bin;
+            // The main lobe, about fs / B samples each side, must fit within the search range.
+            let needed_hz = if max_lag >= 1.0 { f64::from(sample_rate) / max_lag } else { 0.0 };
+            if count < MIN_BAND_BINS || width_hz < needed_hz {
+                return Err(DspError::Config {
+                    field: "band_hz",
+                    message: format!(
+                        "band ({lo}, {hi}) Hz holds {count} FFT bins ({width_hz:.1} Hz at {hz_per_bin:.3} Hz per bin, \
+                         FFT size {nfft}): expected at least {MIN_BAND_BINS} bins and at least {needed_hz:.1} Hz \
+                         (sample rate / largest lag {max_lag} samples), so that the correlation peak is resolved within the \
+                         lag range; widen the band or raise max_lag"
+                    ),
+                });
+            }
+        }
         let mut planner = RealFftPlanner::<f32>::new();
         let forward = planner.plan_fft_forward(nfft);
         let inverse = planner.plan_fft_inverse(nfft);
@@ -253,8 +289,9 @@ impl GccPhat {
             self.spectra.push(self.forward.make_output_vec());
         }
         for (c, channel) in audio.iter().enumerate() {
+            let k = normaliser(channel);
             for (t, s) in self.time.iter_mut().zip(channel.iter()) {
-                *t = s.to_f32();
+                *t = (f64::from(s.to_f32()) * k) as f32;
             }
             self.transform(c);
         }
@@ -278,7 +315,10 @@ impl GccPhat {
         let n = check_planar(&[a, b], Some(2))?;
         self.check_len(n)?;
         for (c, signal) in [a, b].into_iter().enumerate() {
-            self.time[..n].copy_from_slice(signal);
+            let k = normaliser(signal);
+            for (t, &s) in self.time.iter_mut().zip(signal) {
+                *t = (f64::from(s) * k) as f32;
+            }
             self.transform(c);
         }
         Ok(())
@@ -365,6 +405,12 @@ impl GccPhat {
     }
 }
 
+/// The power of two that brings a channel's peak into [0.5, 1) (1 for a silent channel). PHAT does
+/// not depend on the channels' levels, and scaling by a power of two is exact.
+fn normaliser<T: Sample>(channel: &[T]) -> f64 {
+    pow2(-binary_exponent(peak(channel)))
+}
+
 /// Convenience: plans GCC-PHAT for `audio` and returns the delays of every pair (see
 /// [`GccPhat::pairwise`]). Plan once with [`GccPhat::new`] when processing many events.
 pub fn gcc_phat<T: Sample>(audio: &[&[T]], sample_rate: u32, config: &GccConfig) -> Result<Vec<PairDelay>> {
@@ -399,6 +445,15 @@ mod tests {
         assert!(GccPhat::new(0, 44_100, &GccConfig::default()).is_err());
         let narrow = GccConfig { band_hz: Some((100.0, 100.1)), ..GccConfig::default() };
         assert!(GccPhat::new(16, 44_100, &narrow).unwrap_err().to_string().contains("no FFT bin"));
+        // One bin (a pure cosine, peak 1 whatever the signals) and a band too narrow for the lags.
+        let one_bin = GccConfig { band_hz: Some((1000.0, 1010.0)), ..GccConfig::default() };
+        let err = GccPhat::new(4096, 44_100, &one_bin).unwrap_err().to_string();
+        assert!(err.contains("holds 2 FFT bins") && err.contains("at least 4 bins"), "{err}");
+        let slim = GccConfig { band_hz: Some((1000.0, 1200.0)), max_lag: Some(100.0), ..GccConfig::default() };
+        let err = GccPhat::new(4096, 44_100, &slim).unwrap_err().to_string();
+        assert!(err.contains("at least 441.0 Hz") && err.contains("largest lag 100 samples"), "{err}");
+        let fine = GccConfig { band_hz: Some((1000.0, 1500.0)), max_lag: Some(100.0), ..GccConfig::default() };
+        assert!(GccPhat::new(4096, 44_100, &fine).is_ok());
     }
 
     #[test]

@@ -188,7 +188,7 @@ impl Stft {
             return Err(DspError::OutputSize { expected: self.padded_len(len), actual: padded.len() });
         }
         if pad > 0 && self.pad_mode == PadMode::Reflect && len <= pad {
-            return Err(DspError::Length { what: "STFT reflect padding", expected: pad + 1, actual: len });
+            return Err(DspError::TooShort { what: "STFT reflect padding", min: pad + 1, actual: len });
         }
         for (p, &s) in padded[pad..pad + len].iter_mut().zip(signal) {
             *p = s.to_f32();
@@ -326,7 +326,7 @@ mod tests {
                 .map(|&v| v as f32)
                 .collect();
         assert_eq!(padded, expected);
-        assert!(matches!(reflect.pad_into(&x[..8], &mut padded[..24]), Err(DspError::Length { .. })));
+        assert!(matches!(reflect.pad_into(&x[..8], &mut padded[..24]), Err(DspError::TooShort { .. })));
         let constant = Stft::new(&base).unwrap();
         constant.pad_into(&x, &mut padded).unwrap();
         assert_eq!(&padded[..8], &[0.0; 8]);

@@ -303,13 +303,13 @@ fn predicted_delays_follow_the_pair_convention() {
     let loc = TdoaLocator::new(&mics, &g, 300.0, FS, 0.001).unwrap();
     let p = [0.05, -0.02];
     let expected: Vec<f64> = exact_delays(&mics, p, 300.0).iter().map(|d| d.delay).collect();
-    let got = loc.predicted_delays(p);
+    let got = loc.predicted_delays(p).unwrap();
     assert_eq!(got.len(), 6);
     for (a, b) in got.iter().zip(&expected) {
         assert!((a - b).abs() < 1e-9, "{got:?} vs {expected:?}");
     }
     // A point next to mic 2 (x = +L/2 wall) hears it first: (0,2) delay negative, (2,3) positive.
-    let near2 = loc.predicted_delays([0.12, -0.03]);
+    let near2 = loc.predicted_delays([0.12, -0.03]).unwrap();
     assert!(near2[1] < 0.0 && near2[5] > 0.0, "{near2:?}");
     let bound = loc.max_lag_samples();
     assert!(near2.iter().all(|d| d.abs() <= bound));
@@ -479,4 +479,55 @@ fn correlation_matches_numpy() {
         let worst = out.iter().zip(&expected).map(|(o, e)| (o - e).abs()).fold(0.0, f32::max);
         assert!(worst < 2e-5, "{config:?}: max |rust - numpy| = {worst}");
     }
+}
+
+#[test]
+fn the_delay_does_not_depend_on_the_level_of_either_channel() {
+    // Products of spectra overflowed f32 from about 1e18 and underflowed below about 1e-20: both
+    // used to report a silent pair (delay 0, peak 0).
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let a: Vec<f32> = (0..2048).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+    let b: Vec<f32> = (0..2048).map(|n| if n >= 9 { a[n - 9] } else { 0.0 }).collect();
+    let mut plan = GccPhat::new(a.len(), FS, &GccConfig::default()).unwrap();
+    let (delay, peak) = plan.delay(&a, &b).unwrap();
+    assert!((delay - 9.0).abs() < 0.05 && peak > 0.5, "{delay} {peak}");
+    for (ga, gb) in [(1e18f32, 1e18f32), (3e38, 1.0), (1e-25, 1e-25), (1e-40, 2e30), (f32::MAX, 1e-44)] {
+        let sa: Vec<f32> = a.iter().map(|&v| v * ga).collect();
+        let sb: Vec<f32> = b.iter().map(|&v| v * gb).collect();
+        let (d, p) = plan.delay(&sa, &sb).unwrap();
+        assert!((d - delay).abs() < 0.05 && (p - peak).abs() < 0.05, "gains {ga:e} {gb:e}: {d} {p}");
+        let pairs = gcc_phat(&[&sa[..], &sb[..]], FS, &GccConfig::default()).unwrap();
+        assert!((pairs[0].delay - delay).abs() < 0.05, "{pairs:?}");
+    }
+    // Only an all-zero channel is silent.
+    let zero = vec![0.0f32; a.len()];
+    assert_eq!(plan.delay(&a, &zero).unwrap(), (0.0, 0.0));
+}
+
+#[test]
+fn empty_audio_and_degenerate_locators_get_clear_errors() {
+    let err = GccPhat::new(0, FS, &GccConfig::default()).unwrap_err();
+    assert_eq!(err, DspError::TooShort { what: "GCC-PHAT", min: 1, actual: 0 });
+    assert!(err.to_string().contains("expected at least 1 samples per channel, got 0"), "{err}");
+    let (g, mics) = layout();
+    // All mics at one point: every floor point fits equally (it returned a corner with rms 0).
+    let err = TdoaLocator::new(&[[0.01, 0.02]; 4], &g, 300.0, FS, 0.001).unwrap_err().to_string();
+    assert!(err.contains("0 m apart") && err.contains("at least 1e-6 samples"), "{err}");
+    // A wave so fast that no delay tells floor points apart, or so slow that delays overflow.
+    assert!(TdoaLocator::new(&mics, &g, 1e300, FS, 0.001).unwrap_err().to_string().contains("1e-6 samples"));
+    let err = TdoaLocator::new(&mics, &g, 1e-300, FS, 0.001).unwrap_err();
+    assert!(matches!(err, DspError::Config { field: "speed", .. }), "{err}");
+    let far = [[0.0, 0.0], [1e300, 0.0]];
+    assert!(TdoaLocator::new(&far, &g, 300.0, FS, 0.001).unwrap_err().to_string().contains("±1000 m"));
+    let loc = TdoaLocator::new(&mics, &g, 300.0, FS, 0.001).unwrap();
+    let err = loc.predicted_delays([f64::NAN, 0.0]).unwrap_err().to_string();
+    assert!(err.contains("point [NaN, 0.0]") && err.contains("finite"), "{err}");
+    assert!(loc.predicted_delays([1e300, 0.0]).is_err());
+    let huge = PairDelay { i: 0, j: 1, delay: 1e300, peak: 1.0 };
+    assert!(loc.locate(&[huge]).unwrap_err().to_string().contains("within ±1e12"));
+    let nan_peak = PairDelay { i: 0, j: 1, delay: 1.0, peak: f32::NAN };
+    assert!(loc.locate(&[nan_peak]).unwrap_err().to_string().contains("peak"));
+    // The largest delays accepted still give a finite fit.
+    let big = PairDelay { i: 0, j: 1, delay: 1e12, peak: 1.0 };
+    assert!(loc.locate(&[big]).unwrap().rms_error.is_finite());
 }

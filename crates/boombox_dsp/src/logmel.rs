@@ -2,6 +2,7 @@
 
 use rayon::prelude::*;
 
+use crate::audio::{binary_exponent, peak, pow2};
 use crate::config::FeatureConfig;
 use crate::fastmath::ScaledLn;
 use crate::mel::{BLOCK, MelFilterbank};
@@ -138,25 +139,66 @@ impl LogMel {
                 scratch.padded.len()
             )));
         }
+        let mut amin = self.config.amin;
+        let mut max = self.mel_powers(audio, out, scratch, 0)?;
+        if !max.is_finite() {
+            // So loud that the spectrum overflowed f32 (samples above about 1e15; full scale is 1).
+            // The features do not depend on the level, except through amin: compute the powers
+            // again from the event divided by a power of two that brings its peak into [0.5, 1)
+            // (exact), with amin divided by the same factor raised to `power`.
+            let loudest = audio.iter().map(|c| peak(c)).fold(0.0f32, f32::max);
+            let exponent = binary_exponent(loudest);
+            amin *= (-f64::from(exponent) * self.config.power).exp2();
+            max = self.mel_powers(audio, out, scratch, exponent)?;
+        }
+        if !max.is_finite() {
+            // Only a power so large that n_fft^power exceeds f32 gets here.
+            let limit = 127.0 / (self.config.n_fft as f64).log2();
+            return Err(DspError::Config {
+                field: "power",
+                message: format!(
+                    "the mel spectrum |X|^{} overflows f32 (largest band {max}) even for an event scaled to a peak \
+                     below 1: expected power below about {limit:.1} for n_fft {}",
+                    self.config.power, self.config.n_fft
+                ),
+            });
+        }
+        self.to_unit_db(out, max, amin);
+        Ok(())
+    }
+
+    /// Mel powers of every channel into `out` (`[channels][n_mels][frames]`), from the event
+    /// divided by `2^exponent`; returns the largest value (NaN if any is NaN).
+    #[inline(always)]
+    fn mel_powers<T: Sample>(
+        &self,
+        audio: &[&[T]],
+        out: &mut [f32],
+        scratch: &mut LogMelScratch,
+        exponent: i32,
+    ) -> Result<f32> {
         let frames = self.config.frames;
         let plane = self.mel.n_mels() * frames;
         let mut max = 0.0f32;
         for (channel, dst) in audio.iter().zip(out.chunks_exact_mut(plane)) {
             self.stft.pad_into(channel, &mut scratch.padded)?;
+            if exponent != 0 {
+                let k = pow2(-exponent);
+                for v in &mut scratch.padded {
+                    *v = (f64::from(*v) * k) as f32;
+                }
+            }
             for t0 in (0..frames).step_by(BLOCK) {
                 let n = BLOCK.min(frames - t0);
                 self.stft.power_block(&scratch.padded, t0, n, &mut scratch.stft)?;
-                max = max.max(self.mel.apply_block(scratch.stft.block(), n, &mut dst[t0..], frames));
+                let m = self.mel.apply_block(scratch.stft.block(), n, &mut dst[t0..], frames);
+                // f32::max would drop a NaN (an overflowed spectrum); keep it for the caller.
+                if m > max || m.is_nan() {
+                    max = m;
+                }
             }
         }
-        if !max.is_finite() {
-            return Err(DspError::InvalidArgument(format!(
-                "the event's mel power overflows f32 (largest band {max}): expected samples of at most about 1e15 in \
-                 magnitude (full scale is 1)"
-            )));
-        }
-        self.to_unit_db(out, max);
-        Ok(())
+        Ok(max)
     }
 
     /// Maps mel powers to `(max(10 log10(max(S, amin)) - 10 log10(max(amin, ref)), -top_db) + top_db) / top_db`
@@ -166,9 +208,9 @@ impl LogMel {
     /// to [0, 1] (it cannot exceed 1 as S <= ref). Every S below `floor` = max(amin,
     /// ref 10^(-top_db / 10)) gives the same value as `floor`, so S is clamped to `floor` first
     /// and the log only ever sees positive normal numbers.
+    /// `amin` is the config's, scaled with the event when it was computed scaled.
     #[inline(always)]
-    fn to_unit_db(&self, out: &mut [f32], max: f32) {
-        let amin = self.config.amin;
+    fn to_unit_db(&self, out: &mut [f32], max: f32, amin: f64) {
         let top_db = self.config.top_db;
         if f64::from(max) <= amin {
             // Every S <= ref <= amin: both logs are log10(amin), exactly 1 (silence).
@@ -253,14 +295,46 @@ mod tests {
     }
 
     #[test]
-    fn overflowing_audio_is_an_error_not_garbage() {
-        let c = FeatureConfig { channels: 1, frames: 4, ..Default::default() };
+    fn loud_audio_gives_the_features_of_the_same_event_at_any_level() {
+        // The spectrum of samples above about 1e15 overflows f32; the features are computed from
+        // the event scaled down by a power of two instead, and equal those of the quiet event.
+        let c = FeatureConfig { channels: 2, frames: 8, ..Default::default() };
         let plan = LogMel::new(&c).unwrap();
-        let loud = vec![1e30f32; c.window_samples()];
-        let err = plan.process(&[&loud[..]]).unwrap_err();
-        assert!(matches!(&err, DspError::InvalidArgument(m) if m.contains("overflows f32")), "{err}");
+        let mut state = 7u32;
+        let quiet: Vec<Vec<f32>> = (0..2)
+            .map(|ch| {
+                (0..c.window_samples())
+                    .map(|_| {
+                        state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                        ((state >> 8) as f32 / (1u32 << 24) as f32 - 0.5) * if ch == 0 { 0.9 } else { 0.2 }
+                    })
+                    .collect()
+            })
+            .collect();
+        let quiet_refs: Vec<&[f32]> = quiet.iter().map(Vec::as_slice).collect();
+        let expected = plan.process(&quiet_refs).unwrap();
+        for gain in [2f32.powi(100), 1e20, 1e30, 3e38 / 0.9] {
+            let loud: Vec<Vec<f32>> = quiet.iter().map(|ch| ch.iter().map(|&s| s * gain).collect()).collect();
+            assert!(loud.iter().flatten().all(|s| s.is_finite()));
+            let refs: Vec<&[f32]> = loud.iter().map(Vec::as_slice).collect();
+            let got = plan.process(&refs).unwrap();
+            let worst = got.iter().zip(&expected).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+            assert!(worst < 1e-5, "gain {gain:e}: max difference {worst}");
+        }
         let fine = vec![1e6f32; c.window_samples()];
-        assert!(plan.process(&[&fine[..]]).unwrap().iter().all(|v| (0.0..=1.0).contains(v)));
+        assert!(plan.process(&[&fine[..], &fine[..]]).unwrap().iter().all(|v| (0.0..=1.0).contains(v)));
+    }
+
+    #[test]
+    fn a_power_too_large_for_f32_is_a_config_error() {
+        let c = FeatureConfig { channels: 1, frames: 4, power: 20.0, ..Default::default() };
+        let plan = LogMel::new(&c).unwrap();
+        let x: Vec<f32> = (0..c.window_samples()).map(|i| if i % 7 == 0 { 0.9 } else { -0.3 }).collect();
+        let err = plan.process(&[&x[..]]).unwrap_err();
+        assert!(
+            matches!(&err, DspError::Config { field: "power", message } if message.contains("overflows f32")),
+            "{err}"
+        );
     }
 
     #[test]

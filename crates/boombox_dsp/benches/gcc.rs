@@ -46,7 +46,7 @@ fn locate(c: &mut Criterion) {
     let loc = TdoaLocator::new(&mics, &g, 300.0, FS, 0.001).unwrap();
     let p = [0.041, -0.023];
     let delays: Vec<_> = channel_pairs(4)
-        .zip(loc.predicted_delays(p))
+        .zip(loc.predicted_delays(p).unwrap())
         .map(|((i, j), delay)| boombox_dsp::PairDelay { i, j, delay: delay + 0.05, peak: 0.8 })
         .collect();
     let mut group = c.benchmark_group("tdoa_locate");

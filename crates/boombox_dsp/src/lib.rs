@@ -20,7 +20,7 @@ pub use config::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
 pub use detector::{DetectorConfig, Event, EventDetector, detect_events};
 pub use error::{DspError, Result};
 pub use gcc::{GccConfig, GccPhat, PairDelay, channel_pairs, gcc_phat};
-pub use locate::{Location, TdoaLocator, fit_wave_speed};
+pub use locate::{Location, TdoaLocator, fit_wave_speed, predict_delays};
 pub use logmel::{LogMel, LogMelScratch};
 pub use mel::{MelFilterbank, mel_filters};
 pub use resample::{StreamResampler, resample};

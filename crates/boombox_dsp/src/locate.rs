@@ -12,6 +12,15 @@ use crate::{DspError, PairDelay, Result};
 
 /// Most grid points a locator may hold (a 1 mm grid over a 1 m² floor).
 const MAX_GRID_POINTS: usize = 1_001 * 1_001;
+/// Largest |coordinate| of a mic position or a floor point, metres: far beyond any bin, and small
+/// enough that distances and their squares cannot overflow.
+pub const MAX_COORDINATE_M: f64 = 1_000.0;
+/// Largest arrival time or |pair delay|, samples (about 260 days at 44.1 kHz): squared errors
+/// of such delays still sum without overflow.
+pub const MAX_DELAY_SAMPLES: f64 = 1e12;
+/// Smallest largest-possible pair delay, samples: mics (or a wave speed) that spread the delays
+/// less than this leave every floor point equally likely.
+pub const MIN_SPREAD_SAMPLES: f64 = 1e-6;
 
 /// A located floor point.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,25 +54,79 @@ fn check_mics(mics: &[[f64; 2]]) -> Result<()> {
     if mics.len() < 2 {
         return Err(DspError::InvalidArgument(format!("TDoA needs at least 2 mics, got {}", mics.len())));
     }
-    if let Some(m) = mics.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+    if let Some(m) = mics.iter().position(|p| !in_range(*p)) {
         return Err(DspError::InvalidArgument(format!(
-            "mic {m} position {:?} is not finite, expected finite metres",
+            "mic {m} position {:?} m is out of range: expected finite metres within ±{MAX_COORDINATE_M} m",
             mics[m]
         )));
     }
     Ok(())
 }
 
+fn in_range(p: [f64; 2]) -> bool {
+    p.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORDINATE_M)
+}
+
+fn check_point(what: &str, p: [f64; 2]) -> Result<()> {
+    if in_range(p) {
+        return Ok(());
+    }
+    Err(DspError::InvalidArgument(format!(
+        "{what} {p:?} m is out of range: expected finite metres within ±{MAX_COORDINATE_M} m"
+    )))
+}
+
+fn check_speed(speed: f64, sample_rate: u32) -> Result<()> {
+    if !(speed.is_finite() && speed > 0.0) {
+        return Err(DspError::Config { field: "speed", message: format!("wave speed {speed} m/s, expected > 0") });
+    }
+    if sample_rate == 0 {
+        return Err(DspError::Config { field: "sample_rate", message: "sample rate 0 Hz, expected > 0".into() });
+    }
+    Ok(())
+}
+
+/// Predicted delays of every pair `(i, j)`, `i < j`, in [`channel_pairs`] order, of a wave from
+/// floor point `point` to `mics` at `speed` m/s, in samples at `sample_rate` (see the module docs).
+/// Errors on fewer than 2 mics, positions outside ±[`MAX_COORDINATE_M`], a speed that is not
+/// finite and positive, and delays beyond ±[`MAX_DELAY_SAMPLES`] (a far too slow wave).
+pub fn predict_delays(mics: &[[f64; 2]], speed: f64, sample_rate: u32, point: [f64; 2]) -> Result<Vec<f64>> {
+    check_mics(mics)?;
+    check_speed(speed, sample_rate)?;
+    check_point("point", point)?;
+    let samples_per_m = f64::from(sample_rate) / speed;
+    let delays: Vec<f64> = channel_pairs(mics.len())
+        .map(|(i, j)| (distance(point, mics[j]) - distance(point, mics[i])) * samples_per_m)
+        .collect();
+    if let Some(k) = delays.iter().position(|d| !(d.abs() <= MAX_DELAY_SAMPLES)) {
+        return Err(DspError::Config {
+            field: "speed",
+            message: format!(
+                "wave speed {speed} m/s gives a delay of {:e} samples for pair {k}: expected at most \
+                 {MAX_DELAY_SAMPLES:e} samples (a faster wave)",
+                delays[k]
+            ),
+        });
+    }
+    Ok(delays)
+}
+
 fn check_pair(d: &PairDelay, mics: usize) -> Result<()> {
+    if !d.peak.is_finite() {
+        return Err(DspError::InvalidArgument(format!(
+            "peak of pair ({}, {}) is {}, expected a finite correlation peak",
+            d.i, d.j, d.peak
+        )));
+    }
     if d.i >= mics || d.j >= mics || d.i == d.j {
         return Err(DspError::InvalidArgument(format!(
             "pair ({}, {}) is not a pair of distinct mics among {mics}",
             d.i, d.j
         )));
     }
-    if !d.delay.is_finite() {
+    if !(d.delay.is_finite() && d.delay.abs() <= MAX_DELAY_SAMPLES) {
         return Err(DspError::InvalidArgument(format!(
-            "delay of pair ({}, {}) is {}, expected a finite number of samples",
+            "delay of pair ({}, {}) is {} samples, expected a finite number of samples within ±{MAX_DELAY_SAMPLES:e}",
             d.i, d.j, d.delay
         )));
     }
@@ -85,15 +148,14 @@ impl TdoaLocator {
     /// Builds the locator. `mics`: floor-plane positions in channel order (box frame, metres);
     /// `speed`: effective wave speed, m/s; `grid_m`: grid step over the floor (0.001 for 1 mm).
     /// The grid is centred on the floor and includes its edges when `grid_m` divides them.
+    ///
+    /// Errors, besides bad values: mics whose largest pair delay is below [`MIN_SPREAD_SAMPLES`]
+    /// (all at one point, or a wave so fast that no delay can tell floor points apart), and
+    /// arrival times beyond [`MAX_DELAY_SAMPLES`] (a wave far too slow).
     pub fn new(mics: &[[f64; 2]], geometry: &BoxGeometry, speed: f64, sample_rate: u32, grid_m: f64) -> Result<Self> {
         check_mics(mics)?;
         geometry.validate().map_err(|e| DspError::Config { field: "geometry", message: e.to_string() })?;
-        if !(speed.is_finite() && speed > 0.0) {
-            return Err(DspError::Config { field: "speed", message: format!("wave speed {speed} m/s, expected > 0") });
-        }
-        if sample_rate == 0 {
-            return Err(DspError::Config { field: "sample_rate", message: "sample rate 0 Hz, expected > 0".into() });
-        }
+        check_speed(speed, sample_rate)?;
         if !(grid_m.is_finite() && grid_m > 0.0) {
             return Err(DspError::Config { field: "grid_m", message: format!("grid step {grid_m} m, expected > 0") });
         }
@@ -109,11 +171,31 @@ impl TdoaLocator {
         let xs = axis(geometry.length, grid_m);
         let ys = axis(geometry.width, grid_m);
         let samples_per_m = f64::from(sample_rate) / speed;
+        let spread = channel_pairs(mics.len()).map(|(i, j)| distance(mics[i], mics[j])).fold(0.0, f64::max);
+        if !(spread * samples_per_m >= MIN_SPREAD_SAMPLES) {
+            return Err(DspError::InvalidArgument(format!(
+                "the mics are {spread} m apart at most, {:e} samples at {speed} m/s and {sample_rate} Hz: expected a \
+                 largest pair delay of at least {MIN_SPREAD_SAMPLES:e} samples (mics at one point, or a wave too \
+                 fast, leave every floor point equally likely)",
+                spread * samples_per_m
+            )));
+        }
         let mut times = Vec::with_capacity(xs.len() * ys.len() * mics.len());
         for &y in &ys {
             for &x in &xs {
                 times.extend(mics.iter().map(|&m| distance([x, y], m) * samples_per_m));
             }
+        }
+        if let Some(k) = times.iter().position(|t| !(*t <= MAX_DELAY_SAMPLES)) {
+            return Err(DspError::Config {
+                field: "speed",
+                message: format!(
+                    "wave speed {speed} m/s gives an arrival time of {:e} samples at mic {} from the floor: expected \
+                     at most {MAX_DELAY_SAMPLES:e} samples (a faster wave)",
+                    times[k],
+                    k % mics.len()
+                ),
+            });
         }
         Ok(Self { mics: mics.to_vec(), speed, sample_rate, samples_per_m, xs, ys, times, peak_weighted: false })
     }
@@ -155,11 +237,9 @@ impl TdoaLocator {
     }
 
     /// Predicted delays of every pair `(i, j)`, `i < j`, in [`channel_pairs`] order, for a floor
-    /// point (exact, not snapped to the grid), samples.
-    pub fn predicted_delays(&self, point: [f64; 2]) -> Vec<f64> {
-        channel_pairs(self.mics.len())
-            .map(|(i, j)| (distance(point, self.mics[j]) - distance(point, self.mics[i])) * self.samples_per_m)
-            .collect()
+    /// point (exact, not snapped to the grid), samples; see [`predict_delays`] for the errors.
+    pub fn predicted_delays(&self, point: [f64; 2]) -> Result<Vec<f64>> {
+        predict_delays(&self.mics, self.speed, self.sample_rate, point)
     }
 
     /// The grid point whose predicted delays best fit `delays` (least squares, optionally
@@ -209,9 +289,9 @@ pub fn fit_wave_speed(mics: &[[f64; 2]], examples: &[([f64; 2], Vec<PairDelay>)]
     }
     let (mut dd, mut dt, mut pairs) = (0.0f64, 0.0f64, 0usize);
     for (e, (point, delays)) in examples.iter().enumerate() {
-        if !(point[0].is_finite() && point[1].is_finite()) {
+        if !in_range(*point) {
             return Err(DspError::InvalidArgument(format!(
-                "example {e} point {point:?} is not finite, expected finite metres"
+                "example {e} point {point:?} m is out of range: expected finite metres within ±{MAX_COORDINATE_M} m"
             )));
         }
         for d in delays {
@@ -241,7 +321,13 @@ pub fn fit_wave_speed(mics: &[[f64; 2]], examples: &[([f64; 2], Vec<PairDelay>)]
             "wave-speed fit gives {k} samples per metre, expected > 0 (are the delay signs reversed?)"
         )));
     }
-    Ok(f64::from(sample_rate) / k)
+    let speed = f64::from(sample_rate) / k;
+    if !speed.is_finite() {
+        return Err(DspError::InvalidArgument(format!(
+            "wave-speed fit gives {k:e} samples per metre, an infinite speed: expected delays that differ from 0"
+        )));
+    }
+    Ok(speed)
 }
 
 #[cfg(test)]

@@ -33,9 +33,10 @@ fn positive(field: &'static str, value: f64) -> Result<(), CoreError> {
     }
 }
 
-/// Inner dimensions of the bin, in metres.
+/// Inner dimensions of the bin, in metres. In a config file a partial table takes the defaults
+/// for the missing fields; unknown fields are refused.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct BoxGeometry {
     /// Inner length along x.
     pub length: f64,
@@ -130,8 +131,13 @@ impl Mic {
 }
 
 /// The four (or more) contact microphones, in channel order.
+///
+/// In a config file the list sets the number of channels, and a partial entry takes the missing
+/// fields from the default mic of its channel (channel `c < 4`: the centre of wall
+/// [`Wall::BY_CHANNEL`]`[c]`, 4 cm up); channels from 4 on have no default, so their entries must
+/// be complete. A table without `mics` is the default layout; unknown fields are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, try_from = "MicLayoutSpec")]
 pub struct MicLayout {
     /// One entry per channel.
     pub mics: Vec<Mic>,
@@ -142,6 +148,63 @@ impl Default for MicLayout {
     fn default() -> Self {
         let mics = Wall::BY_CHANNEL.iter().map(|&wall| Mic { wall, along: 0.0, height: 0.04 }).collect();
         Self { mics }
+    }
+}
+
+/// A mic entry as written in a config file: any field may be left out.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MicSpec {
+    wall: Option<Wall>,
+    along: Option<f64>,
+    height: Option<f64>,
+}
+
+/// A mic layout as written in a config file (see [`MicLayout`]).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MicLayoutSpec {
+    mics: Option<Vec<MicSpec>>,
+}
+
+impl TryFrom<MicLayoutSpec> for MicLayout {
+    type Error = String;
+
+    fn try_from(spec: MicLayoutSpec) -> Result<Self, Self::Error> {
+        let defaults = MicLayout::default().mics;
+        let Some(entries) = spec.mics else {
+            return Ok(MicLayout { mics: defaults });
+        };
+        let mut mics = Vec::with_capacity(entries.len());
+        for (c, e) in entries.into_iter().enumerate() {
+            let mic = match defaults.get(c) {
+                Some(d) => Mic {
+                    wall: e.wall.unwrap_or(d.wall),
+                    along: e.along.unwrap_or(d.along),
+                    height: e.height.unwrap_or(d.height),
+                },
+                None => {
+                    let missing: Vec<&str> =
+                        [("wall", e.wall.is_none()), ("along", e.along.is_none()), ("height", e.height.is_none())]
+                            .into_iter()
+                            .filter_map(|(name, absent)| absent.then_some(name))
+                            .collect();
+                    match (e.wall, e.along, e.height) {
+                        (Some(wall), Some(along), Some(height)) => Mic { wall, along, height },
+                        _ => {
+                            return Err(format!(
+                                "mic {c} has no default (the default layout has {} mics): expected wall, along and \
+                                 height, missing {}",
+                                defaults.len(),
+                                missing.join(", ")
+                            ));
+                        }
+                    }
+                }
+            };
+            mics.push(mic);
+        }
+        Ok(MicLayout { mics })
     }
 }
 
@@ -283,6 +346,21 @@ fn quat_mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
     ]
 }
 
+/// Euclidean norm of a quaternion. When the plain sum of squares overflows or underflows, the
+/// components are scaled by the largest first, so that finite components of any size (1e200 or
+/// 1e-200) give a finite, accurate norm; otherwise it is the plain formula, bit for bit.
+fn quat_norm(q: [f64; 4]) -> f64 {
+    let plain = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if plain.is_finite() && plain > 1e-150 {
+        return plain;
+    }
+    let m = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    m * q.iter().map(|v| (v / m) * (v / m)).sum::<f64>().sqrt()
+}
+
 /// Wraps an angle into [0, period).
 fn wrap_positive(angle: f64, period: f64) -> f64 {
     let r = angle.rem_euclid(period);
@@ -329,7 +407,7 @@ impl BlockPose {
             let value = self.position[2];
             return Err(CoreError::OutOfRange { field: "position.z", value, expected: "a finite value".into() });
         }
-        let n = self.rotation.iter().map(|q| q * q).sum::<f64>().sqrt();
+        let n = quat_norm(self.rotation);
         if n.is_finite() && n > 1e-9 {
             Ok(())
         } else {
@@ -344,7 +422,7 @@ impl BlockPose {
     /// The rotation as a 3 x 3 matrix, row-major: column j is the box-frame direction of the
     /// block's axis j. The quaternion is normalised first; a zero quaternion gives the identity.
     pub fn rotation_matrix(&self) -> [[f64; 3]; 3] {
-        let n = self.rotation.iter().map(|q| q * q).sum::<f64>().sqrt();
+        let n = quat_norm(self.rotation);
         if n == 0.0 || !n.is_finite() {
             return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         }
@@ -426,9 +504,11 @@ impl BlockPose {
 /// Pinhole camera looking straight down at the floor, and the crop that makes the image.
 ///
 /// Pixel u grows with x and pixel v grows with -y (image rows run from the +y wall to the -y
-/// wall). Pixel centres are at half-integers.
+/// wall). Pixel centres are at half-integers. In a config file a partial table takes the missing
+/// fields from [`CameraModel::default`] (not from a camera cropped to a configured floor);
+/// unknown fields are refused.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct CameraModel {
     /// Height of the optical centre above the floor, metres.
     pub height: f64,
@@ -590,6 +670,42 @@ mod tests {
         assert_eq!(layout, back);
         let bad = text.replace("height", "hieght");
         assert!(toml::from_str::<MicLayout>(&bad).is_err());
+    }
+
+    #[test]
+    fn partial_tables_take_the_defaults() {
+        let g: BoxGeometry = toml::from_str("length = 0.3\n").unwrap();
+        assert_eq!(g, BoxGeometry { length: 0.3, ..BoxGeometry::default() });
+        assert!(toml::from_str::<BoxGeometry>("lenght = 0.3\n").unwrap_err().to_string().contains("lenght"));
+        let c: CameraModel = toml::from_str("height = 0.5\n").unwrap();
+        assert_eq!(c, CameraModel { height: 0.5, ..CameraModel::default() });
+        // A partial mic entry is the default mic of its channel with the given fields replaced.
+        let m: MicLayout = toml::from_str("[[mics]]\nalong = 0.01\n[[mics]]\n[[mics]]\nheight = 0.05\n").unwrap();
+        let d = MicLayout::default().mics;
+        assert_eq!(m.mics, vec![Mic { along: 0.01, ..d[0] }, d[1], Mic { height: 0.05, ..d[2] }]);
+        assert_eq!(toml::from_str::<MicLayout>("").unwrap(), MicLayout::default());
+        let err = toml::from_str::<MicLayout>("[[mics]]\nalong = 0.01\nhieght = 0.02\n").unwrap_err().to_string();
+        assert!(err.contains("hieght"), "{err}");
+        // Channels beyond the default four have no default mic.
+        let five = "[[mics]]\n[[mics]]\n[[mics]]\n[[mics]]\n[[mics]]\nwall = \"plus_x\"\n";
+        let err = toml::from_str::<MicLayout>(five).unwrap_err().to_string();
+        assert!(err.contains("mic 4 has no default") && err.contains("missing along, height"), "{err}");
+        let full = format!("{five}along = 0.02\nheight = 0.03\n");
+        assert_eq!(
+            toml::from_str::<MicLayout>(&full).unwrap().mics[4],
+            Mic { wall: Wall::PlusX, along: 0.02, height: 0.03 }
+        );
+    }
+
+    #[test]
+    fn huge_and_tiny_quaternions_normalise() {
+        let big = BlockPose { position: [0.0; 3], rotation: [1e200, 0.0, 0.0, 1e200] };
+        assert!(big.validate().is_ok());
+        let r = big.rotation_matrix();
+        assert!((r[0][1] + 1.0).abs() < 1e-12 && (r[1][0] - 1.0).abs() < 1e-12, "{r:?}");
+        let tiny = BlockPose { position: [0.0; 3], rotation: [1e-200, 0.0, 0.0, 0.0] };
+        assert!(tiny.validate().is_err());
+        assert!((tiny.rotation_matrix()[0][0] - 1.0).abs() < 1e-12);
     }
 
     #[test]

@@ -268,4 +268,29 @@ mod tests {
     fn empty_file_is_the_default() {
         assert_eq!(BoxConfig::from_toml("").expect("parses"), BoxConfig::default());
     }
+
+    #[test]
+    fn partial_tables_take_the_defaults_for_the_missing_fields() {
+        let d = BoxConfig::default();
+        // These were "missing field `width`" and the like, against the docs.
+        let c = BoxConfig::from_toml("[geometry]\nlength = 0.3\n").expect("partial geometry");
+        assert_eq!(c.geometry, BoxGeometry { length: 0.3, ..d.geometry });
+        let c = BoxConfig::from_toml("[camera]\nheight = 0.5\n").expect("partial camera");
+        assert_eq!(c.camera, CameraModel { height: 0.5, ..d.camera });
+        let c = BoxConfig::from_toml(
+            "[[mics.mics]]\nalong = 0.01\n[[mics.mics]]\n[[mics.mics]]\n[[mics.mics]]\nheight = 0.05\n",
+        )
+        .expect("partial mics");
+        let m = &d.mics.mics;
+        assert_eq!(
+            c.mics.mics,
+            vec![boombox_core::Mic { along: 0.01, ..m[0] }, m[1], m[2], boombox_core::Mic { height: 0.05, ..m[3] }]
+        );
+        assert_eq!(BoxConfig::from_toml("[mics]\n").expect("empty mics table").mics, d.mics);
+        // Unknown fields are still refused, at every level.
+        for bad in ["[geometry]\nlenght = 0.3\n", "[camera]\nfocal = 1.0\n", "[[mics.mics]]\nwal = \"plus_x\"\n"] {
+            let err = BoxConfig::from_toml(bad).expect_err(bad).to_string();
+            assert!(err.contains("unknown field"), "{bad}: {err}");
+        }
+    }
 }

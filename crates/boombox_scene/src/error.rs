@@ -45,6 +45,32 @@ pub enum SceneError {
         /// Which input, e.g. "truth mask".
         what: &'static str,
     },
+    /// None of the camera's rays meets the block.
+    #[error(
+        "the block at {position:?} m of size {size:?} m meets none of the camera's {rays_per_px} rays per pixel: \
+         expected a block in the camera's view (is it outside the bin, or smaller than the ray spacing?)"
+    )]
+    OutOfView {
+        /// The block's centre, box frame, metres.
+        position: [f64; 3],
+        /// The block's extents, metres.
+        size: [f64; 3],
+        /// Rays cast per pixel.
+        rays_per_px: u32,
+    },
+    /// The camera's optical centre lies inside the block, so nothing of it can be imaged.
+    #[error(
+        "the camera ({camera_height} m above the floor centre) is inside the block at {position:?} m of size \
+         {size:?} m: expected the block away from the camera"
+    )]
+    CameraInBlock {
+        /// The block's centre, box frame, metres.
+        position: [f64; 3],
+        /// The block's extents, metres.
+        size: [f64; 3],
+        /// Height of the camera above the floor, metres.
+        camera_height: f64,
+    },
     /// A core value (camera, geometry, pose) failed its own check.
     #[error(transparent)]
     Core(#[from] CoreError),
@@ -52,6 +78,10 @@ pub enum SceneError {
 
 /// `Result` with [`SceneError`].
 pub type Result<T, E = SceneError> = std::result::Result<T, E>;
+
+/// Largest |x| or |y| of a pose accepted by the metrics, metres: far beyond any bin, and small
+/// enough that centre errors in centimetres cannot overflow.
+pub const MAX_POSITION_M: f64 = 1_000.0;
 
 pub(crate) fn out_of_range(field: &'static str, value: f64, expected: &str) -> SceneError {
     SceneError::OutOfRange { field, value, expected: expected.into() }

@@ -5,7 +5,7 @@
 use boombox_core::{CameraModel, Pose};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, SceneError, out_of_range};
+use crate::error::{MAX_POSITION_M, Result, SceneError, out_of_range};
 use crate::pose::{MaskPose, pose_from_mask, wrap};
 
 /// Intersection over union of two masks of the same size (non-zero = foreground). Two empty
@@ -72,7 +72,7 @@ pub struct Metrics {
 /// IoU compares the masks; localization compares the two masks' pixel rectangles (the paper's
 /// rule); centre and yaw errors compare the pose read from the predicted mask (unprojected at
 /// `height`, see [`pose_from_mask`]) with `truth`, the yaw modulo `yaw_period`. The true mask
-/// must not be empty.
+/// must not be empty, and the true pose must be finite with |x|, |y| <= [`MAX_POSITION_M`].
 pub fn evaluate(
     pred_mask: &[u8],
     truth_mask: &[u8],
@@ -81,6 +81,15 @@ pub fn evaluate(
     camera: &CameraModel,
     height: f64,
 ) -> Result<Metrics> {
+    for (field, v) in [("true x", truth.x), ("true y", truth.y)] {
+        if !(v.is_finite() && v.abs() <= MAX_POSITION_M) {
+            return Err(out_of_range(
+                field,
+                v,
+                &format!("a finite position in metres within ±{MAX_POSITION_M} m of the box centre"),
+            ));
+        }
+    }
     let iou = iou(pred_mask, truth_mask)?;
     let truth_rect =
         pose_from_mask(truth_mask, camera, height)?.ok_or(SceneError::EmptyTruth { what: "truth mask" })?;

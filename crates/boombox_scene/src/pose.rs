@@ -124,14 +124,16 @@ impl MaskPose {
     }
 }
 
-fn check_height(camera: &CameraModel, height: f64) -> Result<()> {
-    if height.is_finite() && height < camera.height {
+/// The unprojection plane must lie between the floor (z = 0: nothing below it is visible) and the
+/// camera (where the unprojection degenerates).
+pub(crate) fn check_height(camera: &CameraModel, height: f64) -> Result<()> {
+    if height.is_finite() && height >= 0.0 && height < camera.height {
         Ok(())
     } else {
         Err(out_of_range(
             "unproject height",
             height,
-            &format!("a finite height below the camera's {} m", camera.height),
+            &format!("a height in metres above the floor and below the camera: 0 <= height < {}", camera.height),
         ))
     }
 }

@@ -15,13 +15,21 @@
 //!
 //! Only the pixels inside the projected bounding rectangle of the block's eight corners are ray
 //! cast against the block; the rest take the precomputed background.
+//!
+//! Where a block may be. A block is drawn as the camera would see it wherever it is between the
+//! floor and the camera, also one that is physically impossible (sunk into the floor, through a
+//! wall or hovering): the floor hides what lies below it, and walls do not hide the block (from
+//! above, the camera looks over them), and a block reaching above the camera is drawn as far as it
+//! is below it. A block that the camera cannot see at all is an error, never an empty image: one
+//! wholly below the floor, one wholly at or above the camera, one around the camera, and one that
+//! none of the camera's rays meets (outside its view, or smaller than the ray spacing).
 
 use boombox_core::{BlockPose, BoxGeometry, CameraModel};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, out_of_range};
+use crate::error::{Result, SceneError, out_of_range};
 
 /// Ambient term of the shading.
 const AMBIENT: f32 = 0.35;
@@ -387,6 +395,8 @@ impl Renderer {
         let grain = Grain::new(cfg, &self.grain_tables, rng);
 
         let caster = BoxCaster::new(block, size, &cam, self.light, cfg.wood_albedo);
+        check_visible(&cam, block, size, &caster)?;
+        let mut seen = false;
         if let Some(fp) = BoxCaster::footprint(&cam, block, size) {
             let ss = cfg.supersampling as usize;
             let n_rays = (ss * ss) as f64;
@@ -421,6 +431,7 @@ impl Renderer {
                     if hits == 0 {
                         continue;
                     }
+                    seen = true;
                     let i = row * w + col;
                     for k in 0..3 {
                         self.work[3 * i + k] = (acc[k] / n_rays) as f32;
@@ -433,6 +444,9 @@ impl Renderer {
             }
         }
 
+        if !seen {
+            return Err(SceneError::OutOfView { position: block.position, size, rays_per_px: n_rays_per_px(cfg) });
+        }
         if self.kernel.len() > 1 {
             blur(&mut self.work, &mut self.blur_tmp, w, h, &self.kernel);
         }
@@ -456,6 +470,10 @@ impl Renderer {
         }
         Ok(())
     }
+}
+
+fn n_rays_per_px(cfg: &RenderConfig) -> u32 {
+    cfg.supersampling * cfg.supersampling
 }
 
 fn quantize(c: f32) -> u8 {
@@ -717,6 +735,32 @@ impl BoxCaster {
         let g = grain.factor(p);
         self.face_rgb[face].map(|c| c * g)
     }
+}
+
+/// Errors when the camera cannot see the block for where it is: wholly below the floor, wholly
+/// at or above the camera's optical centre, or around the camera (see the module docs).
+fn check_visible(cam: &CameraModel, block: &BlockPose, size: [f64; 3], caster: &BoxCaster) -> Result<()> {
+    let corners = block.corners(size);
+    let top = corners.iter().map(|c| c[2]).fold(f64::NEG_INFINITY, f64::max);
+    let bottom = corners.iter().map(|c| c[2]).fold(f64::INFINITY, f64::min);
+    if !(top > 0.0) {
+        return Err(out_of_range(
+            "block top (highest corner z, m)",
+            top,
+            "above the floor at z = 0: a block wholly below the floor is hidden by it",
+        ));
+    }
+    if !(bottom < cam.height) {
+        return Err(out_of_range(
+            "block bottom (lowest corner z, m)",
+            bottom,
+            &format!("below the camera at {} m: the camera sees nothing at or above itself", cam.height),
+        ));
+    }
+    if caster.origin.iter().zip(&caster.half).all(|(o, h)| o.abs() <= *h) {
+        return Err(SceneError::CameraInBlock { position: block.position, size, camera_height: cam.height });
+    }
+    Ok(())
 }
 
 /// The pixels a block can cover (see [`BoxCaster::footprint`]).

@@ -151,3 +151,25 @@ fn evaluate_and_mean() {
     assert_eq!(serde_json::from_str::<boombox_scene::MetricsSummary>(&text).unwrap(), summary);
     assert_eq!(centre_error_cm(&Pose { x: 0.03, y: 0.04, yaw: 0.0 }, &Pose { x: 0.0, y: 0.0, yaw: 1.0 }), 5.0);
 }
+
+#[test]
+fn nonsense_poses_and_heights_are_errors() {
+    let cam = CameraModel::default();
+    let m = rect_mask(50..70, 50..60);
+    // A NaN true pose used to score as localized with a NaN centre error.
+    for (x, y) in [(f64::NAN, 0.0), (0.0, f64::INFINITY), (1e300, 0.0)] {
+        let truth = Pose { x, y, yaw: 0.0 };
+        let err = evaluate(&m, &m, &truth, PI, &cam, DEFAULT_UNPROJECT_HEIGHT).unwrap_err();
+        assert!(matches!(err, SceneError::OutOfRange { field: "true x" | "true y", .. }), "{err}");
+        assert!(err.to_string().contains("±1000 m"), "{err}");
+    }
+    let fine = evaluate(&m, &m, &Pose { x: 0.0, y: 0.0, yaw: 0.0 }, PI, &cam, 0.0).unwrap();
+    assert!(fine.localized && fine.centre_error_cm.is_some_and(f64::is_finite));
+    // Unprojecting below the floor (or at the camera) is meaningless.
+    for height in [-1.0, -1e-9, 0.42, 1e300, f64::NAN] {
+        let err = pose_from_mask(&m, &cam, height).unwrap_err();
+        assert!(err.to_string().contains("0 <= height < 0.42"), "{height}: {err}");
+        assert!(evaluate(&m, &m, &Pose { x: 0.0, y: 0.0, yaw: 0.0 }, PI, &cam, height).is_err());
+    }
+    assert!(pose_from_mask(&m, &cam, 0.0).unwrap().is_some());
+}

@@ -416,8 +416,36 @@ fn config_round_trips_and_bad_values_are_refused() {
     let bad = BlockPose { rotation: [0.0; 4], ..BlockPose::default() };
     let err = renderer.render(&bad, [0.1, 0.025, 0.025], &mut rng(0)).unwrap_err();
     assert!(err.to_string().contains("rotation"), "{err}");
-    // A block partly above the camera renders without panicking (the whole image is cast).
-    let tall = BlockPose { position: [0.0, 0.0, 0.4], ..BlockPose::default() };
-    let img = renderer.render(&tall, [0.05, 0.05, 0.1], &mut rng(0)).unwrap();
+    // A block reaching above the camera, beside it, is drawn as far as it is below it (the whole
+    // image is cast).
+    let tall = BlockPose { position: [0.03, 0.0, 0.3], ..BlockPose::default() };
+    let img = renderer.render(&tall, [0.02, 0.02, 0.3], &mut rng(0)).unwrap();
     assert_eq!(img.mask.len(), 128 * 128);
+    assert!(img.mask.iter().any(|&m| m == 1));
+}
+
+#[test]
+fn blocks_the_camera_cannot_see_are_errors_not_empty_images() {
+    let cfg = RenderConfig::noise_free();
+    let mut renderer = Renderer::new(&CameraModel::default(), &BoxGeometry::default(), &cfg).unwrap();
+    let size = [0.05, 0.025, 0.025];
+    let at = |x: f64, y: f64, z: f64| BlockPose { position: [x, y, z], ..BlockPose::default() };
+    let err = renderer.render(&at(0.0, 0.0, -0.05), size, &mut rng(0)).unwrap_err();
+    assert!(err.to_string().contains("block top") && err.to_string().contains("below the floor"), "{err}");
+    let err = renderer.render(&at(0.0, 0.0, 0.5), size, &mut rng(0)).unwrap_err();
+    assert!(err.to_string().contains("block bottom") && err.to_string().contains("0.42"), "{err}");
+    let err = renderer.render(&at(0.0, 0.0, 0.42), size, &mut rng(0)).unwrap_err();
+    assert!(matches!(err, SceneError::CameraInBlock { .. }), "{err}");
+    let err = renderer.render(&at(1.0, 0.0, 0.0125), size, &mut rng(0)).unwrap_err();
+    assert!(matches!(err, SceneError::OutOfView { .. }) && err.to_string().contains("camera's view"), "{err}");
+    let err = renderer.render(&at(0.0, 0.0, 0.0125), [1e-6; 3], &mut rng(0)).unwrap_err();
+    assert!(matches!(err, SceneError::OutOfView { rays_per_px: 16, .. }), "{err}");
+    // Partly visible: sunk halfway into the floor, or across a wall; drawn as far as it is seen.
+    let half_sunk = renderer.render(&at(0.0, 0.0, 0.0), size, &mut rng(0)).unwrap();
+    let lying = renderer.render(&at(0.0, 0.0, 0.0125), size, &mut rng(0)).unwrap();
+    let covered = |r: &boombox_scene::Rendered| r.coverage.iter().map(|&c| f64::from(c)).sum::<f64>();
+    // The top face of the sunk block is 12.5 mm lower: smaller in the image, and no side shows.
+    assert!(covered(&half_sunk) > 0.9 * covered(&lying) && covered(&half_sunk) < covered(&lying));
+    let across = renderer.render(&at(0.13, 0.0, 0.0125), size, &mut rng(0)).unwrap();
+    assert!(covered(&across) > 0.3 * covered(&lying) && covered(&across) < 0.7 * covered(&lying));
 }

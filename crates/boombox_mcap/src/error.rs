@@ -21,6 +21,9 @@ pub enum McapError {
     /// The MCAP container itself is malformed, or the MCAP writer failed.
     #[error("MCAP container: {0}")]
     Container(#[from] mcap::McapError),
+    /// The container is damaged in a way the `mcap` crate did not report as an error.
+    #[error("MCAP container is malformed: {0}")]
+    Malformed(String),
     /// A caller-provided value is not what the call needs.
     #[error("invalid {what}: expected {expected}, got {actual}")]
     InvalidArgument {

@@ -17,6 +17,9 @@ use crate::truth::{DropTruth, ImpactsTruth, PoseTruth};
 /// The longest gap in the audio the reader zero-fills, seconds; a longer one is an error.
 pub const MAX_GAP_SECONDS: u64 = 600;
 
+/// Largest uncompressed chunk accepted, bytes (the writer's chunks are a few MiB).
+pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
 /// One RGB image, `rgb8`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ImageFrame {
@@ -130,7 +133,72 @@ pub fn read_session(path: &Path) -> Result<Session> {
 /// Reads a session from the bytes of an MCAP file: decodes every known topic ([`topics::KNOWN`])
 /// after checking its channel's schema against the topic's spec, counts the other topics, collects
 /// the metadata records, and assembles the audio into planar channels.
+///
+/// A damaged file is an error, never a panic: the container is checked before any chunk is
+/// decompressed (see [`check_container`]), and a panic of the `mcap` crate on malformed data that
+/// still gets past the checks is caught and reported as [`McapError::Malformed`].
 pub fn read_session_bytes(mcap: &[u8]) -> Result<Session> {
+    check_container(mcap)?;
+    match std::panic::catch_unwind(|| decode_session(mcap)) {
+        Ok(result) => result,
+        Err(panic) => {
+            let reason = panic
+                .downcast_ref::<&str>()
+                .map(|s| (*s).to_owned())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown".into());
+            Err(McapError::Malformed(format!("the MCAP decoder failed on malformed data ({reason})")))
+        }
+    }
+}
+
+/// Walks the file's records without decompressing anything: the data and summary section CRCs
+/// must match (when the writer stored them, as this crate's writer does), and every chunk must
+/// name a known compression and an uncompressed size of at most [`MAX_CHUNK_BYTES`]. A damaged
+/// chunk would otherwise reach the decompressor, which can panic or try to allocate its corrupt
+/// sizes.
+pub fn check_container(mcap: &[u8]) -> Result<()> {
+    use mcap::sans_io::{LinearReadEvent, LinearReaderOptions};
+    let options = LinearReaderOptions::default()
+        .with_emit_chunks(true)
+        .with_validate_data_section_crc(true)
+        .with_validate_summary_section_crc(true)
+        .with_record_length_limit(mcap.len());
+    let mut reader = mcap::sans_io::LinearReader::new_with_options(options);
+    let mut rest = mcap;
+    while let Some(event) = reader.next_event() {
+        match event? {
+            LinearReadEvent::ReadRequest(n) => {
+                let n = n.min(rest.len());
+                reader.insert(n)[..n].copy_from_slice(&rest[..n]);
+                reader.notify_read(n);
+                rest = &rest[n..];
+            }
+            LinearReadEvent::Record { data, opcode } if opcode == mcap::records::op::CHUNK => {
+                if let Record::Chunk { header, .. } = mcap::parse_record(opcode, data)? {
+                    if !matches!(header.compression.as_str(), "" | "zstd" | "lz4") {
+                        return Err(invalid(
+                            "MCAP chunk compression",
+                            "\"\", \"zstd\" or \"lz4\"",
+                            format!("{:?}", header.compression),
+                        ));
+                    }
+                    if header.uncompressed_size > MAX_CHUNK_BYTES {
+                        return Err(invalid(
+                            "MCAP chunk uncompressed size",
+                            format!("at most {MAX_CHUNK_BYTES} bytes"),
+                            header.uncompressed_size,
+                        ));
+                    }
+                }
+            }
+            LinearReadEvent::Record { .. } => {}
+        }
+    }
+    Ok(())
+}
+
+fn decode_session(mcap: &[u8]) -> Result<Session> {
     let mut checked_channels = HashSet::new();
     let mut blocks = Vec::new();
     let mut rgb = Vec::new();

@@ -409,3 +409,27 @@ fn a_dropped_writer_still_leaves_a_readable_file() {
     let msg = read_session(&path).unwrap_err().to_string();
     assert!(msg.contains("reading") && msg.contains("dropped.mcap"), "{msg}");
 }
+
+#[test]
+fn a_damaged_file_is_an_error_never_a_panic() {
+    // A flipped byte in a chunk's header or its compressed records used to reach the decompressor,
+    // which panicked ("capacity overflow") or aborted on allocating a corrupt size (4e18 bytes for
+    // byte 361 of this file flipped by 0x80). Every byte of the file's start (the first chunk's
+    // header) is flipped, then every 61st of the rest.
+    let (bytes, _) = write_to_vec(0.05, 1);
+    let mut failures = 0;
+    let positions = (0..bytes.len().min(1024)).chain((1024..bytes.len()).step_by(61));
+    for (k, at) in positions.enumerate() {
+        for flip in [0x01u8, 0x80, 0xff] {
+            let mut damaged = bytes.clone();
+            damaged[at] ^= flip;
+            failures += usize::from(read_session_bytes(&damaged).is_err());
+        }
+        if k % 16 == 0 {
+            assert!(read_session_bytes(&bytes[..at]).is_err(), "truncated at {at}");
+        }
+    }
+    assert!(failures > 0);
+    let err = read_session_bytes(&[]).unwrap_err().to_string();
+    assert!(err.contains("MCAP container"), "{err}");
+}

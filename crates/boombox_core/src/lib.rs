@@ -542,8 +542,12 @@ impl CameraModel {
         }
     }
 
+    /// Largest image side accepted, pixels (the data set's images are 128 x 128): larger images
+    /// would take minutes to render and gigabytes to hold.
+    pub const MAX_SIDE_PX: u32 = 4096;
+
     /// Checks that the height and focal lengths are finite and positive, the principal point
-    /// finite and the image at least one pixel in each direction.
+    /// finite and the image 1 ..= [`CameraModel::MAX_SIDE_PX`] pixels in each direction.
     pub fn validate(&self) -> Result<(), CoreError> {
         positive("camera height", self.height)?;
         positive("fx", self.fx)?;
@@ -553,8 +557,16 @@ impl CameraModel {
                 return Err(CoreError::OutOfRange { field, value, expected: "a finite value".into() });
             }
         }
-        positive("image width", f64::from(self.width))?;
-        positive("image height", f64::from(self.height_px))
+        for (field, value) in [("image width", self.width), ("image height", self.height_px)] {
+            if !(1..=Self::MAX_SIDE_PX).contains(&value) {
+                return Err(CoreError::OutOfRange {
+                    field,
+                    value: f64::from(value),
+                    expected: format!("1 ..= {} pixels", Self::MAX_SIDE_PX),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Number of pixels, width x height.
@@ -738,5 +750,9 @@ mod tests {
         assert!(BlockPose { rotation: [0.0; 4], ..p }.validate().is_err());
         assert!(CameraModel::default().validate().is_ok());
         assert!(CameraModel { fx: 0.0, ..CameraModel::default() }.validate().is_err());
+        // An image too large to render (or hold) is refused.
+        let huge = CameraModel { width: 1 << 31, ..CameraModel::default() }.validate().unwrap_err().to_string();
+        assert!(huge.contains("image width") && huge.contains("1 ..= 4096 pixels"), "{huge}");
+        assert!(CameraModel { height_px: 0, ..CameraModel::default() }.validate().is_err());
     }
 }

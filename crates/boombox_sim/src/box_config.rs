@@ -270,6 +270,16 @@ mod tests {
     }
 
     #[test]
+    fn configs_that_would_never_finish_are_refused() {
+        // dt = 1e-300 passed the range check and made a drop take 3e300 physics steps.
+        let err = BoxConfig::from_toml("[dynamics]\ndt = 1e-300\n").expect_err("too many steps").to_string();
+        assert!(err.contains("dt") && err.contains("physics steps per drop"), "{err}");
+        // An image too large to render.
+        let err = BoxConfig::from_toml("[camera]\nwidth = 2147483648\n").expect_err("huge image").to_string();
+        assert!(err.contains("image width") && err.contains("4096"), "{err}");
+    }
+
+    #[test]
     fn partial_tables_take_the_defaults_for_the_missing_fields() {
         let d = BoxConfig::default();
         // These were "missing field `width`" and the like, against the docs.

@@ -275,9 +275,13 @@ pub fn simulate_session(
     simulate_session_shapes(config, seed, session_id, &shapes, path, progress)
 }
 
+/// Most sessions one data set may hold (ids 0 ..= 99999).
+pub const MAX_SESSIONS: usize = 100_000;
+
 /// The data set: `sessions` sessions (ids 0, 1, ...) named `session_000.mcap` .. in `out_dir`
 /// (created if missing); runs sessions in parallel (rayon, and the drops of each session too).
-/// `progress(done, total)` counts drops over all sessions.
+/// `progress(done, total)` counts drops over all sessions. `sessions` must be 1 ..=
+/// [`MAX_SESSIONS`].
 pub fn simulate_dataset(
     config: &BoxConfig,
     seed: u64,
@@ -286,6 +290,12 @@ pub fn simulate_dataset(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Vec<SessionSummary>> {
     config.validate()?;
+    if !(1..=MAX_SESSIONS).contains(&sessions) {
+        return Err(SimError::InvalidConfig {
+            field: "sessions",
+            message: format!("{sessions} is out of range: expected 1 ..= {MAX_SESSIONS}"),
+        });
+    }
     std::fs::create_dir_all(out_dir).map_err(|e| output_error(out_dir, format!("cannot create directory: {e}")))?;
     let total = sessions * config.session.drops;
     let done = AtomicUsize::new(0);

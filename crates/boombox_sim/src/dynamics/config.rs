@@ -183,6 +183,10 @@ fn range_pair(field: &'static str, r: [f64; 2], lo: f64, hi: f64, unit: &str) ->
     Ok(())
 }
 
+/// Most physics steps one drop may take (`max_time / dt`): the defaults take 3000, and a drop of
+/// more would run for hours.
+pub const MAX_STEPS: f64 = 1e7;
+
 impl DynamicsConfig {
     /// Checks every value; the error names the field, the value and the bound it broke.
     pub fn validate(&self) -> Result<()> {
@@ -227,6 +231,16 @@ impl DynamicsConfig {
         in_range("rest_angular_speed", self.rest_angular_speed, 0.0, 100.0, true, "rad/s")?;
         in_range("rest_hold_time", self.rest_hold_time, 0.0, 10.0, false, "s")?;
         in_range("max_time", self.max_time, self.dt, 600.0, true, "s")?;
+        let steps = self.max_time / self.dt;
+        if steps > MAX_STEPS {
+            return Err(invalid(
+                "dt",
+                format!(
+                    "{} s makes {steps:.3e} steps for max_time {} s: expected at most {MAX_STEPS:e} physics steps per drop",
+                    self.dt, self.max_time
+                ),
+            ));
+        }
         in_range("merge_window", self.merge_window, 0.0, 1.0, false, "s")?;
         in_range("merge_distance", self.merge_distance, 0.0, 1.0, false, "m")?;
         in_range("min_normal_speed", self.min_normal_speed, 0.0, 100.0, false, "m/s")?;

@@ -183,13 +183,14 @@ impl FeatureConfig {
             return Err(invalid("pre_roll_ms", format!("pre_roll_ms {} must be finite and >= 0", self.pre_roll_ms)));
         }
         let window = self.window_samples();
-        if self.pre_roll_samples() >= window {
+        // In f64: the usize of pre_roll_samples() saturates for a huge pre-roll.
+        let pre_roll = (self.pre_roll_ms * f64::from(sr) / 1000.0).round();
+        if pre_roll >= window as f64 {
             return Err(invalid(
                 "pre_roll_ms",
                 format!(
-                    "pre_roll_ms {} ({} samples) must be shorter than the event window of {window} samples",
-                    self.pre_roll_ms,
-                    self.pre_roll_samples()
+                    "pre_roll_ms {:?} ({pre_roll:?} samples) must be shorter than the event window of {window} samples",
+                    self.pre_roll_ms
                 ),
             ));
         }

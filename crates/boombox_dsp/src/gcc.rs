@@ -71,7 +71,7 @@ impl GccConfig {
         {
             return Err(DspError::Config {
                 field: "band_hz",
-                message: format!("band ({lo}, {hi}) Hz, expected 0 <= lo < hi <= Nyquist {nyquist} Hz"),
+                message: format!("band_hz ({lo}, {hi}) Hz, expected 0 <= lo < hi <= Nyquist {nyquist} Hz"),
             });
         }
         if let Some(max_lag) = self.max_lag
@@ -175,7 +175,7 @@ impl GccPhat {
                     return Err(DspError::Config {
                         field: "band_hz",
                         message: format!(
-                            "band ({lo}, {hi}) Hz holds no FFT bin at {hz_per_bin:.3} Hz per bin (FFT size {nfft}), \
+                            "band_hz ({lo}, {hi}) Hz holds no FFT bin at {hz_per_bin:.3} Hz per bin (FFT size {nfft}), \
                              expected a wider band"
                         ),
                     });
@@ -195,7 +195,7 @@ impl GccPhat {
                 return Err(DspError::Config {
                     field: "band_hz",
                     message: format!(
-                        "band ({lo}, {hi}) Hz holds {count} FFT bins ({width_hz:.1} Hz at {hz_per_bin:.3} Hz per bin, \
+                        "band_hz ({lo}, {hi}) Hz holds {count} FFT bins ({width_hz:.1} Hz at {hz_per_bin:.3} Hz per bin, \
                          FFT size {nfft}): expected at least {MIN_BAND_BINS} bins and at least {needed_hz:.1} Hz \
                          (sample rate / largest lag {max_lag} samples), so that the correlation peak is resolved within the \
                          lag range; widen the band or raise max_lag"

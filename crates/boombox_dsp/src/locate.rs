@@ -98,7 +98,7 @@ pub fn predict_delays(mics: &[[f64; 2]], speed: f64, sample_rate: u32, point: [f
     let delays: Vec<f64> = channel_pairs(mics.len())
         .map(|(i, j)| (distance(point, mics[j]) - distance(point, mics[i])) * samples_per_m)
         .collect();
-    if let Some(k) = delays.iter().position(|d| !(d.abs() <= MAX_DELAY_SAMPLES)) {
+    if let Some(k) = delays.iter().position(|d| d.is_nan() || d.abs() > MAX_DELAY_SAMPLES) {
         return Err(DspError::Config {
             field: "speed",
             message: format!(
@@ -172,12 +172,13 @@ impl TdoaLocator {
         let ys = axis(geometry.width, grid_m);
         let samples_per_m = f64::from(sample_rate) / speed;
         let spread = channel_pairs(mics.len()).map(|(i, j)| distance(mics[i], mics[j])).fold(0.0, f64::max);
-        if !(spread * samples_per_m >= MIN_SPREAD_SAMPLES) {
+        let largest_delay = spread * samples_per_m;
+        if largest_delay.is_nan() || largest_delay < MIN_SPREAD_SAMPLES {
             return Err(DspError::InvalidArgument(format!(
                 "the mics are {spread} m apart at most, {:e} samples at {speed} m/s and {sample_rate} Hz: expected a \
                  largest pair delay of at least {MIN_SPREAD_SAMPLES:e} samples (mics at one point, or a wave too \
                  fast, leave every floor point equally likely)",
-                spread * samples_per_m
+                largest_delay
             )));
         }
         let mut times = Vec::with_capacity(xs.len() * ys.len() * mics.len());
@@ -186,7 +187,7 @@ impl TdoaLocator {
                 times.extend(mics.iter().map(|&m| distance([x, y], m) * samples_per_m));
             }
         }
-        if let Some(k) = times.iter().position(|t| !(*t <= MAX_DELAY_SAMPLES)) {
+        if let Some(k) = times.iter().position(|t| t.is_nan() || *t > MAX_DELAY_SAMPLES) {
             return Err(DspError::Config {
                 field: "speed",
                 message: format!(

@@ -229,10 +229,30 @@ impl LogMel {
         }
     }
 
-    /// [`process_into`](Self::process_into) into a new vector.
+    /// [`process_into`](Self::process_into) into a new vector. The event is checked before
+    /// anything is allocated.
     pub fn process<T: Sample>(&self, audio: &[&[T]]) -> Result<Vec<f32>> {
+        self.check_event(audio)?;
         let mut out = vec![0.0; self.output_len()];
         self.process_into(audio, &mut out, &mut self.make_scratch())?;
+        Ok(out)
+    }
+
+    /// [`process_batch_into`](Self::process_batch_into) into a new vector of `events.len() *
+    /// output_len()` values; every event is checked before anything is allocated.
+    pub fn process_batch<T: Sample>(&self, events: &[&[&[T]]]) -> Result<Vec<f32>> {
+        for event in events {
+            self.check_event(event)?;
+        }
+        let len = events.len().checked_mul(self.output_len()).ok_or_else(|| {
+            DspError::InvalidArgument(format!(
+                "{} events of {} feature values each do not fit in memory",
+                events.len(),
+                self.output_len()
+            ))
+        })?;
+        let mut out = vec![0.0; len];
+        self.process_batch_into(events, &mut out)?;
         Ok(out)
     }
 

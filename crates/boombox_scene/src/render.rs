@@ -743,14 +743,14 @@ fn check_visible(cam: &CameraModel, block: &BlockPose, size: [f64; 3], caster: &
     let corners = block.corners(size);
     let top = corners.iter().map(|c| c[2]).fold(f64::NEG_INFINITY, f64::max);
     let bottom = corners.iter().map(|c| c[2]).fold(f64::INFINITY, f64::min);
-    if !(top > 0.0) {
+    if top.is_nan() || top <= 0.0 {
         return Err(out_of_range(
             "block top (highest corner z, m)",
             top,
             "above the floor at z = 0: a block wholly below the floor is hidden by it",
         ));
     }
-    if !(bottom < cam.height) {
+    if bottom.is_nan() || bottom >= cam.height {
         return Err(out_of_range(
             "block bottom (lowest corner z, m)",
             bottom,

@@ -421,7 +421,7 @@ fn config_round_trips_and_bad_values_are_refused() {
     let tall = BlockPose { position: [0.03, 0.0, 0.3], ..BlockPose::default() };
     let img = renderer.render(&tall, [0.02, 0.02, 0.3], &mut rng(0)).unwrap();
     assert_eq!(img.mask.len(), 128 * 128);
-    assert!(img.mask.iter().any(|&m| m == 1));
+    assert!(img.mask.contains(&1));
 }
 
 #[test]

@@ -2,9 +2,11 @@
 
 use boombox_dsp::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyType};
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple, PyType};
 use serde::de::DeserializeOwned;
+use serde_json::{Map, Number, Value};
 
+use crate::args;
 use crate::errors::{ConfigError, dsp_err};
 
 /// Parses one of the snake_case names of a config enum.
@@ -21,10 +23,94 @@ fn enum_name<T: serde::Serialize>(value: &T) -> String {
     }
 }
 
-/// Converts a Python dict to JSON text with the standard library.
+/// Deepest nesting of dicts and lists accepted in a config dict.
+const MAX_DEPTH: usize = 32;
+
+/// Converts a Python value of a config dict to JSON: None, bools, integers, floats, strings, and
+/// dicts, lists and tuples of them; numpy scalars and arrays through their `tolist()`. `path`
+/// names the value in errors ("geometry.length", "mics.mics[2].along"). NaN and infinity are
+/// refused: serde could not tell the field, and no config field takes them. Nesting deeper than
+/// [`MAX_DEPTH`] (a dict that holds itself) is refused too.
+fn to_json(value: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<Value> {
+    let name = if path.is_empty() { "the config" } else { path };
+    if depth > MAX_DEPTH {
+        return Err(ConfigError::new_err(format!(
+            "{name} is nested more than {MAX_DEPTH} levels deep: expected the tables of a config (does a dict hold itself?)"
+        )));
+    }
+    if value.is_none() {
+        return Ok(Value::Null);
+    }
+    if let Ok(b) = value.cast::<PyBool>() {
+        return Ok(Value::Bool(b.is_true()));
+    }
+    if value.is_instance_of::<PyInt>() {
+        let v: i128 = value
+            .extract()
+            .map_err(|_| ConfigError::new_err(format!("{name} is {value}, expected an integer of at most 64 bits")))?;
+        let number = i64::try_from(v)
+            .map(Number::from)
+            .or_else(|_| u64::try_from(v).map(Number::from))
+            .map_err(|_| ConfigError::new_err(format!("{name} is {v}, expected an integer of at most 64 bits")))?;
+        return Ok(Value::Number(number));
+    }
+    if value.is_instance_of::<PyFloat>() {
+        let v: f64 = value.extract()?;
+        return Number::from_f64(v).map(Value::Number).ok_or_else(|| {
+            ConfigError::new_err(format!("{name} is {v}, expected a finite number (NaN and infinity are not allowed)"))
+        });
+    }
+    if let Ok(s) = value.cast::<PyString>() {
+        return Ok(Value::String(s.to_str()?.to_owned()));
+    }
+    if let Ok(d) = value.cast::<PyDict>() {
+        let mut map = Map::new();
+        for (k, v) in d.iter() {
+            let key: String = k.extract().map_err(|_| {
+                ConfigError::new_err(format!(
+                    "{name} has the key {}: expected string keys",
+                    k.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+                ))
+            })?;
+            let child = if path.is_empty() { key.clone() } else { format!("{path}.{key}") };
+            map.insert(key, to_json(&v, &child, depth + 1)?);
+        }
+        return Ok(Value::Object(map));
+    }
+    if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
+        let mut items = Vec::new();
+        for (i, v) in value.try_iter()?.enumerate() {
+            items.push(to_json(&v?, &format!("{path}[{i}]"), depth + 1)?);
+        }
+        return Ok(Value::Array(items));
+    }
+    // numpy scalars and arrays: their Python equivalents.
+    if value.hasattr("tolist")? && value.hasattr("dtype")? {
+        return to_json(&value.call_method0("tolist")?, path, depth + 1);
+    }
+    let type_name = value.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+    Err(ConfigError::new_err(format!(
+        "{name} is a {type_name}: expected a number, a string, a bool, None, or a list or dict of them"
+    )))
+}
+
+/// Converts a Python dict to JSON text (one value per line, so that parse errors can quote it).
 pub fn dict_to_json(d: &Bound<'_, PyDict>) -> PyResult<String> {
-    let json = d.py().import("json")?;
-    json.call_method1("dumps", (d,))?.extract()
+    let value = to_json(d.as_any(), "", 0)?;
+    serde_json::to_string_pretty(&value).map_err(|e| ConfigError::new_err(format!("cannot encode the config: {e}")))
+}
+
+/// Parses JSON from [`dict_to_json`]; an error quotes the offending line instead of giving a
+/// position in text the caller never saw.
+pub fn parse_dict_json<T: DeserializeOwned>(json: &str) -> Result<T, String> {
+    serde_json::from_str(json).map_err(|e| {
+        let message = e.to_string();
+        let bare = message.rsplit_once(" at line ").map_or(message.as_str(), |(head, _)| head);
+        match json.lines().nth(e.line().saturating_sub(1)).map(str::trim) {
+            Some(line) if e.line() > 0 && !line.is_empty() => format!("{bare} (at `{}`)", line.trim_end_matches(',')),
+            _ => bare.to_owned(),
+        }
+    })
 }
 
 /// Converts JSON text to a Python object with the standard library.
@@ -48,23 +134,23 @@ impl PyFeatureConfig {
         mel_norm="slaney", amin=1e-10, top_db=80.0, frames=128, pre_roll_ms=20.0))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        sample_rate: u32,
-        channels: usize,
-        n_fft: usize,
-        win_length: usize,
-        hop: usize,
+        #[pyo3(from_py_with = args::cfg_sample_rate)] sample_rate: u32,
+        #[pyo3(from_py_with = args::cfg_channels)] channels: usize,
+        #[pyo3(from_py_with = args::cfg_n_fft)] n_fft: usize,
+        #[pyo3(from_py_with = args::cfg_win_length)] win_length: usize,
+        #[pyo3(from_py_with = args::cfg_hop)] hop: usize,
         window: &str,
         center: bool,
         pad_mode: &str,
         power: f64,
-        n_mels: usize,
+        #[pyo3(from_py_with = args::cfg_n_mels)] n_mels: usize,
         fmin: f64,
         fmax: Option<f64>,
         mel_scale: &str,
         mel_norm: &str,
         amin: f64,
         top_db: f64,
-        frames: usize,
+        #[pyo3(from_py_with = args::cfg_frames)] frames: usize,
         pre_roll_ms: f64,
     ) -> PyResult<Self> {
         let inner = FeatureConfig {
@@ -105,7 +191,10 @@ impl PyFeatureConfig {
     /// Builds a config from a dict of field values (as `to_dict` returns).
     #[classmethod]
     fn from_dict(_cls: &Bound<'_, PyType>, values: &Bound<'_, PyDict>) -> PyResult<Self> {
-        FeatureConfig::from_json(&dict_to_json(values)?).map(|inner| Self { inner }).map_err(dsp_err)
+        let inner: FeatureConfig = parse_dict_json(&dict_to_json(values)?)
+            .map_err(|message| dsp_err(boombox_dsp::DspError::Parse { format: "dict", message }))?;
+        inner.validate().map_err(dsp_err)?;
+        Ok(Self { inner })
     }
 
     /// Every field as a plain dict.

@@ -55,6 +55,9 @@ pub fn dsp_err(e: DspError) -> PyErr {
         DspError::ChannelCount { .. }
         | DspError::ChannelLength { .. }
         | DspError::Length { .. }
+        | DspError::TooShort { .. }
+        | DspError::TooLoud { .. }
+        | DspError::OutputOverflow { .. }
         | DspError::NonFinite { .. }
         | DspError::OutputSize { .. } => AudioError::new_err(message),
         DspError::InvalidArgument(_) | DspError::Resampler(_) => BoomboxError::new_err(message),

@@ -52,16 +52,11 @@ pub fn log_mel<'py>(
     Ok(arr.into_pyarray(py))
 }
 
-fn run_batch<T: Sample + Clone>(
-    py: Python<'_>,
-    plan: &LogMel,
-    view: ndarray::ArrayView3<'_, T>,
-    out: &mut [f32],
-) -> PyResult<()> {
+fn run_batch<T: Sample + Clone>(py: Python<'_>, plan: &LogMel, view: ndarray::ArrayView3<'_, T>) -> PyResult<Vec<f32>> {
     let mut storage = None;
     let per_event = events(&view, &mut storage);
     let refs: Vec<&[&[T]]> = per_event.iter().map(Vec::as_slice).collect();
-    py.detach(|| plan.process_batch_into(&refs, out)).map_err(dsp_err)
+    py.detach(|| plan.process_batch(&refs)).map_err(dsp_err)
 }
 
 /// Log-mel features of many event windows `[events, channels, window_samples]`, computed in
@@ -80,11 +75,10 @@ pub fn log_mel_batch<'py>(
         Audio3::I16(a) => a.as_array().dim().0,
         Audio3::F32(a) => a.as_array().dim().0,
     };
-    let mut out = vec![0.0f32; n_events * plan.output_len()];
-    match audio {
-        Audio3::I16(a) => run_batch(py, &plan, a.as_array(), &mut out)?,
-        Audio3::F32(a) => run_batch(py, &plan, a.as_array(), &mut out)?,
-    }
+    let out = match audio {
+        Audio3::I16(a) => run_batch(py, &plan, a.as_array())?,
+        Audio3::F32(a) => run_batch(py, &plan, a.as_array())?,
+    };
     let shape = (n_events, config.channels, config.n_mels, config.frames);
     let arr = Array4::from_shape_vec(shape, out).map_err(|e| AudioError::new_err(e.to_string()))?;
     Ok(arr.into_pyarray(py))

@@ -1,6 +1,7 @@
 //! The native module behind the `boombox_rs` Python package. Python code imports `boombox_rs`,
 //! which re-exports these functions and classes with hand-written stubs.
 
+mod args;
 mod arrays;
 mod config;
 mod errors;

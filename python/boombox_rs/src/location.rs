@@ -3,13 +3,15 @@
 use boombox_core::BoxGeometry;
 use boombox_dsp::{
     GccConfig, PairDelay, Sample, TdoaLocator, fit_wave_speed as rust_fit_wave_speed, gcc_phat as rust_gcc,
+    predict_delays,
 };
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::args;
 use crate::arrays::{Audio2, rows};
-use crate::errors::{BoomboxError, dsp_err};
+use crate::errors::{BoomboxError, ConfigError, dsp_err};
 
 fn delays_of<T: Sample + Clone>(
     py: Python<'_>,
@@ -31,7 +33,7 @@ fn delays_of<T: Sample + Clone>(
 pub fn gcc_phat<'py>(
     py: Python<'py>,
     audio: &Bound<'py, PyAny>,
-    sample_rate: u32,
+    #[pyo3(from_py_with = args::sample_rate)] sample_rate: u32,
     band_hz: Option<(f64, f64)>,
     max_lag: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -87,7 +89,7 @@ pub fn tdoa_locate<'py>(
     delays: PyReadonlyArray1<'py, f64>,
     mics: PyReadonlyArray2<'py, f64>,
     speed: f64,
-    sample_rate: u32,
+    #[pyo3(from_py_with = args::sample_rate)] sample_rate: u32,
     length: f64,
     width: f64,
     grid_m: f64,
@@ -112,14 +114,16 @@ pub fn tdoa_predict<'py>(
     point: (f64, f64),
     mics: PyReadonlyArray2<'py, f64>,
     speed: f64,
-    sample_rate: u32,
+    #[pyo3(from_py_with = args::sample_rate)] sample_rate: u32,
     length: f64,
     width: f64,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let mics = mic_positions(&mics)?;
+    // The floor's size does not enter the prediction, but it must still be a floor.
     let geometry = BoxGeometry { length, width, ..BoxGeometry::default() };
-    let locator = TdoaLocator::new(&mics, &geometry, speed, sample_rate, 0.01).map_err(dsp_err)?;
-    Ok(locator.predicted_delays([point.0, point.1]).into_pyarray(py))
+    geometry.validate().map_err(|e| ConfigError::new_err(e.to_string()))?;
+    let delays = predict_delays(&mics, speed, sample_rate, [point.0, point.1]).map_err(dsp_err)?;
+    Ok(delays.into_pyarray(py))
 }
 
 /// Least-squares effective wave speed (m/s) from labelled examples: `points [K, 2]` true floor
@@ -129,7 +133,7 @@ pub fn fit_wave_speed(
     mics: PyReadonlyArray2<'_, f64>,
     points: PyReadonlyArray2<'_, f64>,
     delays: PyReadonlyArray2<'_, f64>,
-    sample_rate: u32,
+    #[pyo3(from_py_with = args::sample_rate)] sample_rate: u32,
 ) -> PyResult<f64> {
     let mics = mic_positions(&mics)?;
     let points = points.as_array();

@@ -5,6 +5,7 @@ use ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2};
 use pyo3::prelude::*;
 
+use crate::args;
 use crate::arrays::{Audio2, rows};
 use crate::errors::{AudioError, dsp_err};
 
@@ -19,8 +20,8 @@ fn to_f32<T: Sample + Clone>(view: ndarray::ArrayView2<'_, T>) -> Vec<Vec<f32>> 
 pub fn resample<'py>(
     py: Python<'py>,
     audio: &Bound<'py, PyAny>,
-    from_hz: u32,
-    to_hz: u32,
+    #[pyo3(from_py_with = args::from_hz)] from_hz: u32,
+    #[pyo3(from_py_with = args::to_hz)] to_hz: u32,
 ) -> PyResult<Bound<'py, PyArray2<f32>>> {
     let channels = match Audio2::extract(audio)? {
         Audio2::I16(a) => to_f32(a.as_array()),

@@ -22,6 +22,10 @@ pub fn numbers<const N: usize>(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<[
         BoomboxError::new_err(format!("{what} must be {N} numbers, got {type_name}"))
     })?;
     for item in iter {
+        if values.len() == N {
+            // Stop here: the iterable may be endless.
+            return Err(BoomboxError::new_err(format!("{what} must be {N} numbers, got more")));
+        }
         let v: f64 = item?.extract().map_err(|_| BoomboxError::new_err(format!("{what} must hold numbers")))?;
         values.push(v);
     }
@@ -68,6 +72,9 @@ pub fn set_images(py: Python<'_>, out: &Bound<'_, PyDict>, image: Rendered) -> P
 /// `noise=False` renders without the sensor's imperfections (no jitter, noise, blur or holes).
 /// Returns rgb [H, W, 3] uint8, depth [H, W] float32 mm, mask [H, W] uint8 (1 = block) and
 /// coverage [H, W] float32 (fraction of each pixel the block covers).
+/// A block partly hidden (sunk into the floor, across a wall, reaching above the camera) is drawn
+/// as far as the camera sees it; one it cannot see at all (wholly below the floor, at or above the
+/// camera, around it, or out of view) is a `SceneError`, never an empty image.
 #[pyfunction]
 #[pyo3(signature = (position, rotation=None, shape=None, *, size=None, seed=0, noise=true))]
 pub fn render<'py>(
@@ -76,7 +83,7 @@ pub fn render<'py>(
     rotation: Option<&Bound<'py, PyAny>>,
     shape: Option<&str>,
     size: Option<&Bound<'py, PyAny>>,
-    seed: u64,
+    #[pyo3(from_py_with = crate::args::seed)] seed: u64,
     noise: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let position = numbers::<3>(position, "position (x, y, z, m)")?;
@@ -161,7 +168,7 @@ fn mask_pose_dict<'py>(py: Python<'py>, p: &MaskPose) -> PyResult<Bound<'py, PyD
 /// The pose of the largest blob of `mask` ([H, W] uint8 or bool, non-zero = block) by the paper's
 /// minimum-area rectangle: x, y (metres, box frame, unprojected at `height` above the floor), yaw
 /// (radians in [0, pi)), corners_px [4, 2] (the pixel rectangle), area_px, length and width
-/// (metres). None for an empty mask.
+/// (metres). None for an empty mask. `height` must be 0 <= height < the camera's 0.42 m.
 #[pyfunction]
 #[pyo3(signature = (mask, *, height=0.0125))]
 pub fn pose_from_mask<'py>(

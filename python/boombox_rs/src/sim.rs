@@ -12,7 +12,8 @@ use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyType};
 
-use crate::config::{dict_to_json, json_to_py};
+use crate::args;
+use crate::config::{dict_to_json, json_to_py, parse_dict_json};
 use crate::errors::{ConfigError, sim_err};
 use crate::scene::{parse_shape, set_images};
 
@@ -42,7 +43,8 @@ impl PyBoxConfig {
         Self { inner: BoxConfig::default() }
     }
 
-    /// Parses a TOML document (missing fields take the defaults, unknown fields are an error).
+    /// Parses a TOML document (missing fields take the defaults, also in a partial table: a partial
+    /// mic entry takes the rest from the default mic of its channel; unknown fields are an error).
     #[classmethod]
     fn from_toml(_cls: &Bound<'_, PyType>, text: &str) -> PyResult<Self> {
         checked(BoxConfig::from_toml(text).map_err(sim_err)?)
@@ -56,8 +58,8 @@ impl PyBoxConfig {
     /// Builds a config from a (possibly partial, nested) dict of field values, as `to_dict` returns.
     #[classmethod]
     fn from_dict(_cls: &Bound<'_, PyType>, values: &Bound<'_, PyDict>) -> PyResult<Self> {
-        let config: BoxConfig = serde_json::from_str(&dict_to_json(values)?)
-            .map_err(|e| sim_err(RustSimError::Parse { format: "JSON", message: e.to_string() }))?;
+        let config: BoxConfig = parse_dict_json(&dict_to_json(values)?)
+            .map_err(|message| sim_err(RustSimError::Parse { format: "dict", message }))?;
         checked(config)
     }
 
@@ -164,10 +166,10 @@ fn drop_dict<'py>(py: Python<'py>, d: SimulatedDrop) -> PyResult<Bound<'py, PyDi
 #[pyo3(signature = (seed, shape, config=None, *, drop_id=0))]
 pub fn simulate_drop<'py>(
     py: Python<'py>,
-    seed: u64,
+    #[pyo3(from_py_with = args::seed)] seed: u64,
     shape: &str,
     config: Option<&PyBoxConfig>,
-    drop_id: u64,
+    #[pyo3(from_py_with = args::drop_id)] drop_id: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let shape: Shape = parse_shape(shape)?;
     let config = config_with(config, None)?;
@@ -260,9 +262,9 @@ impl ProgressBar {
 pub fn simulate_session<'py>(
     py: Python<'py>,
     path: PathBuf,
-    seed: u64,
-    session_id: u64,
-    drops: Option<usize>,
+    #[pyo3(from_py_with = args::seed)] seed: u64,
+    #[pyo3(from_py_with = args::session_id)] session_id: u64,
+    #[pyo3(from_py_with = args::opt_drops)] drops: Option<usize>,
     config: Option<&PyBoxConfig>,
     progress: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
@@ -286,9 +288,9 @@ pub fn simulate_session<'py>(
 pub fn simulate_dataset<'py>(
     py: Python<'py>,
     out_dir: PathBuf,
-    seed: u64,
-    sessions: usize,
-    drops: Option<usize>,
+    #[pyo3(from_py_with = args::seed)] seed: u64,
+    #[pyo3(from_py_with = args::sessions)] sessions: usize,
+    #[pyo3(from_py_with = args::opt_drops)] drops: Option<usize>,
     config: Option<&PyBoxConfig>,
     progress: bool,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {

@@ -220,7 +220,11 @@ def gcc_phat(
     band_hz: tuple[float, float] | None = None,
     max_lag: float | None = None,
 ) -> dict[str, npt.NDArray[Any]]:
-    """Pairwise GCC-PHAT delays: pairs [P, 2], delay [P] in samples, peak [P]."""
+    """Pairwise GCC-PHAT delays: pairs [P, 2], delay [P] in samples, peak [P].
+
+    Independent of either channel's level. ``band_hz`` must hold at least 4 FFT bins and be at least
+    ``sample_rate / max_lag`` Hz wide, or the peak within the lag range is not resolved (a ConfigError).
+    """
 
 def tdoa_locate(
     delays: npt.NDArray[np.float64],
@@ -243,7 +247,7 @@ def tdoa_predict(
     length: float = 0.26,
     width: float = 0.155,
 ) -> npt.NDArray[np.float64]:
-    """Predicted pair delays in samples of a floor point."""
+    """Predicted pair delays in samples of a floor point (finite, within +-1000 m)."""
 
 def fit_wave_speed(
     mics: npt.NDArray[np.float64],
@@ -254,7 +258,11 @@ def fit_wave_speed(
     """Least-squares effective wave speed (m/s) from labelled examples."""
 
 def resample(audio: _Audio, from_hz: int, to_hz: int) -> npt.NDArray[np.float32]:
-    """Resamples [channels, samples] with the service's rubato resampler."""
+    """Resamples [channels, samples] with the service's rubato resampler.
+
+    Any finite input is resampled correctly (very loud or quiet channels in a power-of-two scaled
+    domain); only a result beyond the float32 range is an AudioError.
+    """
 
 # --- scenes: rendering, mask -> pose, metrics (default camera: 128 x 128, 0.42 m above the floor) ---
 
@@ -275,6 +283,9 @@ def render(
 
     The block is ``shape``'s default size or ``size`` (x, y, z extents, m); a cube when neither is given.
     Returns rgb [H, W, 3] uint8, depth [H, W] float32 mm, mask [H, W] uint8 and coverage [H, W] float32.
+    A block partly hidden (sunk into the floor, across a wall, reaching above the camera) is drawn as far
+    as the camera sees it; one the camera cannot see at all (wholly below the floor, at or above the
+    camera, around it, or out of view) is a SceneError, never an empty image.
     """
 
 def background() -> dict[str, npt.NDArray[Any]]:
@@ -282,7 +293,7 @@ def background() -> dict[str, npt.NDArray[Any]]:
 
 def pose_from_mask(mask: _MaskArray, *, height: float = 0.0125) -> dict[str, Any] | None:
     """The paper's min-area-rectangle pose of the largest blob: x, y, yaw, corners_px [4, 2], area_px, length,
-    width; None for an empty mask."""
+    width; None for an empty mask. ``height`` (the unprojection plane) must be 0 <= height < 0.42 m."""
 
 def iou(a: _MaskArray, b: _MaskArray) -> float:
     """Intersection over union of two masks of the same shape; 1.0 when both are empty."""
@@ -297,7 +308,8 @@ def evaluate(
 ) -> dict[str, Any]:
     """iou, detected, localized, centre_error_cm and yaw_error_deg (None when nothing was detected).
 
-    ``yaw_period`` is pi (the default) for a cuboid lying down, pi/2 for a cube.
+    ``yaw_period`` is pi (the default) for a cuboid lying down, pi/2 for a cube. The true pose must be
+    finite (x, y within +-1000 m).
     """
 
 # --- sessions ---
@@ -315,7 +327,8 @@ class BoxConfig:
     def __init__(self) -> None: ...
     @classmethod
     def from_toml(cls, text: str) -> BoxConfig:
-        """Parses TOML; missing fields take the defaults, unknown fields are an error."""
+        """Parses TOML; missing fields take the defaults, also in a partial table (a partial mic entry takes
+        the rest from the default mic of its channel), and unknown fields are an error."""
     def to_toml(self) -> str:
         """The config as a TOML document."""
     @classmethod
@@ -356,4 +369,7 @@ def simulate_dataset(
     config: BoxConfig | None = None,
     progress: bool = True,
 ) -> list[dict[str, Any]]:
-    """Simulates session_000.mcap .. in out_dir in parallel, with a progress bar on stderr; the summaries."""
+    """Simulates session_000.mcap .. in out_dir in parallel, with a progress bar on stderr; the summaries.
+
+    ``sessions`` must be 1 ..= 100000.
+    """

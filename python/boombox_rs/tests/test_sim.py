@@ -41,7 +41,7 @@ def test_box_config_defaults_and_round_trips() -> None:
 def test_box_config_errors_are_config_errors() -> None:
     with pytest.raises(ConfigError, match="TOML"):
         BoxConfig.from_toml("no_such_field = 1")
-    with pytest.raises(ConfigError, match="JSON"):
+    with pytest.raises(ConfigError, match="cannot parse dict config: unknown field `no_such_field`"):
         BoxConfig.from_dict({"no_such_field": 1})
     with pytest.raises(ConfigError, match="sample_rate"):
         BoxConfig.from_dict({"sample_rate": 0})

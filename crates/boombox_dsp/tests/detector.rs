@@ -353,7 +353,8 @@ fn config_errors_name_field_value_and_bound() {
         (DetectorConfig { association_ms: 2000.0, ..Default::default() }, "association_ms", "64142 samples"),
         (DetectorConfig { min_gap_ms: -5.0, ..Default::default() }, "min_gap_ms", "-5"),
         (DetectorConfig { clip_level: 0.0, ..Default::default() }, "clip_level", "clip_level 0"),
-        (DetectorConfig { clip_level: 2.0, ..Default::default() }, "clip_level", "(0, 1]"),
+        (DetectorConfig { clip_level: 2.0, ..Default::default() }, "clip_level", "[0.1, 1]"),
+        (DetectorConfig { association_ms: 1e300, ..Default::default() }, "association_ms", "[0, 10000]"),
         (DetectorConfig { max_active_ms: 0.0, ..Default::default() }, "max_active_ms", "(0, 3600000]"),
     ];
     for (cfg, field, text) in cases {

@@ -69,6 +69,9 @@ extractors! {
     cfg_hop: usize, "hop", bad_config;
     cfg_n_mels: usize, "n_mels", bad_config;
     cfg_frames: usize, "frames", bad_config;
+    cfg_hum_periods: usize, "hum_periods", bad_config;
+    cfg_floor_segments: usize, "floor_segments", bad_config;
+    channel: usize, "channel", bad_value;
 }
 
 /// `drops` as an optional `usize` (`None` keeps the config's).

@@ -4,8 +4,9 @@ use boombox_dsp::{DetectorConfig, Event, EventDetector, FeatureConfig, Sample};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyType};
 
+use crate::args;
 use crate::arrays::{Audio2, rows};
-use crate::config::{PyFeatureConfig, dict_to_json, json_to_py, or_default};
+use crate::config::{PyFeatureConfig, dict_to_json, json_to_py, or_default, parse_dict_json};
 use crate::errors::{AudioError, ConfigError, dsp_err};
 
 /// Settings of the event detector (thresholds, noise-floor tracking, grouping of onsets).
@@ -18,7 +19,7 @@ pub struct PyDetectorConfig {
 
 fn parse_detector(json: &str) -> PyResult<DetectorConfig> {
     let config: DetectorConfig =
-        serde_json::from_str(json).map_err(|e| ConfigError::new_err(format!("cannot parse detector config: {e}")))?;
+        parse_dict_json(json).map_err(|message| dsp_err(boombox_dsp::DspError::Parse { format: "dict", message }))?;
     config.validate().map_err(dsp_err)?;
     Ok(config)
 }
@@ -33,13 +34,13 @@ impl PyDetectorConfig {
     fn new(
         frame_ms: f64,
         mains_hz: Vec<f64>,
-        hum_periods: usize,
+        #[pyo3(from_py_with = args::cfg_hum_periods)] hum_periods: usize,
         band_edges_hz: Vec<f64>,
         min_time_bandwidth: f64,
         threshold_db: f64,
         hysteresis_db: f64,
         floor_segment_ms: f64,
-        floor_segments: usize,
+        #[pyo3(from_py_with = args::cfg_floor_segments)] floor_segments: usize,
         floor_min_dbfs: f64,
         association_ms: f64,
         min_gap_ms: f64,
@@ -260,7 +261,7 @@ fn wrap(events: Vec<Event>) -> Vec<PyEvent> {
 pub fn detect_events<'py>(
     py: Python<'py>,
     audio: &Bound<'py, PyAny>,
-    sample_rate: u32,
+    #[pyo3(from_py_with = args::sample_rate)] sample_rate: u32,
     config: Option<PyRef<'py, PyFeatureConfig>>,
     detector: Option<PyRef<'py, PyDetectorConfig>>,
 ) -> PyResult<Vec<PyEvent>> {
@@ -300,7 +301,7 @@ impl PyEventDetector {
     #[new]
     #[pyo3(signature = (sample_rate, config=None, detector=None))]
     fn new(
-        sample_rate: u32,
+        #[pyo3(from_py_with = args::sample_rate)] sample_rate: u32,
         config: Option<PyRef<'_, PyFeatureConfig>>,
         detector: Option<PyRef<'_, PyDetectorConfig>>,
     ) -> PyResult<Self> {
@@ -360,7 +361,7 @@ impl PyEventDetector {
     }
 
     /// The current noise floor of each band of `channel`, dBFS (mean square).
-    fn noise_floor_dbfs(&self, channel: usize) -> PyResult<Vec<f64>> {
+    fn noise_floor_dbfs(&self, #[pyo3(from_py_with = args::channel)] channel: usize) -> PyResult<Vec<f64>> {
         self.inner.noise_floor_dbfs(channel).ok_or_else(|| {
             AudioError::new_err(format!(
                 "channel {channel} does not exist, expected 0 ..= {}",

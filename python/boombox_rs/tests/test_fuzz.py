@@ -139,6 +139,8 @@ def assert_finite(value: Any, where: str) -> None:
     elif isinstance(value, boombox_rs.Event):
         for name in ("onset", "start", "length", "stop", "channel_onsets", "peak_dbfs"):
             assert_finite(getattr(value, name), f"{where}.{name}")
+    elif isinstance(value, boombox_rs.EventDetector):
+        assert_finite([value.samples_seen, value.bands, value.detector], f"{where}.state")
     else:
         raise AssertionError(f"{where}: unexpected output type {type(value).__name__}")
 
@@ -231,18 +233,29 @@ def test_feature_config(kwargs: dict[str, Any]) -> None:
 
 DETECTOR_FIELDS = [
     "frame_ms",
+    "hum_periods",
+    "min_time_bandwidth",
     "threshold_db",
     "hysteresis_db",
-    "floor_rise_db_per_s",
+    "floor_segment_ms",
+    "floor_segments",
     "floor_min_dbfs",
     "association_ms",
     "min_gap_ms",
     "clip_level",
     "max_active_ms",
 ]
+DETECTOR_LIST_FIELDS = ["mains_hz", "band_edges_hz"]
 detector_kwargs = st.one_of(
-    st.fixed_dictionaries({}, optional=dict.fromkeys(DETECTOR_FIELDS, scalar_f64)),
+    st.fixed_dictionaries(
+        {},
+        optional={
+            **dict.fromkeys(DETECTOR_FIELDS, scalar_f64),
+            **dict.fromkeys(DETECTOR_LIST_FIELDS, st.lists(scalar_f64, max_size=5)),
+        },
+    ),
     st.one_of(*[st.fixed_dictionaries({k: scalar_f64}) for k in DETECTOR_FIELDS]),
+    st.one_of(*[st.fixed_dictionaries({k: st.lists(scalar_f64, max_size=5)}) for k in DETECTOR_LIST_FIELDS]),
 )
 
 
@@ -374,17 +387,14 @@ def test_mel_filters(kwargs: dict[str, Any]) -> None:
         assert out.shape == (c.n_mels, c.n_fft // 2 + 1)
 
 
-# --- events (detector.rs / events.rs belong to another change; their findings are reported) ----
-# The sample rates are kept to u32 here: events.rs extracts `sample_rate` with pyo3's default,
-# so -1 or 2**32 raise a bare OverflowError (see the xfail below).
+# --- events -------------------------------------------------------------------------------------
 
 
-@pytest.mark.xfail(
-    reason="events.rs: detect_events(sample_rate=-1) raises OverflowError without the name", strict=False
-)
 def test_detect_events_names_a_negative_sample_rate() -> None:
     with pytest.raises(boombox_rs.BoomboxError, match="sample_rate is -1"):
         boombox_rs.detect_events(np.zeros((4, 100), np.int16), -1)
+    with pytest.raises(boombox_rs.BoomboxError, match="sample_rate is 4294967296"):
+        boombox_rs.EventDetector(2**32)
 
 
 @FUZZ
@@ -395,6 +405,23 @@ def test_detect_events(audio: np.ndarray, sample_rate: Any, detector: Any) -> No
     d = call(boombox_rs.DetectorConfig, **detector) if detector is not None else None
     for rate in (sample_rate, 44100):
         call(boombox_rs.detect_events, audio, rate, None, d)
+
+
+@FUZZ
+@given(
+    st.lists(planar(samples=st.sampled_from([0, 1, 7, 100, 4096])), min_size=1, max_size=4),
+    st.one_of(st.none(), detector_kwargs),
+    scalar_int,
+)
+def test_event_detector(blocks: list[np.ndarray], detector: Any, channel: Any) -> None:
+    d = call(boombox_rs.DetectorConfig, **detector) if detector is not None else None
+    det = call(boombox_rs.EventDetector, 44100, None, d)
+    if det is None:
+        return
+    for block in blocks:
+        call(det.push, block)
+    call(det.noise_floor_dbfs, channel)
+    call(det.finish)
 
 
 # --- location -----------------------------------------------------------------------------------

@@ -51,7 +51,7 @@ pub struct DetectorConfig {
     /// The default, 500 ms, keeps each simulated drop one event: the longest silence between two
     /// audible impacts of one drop was 482 ms in 1,500 drops (a block tipping over late).
     pub min_gap_ms: f64,
-    /// A sample whose magnitude (full scale fraction, at most 1) reaches this level is clipped.
+    /// A sample whose magnitude (full scale fraction, 0.1 ..= 1) reaches this level is clipped.
     /// The default, 32767 / 32768, flags i16 samples at either rail and f32 samples of magnitude
     /// >= 0.99997.
     pub clip_level: f32,
@@ -186,10 +186,10 @@ impl DetectorConfig {
                 format!("floor_min_dbfs {} dBFS must be finite and in [-300, 0)", self.floor_min_dbfs),
             ));
         }
-        if !(self.association_ms.is_finite() && self.association_ms >= 0.0) {
+        if !(self.association_ms.is_finite() && self.association_ms >= 0.0 && self.association_ms <= 10_000.0) {
             return Err(invalid(
                 "association_ms",
-                format!("association_ms {} ms must be finite and >= 0", self.association_ms),
+                format!("association_ms {} ms must be finite and in [0, 10000]", self.association_ms),
             ));
         }
         if !(self.min_gap_ms.is_finite() && self.min_gap_ms >= 0.0 && self.min_gap_ms <= 3_600_000.0) {
@@ -198,10 +198,10 @@ impl DetectorConfig {
                 format!("min_gap_ms {} ms must be finite and in [0, 3600000]", self.min_gap_ms),
             ));
         }
-        if !(self.clip_level.is_finite() && self.clip_level > 0.0 && self.clip_level <= 1.0) {
+        if !(self.clip_level.is_finite() && (0.1..=1.0).contains(&self.clip_level)) {
             return Err(invalid(
                 "clip_level",
-                format!("clip_level {} must be in (0, 1] (a fraction of full scale)", self.clip_level),
+                format!("clip_level {} must be in [0.1, 1] (a fraction of full scale)", self.clip_level),
             ));
         }
         if !(self.max_active_ms.is_finite() && self.max_active_ms > 0.0 && self.max_active_ms <= 3_600_000.0) {

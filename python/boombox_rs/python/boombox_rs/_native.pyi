@@ -119,20 +119,26 @@ class FeatureConfig:
 
 @final
 class DetectorConfig:
-    """Settings of the event detector: thresholds, noise-floor tracking, grouping of onsets."""
+    """Settings of the event detector: hum removal, detection bands, noise floors, thresholds,
+    grouping of onsets. The defaults suit contact mics at 44.1 kHz with mains hum at 50 or 60 Hz."""
 
     def __new__(
         cls,
         *,
         frame_ms: float = 2.0,
-        threshold_db: float = 20.0,
+        mains_hz: Sequence[float] = ...,  # [50.0, 60.0]
+        hum_periods: int = 7,
+        band_edges_hz: Sequence[float] = ...,  # [250.0, 750.0, 1500.0, 4000.0]
+        min_time_bandwidth: float = 2.0,
+        threshold_db: float = 12.0,
         hysteresis_db: float = 6.0,
-        floor_rise_db_per_s: float = 10.0,
+        floor_segment_ms: float = 50.0,
+        floor_segments: int = 10,
         floor_min_dbfs: float = ...,  # -100.0
         association_ms: float = 10.0,
-        min_gap_ms: float = 250.0,
+        min_gap_ms: float = 500.0,
         clip_level: float = ...,  # 32767 / 32768
-        max_active_ms: float = 5000.0,
+        max_active_ms: float = 1000.0,
     ) -> DetectorConfig: ...
     @classmethod
     def from_toml(cls, text: str) -> DetectorConfig:
@@ -143,23 +149,47 @@ class DetectorConfig:
     def to_dict(self) -> dict[str, Any]:
         """Every field as a plain dict."""
     @property
-    def frame_ms(self) -> float: ...
+    def frame_ms(self) -> float:
+        """Length of the energy frames, milliseconds."""
     @property
-    def threshold_db(self) -> float: ...
+    def mains_hz(self) -> list[float]:
+        """Mains frequencies whose hum is removed before detection, Hz."""
     @property
-    def hysteresis_db(self) -> float: ...
+    def hum_periods(self) -> int:
+        """Past mains periods the hum comb takes the median of."""
     @property
-    def floor_rise_db_per_s(self) -> float: ...
+    def band_edges_hz(self) -> list[float]:
+        """Lower edges of the detection bands, Hz (the last band runs to Nyquist)."""
     @property
-    def floor_min_dbfs(self) -> float: ...
+    def min_time_bandwidth(self) -> float:
+        """Smallest time-bandwidth product of a band's energy window."""
     @property
-    def association_ms(self) -> float: ...
+    def threshold_db(self) -> float:
+        """Trigger level of a band above its noise floor, dB."""
     @property
-    def min_gap_ms(self) -> float: ...
+    def hysteresis_db(self) -> float:
+        """How far below the trigger level every band must fall to release, dB."""
     @property
-    def clip_level(self) -> float: ...
+    def floor_segment_ms(self) -> float:
+        """Length of the idle segments the noise floor is measured over, milliseconds."""
     @property
-    def max_active_ms(self) -> float: ...
+    def floor_segments(self) -> int:
+        """How many segments the floor is the median of."""
+    @property
+    def floor_min_dbfs(self) -> float:
+        """Digital-silence level and lowest noise floor, dBFS."""
+    @property
+    def association_ms(self) -> float:
+        """Channel onsets within this time of the event onset belong to the event, milliseconds."""
+    @property
+    def min_gap_ms(self) -> float:
+        """Quiet time on all channels before an onset counts as a new event, milliseconds."""
+    @property
+    def clip_level(self) -> float:
+        """Full-scale fraction at which a sample counts as clipped."""
+    @property
+    def max_active_ms(self) -> float:
+        """Longest time a channel may stay triggered before its floor is learned again, milliseconds."""
     def __eq__(self, other: object, /) -> bool: ...
 
 @final
@@ -193,6 +223,36 @@ class Event:
     @property
     def truncated(self) -> bool:
         """Whether the stream ended before the window was complete."""
+
+@final
+class EventDetector:
+    """The streaming event detector: push blocks of a live stream, get each event once its window is
+    complete. The events equal those ``detect_events`` finds in the whole recording, however the
+    stream is cut into blocks."""
+
+    def __new__(
+        cls, sample_rate: int, config: FeatureConfig | None = None, detector: DetectorConfig | None = None
+    ) -> EventDetector: ...
+    def push(self, block: _Audio) -> list[Event]:
+        """Feeds the next block [channels, samples] (any length); the events whose window is now complete."""
+    def finish(self) -> list[Event]:
+        """Ends the stream: the events still open (truncated where the stream ended inside them); then resets."""
+    def reset(self) -> None:
+        """Forgets the stream, open events included, and starts a new one at sample 0."""
+    @property
+    def samples_seen(self) -> int:
+        """Samples per channel pushed since the stream began."""
+    @property
+    def bands(self) -> list[tuple[float, float | None]]:
+        """The detection bands at this rate: (low Hz, high Hz or None when open to Nyquist)."""
+    @property
+    def config(self) -> FeatureConfig:
+        """The feature config the event windows are cut for."""
+    @property
+    def detector(self) -> DetectorConfig:
+        """The detector's tuning."""
+    def noise_floor_dbfs(self, channel: int) -> list[float]:
+        """The current noise floor of each band of ``channel``, dBFS (mean square)."""
 
 def log_mel(audio: _Audio, config: FeatureConfig | None = None) -> npt.NDArray[np.float32]:
     """Log-mel features [channels, n_mels, frames] in [0, 1] of one event window."""

@@ -110,13 +110,17 @@ def test_streaming_detector_gives_the_events_of_the_whole_recording(tmp_path: Pa
     session = boombox_rs.read_session(tmp_path / "s.mcap")
     audio, sr = session["audio"], session["sample_rate"]
     whole = boombox_rs.detect_events(audio, sr)
-    firsts = [
-        (int(t["impacts"]["time_ns"][0]) - session["audio_start_ns"]) * sr / 1e9 for t in session["truth"]
-    ]
+    firsts = [(int(t["impacts"]["time_ns"][0]) - session["audio_start_ns"]) * sr / 1e9 for t in session["truth"]]
     assert len(whole) == 4
     for e, first in zip(whole, firsts, strict=True):
         assert abs(e.onset - first) <= 0.005 * sr, (e, first)
-    key = [(e.onset, e.start, e.channel_onsets, e.peak_dbfs, e.clipped, e.overlapping, e.truncated) for e in whole]
+
+    def summary(events: list[boombox_rs.Event]) -> list[tuple[object, ...]]:
+        return [
+            (e.onset, e.start, e.channel_onsets, e.peak_dbfs, e.clipped, e.overlapping, e.truncated) for e in events
+        ]
+
+    key = summary(whole)
     for sizes in ([1024], [1, 999, 4096, 17, 0, 30000], [audio.shape[1]]):
         for pcm in (audio, audio.astype(np.float32) / 32768):
             det = boombox_rs.EventDetector(sr)
@@ -126,7 +130,7 @@ def test_streaming_detector_gives_the_events_of_the_whole_recording(tmp_path: Pa
             assert det.samples_seen == audio.shape[1]
             events += det.finish()
             assert det.samples_seen == 0  # finish() made it ready for a new stream
-            got = [(e.onset, e.start, e.channel_onsets, e.peak_dbfs, e.clipped, e.overlapping, e.truncated) for e in events]
+            got = summary(events)
             if pcm.dtype == np.int16:
                 assert got == key, sizes
             else:  # the same samples as float32: the same timing

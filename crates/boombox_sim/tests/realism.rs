@@ -201,10 +201,17 @@ fn gcc_phat_over_a_whole_drop_is_no_better_than_the_bin_centre() {
     let config = GccConfig { max_lag: Some(max_lag + 4.0), ..gcc_config(&locators[0]) };
     let mut plan = GccPhat::new(features.window_samples(), FS, &config).expect("plan");
     let (mut gcc, mut centre) = (Vec::new(), Vec::new());
+    let mut late = 0;
     for (si, d) in &set.drops {
+        // Each drop is one event, at the drop's first impact (the faint first grazes of a wall
+        // excepted: they may lie under the noise, and the onset is then the next impact's).
         let events = detect_events(&d.channels(), &features, &detector).expect("events");
-        assert!(!events.is_empty(), "the detector found no event in a drop");
+        assert_eq!(events.len(), 1, "a drop of {} impacts gave {events:#?}", d.dynamics.impacts.len());
         let event = &events[0];
+        let first = d.release_sample as f64 + d.dynamics.impacts[0].time * f64::from(FS);
+        let error_ms = (event.onset as f64 - first) / f64::from(FS) * 1000.0;
+        assert!(error_ms > -5.0, "onset {error_ms:.1} ms before the first impact: {event:?}");
+        late += usize::from(error_ms > 5.0);
         let delays = delays(&mut plan, &window(&d.audio, event.start as usize, event.len));
         let p = locators[*si].locate(&delays).expect("locate");
         let truth = [d.dynamics.final_position[0], d.dynamics.final_position[1]];
@@ -221,6 +228,7 @@ fn gcc_phat_over_a_whole_drop_is_no_better_than_the_bin_centre() {
         set.speeds
     );
     assert!(gcc.len() >= 40);
+    assert!(100 * late <= 2 * gcc.len(), "{late} of {} onsets more than 5 ms after the first impact", gcc.len());
     assert!(gm >= 0.9 * cm, "GCC-PHAT over a drop (median {gm} m) beats the bin centre (median {cm} m) by > 10 %");
 }
 

@@ -1,5 +1,6 @@
-//! Throughput of the streaming event detector: a 4-channel 44.1 kHz stream (noise at -70 dBFS
-//! with a drop every 2 s) fed in 1024-frame blocks, i16 and f32.
+//! Throughput of the streaming event detector: a 4-channel 44.1 kHz stream (noise at -70 dBFS,
+//! 50 Hz mains hum with odd harmonics at -45 dBFS, a drop every 2 s) fed in 1024-frame blocks,
+//! i16 and f32.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -12,7 +13,7 @@ const CH: usize = 4;
 const BLOCK: usize = 1024;
 const SECONDS: usize = 10;
 
-/// Deterministic noise (xorshift, sum of uniforms) plus decaying bursts every 2 s.
+/// Deterministic noise (xorshift, sum of uniforms), hum, and decaying bursts every 2 s.
 fn stream() -> Vec<Vec<f32>> {
     let mut state = 0x9E37_79B9_7F4A_7C15u64;
     let mut uniform = move || {
@@ -29,7 +30,9 @@ fn stream() -> Vec<Vec<f32>> {
                     let noise = (uniform() + uniform() + uniform() + uniform()) * 0.000_55;
                     let t = (n + 2 * SR - SR / 2 - 13 * c) % (2 * SR);
                     let burst = 0.3 * (-(t as f64) / 1100.0).exp() * uniform();
-                    (noise + burst) as f32
+                    let phase = std::f64::consts::TAU * 50.0 * n as f64 / SR as f64;
+                    let hum: f64 = (0..6).map(|h| 0.6f64.powi(h) * ((2 * h + 1) as f64 * phase + c as f64).sin()).sum();
+                    (noise + burst + 0.0056 * hum) as f32
                 })
                 .collect()
         })

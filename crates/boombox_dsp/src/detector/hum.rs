@@ -24,8 +24,28 @@ struct Candidate {
     period: usize,
     /// The last `periods * period` input samples, a ring.
     history: Vec<f32>,
+    /// Ring slot of the next sample.
+    pos: usize,
     /// Sum of `(x[n] - x[n - P])^2` over the comparison span.
     residual: f64,
+}
+
+impl Candidate {
+    /// The ring slot `back` samples before the next one (`1 <= back <= history.len()`).
+    #[inline(always)]
+    fn slot(&self, back: usize) -> usize {
+        let i = self.pos + self.history.len() - back;
+        if i >= self.history.len() { i - self.history.len() } else { i }
+    }
+
+    #[inline(always)]
+    fn push(&mut self, x: f32) {
+        self.history[self.pos] = x;
+        self.pos += 1;
+        if self.pos == self.history.len() {
+            self.pos = 0;
+        }
+    }
 }
 
 /// The hum remover of one channel.
@@ -34,9 +54,6 @@ pub(crate) struct HumRemover {
     candidates: Vec<Candidate>,
     /// Past periods the median is taken over.
     periods: usize,
-    /// Ring slot of the next sample (the same for every candidate: ring lengths differ, so each
-    /// keeps its own position `pos % len`).
-    pos: usize,
     /// Samples since the last restart (saturating).
     filled: usize,
     /// Sum of `x[n]^2` over the comparison span.
@@ -60,14 +77,13 @@ impl HumRemover {
             .iter()
             .map(|&p| {
                 let period = p.max(1);
-                Candidate { period, history: vec![0.0; period * periods], residual: 0.0 }
+                Candidate { period, history: vec![0.0; period * periods], pos: 0, residual: 0.0 }
             })
             .collect();
         let longest = candidates.iter().map(|c| c.period).max().unwrap_or(0);
         Self {
             candidates,
             periods,
-            pos: 0,
             filled: 0,
             energy: 0.0,
             choose_at: longest * periods,
@@ -114,42 +130,38 @@ impl HumRemover {
     #[inline]
     fn step(&mut self, input: f32) -> f32 {
         let n = self.filled;
-        let pos = self.pos;
-        let mut out = input;
-        match self.chosen {
-            None => {
-                if n >= self.compare_from {
-                    self.energy += f64::from(input) * f64::from(input);
-                    for c in &mut self.candidates {
-                        let len = c.history.len();
-                        let d = f64::from(input - c.history[(pos + len - c.period) % len]);
-                        c.residual += d * d;
-                    }
-                }
-                if n + 1 == self.choose_at {
-                    self.choose();
-                }
-            }
-            Some(i) => {
-                let c = &self.candidates[i];
-                let len = c.history.len();
-                self.values.clear();
-                for k in 1..=self.periods {
-                    self.values.push(c.history[(pos + len - (k * c.period) % len) % len]);
-                }
-                let median = median(&mut self.values);
-                let since = n + 1 - self.choose_at;
-                let weight = (since as f32 / c.period as f32).min(1.0);
-                out = input - weight * median;
-            }
-        }
-        for c in &mut self.candidates {
-            let len = c.history.len();
-            c.history[pos % len] = input;
-        }
-        self.pos = pos.wrapping_add(1);
         self.filled = n.saturating_add(1);
-        out
+        let Some(i) = self.chosen else {
+            if n >= self.compare_from {
+                self.energy += f64::from(input) * f64::from(input);
+                for c in &mut self.candidates {
+                    let d = f64::from(input - c.history[c.slot(c.period)]);
+                    c.residual += d * d;
+                }
+            }
+            for c in &mut self.candidates {
+                c.push(input);
+            }
+            if n + 1 == self.choose_at {
+                self.choose();
+            }
+            return input;
+        };
+        // Only the chosen comb runs from here on.
+        let c = &mut self.candidates[i];
+        let median = if self.periods == 7 {
+            let mut v: [f32; 7] = std::array::from_fn(|k| c.history[c.slot((k + 1) * c.period)]);
+            sort7(&mut v);
+            v[3]
+        } else {
+            self.values.clear();
+            self.values.extend((1..=self.periods).map(|k| c.history[c.slot(k * c.period)]));
+            median(&mut self.values)
+        };
+        c.push(input);
+        // Fade in over the period after the history is full.
+        let weight = ((n + 1 - self.choose_at) as f32 / c.period as f32).min(1.0);
+        input - weight * median
     }
 
     /// Picks the candidate whose difference leaves the least energy, if it leaves less than the
@@ -179,32 +191,19 @@ fn median(values: &mut [f32]) -> f32 {
     if n % 2 == 1 { values[n / 2] } else { 0.5 * (values[n / 2 - 1] + values[n / 2]) }
 }
 
-/// Sorts seven values with a 16-comparator network of depth 6.
-#[inline]
+/// Sorts seven values with a 16-comparator network of depth 6, straight-line and branch-free
+/// (the samples are finite, so a plain comparison orders them).
+#[inline(always)]
 fn sort7(v: &mut [f32; 7]) {
-    const NETWORK: [(usize, usize); 16] = [
-        (0, 6),
-        (2, 3),
-        (4, 5),
-        (0, 2),
-        (1, 4),
-        (3, 6),
-        (0, 1),
-        (2, 5),
-        (3, 4),
-        (1, 2),
-        (4, 6),
-        (2, 3),
-        (4, 5),
-        (1, 2),
-        (3, 4),
-        (5, 6),
-    ];
-    for (i, j) in NETWORK {
-        let (a, b) = (v[i], v[j]);
-        v[i] = a.min(b);
-        v[j] = a.max(b);
+    macro_rules! cas {
+        ($($i:literal $j:literal),*) => {$(
+            let (a, b) = (v[$i], v[$j]);
+            let (lo, hi) = if b < a { (b, a) } else { (a, b) };
+            v[$i] = lo;
+            v[$j] = hi;
+        )*};
     }
+    cas!(0 6, 2 3, 4 5, 0 2, 1 4, 3 6, 0 1, 2 5, 3 4, 1 2, 4 6, 2 3, 4 5, 1 2, 3 4, 5 6);
 }
 
 #[cfg(test)]

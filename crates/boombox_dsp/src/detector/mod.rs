@@ -129,7 +129,7 @@ impl Event {
 enum Phase {
     /// No floor is known: the stream has just begun, or the channel was digitally silent.
     Unknown,
-    /// Sound has begun from nothing; the filters and hum combs settle until this sample.
+    /// Sound has begun from nothing; the band filters settle until this sample.
     Settling(u64),
     /// Listening.
     Idle,
@@ -401,8 +401,8 @@ impl EventDetector {
                     *dst = x.abs();
                     raw += f64::from(x) * f64::from(x);
                 }
-                if let Some(i) = self.hum[c].process(chunk) {
-                    self.relearn_at[c] = Some(self.seen + i as u64);
+                if let Some(faded_in) = self.hum[c].process(chunk) {
+                    self.relearn_at[c] = Some(self.seen + faded_in as u64);
                 }
                 let acc = &mut self.acc[c * (nb + 1)..(c + 1) * (nb + 1)];
                 acc[nb] += raw;
@@ -599,6 +599,11 @@ impl EventDetector {
                     self.states[c].idle_from = end;
                 }
                 self.states[c].phase = Phase::Unknown;
+                // The hum remover started again at this frame's end: a relearning it asked for
+                // before then is moot.
+                if self.relearn_at[c].is_some_and(|r| r <= end) {
+                    self.relearn_at[c] = None;
+                }
                 continue;
             }
             if self.states[c].phase == Phase::Unknown {

@@ -93,7 +93,7 @@ impl PyDetectorConfig {
     fn frame_ms(&self) -> f64 {
         self.inner.frame_ms
     }
-    /// Mains frequencies whose hum is removed before detection, Hz.
+    /// Mains frequencies the hum may be at; each channel removes the one it hums at, Hz.
     #[getter]
     fn mains_hz(&self) -> Vec<f64> {
         self.inner.mains_hz.clone()

@@ -17,9 +17,10 @@ pub(crate) const MAX_EDGE_FRACTION: f64 = 0.45;
 pub struct DetectorConfig {
     /// Length of the energy frames, ms (rounded to whole samples); decisions are made per frame.
     pub frame_ms: f64,
-    /// Mains frequencies whose hum (with all its harmonics) is removed before detection, Hz, each
-    /// by a median comb over `hum_periods` periods; empty to remove none. The default, 50 and
-    /// 60 Hz, serves either grid.
+    /// Mains frequencies the hum may be at, Hz. When sound starts, each channel finds which of them
+    /// it hums at (if its hum is stronger than its noise) and removes that hum, with all its
+    /// harmonics, by a median comb over `hum_periods` periods; empty to remove none. The default,
+    /// 50 and 60 Hz, serves either grid.
     pub mains_hz: Vec<f64>,
     /// Past mains periods the comb takes the median of.
     pub hum_periods: usize,
@@ -48,8 +49,8 @@ pub struct DetectorConfig {
     /// longer than the largest delay between the microphones.
     pub association_ms: f64,
     /// A trigger starts a new event only after all channels have been released this long, ms.
-    /// The default, 500 ms, keeps each simulated drop one event: the longest silence between two
-    /// audible impacts of one drop was 482 ms in 1,500 drops (a block tipping over late).
+    /// The default, 500 ms, keeps a simulated drop one event: of 6,000 drops, one had a silence
+    /// longer than that between two audible impacts (505 ms; a block tipping over late).
     pub min_gap_ms: f64,
     /// A sample whose magnitude (full scale fraction, 0.1 ..= 1) reaches this level is clipped.
     /// The default, 32767 / 32768, flags i16 samples at either rail and f32 samples of magnitude

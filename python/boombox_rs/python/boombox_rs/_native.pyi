@@ -153,7 +153,7 @@ class DetectorConfig:
         """Length of the energy frames, milliseconds."""
     @property
     def mains_hz(self) -> list[float]:
-        """Mains frequencies whose hum is removed before detection, Hz."""
+        """Mains frequencies the hum may be at; each channel removes the one it hums at, Hz."""
     @property
     def hum_periods(self) -> int:
         """Past mains periods the hum comb takes the median of."""

@@ -7,8 +7,15 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod audio;
+pub mod config;
+
+pub use audio::{AudioBlock, SAMPLE_RATE_RANGE_HZ, SampleClock, check_sample_rate};
+pub use config::{Config, TomlError};
+
 /// Errors from checking core configuration values.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum CoreError {
     /// A value lies outside the range it must have.
     #[error("{field} {value} is out of range: expected {expected}")]
@@ -23,6 +30,33 @@ pub enum CoreError {
     /// A shape name that is not one of the known shapes.
     #[error("unknown shape {0:?}: expected one of \"cube\", \"small_cuboid\", \"large_cuboid\"")]
     UnknownShape(String),
+    /// A sample rate outside [`SAMPLE_RATE_RANGE_HZ`].
+    #[error("sample rate {sample_rate} Hz is out of range: expected 1000 ..= 768000 Hz")]
+    SampleRate {
+        /// The rate found, Hz.
+        sample_rate: u32,
+    },
+    /// Interleaved samples that are not a whole number of frames of at least one channel.
+    #[error(
+        "{samples} interleaved samples do not make whole frames of {channels} channels: expected channels >= 1 and a multiple of it"
+    )]
+    BlockShape {
+        /// Samples found.
+        samples: usize,
+        /// Channels per frame.
+        channels: u16,
+    },
+    /// Planar channels of different lengths.
+    #[error("channel of {actual} samples: expected {expected}, the length of the first channel")]
+    ChannelLengths {
+        /// Length of the first channel.
+        expected: usize,
+        /// Length of the channel that differs.
+        actual: usize,
+    },
+    /// A TOML text that is not a valid config.
+    #[error(transparent)]
+    Toml(#[from] TomlError),
 }
 
 fn positive(field: &'static str, value: f64) -> Result<(), CoreError> {

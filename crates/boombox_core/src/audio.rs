@@ -81,7 +81,7 @@ impl AudioBlock {
         samples: Vec<i16>,
     ) -> Result<Self, crate::CoreError> {
         check_sample_rate(sample_rate)?;
-        if channels == 0 || samples.len() % usize::from(channels) != 0 {
+        if channels == 0 || !samples.len().is_multiple_of(usize::from(channels)) {
             return Err(crate::CoreError::BlockShape { samples: samples.len(), channels });
         }
         Ok(Self { first_frame, capture_ns, sample_rate, channels, samples })

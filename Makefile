@@ -17,11 +17,16 @@ WHEEL_SRC := $(shell find python/boombox_rs/src python/boombox_rs/python crates 
 help: ## List the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
 
-$(VENV)/.installed: python/requirements-dev.txt
+# Two stages: the light one is all `cargo test` needs (no torch); the full one adds the rest.
+$(VENV)/.light: python/requirements-rust-tests.txt
 	@command -v python3 >/dev/null || { echo "python3 is needed (3.10 or newer)"; exit 1; }
 	@command -v cargo >/dev/null || { echo "cargo is needed (https://rustup.rs)"; exit 1; }
 	python3 -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
+	$(PIP) install --quiet --progress-bar off -r python/requirements-rust-tests.txt
+	touch $@
+
+$(VENV)/.installed: $(VENV)/.light python/requirements-dev.txt
 	$(PIP) install --quiet --progress-bar off -r python/requirements-dev.txt
 	touch $@
 
@@ -33,7 +38,7 @@ $(VENV)/.wheel: $(VENV)/.installed $(WHEEL_SRC)
 
 wheel: $(VENV)/.wheel ## Build the boombox_rs wheel into the venv
 
-test-rust: venv ## cargo test for the whole workspace
+test-rust: $(VENV)/.light ## cargo test for the whole workspace (needs no torch)
 	BOOMBOX_PYTHON=$(abspath $(PY)) cargo test --workspace --exclude boombox_rs
 
 test-python: wheel ## pytest: parity with librosa/torchaudio, bindings, examples

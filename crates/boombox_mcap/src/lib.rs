@@ -28,13 +28,18 @@
 
 mod error;
 mod reader;
+mod stream;
 mod time;
 pub mod topics;
 mod truth;
 mod writer;
 
 pub use error::{McapError, Result};
-pub use reader::{AudioGap, DepthFrame, ImageFrame, MAX_GAP_SECONDS, Session, read_session, read_session_bytes};
+pub use reader::{
+    AudioGap, DepthFrame, ImageFrame, MAX_CHUNK_BYTES, MAX_GAP_SECONDS, Session, check_container, read_session,
+    read_session_bytes,
+};
+pub use stream::{SessionItem, SessionStream};
 pub use truth::{
     DropTruth, Face, ImpactTruth, ImpactsTruth, PoseTruth, Quaternion, Vector3, impacts_truth_json_schema,
     pose_truth_json_schema,

@@ -1,17 +1,17 @@
-//! [`read_session`]: reads a Boombox session back from MCAP, checking every known topic's schema.
+//! [`read_session`]: reads a whole Boombox session back from MCAP into memory, checking every
+//! known topic's schema (on top of [`SessionStream`], which reads it item by item).
 
-use std::collections::{BTreeMap, HashSet};
+use std::collections::BTreeMap;
+use std::io::Read;
 use std::path::Path;
 
-use foxglove::messages::{RawAudio, RawImage};
-use mcap::read::{LinearReader, Options};
+use boombox_core::SampleClock;
 use mcap::records::Record;
-use prost::Message as _;
-use serde::de::DeserializeOwned;
 
 use crate::error::{McapError, Result, invalid};
-use crate::time::{frames_to_ns, ns_to_frames, timestamp_ns};
-use crate::topics::{self, TopicSpec};
+use crate::stream::{SessionItem, SessionStream, check_against_record, record_number};
+use crate::time::ns_to_frames;
+use crate::topics;
 use crate::truth::{DropTruth, ImpactsTruth, PoseTruth};
 
 /// The longest gap in the audio the reader zero-fills, seconds; a longer one is an error.
@@ -103,7 +103,7 @@ impl Session {
     /// Capture time of audio frame `frame`, ns, on the sample clock from the start (within half a
     /// frame of the block timestamps when there are gaps).
     pub fn time_of_frame(&self, frame: u64) -> u64 {
-        self.audio_start_ns.saturating_add(frames_to_ns(frame, self.sample_rate))
+        SampleClock::new(self.sample_rate, self.audio_start_ns).frame_to_ns(frame)
     }
 
     /// The audio frame captured at `time_ns` (rounded to the nearest frame), or `None` when it lies
@@ -114,32 +114,24 @@ impl Session {
     }
 }
 
-/// One decoded audio block, before assembly.
-struct AudioBlock {
-    time_ns: u64,
-    log_time_ns: u64,
-    sample_rate: u32,
-    channels: usize,
-    data: prost::bytes::Bytes,
-}
-
-/// Reads the session in the MCAP file at `path`. See [`read_session_bytes`].
+/// Reads the session in the MCAP file at `path`. See [`read_session_bytes`]; for a session too
+/// large to hold in memory, iterate a [`SessionStream`] instead.
 pub fn read_session(path: &Path) -> Result<Session> {
     let bytes =
         std::fs::read(path).map_err(|source| McapError::Io { action: "reading", path: path.to_path_buf(), source })?;
     read_session_bytes(&bytes)
 }
 
-/// Reads a session from the bytes of an MCAP file: decodes every known topic ([`topics::KNOWN`])
-/// after checking its channel's schema against the topic's spec, counts the other topics, collects
-/// the metadata records, and assembles the audio into planar channels.
+/// Reads a session from the bytes of an MCAP file: the items of a [`SessionStream`] (every known
+/// topic decoded after its channel's schema is checked against the topic's spec, the other topics
+/// counted, the metadata records collected), with the audio assembled into planar channels.
 ///
 /// A damaged file is an error, never a panic: the container is checked before any chunk is
 /// decompressed (see [`check_container`]), and a panic of the `mcap` crate on malformed data that
 /// still gets past the checks is caught and reported as [`McapError::Malformed`].
 pub fn read_session_bytes(mcap: &[u8]) -> Result<Session> {
     check_container(mcap)?;
-    match std::panic::catch_unwind(|| decode_session(mcap)) {
+    match std::panic::catch_unwind(|| collect_session(SessionStream::new(mcap))) {
         Ok(result) => result,
         Err(panic) => {
             let reason = panic
@@ -198,176 +190,92 @@ pub fn check_container(mcap: &[u8]) -> Result<()> {
     Ok(())
 }
 
-fn decode_session(mcap: &[u8]) -> Result<Session> {
-    let mut checked_channels = HashSet::new();
-    let mut blocks = Vec::new();
-    let mut rgb = Vec::new();
-    let mut depth = Vec::new();
-    let mut poses: Vec<PoseTruth> = Vec::new();
-    let mut impacts: BTreeMap<u64, ImpactsTruth> = BTreeMap::new();
-    let mut other_topics = BTreeMap::new();
-
-    for message in mcap::MessageStream::new_with_options(mcap, Options::ValidateChunkCrcs.into())? {
-        let message = message?;
-        let channel = &message.channel;
-        let topic = channel.topic.as_str();
-        let Some(spec) = topics::spec(topic) else {
-            *other_topics.entry(topic.to_string()).or_insert(0) += 1;
-            continue;
-        };
-        if checked_channels.insert(channel.id) {
-            check_channel(spec, channel)?;
-        }
-        let log_time = message.log_time;
-        let data: &[u8] = &message.data;
-        match topic {
-            topics::AUDIO => blocks.push(decode_audio(spec, log_time, data)?),
-            topics::CAMERA_RGB => {
-                let (time_ns, width, height, bytes) = decode_image(spec, log_time, data, topics::RGB_ENCODING, 3)?;
-                rgb.push(ImageFrame { time_ns, width, height, rgb: bytes });
-            }
-            topics::CAMERA_DEPTH => {
-                let (time_ns, width, height, bytes) = decode_image(spec, log_time, data, topics::DEPTH_ENCODING, 4)?;
-                let depth_mm =
-                    bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect::<Vec<_>>();
-                depth.push(DepthFrame { time_ns, width, height, depth_mm });
-            }
-            topics::TRUTH_POSE => {
-                let pose: PoseTruth = decode_json(spec, log_time, data)?;
-                if poses.iter().any(|p| p.drop_id == pose.drop_id) {
-                    return Err(twice(pose.drop_id, topic));
-                }
-                poses.push(pose);
-            }
-            topics::TRUTH_IMPACTS => {
-                let msg: ImpactsTruth = decode_json(spec, log_time, data)?;
-                let id = msg.drop_id;
-                if impacts.insert(id, msg).is_some() {
-                    return Err(twice(id, topic));
-                }
-            }
-            // A known topic this reader does not assemble into the Session (added by the service).
-            _ => *other_topics.entry(topic.to_string()).or_insert(0) += 1,
-        }
-    }
-
-    let metadata = read_metadata(mcap)?;
-    let truth = join_truth(poses, impacts)?;
-    rgb.sort_by_key(|f| f.time_ns);
-    depth.sort_by_key(|f| f.time_ns);
-
+/// Gathers a stream's items into a [`Session`].
+fn collect_session<R: Read>(mut stream: SessionStream<R>) -> Result<Session> {
     let mut session = Session {
         sample_rate: 0,
         channels: 0,
         audio_start_ns: 0,
         audio: Vec::new(),
         gaps: Vec::new(),
-        rgb,
-        depth,
-        truth,
-        metadata,
-        other_topics,
+        rgb: Vec::new(),
+        depth: Vec::new(),
+        truth: Vec::new(),
+        metadata: BTreeMap::new(),
+        other_topics: BTreeMap::new(),
     };
-    assemble_audio(&mut session, blocks)?;
+    let mut poses: Vec<PoseTruth> = Vec::new();
+    let mut impacts: BTreeMap<u64, ImpactsTruth> = BTreeMap::new();
+    let mut first_audio_log_time = None;
+    for item in stream.by_ref() {
+        match item? {
+            SessionItem::Metadata { name, values } => {
+                if session.metadata.contains_key(&name) {
+                    return Err(McapError::DuplicateMetadata(name));
+                }
+                session.metadata.insert(name, values);
+            }
+            SessionItem::Audio(block) => {
+                first_audio_log_time.get_or_insert(block.capture_ns);
+                let channels = usize::from(block.channels);
+                if session.audio.is_empty() {
+                    session.audio = vec![Vec::new(); channels];
+                }
+                for (c, channel) in session.audio.iter_mut().enumerate() {
+                    channel.extend(block.samples.iter().skip(c).step_by(channels));
+                }
+            }
+            SessionItem::Gap(gap) => {
+                let frames = usize::try_from(gap.frames)
+                    .map_err(|_| invalid("audio gap", "at most usize::MAX frames", gap.frames))?;
+                for channel in &mut session.audio {
+                    channel.resize(channel.len() + frames, 0);
+                }
+                session.gaps.push(gap);
+            }
+            SessionItem::Rgb(frame) => session.rgb.push(frame),
+            SessionItem::Depth(frame) => session.depth.push(frame),
+            SessionItem::Pose(pose) => {
+                if poses.iter().any(|p| p.drop_id == pose.drop_id) {
+                    return Err(twice(pose.drop_id, topics::TRUTH_POSE));
+                }
+                poses.push(pose);
+            }
+            SessionItem::Impacts(msg) => {
+                let id = msg.drop_id;
+                if impacts.insert(id, msg).is_some() {
+                    return Err(twice(id, topics::TRUTH_IMPACTS));
+                }
+            }
+            SessionItem::Other { topic, .. } => *session.other_topics.entry(topic).or_insert(0) += 1,
+        }
+    }
+    session.truth = join_truth(poses, impacts)?;
+    session.rgb.sort_by_key(|f| f.time_ns);
+    session.depth.sort_by_key(|f| f.time_ns);
+    let record = session.session_record();
+    match (stream.audio_format(), first_audio_log_time) {
+        (Some((rate, channels, start_ns)), Some(log_time)) => {
+            // The record may follow the audio in a file from another writer: check it here too.
+            check_against_record(record, log_time, rate, channels)?;
+            (session.sample_rate, session.channels, session.audio_start_ns) = (rate, channels, start_ns);
+        }
+        _ => {
+            let rate = record_number(record, topics::SESSION_SAMPLE_RATE_KEY)?;
+            let channels = record_number(record, topics::SESSION_CHANNELS_KEY)?;
+            let (Some(rate), Some(channels)) = (rate, channels) else {
+                return Err(McapError::NoAudio { topic: topics::AUDIO, record: topics::SESSION_RECORD });
+            };
+            session.sample_rate = u32::try_from(rate)
+                .map_err(|_| invalid(format!("{} sample_rate", topics::SESSION_RECORD), "at most u32::MAX Hz", rate))?;
+            session.channels = channels as usize;
+        }
+    }
     Ok(session)
 }
 
 fn twice(drop_id: u64, topic: &str) -> McapError {
     McapError::Truth { drop_id, problem: format!("two messages on {topic}: expected one per drop") }
-}
-
-/// Checks a channel of a known topic against its spec.
-fn check_channel(spec: &TopicSpec, channel: &mcap::Channel<'_>) -> Result<()> {
-    let ok = channel.schema.as_ref().is_some_and(|s| spec.matches(&s.name, &s.encoding, &channel.message_encoding));
-    if ok {
-        return Ok(());
-    }
-    let actual = match &channel.schema {
-        Some(s) => topics::describe_schema(&s.name, &s.encoding, &channel.message_encoding),
-        None => format!("no schema ({} messages)", channel.message_encoding),
-    };
-    Err(McapError::SchemaMismatch { topic: spec.topic.into(), expected: spec.describe(), actual })
-}
-
-fn bad(spec: &TopicSpec, time_ns: u64, field: &str, expected: impl Into<String>, actual: impl ToString) -> McapError {
-    McapError::BadMessage {
-        topic: spec.topic.into(),
-        time_ns,
-        field: field.into(),
-        expected: expected.into(),
-        actual: actual.to_string(),
-    }
-}
-
-fn decode_error(spec: &TopicSpec, time_ns: u64, reason: impl ToString) -> McapError {
-    McapError::Decode { topic: spec.topic.into(), time_ns, schema: spec.schema_name.into(), reason: reason.to_string() }
-}
-
-fn decode_audio(spec: &TopicSpec, log_time: u64, data: &[u8]) -> Result<AudioBlock> {
-    let msg = RawAudio::decode(data).map_err(|e| decode_error(spec, log_time, e))?;
-    if msg.format != topics::AUDIO_FORMAT {
-        return Err(bad(spec, log_time, "format", format!("{:?}", topics::AUDIO_FORMAT), format!("{:?}", msg.format)));
-    }
-    if msg.sample_rate == 0 {
-        return Err(bad(spec, log_time, "sample_rate", "> 0 Hz", msg.sample_rate));
-    }
-    let channels = msg.number_of_channels as usize;
-    if channels == 0 {
-        return Err(bad(spec, log_time, "number_of_channels", ">= 1", msg.number_of_channels));
-    }
-    if !msg.data.len().is_multiple_of(2 * channels) {
-        return Err(bad(
-            spec,
-            log_time,
-            "data length",
-            format!("a multiple of {} bytes (2 bytes x {channels} channels)", 2 * channels),
-            format!("{} bytes", msg.data.len()),
-        ));
-    }
-    let time_ns = msg.timestamp.as_ref().map_or(log_time, timestamp_ns);
-    Ok(AudioBlock { time_ns, log_time_ns: log_time, sample_rate: msg.sample_rate, channels, data: msg.data })
-}
-
-/// Decodes a RawImage with the given encoding; returns (time, width, height, bytes without row padding).
-fn decode_image(
-    spec: &TopicSpec,
-    log_time: u64,
-    data: &[u8],
-    encoding: &str,
-    pixel_bytes: usize,
-) -> Result<(u64, u32, u32, Vec<u8>)> {
-    let msg = RawImage::decode(data).map_err(|e| decode_error(spec, log_time, e))?;
-    if msg.encoding != encoding {
-        return Err(bad(spec, log_time, "encoding", format!("{encoding:?}"), format!("{:?}", msg.encoding)));
-    }
-    if msg.width == 0 || msg.height == 0 {
-        return Err(bad(spec, log_time, "size", "width and height > 0", format!("{} x {}", msg.width, msg.height)));
-    }
-    let (width, height, step) = (msg.width as usize, msg.height as usize, msg.step as usize);
-    let row = width * pixel_bytes;
-    if step < row {
-        return Err(bad(spec, log_time, "step", format!(">= {row} bytes (width {width} x {pixel_bytes})"), step));
-    }
-    if step.checked_mul(height) != Some(msg.data.len()) {
-        return Err(bad(
-            spec,
-            log_time,
-            "data length",
-            format!("{} bytes (step {step} x height {height})", step.saturating_mul(height)),
-            format!("{} bytes", msg.data.len()),
-        ));
-    }
-    let bytes = if step == row {
-        msg.data.to_vec()
-    } else {
-        msg.data.chunks_exact(step).flat_map(|r| &r[..row]).copied().collect()
-    };
-    let time_ns = msg.timestamp.as_ref().map_or(log_time, timestamp_ns);
-    Ok((time_ns, msg.width, msg.height, bytes))
-}
-
-fn decode_json<T: DeserializeOwned>(spec: &TopicSpec, log_time: u64, data: &[u8]) -> Result<T> {
-    serde_json::from_slice(data).map_err(|e| decode_error(spec, log_time, e))
 }
 
 /// Pairs each pose with its impacts by drop id.
@@ -397,127 +305,4 @@ fn join_truth(poses: Vec<PoseTruth>, mut impacts: BTreeMap<u64, ImpactsTruth>) -
         });
     }
     Ok(truth)
-}
-
-/// Every metadata record (they live outside chunks, so this pass skips the chunks undecompressed).
-fn read_metadata(mcap: &[u8]) -> Result<BTreeMap<String, BTreeMap<String, String>>> {
-    let mut metadata = BTreeMap::new();
-    for record in LinearReader::new(mcap)? {
-        if let Record::Metadata(m) = record? {
-            if metadata.contains_key(&m.name) {
-                return Err(McapError::DuplicateMetadata(m.name));
-            }
-            metadata.insert(m.name, m.metadata);
-        }
-    }
-    Ok(metadata)
-}
-
-/// A number under [`topics::SESSION_RECORD`], if present.
-fn session_number(session: &Session, key: &str) -> Result<Option<u64>> {
-    let Some(value) = session.session_record().and_then(|r| r.get(key)) else {
-        return Ok(None);
-    };
-    value
-        .parse::<u64>()
-        .ok()
-        .filter(|&n| n > 0)
-        .map(Some)
-        .ok_or_else(|| invalid(format!("{} {key}", topics::SESSION_RECORD), "an integer > 0", format!("{value:?}")))
-}
-
-/// Places the audio blocks by their timestamps into planar channels, zero-filling gaps.
-fn assemble_audio(session: &mut Session, mut blocks: Vec<AudioBlock>) -> Result<()> {
-    let spec = &topics::AUDIO_SPEC;
-    let meta_rate = session_number(session, topics::SESSION_SAMPLE_RATE_KEY)?;
-    let meta_channels = session_number(session, topics::SESSION_CHANNELS_KEY)?;
-    blocks.sort_by_key(|b| b.time_ns);
-    let Some(first) = blocks.first() else {
-        let (Some(rate), Some(channels)) = (meta_rate, meta_channels) else {
-            return Err(McapError::NoAudio { topic: topics::AUDIO, record: topics::SESSION_RECORD });
-        };
-        session.sample_rate = u32::try_from(rate)
-            .map_err(|_| invalid(format!("{} sample_rate", topics::SESSION_RECORD), "at most u32::MAX Hz", rate))?;
-        session.channels = channels as usize;
-        return Ok(());
-    };
-    let (rate, channels) = (first.sample_rate, first.channels);
-    if let Some(m) = meta_rate.filter(|&m| m != u64::from(rate)) {
-        let expected = format!("{m} Hz as in the {} metadata record", topics::SESSION_RECORD);
-        return Err(bad(spec, first.log_time_ns, "sample_rate", expected, rate));
-    }
-    if let Some(m) = meta_channels.filter(|&m| m != channels as u64) {
-        let expected = format!("{m} as in the {} metadata record", topics::SESSION_RECORD);
-        return Err(bad(spec, first.log_time_ns, "number_of_channels", expected, channels));
-    }
-
-    // Where each block starts in the output, re-anchoring the sample clock after each gap.
-    let max_gap = MAX_GAP_SECONDS * u64::from(rate);
-    let mut starts = Vec::with_capacity(blocks.len());
-    let mut gaps = Vec::new();
-    let (mut anchor_ns, mut anchor_frame, mut pos) = (first.time_ns, 0u64, 0u64);
-    for block in &blocks {
-        if block.sample_rate != rate {
-            return Err(bad(
-                spec,
-                block.log_time_ns,
-                "sample_rate",
-                format!("{rate} Hz like the first block"),
-                block.sample_rate,
-            ));
-        }
-        if block.channels != channels {
-            return Err(bad(
-                spec,
-                block.log_time_ns,
-                "number_of_channels",
-                format!("{channels} like the first block"),
-                block.channels,
-            ));
-        }
-        let expected = anchor_ns + frames_to_ns(pos - anchor_frame, rate);
-        let offset = ns_to_frames(i128::from(block.time_ns) - i128::from(expected), rate);
-        if offset < 0 {
-            return Err(McapError::AudioOverlap {
-                expected_ns: expected,
-                actual_ns: block.time_ns,
-                frames: offset.unsigned_abs() as u64,
-            });
-        }
-        if offset > 0 {
-            let frames = offset as u64;
-            if frames > max_gap {
-                return Err(bad(
-                    spec,
-                    block.log_time_ns,
-                    "timestamp",
-                    format!("a gap of at most {MAX_GAP_SECONDS} s after the audio ending at {expected} ns"),
-                    format!("{} ns, a gap of {:.1} s", block.time_ns, frames as f64 / f64::from(rate)),
-                ));
-            }
-            gaps.push(AudioGap { frame: pos, frames, time_ns: expected });
-            pos += frames;
-            anchor_ns = block.time_ns;
-            anchor_frame = pos;
-        }
-        starts.push(pos);
-        pos += (block.data.len() / (2 * channels)) as u64;
-    }
-
-    let total = usize::try_from(pos).map_err(|_| invalid("audio length", "at most usize::MAX frames", pos))?;
-    let mut audio = vec![vec![0i16; total]; channels];
-    for (block, &start) in blocks.iter().zip(&starts) {
-        let start = start as usize;
-        for (i, frame) in block.data.chunks_exact(2 * channels).enumerate() {
-            for (c, sample) in frame.chunks_exact(2).enumerate() {
-                audio[c][start + i] = i16::from_le_bytes([sample[0], sample[1]]);
-            }
-        }
-    }
-    session.sample_rate = rate;
-    session.channels = channels;
-    session.audio_start_ns = first.time_ns;
-    session.audio = audio;
-    session.gaps = gaps;
-    Ok(())
 }

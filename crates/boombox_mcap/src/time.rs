@@ -1,5 +1,5 @@
-//! Time conversions shared by the writer and the reader: ns <-> Foxglove timestamps, and the
-//! sample clock (frames <-> ns at a sample rate, rounded to the nearest ns / frame).
+//! Time conversions shared by the writer and the reader: ns <-> Foxglove timestamps, and signed
+//! time differences in frames (the sample clock itself is `boombox_core::SampleClock`).
 
 use foxglove::messages::Timestamp;
 
@@ -20,12 +20,6 @@ pub(crate) fn timestamp_ns(t: &Timestamp) -> u64 {
     t.total_nanos()
 }
 
-/// The duration of `frames` frames at `sample_rate` Hz, ns, rounded to the nearest ns.
-pub(crate) fn frames_to_ns(frames: u64, sample_rate: u32) -> u64 {
-    let sr = u128::from(sample_rate);
-    ((u128::from(frames) * u128::from(NS_PER_S) + sr / 2) / sr) as u64
-}
-
 /// A signed time difference in whole frames at `sample_rate` Hz, rounded half away from zero.
 pub(crate) fn ns_to_frames(delta_ns: i128, sample_rate: u32) -> i128 {
     let num = delta_ns * i128::from(sample_rate);
@@ -40,9 +34,9 @@ mod tests {
 
     #[test]
     fn conversions() {
-        assert_eq!(frames_to_ns(44_100, 44_100), NS_PER_S);
-        assert_eq!(frames_to_ns(1, 44_100), 22_676); // 22675.7 rounds up
-        assert_eq!(frames_to_ns(1024, 44_100), 23_219_955); // 23219954.6
+        let clock = boombox_core::SampleClock::new(44_100, 0);
+        assert_eq!(clock.frame_to_ns(44_100), NS_PER_S);
+        assert_eq!(clock.frame_to_ns(1024), 23_219_955); // 23219954.6 rounds up
         assert_eq!(ns_to_frames(11_337, 44_100), 0); // 0.49996 frames
         assert_eq!(ns_to_frames(11_339, 44_100), 1);
         assert_eq!(ns_to_frames(-11_339, 44_100), -1);

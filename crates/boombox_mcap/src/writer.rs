@@ -11,7 +11,9 @@ use mcap::records::{MessageHeader, Metadata};
 use prost::bytes::Bytes;
 
 use crate::error::{McapError, Result, invalid};
-use crate::time::{frames_to_ns, ns_to_frames, timestamp};
+use boombox_core::SampleClock;
+
+use crate::time::{ns_to_frames, timestamp};
 use crate::topics::{self, AUDIO_BLOCK_FRAMES};
 use crate::truth::DropTruth;
 
@@ -257,7 +259,7 @@ impl<W: Write + Seek> SessionWriter<W> {
         timestamp("audio time", first_frame_time_ns)?;
         if self.audio.active {
             let expected =
-                self.audio.segment_start_ns.saturating_add(frames_to_ns(self.audio.segment_frames, self.sample_rate));
+                SampleClock::new(self.sample_rate, self.audio.segment_start_ns).frame_to_ns(self.audio.segment_frames);
             let offset = ns_to_frames(i128::from(first_frame_time_ns) - i128::from(expected), self.sample_rate);
             if offset < 0 {
                 return Err(McapError::AudioOverlap {
@@ -337,7 +339,8 @@ impl<W: Write + Seek> SessionWriter<W> {
 
     /// Writes one block whose first frame is the segment's frame `block_start_frame`.
     fn emit_audio_block(&mut self, block: &[i16]) -> Result<()> {
-        let time_ns = self.audio.segment_start_ns + frames_to_ns(self.audio.block_start_frame, self.sample_rate);
+        let time_ns =
+            SampleClock::new(self.sample_rate, self.audio.segment_start_ns).frame_to_ns(self.audio.block_start_frame);
         let mut data = Vec::with_capacity(block.len() * 2);
         for s in block {
             data.extend_from_slice(&s.to_le_bytes());

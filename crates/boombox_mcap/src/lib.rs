@@ -8,10 +8,17 @@
 //! | [`topics::CAMERA_DEPTH`] `/camera/depth` | `foxglove.RawImage` (protobuf) | `32FC1` depth in **millimetres**, one per drop |
 //! | [`topics::TRUTH_POSE`] `/boombox/truth/pose` | `boombox.PoseTruth` (JSON) | simulator only: resting pose per drop |
 //! | [`topics::TRUTH_IMPACTS`] `/boombox/truth/impacts` | `boombox.ImpactsTruth` (JSON) | simulator only: impacts per drop |
+//! | [`topics::EVENTS`] `/boombox/events` | `boombox.Event` (JSON, [`EventMessage`]) | service: each detected drop |
+//! | [`topics::FEATURES`] `/boombox/features` | `foxglove.RawImage` (protobuf) | service: `32FC1` log-mel features per event, channels stacked |
+//! | [`topics::PREDICTED_RGB`] `/boombox/predicted/rgb` | `foxglove.RawImage` (protobuf) | service: predicted `rgb8` image per event |
+//! | [`topics::PREDICTED_DEPTH`] `/boombox/predicted/depth` | `foxglove.RawImage` (protobuf) | service: predicted `32FC1` depth (mm) per event |
+//! | [`topics::PREDICTED_POSE`] `/boombox/predicted/pose` | `boombox.PredictedPose` (JSON, [`PoseMessage`]) | service: predicted pick pose per event |
+//! | [`topics::SCENE`] `/boombox/scene` | `foxglove.SceneUpdate` (protobuf) | service: the bin and the predicted block in 3-D |
 //!
 //! Metadata records: [`topics::SESSION_RECORD`] (sample rate, channels, format, block size and the
 //! caller's key-values) and [`topics::BOX_CONFIG_RECORD`] (the box configuration TOML).
-//! The simulator writes exactly the topics a real box and camera write, plus the truth topics.
+//! The simulator writes exactly the topics a real box and camera write, plus the truth topics; the
+//! service writes the audio and its own topics. [`SessionStream`] reads a session item by item.
 //!
 //! ```no_run
 //! # fn main() -> boombox_mcap::Result<()> {
@@ -28,6 +35,7 @@
 
 mod error;
 mod reader;
+mod service;
 mod stream;
 mod time;
 pub mod topics;
@@ -39,6 +47,7 @@ pub use reader::{
     AudioGap, DepthFrame, ImageFrame, MAX_CHUNK_BYTES, MAX_GAP_SECONDS, Session, check_container, read_session,
     read_session_bytes,
 };
+pub use service::{EventMessage, PoseMessage, json_schema};
 pub use stream::{SessionItem, SessionStream};
 pub use truth::{
     DropTruth, Face, ImpactTruth, ImpactsTruth, PoseTruth, Quaternion, Vector3, impacts_truth_json_schema,

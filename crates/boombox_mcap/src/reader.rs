@@ -80,7 +80,8 @@ pub struct Session {
     pub truth: Vec<DropTruth>,
     /// Every metadata record: name -> key-values.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
-    /// Topics this crate does not know, with their message counts (read past, not decoded).
+    /// Topics not assembled into the session (other topics, and the service's events, features,
+    /// predictions and scene), with their message counts (read past; known topics still checked).
     pub other_topics: BTreeMap<String, u64>,
 }
 
@@ -248,6 +249,11 @@ fn collect_session<R: Read>(mut stream: SessionStream<R>) -> Result<Session> {
                 }
             }
             SessionItem::Other { topic, .. } => *session.other_topics.entry(topic).or_insert(0) += 1,
+            // The service's messages: a session holds what a box, its camera and the simulator record.
+            SessionItem::Event(_) => *session.other_topics.entry(topics::EVENTS.into()).or_insert(0) += 1,
+            SessionItem::PredictedPose(_) => {
+                *session.other_topics.entry(topics::PREDICTED_POSE.into()).or_insert(0) += 1;
+            }
         }
     }
     session.truth = join_truth(poses, impacts)?;

@@ -16,6 +16,7 @@ use serde::de::DeserializeOwned;
 
 use crate::error::{McapError, Result, invalid};
 use crate::reader::{AudioGap, DepthFrame, ImageFrame, MAX_CHUNK_BYTES, MAX_GAP_SECONDS};
+use crate::service::{EventMessage, PoseMessage};
 use crate::time::{ns_to_frames, timestamp_ns};
 use crate::topics::{self, TopicSpec};
 use crate::truth::{ImpactsTruth, PoseTruth};
@@ -45,7 +46,12 @@ pub enum SessionItem {
     Pose(PoseTruth),
     /// A drop's impacts from [`topics::TRUTH_IMPACTS`] (simulated sessions only).
     Impacts(ImpactsTruth),
-    /// A message on a topic this crate does not decode (read past).
+    /// A detected drop from [`topics::EVENTS`] (sessions the service logged).
+    Event(EventMessage),
+    /// A predicted pick pose from [`topics::PREDICTED_POSE`] (sessions the service logged).
+    PredictedPose(PoseMessage),
+    /// A message this crate does not decode (another topic, or a service image or scene, whose
+    /// channel schema is still checked).
     Other {
         /// The topic.
         topic: String,
@@ -345,6 +351,8 @@ fn decode_message(spec: &'static TopicSpec, log_time: u64, data: &[u8]) -> Resul
         }
         topics::TRUTH_POSE => Decoded::Item(SessionItem::Pose(decode_json(spec, log_time, data)?)),
         topics::TRUTH_IMPACTS => Decoded::Item(SessionItem::Impacts(decode_json(spec, log_time, data)?)),
+        topics::EVENTS => Decoded::Item(SessionItem::Event(decode_json(spec, log_time, data)?)),
+        topics::PREDICTED_POSE => Decoded::Item(SessionItem::PredictedPose(decode_json(spec, log_time, data)?)),
         // A known topic the session reader does not decode (added for the service).
         other => Decoded::Item(SessionItem::Other { topic: other.to_string(), log_time_ns: log_time }),
     })

@@ -23,6 +23,26 @@ pub const TRUTH_POSE: &str = "/boombox/truth/pose";
 /// Ground truth of each drop's impacts: JSON, schema [`IMPACTS_TRUTH_SCHEMA`].
 pub const TRUTH_IMPACTS: &str = "/boombox/truth/impacts";
 
+/// Each detected drop (service): JSON, schema [`EVENT_SCHEMA`] ([`crate::EventMessage`]), stamped
+/// with the capture time of the event's onset.
+pub const EVENTS: &str = "/boombox/events";
+/// The log-mel features of each event (service): `foxglove.RawImage`, encoding
+/// [`FEATURES_ENCODING`], the channels' `n_mels x frames` planes stacked top to bottom (row 0 is
+/// channel 0's lowest mel band), values in [0, 1]; frame id [`FEATURES_FRAME_ID`].
+pub const FEATURES: &str = "/boombox/features";
+/// The RGB image the network predicted for each event (service): `foxglove.RawImage`, `rgb8`, the
+/// camera's view ([`RGB_FRAME_ID`]).
+pub const PREDICTED_RGB: &str = "/boombox/predicted/rgb";
+/// The depth image the network predicted for each event (service): `foxglove.RawImage`, `32FC1`
+/// in millimetres like [`CAMERA_DEPTH`] ([`DEPTH_FRAME_ID`]).
+pub const PREDICTED_DEPTH: &str = "/boombox/predicted/depth";
+/// The pick pose predicted for each event (service): JSON, schema [`POSE_SCHEMA`]
+/// ([`crate::PoseMessage`]).
+pub const PREDICTED_POSE: &str = "/boombox/predicted/pose";
+/// The bin and the predicted block as 3-D entities (service): `foxglove.SceneUpdate`, in the box
+/// frame [`BOX_FRAME_ID`].
+pub const SCENE: &str = "/boombox/scene";
+
 /// Frames per audio block. Every block has this many frames except the last one of the session and
 /// the last one before a gap in the audio.
 pub const AUDIO_BLOCK_FRAMES: usize = 1024;
@@ -37,6 +57,17 @@ pub const RGB_FRAME_ID: &str = "boombox_camera";
 /// The frame id of the depth images: the top-down camera, values in millimetres.
 pub const DEPTH_FRAME_ID: &str = "boombox_camera_depth_mm";
 
+/// The encoding of the feature images: one little-endian f32 per value.
+pub const FEATURES_ENCODING: &str = "32FC1";
+/// The frame id of the feature images (they are not a camera view).
+pub const FEATURES_FRAME_ID: &str = "boombox_features";
+/// The frame id of the box frame: origin at the centre of the floor, x along the length, z up.
+pub const BOX_FRAME_ID: &str = "boombox";
+
+/// Schema name of the event messages.
+pub const EVENT_SCHEMA: &str = "boombox.Event";
+/// Schema name of the predicted pose messages.
+pub const POSE_SCHEMA: &str = "boombox.PredictedPose";
 /// Schema name of the pose ground truth.
 pub const POSE_TRUTH_SCHEMA: &str = "boombox.PoseTruth";
 /// Schema name of the impacts ground truth.
@@ -118,8 +149,34 @@ pub const TRUTH_POSE_SPEC: TopicSpec = TopicSpec::json(TRUTH_POSE, POSE_TRUTH_SC
 /// Spec of [`TRUTH_IMPACTS`].
 pub const TRUTH_IMPACTS_SPEC: TopicSpec = TopicSpec::json(TRUTH_IMPACTS, IMPACTS_TRUTH_SCHEMA);
 
-/// Every topic this crate knows, with the schema it must carry.
-pub const KNOWN: &[TopicSpec] = &[AUDIO_SPEC, CAMERA_RGB_SPEC, CAMERA_DEPTH_SPEC, TRUTH_POSE_SPEC, TRUTH_IMPACTS_SPEC];
+/// Spec of [`EVENTS`].
+pub const EVENTS_SPEC: TopicSpec = TopicSpec::json(EVENTS, EVENT_SCHEMA);
+/// Spec of [`FEATURES`].
+pub const FEATURES_SPEC: TopicSpec = TopicSpec::protobuf(FEATURES, "foxglove.RawImage");
+/// Spec of [`PREDICTED_RGB`].
+pub const PREDICTED_RGB_SPEC: TopicSpec = TopicSpec::protobuf(PREDICTED_RGB, "foxglove.RawImage");
+/// Spec of [`PREDICTED_DEPTH`].
+pub const PREDICTED_DEPTH_SPEC: TopicSpec = TopicSpec::protobuf(PREDICTED_DEPTH, "foxglove.RawImage");
+/// Spec of [`PREDICTED_POSE`].
+pub const PREDICTED_POSE_SPEC: TopicSpec = TopicSpec::json(PREDICTED_POSE, POSE_SCHEMA);
+/// Spec of [`SCENE`].
+pub const SCENE_SPEC: TopicSpec = TopicSpec::protobuf(SCENE, "foxglove.SceneUpdate");
+
+/// Every topic this crate knows, with the schema it must carry: what a box and its camera record,
+/// the simulator's ground truth, and what the service adds.
+pub const KNOWN: &[TopicSpec] = &[
+    AUDIO_SPEC,
+    CAMERA_RGB_SPEC,
+    CAMERA_DEPTH_SPEC,
+    TRUTH_POSE_SPEC,
+    TRUTH_IMPACTS_SPEC,
+    EVENTS_SPEC,
+    FEATURES_SPEC,
+    PREDICTED_RGB_SPEC,
+    PREDICTED_DEPTH_SPEC,
+    PREDICTED_POSE_SPEC,
+    SCENE_SPEC,
+];
 
 /// The spec of a known topic, or `None` for a topic this crate does not know.
 pub fn spec(topic: &str) -> Option<&'static TopicSpec> {

@@ -149,3 +149,73 @@ fn a_damaged_stream_is_an_error_never_a_panic() {
     }
     assert!(failures > 0);
 }
+
+#[test]
+fn service_events_and_poses_read_back_with_schemas_derived_from_their_types() {
+    use boombox_core::Shape;
+    use boombox_dsp::Event;
+    use boombox_mcap::{EventMessage, PoseMessage, json_schema};
+
+    let event = Event {
+        onset: 44_100,
+        start: 43_218,
+        len: 65_024,
+        channel_onsets: vec![Some(44_100), None, Some(44_130), Some(44_101)],
+        peak_dbfs: vec![-3.5, -80.0, -12.25, -6.0],
+        clipped: false,
+        overlapping: true,
+        truncated: false,
+    };
+    let message = EventMessage { onset_ns: START_NS + 1_000_000_000, sample_rate: SAMPLE_RATE, event };
+    let pose = PoseMessage { onset_ns: message.onset_ns, shape: Shape::SmallCuboid, x: 0.03, y: -0.02, yaw: 1.25 };
+    let mut writer = SessionWriter::new(Cursor::new(Vec::new()), &info()).unwrap();
+    writer.write_audio(START_NS, &interleave(&planar_noise(2048, 5), 0, 2048)).unwrap();
+    writer.write_message(topics::EVENTS, message.onset_ns, &message).unwrap();
+    writer.write_message(topics::PREDICTED_POSE, pose.onset_ns, &pose).unwrap();
+    // The service's Foxglove messages carry the schemas their specs name.
+    use boombox_mcap::foxglove::messages::{RawImage, SceneUpdate};
+    writer.write_message(topics::SCENE, pose.onset_ns, &SceneUpdate::default()).unwrap();
+    for topic in [topics::FEATURES, topics::PREDICTED_RGB, topics::PREDICTED_DEPTH] {
+        writer.write_message(topic, pose.onset_ns, &RawImage::default()).unwrap();
+    }
+    assert!(writer.write_message(topics::SCENE, pose.onset_ns, &RawImage::default()).is_err());
+    let bytes = writer.finish().unwrap().into_inner();
+
+    let items: Vec<SessionItem> = SessionStream::new(bytes.as_slice()).map(Result::unwrap).collect();
+    assert!(items.contains(&SessionItem::Event(message.clone())), "{items:?}");
+    assert!(items.contains(&SessionItem::PredictedPose(pose.clone())));
+    let whole = read_session_bytes(&bytes).unwrap();
+    assert_eq!(whole.other_topics.get(topics::EVENTS), Some(&1));
+    assert_eq!(whole.other_topics.get(topics::PREDICTED_POSE), Some(&1));
+    for topic in [topics::SCENE, topics::FEATURES, topics::PREDICTED_RGB, topics::PREDICTED_DEPTH] {
+        assert_eq!(whole.other_topics.get(topic), Some(&1), "{topic}");
+    }
+
+    // The schema names every field of the JSON the writer wrote, and its types.
+    for (schema, json) in [
+        (json_schema::<EventMessage>(), serde_json::to_value(&message).unwrap()),
+        (json_schema::<PoseMessage>(), serde_json::to_value(&pose).unwrap()),
+    ] {
+        let schema: serde_json::Value = serde_json::from_str(&schema).unwrap();
+        assert_eq!(schema["type"], "object", "{schema}");
+        let mut fields: Vec<&String> = json.as_object().unwrap().keys().collect();
+        if let Some(inner) = json.get("event") {
+            fields.extend(inner.as_object().unwrap().keys());
+        }
+        let text = schema.to_string();
+        for field in fields {
+            assert!(text.contains(&format!("\"{field}\"")), "{field} missing from {text}");
+        }
+    }
+    let raw = raw_schema(&bytes, topics::EVENTS);
+    assert_eq!(raw, json_schema::<EventMessage>());
+}
+
+/// The schema data of a topic's channel, read with the mcap crate alone.
+fn raw_schema(bytes: &[u8], topic: &str) -> String {
+    let message =
+        mcap::MessageStream::new(bytes).unwrap().map(Result::unwrap).find(|m| m.channel.topic == topic).unwrap();
+    let schema = message.channel.schema.as_ref().unwrap();
+    assert_eq!((schema.name.as_str(), schema.encoding.as_str()), (topics::EVENT_SCHEMA, "jsonschema"));
+    String::from_utf8(schema.data.to_vec()).unwrap()
+}

@@ -94,8 +94,10 @@ const ONSET_LEVEL_FACTOR: f64 = 4.0;
 /// the jump out of digital silence), ms: the channel does not trigger before this has passed.
 const SETTLE_MS: f64 = 10.0;
 
-/// One detected drop.
-#[derive(Debug, Clone, PartialEq)]
+/// One detected drop. Its serde form (JSON with these field names; sample indices on the
+/// stream's own clock) is what the service logs and its JSON schema is derived from it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
 pub struct Event {
     /// Absolute sample index of the earliest channel onset.
     pub onset: u64,

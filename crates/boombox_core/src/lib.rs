@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 pub mod audio;
 pub mod config;
 
-pub use audio::{AudioBlock, SAMPLE_RATE_RANGE_HZ, SampleClock, check_sample_rate};
+pub use audio::{AudioBlock, AudioSource, SAMPLE_RATE_RANGE_HZ, SampleClock, check_sample_rate};
 pub use config::{Config, TomlError};
 
 /// Errors from checking core configuration values.

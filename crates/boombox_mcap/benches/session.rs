@@ -5,9 +5,9 @@
 use std::hint::black_box;
 use std::io::Cursor;
 
-use boombox_core::Shape;
+use boombox_core::{Face, Quaternion, Shape, Surface};
 use boombox_mcap::{
-    Compression, DropTruth, Face, ImpactTruth, PoseTruth, SessionInfo, SessionWriter, read_session, read_session_bytes,
+    Compression, DropTruth, ImpactTruth, PoseTruth, SessionInfo, SessionWriter, read_session, read_session_bytes,
 };
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -43,7 +43,7 @@ fn truth(drop_id: u64) -> DropTruth {
             y: 0.02,
             yaw: 0.3,
             position: [0.01, 0.02, 0.0125].into(),
-            orientation: [0.0, 0.0, 0.15, 0.99].into(),
+            orientation: Quaternion::from_xyzw([0.0, 0.0, 0.15, 0.99]),
             face_up: Face::PlusZ,
             leaning: false,
             settle_time_ns: drop_id * 2_000_000_000 + 1_500_000_000,
@@ -52,7 +52,7 @@ fn truth(drop_id: u64) -> DropTruth {
             .map(|i| ImpactTruth {
                 time_ns: drop_id * 2_000_000_000 + i * 10_000_000,
                 point: [0.0, 0.0, 0.0].into(),
-                surface: "floor".into(),
+                surface: Surface::Floor,
                 impulse: 0.01,
                 normal_speed: 1.0,
             })

@@ -36,8 +36,7 @@ mod writer;
 pub use error::{McapError, Result};
 pub use reader::{AudioGap, DepthFrame, ImageFrame, MAX_GAP_SECONDS, Session, read_session, read_session_bytes};
 pub use truth::{
-    DropTruth, Face, ImpactTruth, ImpactsTruth, PoseTruth, Quaternion, Vector3, impacts_truth_json_schema,
-    pose_truth_json_schema,
+    DropTruth, ImpactTruth, ImpactsTruth, PoseTruth, Vector3, impacts_truth_json_schema, pose_truth_json_schema,
 };
 pub use writer::{Compression, SessionInfo, SessionWriter};
 

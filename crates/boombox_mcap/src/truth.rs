@@ -3,9 +3,11 @@
 //! [`topics::TRUTH_IMPACTS`], with hand-written JSON schemas so Foxglove can plot every field.
 //!
 //! Times are ns on the session clock (the clock of the audio timestamps). Positions are metres in
-//! the box frame (origin at the floor centre, z up).
+//! the box frame (origin at the floor centre, z up). The vocabulary is `boombox_core`'s, with its
+//! wire spellings: [`Face`] ("+x" .. "-z"), [`Surface`] ("floor", "minus_x", "plus_y", "plus_x",
+//! "minus_y") and [`Quaternion`] (the object `{x, y, z, w}`).
 
-use boombox_core::{Pose, Shape};
+use boombox_core::{Face, Pose, Quaternion, Shape, Surface};
 use foxglove::Schema;
 use foxglove::bytes::BufMut;
 use serde::{Deserialize, Serialize};
@@ -37,82 +39,6 @@ impl From<Vector3> for [f64; 3] {
     }
 }
 
-/// A rotation as a unit quaternion (x, y, z, w), taking the block's own frame to the box frame.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Quaternion {
-    /// x (vector part).
-    pub x: f64,
-    /// y (vector part).
-    pub y: f64,
-    /// z (vector part).
-    pub z: f64,
-    /// w (scalar part).
-    pub w: f64,
-}
-
-impl Default for Quaternion {
-    /// The identity rotation.
-    fn default() -> Self {
-        Self { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
-    }
-}
-
-impl From<[f64; 4]> for Quaternion {
-    /// From `[x, y, z, w]`.
-    fn from([x, y, z, w]: [f64; 4]) -> Self {
-        Self { x, y, z, w }
-    }
-}
-
-impl From<Quaternion> for [f64; 4] {
-    /// To `[x, y, z, w]`.
-    fn from(q: Quaternion) -> Self {
-        [q.x, q.y, q.z, q.w]
-    }
-}
-
-/// Which axis of the block's own frame points up (along the box's +z) at rest. The block's own x
-/// is its longest extent (see `Shape::default_size`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Face {
-    /// The block's +x points up.
-    #[serde(rename = "+x")]
-    PlusX,
-    /// The block's -x points up.
-    #[serde(rename = "-x")]
-    MinusX,
-    /// The block's +y points up.
-    #[serde(rename = "+y")]
-    PlusY,
-    /// The block's -y points up.
-    #[serde(rename = "-y")]
-    MinusY,
-    /// The block's +z points up.
-    #[serde(rename = "+z")]
-    PlusZ,
-    /// The block's -z points up.
-    #[serde(rename = "-z")]
-    MinusZ,
-}
-
-impl Face {
-    /// Every face, in the order of the JSON schema's enum.
-    pub const ALL: [Face; 6] = [Face::PlusX, Face::MinusX, Face::PlusY, Face::MinusY, Face::PlusZ, Face::MinusZ];
-
-    /// The JSON name: "+x", "-x", "+y", "-y", "+z" or "-z".
-    pub fn name(self) -> &'static str {
-        match self {
-            Face::PlusX => "+x",
-            Face::MinusX => "-x",
-            Face::PlusY => "+y",
-            Face::MinusY => "-y",
-            Face::PlusZ => "+z",
-            Face::MinusZ => "-z",
-        }
-    }
-}
-
 /// The resting pose of one drop: the message on [`topics::TRUTH_POSE`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -129,9 +55,9 @@ pub struct PoseTruth {
     pub yaw: f64,
     /// 3-D position of the block's centre, metres.
     pub position: Vector3,
-    /// 3-D orientation of the block.
+    /// 3-D orientation of the block, block frame to box frame.
     pub orientation: Quaternion,
-    /// The block axis that points up.
+    /// The block face that points up (the block axis along the box's +z).
     pub face_up: Face,
     /// Whether the block came to rest leaning (on a wall or another block) rather than flat on a face.
     pub leaning: bool,
@@ -154,9 +80,9 @@ pub struct ImpactTruth {
     pub time_ns: u64,
     /// Contact point in the box frame, metres.
     pub point: Vector3,
-    /// What the block hit: "floor", a wall by its `boombox_core::Wall` name ("minus_x", "plus_y",
-    /// "plus_x", "minus_y"), or another body's name.
-    pub surface: String,
+    /// What the block hit: "floor" or a wall by its `boombox_core::Wall` name ("minus_x",
+    /// "plus_y", "plus_x", "minus_y").
+    pub surface: Surface,
     /// Impulse of the contact, N s (>= 0).
     pub impulse: f64,
     /// Speed of the contact point along the surface normal just before the impact, m/s (>= 0).
@@ -342,7 +268,7 @@ mod tests {
                 y: -0.02,
                 yaw: 0.3,
                 position: [0.01, -0.02, 0.0125].into(),
-                orientation: [0.0, 0.0, 0.149, 0.989].into(),
+                orientation: Quaternion::from_xyzw([0.0, 0.0, 0.149, 0.989]),
                 face_up: Face::MinusY,
                 leaning: true,
                 settle_time_ns: 1_500_000_000,
@@ -350,7 +276,7 @@ mod tests {
             impacts: vec![ImpactTruth {
                 time_ns: 1_000_000_000,
                 point: [0.0, 0.0, 0.0].into(),
-                surface: "floor".into(),
+                surface: Surface::Floor,
                 impulse: 0.02,
                 normal_speed: 1.4,
             }],
@@ -405,6 +331,32 @@ mod tests {
         for shape in Shape::ALL {
             assert!(pose["properties"]["shape"]["enum"].as_array().expect("enum").contains(&shape.name().into()));
         }
+    }
+
+    #[test]
+    fn messages_keep_their_wire_bytes() {
+        // The JSON of the truth topics, byte for byte: sessions written before and after stay the same.
+        let mut truth = sample();
+        truth
+            .impacts
+            .push(ImpactTruth { surface: Surface::Wall(boombox_core::Wall::PlusY), ..truth.impacts[0].clone() });
+        let pose = serde_json::to_string(&truth.pose).expect("serialize");
+        assert_eq!(
+            pose,
+            r#"{"drop_id":7,"shape":"small_cuboid","x":0.01,"y":-0.02,"yaw":0.3,"position":{"x":0.01,"y":-0.02,"z":0.0125},"orientation":{"x":0.0,"y":0.0,"z":0.149,"w":0.989},"face_up":"-y","leaning":true,"settle_time_ns":1500000000}"#
+        );
+        let impacts = serde_json::to_string(&truth.impacts_message()).expect("serialize");
+        let one = |surface: &str| {
+            format!(
+                r#"{{"time_ns":1000000000,"point":{{"x":0.0,"y":0.0,"z":0.0}},"surface":"{surface}","impulse":0.02,"normal_speed":1.4}}"#
+            )
+        };
+        assert_eq!(impacts, format!(r#"{{"drop_id":7,"impacts":[{},{}]}}"#, one("floor"), one("plus_y")));
+        assert_eq!(serde_json::from_str::<ImpactsTruth>(&impacts).expect("reads back"), truth.impacts_message());
+        assert_eq!(serde_json::from_str::<PoseTruth>(&pose).expect("reads back"), truth.pose);
+        // A surface that is not the floor or a wall is refused when read.
+        let err = serde_json::from_str::<ImpactTruth>(&one("lid")).expect_err("unknown surface").to_string();
+        assert!(err.contains("lid") && err.contains("floor"), "{err}");
     }
 
     #[test]

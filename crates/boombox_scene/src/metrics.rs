@@ -2,11 +2,11 @@
 //! and yaw error in degrees with the shape's symmetry, for one (prediction, truth) pair
 //! ([`evaluate`]) and as means over many ([`mean`]).
 
-use boombox_core::{CameraModel, Pose};
+use boombox_core::{CameraModel, Pose, wrap_positive};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{MAX_POSITION_M, Result, SceneError, out_of_range};
-use crate::pose::{MaskPose, pose_from_mask, wrap};
+use crate::pose::{MaskPose, pose_from_mask};
 
 /// Intersection over union of two masks of the same size (non-zero = foreground). Two empty
 /// masks agree perfectly: 1.0.
@@ -48,7 +48,7 @@ pub fn yaw_error_deg(pred: f64, truth: f64, period: f64) -> Result<f64> {
             return Err(out_of_range(field, v, "a finite angle"));
         }
     }
-    let d = wrap(pred - truth, period);
+    let d = wrap_positive(pred - truth, period);
     Ok(d.min(period - d).to_degrees())
 }
 

@@ -28,7 +28,7 @@
 //! for a standing stick). Unprojecting at [`DEFAULT_UNPROJECT_HEIGHT`] (half height) then errs
 //! by up to about 1.8 mm (0.9 px) at the floor's edges; about 0.019 m would halve that.
 
-use boombox_core::{CameraModel, Pose};
+use boombox_core::{CameraModel, Pose, wrap_positive};
 use image::GrayImage;
 use imageproc::contours::{BorderType, find_contours};
 use imageproc::geometry::{contour_area, min_area_rect};
@@ -138,12 +138,6 @@ pub(crate) fn check_height(camera: &CameraModel, height: f64) -> Result<()> {
     }
 }
 
-/// Wraps an angle into [0, period).
-pub(crate) fn wrap(angle: f64, period: f64) -> f64 {
-    let r = angle.rem_euclid(period);
-    if r >= period { 0.0 } else { r }
-}
-
 /// Reads the pose of the largest blob in `mask` (`camera.height_px` rows of `camera.width`
 /// bytes, non-zero = block): its largest outer contour (imageproc's `find_contours`, by the
 /// enclosed area), the minimum-area rectangle of that contour (imageproc's `min_area_rect`), the
@@ -204,7 +198,7 @@ pub fn pose_from_mask(mask: &[u8], camera: &CameraModel, height: f64) -> Result<
     let b = sides.next().unwrap_or([0.0, 0.0]);
     let (la, lb) = (a[0].hypot(a[1]), b[0].hypot(b[1]));
     let (long, length, width) = if la >= lb { (a, la, lb) } else { (b, lb, la) };
-    let yaw = if length > 0.0 { wrap(long[1].atan2(long[0]), std::f64::consts::PI) } else { 0.0 };
+    let yaw = if length > 0.0 { wrap_positive(long[1].atan2(long[0]), std::f64::consts::PI) } else { 0.0 };
     Ok(Some(MaskPose { x, y, yaw, corners_px, area_px, length, width }))
 }
 
@@ -243,7 +237,7 @@ impl Moments {
     /// in every direction).
     pub fn yaw(&self, camera: &CameraModel) -> f64 {
         let (xx, xy, yy) = self.floor_cov(camera);
-        wrap(0.5 * (2.0 * xy).atan2(xx - yy), std::f64::consts::PI)
+        wrap_positive(0.5 * (2.0 * xy).atan2(xx - yy), std::f64::consts::PI)
     }
 
     /// Ratio of the principal axes' standard deviations in the floor plane (>= 1): about the

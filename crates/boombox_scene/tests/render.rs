@@ -4,7 +4,7 @@
 
 mod common;
 
-use boombox_core::{BlockPose, BoxGeometry, CameraModel, Shape};
+use boombox_core::{BlockPose, BoxGeometry, CameraModel, Quaternion, Shape};
 use boombox_scene::{RenderConfig, Renderer, SceneError, background, moments, render, render_seeded};
 use common::*;
 use rand::RngExt;
@@ -33,8 +33,10 @@ fn assorted_poses() -> Vec<(Shape, BlockPose)> {
     for _ in 0..4 {
         // Uniform random rotation from a normalised 4-D Gaussian-ish vector (any spread will do).
         let q: [f64; 4] = std::array::from_fn(|_| r.random_range(-1.0..1.0));
-        let pose =
-            BlockPose { position: [r.random_range(-0.05..0.05), r.random_range(-0.03..0.03), 0.04], rotation: q };
+        let pose = BlockPose {
+            position: [r.random_range(-0.05..0.05), r.random_range(-0.03..0.03), 0.04],
+            rotation: Quaternion::from_wxyz(q),
+        };
         poses.push((Shape::SmallCuboid, pose));
     }
     poses
@@ -413,7 +415,7 @@ fn config_round_trips_and_bad_values_are_refused() {
     let mut renderer = Renderer::new(&cam, &g, &cfg).unwrap();
     let err = renderer.render(&BlockPose::default(), [0.1, 0.0, 0.025], &mut rng(0)).unwrap_err();
     assert!(err.to_string().contains("size.y"), "{err}");
-    let bad = BlockPose { rotation: [0.0; 4], ..BlockPose::default() };
+    let bad = BlockPose { rotation: Quaternion::from_wxyz([0.0; 4]), ..BlockPose::default() };
     let err = renderer.render(&bad, [0.1, 0.025, 0.025], &mut rng(0)).unwrap_err();
     assert!(err.to_string().contains("rotation"), "{err}");
     // A block reaching above the camera, beside it, is drawn as far as it is below it (the whole

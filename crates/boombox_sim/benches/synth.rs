@@ -2,7 +2,8 @@
 
 use std::hint::black_box;
 
-use boombox_core::{BoxGeometry, Impact, MicLayout, Surface, Wall};
+use boombox_core::{BoxGeometry, MicLayout, Surface, Wall};
+use boombox_sim::Impact;
 use boombox_sim::{AcousticsConfig, ClockConfig, SensorConfig, SessionAcoustics, Synthesizer};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;

@@ -13,7 +13,7 @@
 //! # Ok::<(), boombox_sim::SimError>(())
 //! ```
 
-use boombox_core::{BoxGeometry, CameraModel, MicLayout, Shape, Wall};
+use boombox_core::{BoxGeometry, CameraModel, MicLayout, SAMPLE_RATE_RANGE_HZ, Shape};
 use boombox_scene::{RenderConfig, SceneError};
 use serde::{Deserialize, Serialize};
 
@@ -153,10 +153,11 @@ impl BoxConfig {
     /// Checks every value; the error names the field (dotted for nested values, or with the table in
     /// the message), the value found and the bound it broke.
     pub fn validate(&self) -> Result<()> {
-        if !(8_000..=384_000).contains(&self.sample_rate) {
+        if !SAMPLE_RATE_RANGE_HZ.contains(&self.sample_rate) {
+            let (lo, hi) = (SAMPLE_RATE_RANGE_HZ.start(), SAMPLE_RATE_RANGE_HZ.end());
             return Err(invalid(
                 "sample_rate",
-                format!("{} Hz is out of range: expected 8000 ..= 384000 Hz", self.sample_rate),
+                format!("{} Hz is out of range: expected {lo} ..= {hi} Hz", self.sample_rate),
             ));
         }
         self.geometry.validate()?;
@@ -178,10 +179,7 @@ impl BoxConfig {
         }
         let g = &self.geometry;
         for (c, m) in self.mics.mics.iter().enumerate() {
-            let half = match m.wall {
-                Wall::MinusX | Wall::PlusX => g.width / 2.0,
-                Wall::PlusY | Wall::MinusY => g.length / 2.0,
-            };
+            let half = g.wall_half_length(m.wall);
             if !(m.along.is_finite() && m.along.abs() <= half) {
                 return Err(invalid(
                     "mics.along",

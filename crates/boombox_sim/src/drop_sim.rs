@@ -17,8 +17,9 @@
 //! # Ok::<(), boombox_sim::SimError>(())
 //! ```
 
-use boombox_core::{BlockPose, Face, Impact, Pose, Shape, Surface, Wall};
-use boombox_mcap::{DropTruth, ImpactTruth, PoseTruth, Quaternion, Vector3};
+use crate::Impact;
+use boombox_core::{BlockPose, Face, Pose, Quaternion, Shape};
+use boombox_mcap::{DropTruth, ImpactTruth, PoseTruth, Vector3};
 use boombox_scene::{Rendered, Renderer};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -113,29 +114,6 @@ pub struct SimulatedDrop {
     pub image: Rendered,
 }
 
-/// The `boombox_mcap` name of the surface an impact struck: "floor", or the wall's name in
-/// `boombox_core::Wall`'s serde spelling ("minus_x", "plus_y", "plus_x", "minus_y").
-pub fn surface_name(surface: Surface) -> &'static str {
-    match surface {
-        Surface::Floor => "floor",
-        Surface::Wall(Wall::MinusX) => "minus_x",
-        Surface::Wall(Wall::PlusY) => "plus_y",
-        Surface::Wall(Wall::PlusX) => "plus_x",
-        Surface::Wall(Wall::MinusY) => "minus_y",
-    }
-}
-
-fn mcap_face(face: Face) -> boombox_mcap::Face {
-    match face {
-        Face::PlusX => boombox_mcap::Face::PlusX,
-        Face::MinusX => boombox_mcap::Face::MinusX,
-        Face::PlusY => boombox_mcap::Face::PlusY,
-        Face::MinusY => boombox_mcap::Face::MinusY,
-        Face::PlusZ => boombox_mcap::Face::PlusZ,
-        Face::MinusZ => boombox_mcap::Face::MinusZ,
-    }
-}
-
 /// Nanoseconds of `seconds`, rounded, clamped at 0.
 fn seconds_to_ns(seconds: f64) -> u64 {
     (seconds * 1e9).round().max(0.0) as u64
@@ -157,7 +135,6 @@ impl SimulatedDrop {
     /// The drop's ground truth as `boombox_mcap` writes it, for a release at `release_ns` on the
     /// session clock (impact and settle times are that plus their times after the release).
     pub fn truth(&self, release_ns: u64) -> DropTruth {
-        let [w, x, y, z] = self.pose.rotation;
         let pose = PoseTruth {
             drop_id: self.drop_id,
             shape: self.shape,
@@ -165,8 +142,8 @@ impl SimulatedDrop {
             y: self.planar.y,
             yaw: self.planar.yaw,
             position: Vector3::from(self.pose.position),
-            orientation: Quaternion { x, y, z, w },
-            face_up: mcap_face(self.face_up),
+            orientation: self.pose.rotation,
+            face_up: self.face_up,
             leaning: self.leaning,
             settle_time_ns: release_ns.saturating_add(seconds_to_ns(self.settle_time)),
         };
@@ -176,7 +153,7 @@ impl SimulatedDrop {
             .map(|i| ImpactTruth {
                 time_ns: release_ns.saturating_add(seconds_to_ns(i.time)),
                 point: Vector3::from(i.point),
-                surface: surface_name(i.surface).to_string(),
+                surface: i.surface,
                 impulse: i.impulse,
                 normal_speed: i.normal_speed,
             })
@@ -360,7 +337,8 @@ impl DropSimulator {
         let audio = self.synth.record(&scratch.clean, span.first_sample, &mut rng);
 
         // The camera's view of the settled block.
-        let pose = BlockPose { position: dynamics.final_position, rotation: dynamics.final_rotation };
+        let pose =
+            BlockPose { position: dynamics.final_position, rotation: Quaternion::from_wxyz(dynamics.final_rotation) };
         let mut rng = stream_rng(self.seed, self.session_id, Stream::Render, drop_id);
         let image = scratch.renderer.render(&pose, size, &mut rng)?;
 

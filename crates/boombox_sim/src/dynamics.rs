@@ -13,7 +13,8 @@ mod start;
 
 use std::sync::Mutex;
 
-use boombox_core::{BoxGeometry, Impact, Shape, Surface, Wall};
+use crate::Impact;
+use boombox_core::{BoxGeometry, Shape, Surface, Wall};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::{

@@ -11,8 +11,8 @@
 //! (`dataset`, `drop`, `config`, `bench`).
 //!
 //! ```
-//! use boombox_core::{BoxGeometry, Impact, MicLayout, Surface};
-//! use boombox_sim::{AcousticsConfig, ClockConfig, SensorConfig, SessionAcoustics, Synthesizer};
+//! use boombox_core::{BoxGeometry, MicLayout, Surface};
+//! use boombox_sim::{AcousticsConfig, ClockConfig, Impact, SensorConfig, SessionAcoustics, Synthesizer};
 //! use rand::SeedableRng;
 //!
 //! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
@@ -46,6 +46,7 @@ pub mod drop_sim;
 pub mod dynamics;
 pub mod error;
 pub mod hertz;
+pub mod impact;
 pub mod plate;
 pub mod plate_images;
 pub mod sensor;
@@ -56,21 +57,20 @@ pub mod synth_reverb;
 
 pub use acoustics_error::{AcousticsError, AcousticsResult};
 pub use box_config::{BoxConfig, SessionConfig};
-pub use drop_sim::{
-    DropScratch, DropSimulator, SimulatedDrop, Stream, simulate_drop, stream_rng, stream_seed, surface_name,
-};
+pub use drop_sim::{DropScratch, DropSimulator, SimulatedDrop, Stream, simulate_drop, stream_rng, stream_seed};
 pub use dynamics::{
     BlockSizes, DropDynamics, DropStart, DynamicsConfig, MaterialRanges, Materials, StartRanges, StopReason,
     TraceSample, drop_rng, simulate_drop_dynamics, simulate_drop_from,
 };
 pub use error::{Result, SimError};
 pub use hertz::{ContactPulse, HertzConfig};
+pub use impact::Impact;
 pub use plate::PlateConfig;
 pub use plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint};
 pub use sensor::{ClockConfig, SensorConfig, SensorDraw};
 pub use session::{
-    SessionSummary, frames_to_ns, session_file_name, session_shapes, simulate_dataset, simulate_drop_session,
-    simulate_session, simulate_session_shapes, simulate_session_to,
+    SessionSummary, session_file_name, session_shapes, simulate_dataset, simulate_drop_session, simulate_session,
+    simulate_session_shapes, simulate_session_to,
 };
 pub use synth::{AcousticsConfig, SessionAcoustics, SynthScratch, Synthesizer};
 pub use synth_reverb::ReverbConfig;

@@ -16,16 +16,6 @@ use realfft::num_complex::Complex64;
 
 use crate::plate::{RIM_REFLECTION, corner_reflection, corner_transmission};
 
-/// Index of a wall in channel order (0 = -x, 1 = +y, 2 = +x, 3 = -y).
-pub fn wall_index(wall: Wall) -> usize {
-    match wall {
-        Wall::MinusX => 0,
-        Wall::PlusY => 1,
-        Wall::PlusX => 2,
-        Wall::MinusY => 3,
-    }
-}
-
 /// Axis of a wall's normal (0 = x, 1 = y) and the integer cell offset across it.
 fn wall_axis_offset(wall: Wall) -> (usize, [i64; 2]) {
     match wall {
@@ -161,7 +151,7 @@ impl ImageTracer {
     pub fn trace(&self, source: SourcePoint, receiver: &Receiver, losses: &Losses, out: &mut Vec<PlatePath>) -> f64 {
         out.clear();
         let order = i64::from(self.order);
-        let mic_eta = losses.walls[wall_index(receiver.wall)];
+        let mic_eta = losses.walls[receiver.wall.channel()];
         let outward = receiver.wall.outward();
         let rim_extra = 2.0 * (self.height - receiver.height).max(0.0);
         let rim_pos = [receiver.position[0] + outward[0] * rim_extra, receiver.position[1] + outward[1] * rim_extra];
@@ -291,7 +281,7 @@ impl ImageTracer {
                 (Phase::Floor, losses.floor, usize::MAX)
             }
             SourcePoint::Wall { wall, .. } => {
-                (Phase::BeforeEntry, losses.walls[wall_index(wall)], wall_axis_offset(wall).0)
+                (Phase::BeforeEntry, losses.walls[wall.channel()], wall_axis_offset(wall).0)
             }
         };
         let mut coef = Complex64::new(1.0, 0.0);

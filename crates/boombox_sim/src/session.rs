@@ -18,7 +18,7 @@ use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use boombox_core::Shape;
+use boombox_core::{SampleClock, Shape};
 use boombox_mcap::{Compression, SessionInfo, SessionWriter};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -62,21 +62,6 @@ pub fn session_shapes(seed: u64, session_id: u64, drops: usize) -> Vec<Shape> {
     shapes
 }
 
-fn shape_index(shape: Shape) -> usize {
-    match shape {
-        Shape::Cube => 0,
-        Shape::SmallCuboid => 1,
-        Shape::LargeCuboid => 2,
-    }
-}
-
-/// The duration of `frames` frames at `sample_rate` Hz, ns, rounded to the nearest ns (the
-/// rounding `boombox_mcap` uses for its sample clock).
-pub fn frames_to_ns(frames: u64, sample_rate: u32) -> u64 {
-    let sr = u128::from(sample_rate.max(1));
-    ((u128::from(frames) * 1_000_000_000 + sr / 2) / sr) as u64
-}
-
 fn output_error(path: &Path, error: impl ToString) -> SimError {
     SimError::Output { path: path.to_path_buf(), message: error.to_string() }
 }
@@ -112,12 +97,13 @@ fn write_drop<W: Write + Seek>(
     drop: &SimulatedDrop,
     first_frame: u64,
 ) -> boombox_mcap::Result<()> {
-    let fs = drop.sample_rate;
+    // The session clock: frame 0 of the session at 0 ns.
+    let clock = SampleClock::new(drop.sample_rate, 0);
     let settle = drop.settle_sample();
     let head: Vec<&[i16]> = drop.audio.iter().map(|c| &c[..settle]).collect();
-    writer.write_audio_planar(frames_to_ns(first_frame, fs), &head)?;
-    let t_image = frames_to_ns(first_frame + settle as u64, fs);
-    let release_ns = frames_to_ns(first_frame + drop.release_sample as u64, fs);
+    writer.write_audio_planar(clock.frame_to_ns(first_frame), &head)?;
+    let t_image = clock.frame_to_ns(first_frame + settle as u64);
+    let release_ns = clock.frame_to_ns(first_frame + drop.release_sample as u64);
     let image = &drop.image;
     writer.write_rgb(t_image, image.width, image.height, &image.rgb)?;
     writer.write_depth(t_image, image.width, image.height, &image.depth_mm)?;
@@ -200,7 +186,7 @@ fn write_drops<W: Write + Seek>(
             let drop = drop?;
             write_drop(&mut writer, &drop, frame).map_err(|e| output_error(path, e))?;
             frame += drop.samples() as u64;
-            per_shape[shape_index(drop.shape)] += 1;
+            per_shape[drop.shape.index()] += 1;
             done += 1;
             progress(done, ids.len());
         }

@@ -26,7 +26,8 @@
 
 use std::sync::Arc;
 
-use boombox_core::{BoxGeometry, Impact, Mic, MicLayout, Surface};
+use crate::Impact;
+use boombox_core::{BoxGeometry, Mic, MicLayout, Surface};
 use rand::{Rng, RngExt};
 use realfft::num_complex::{Complex32, Complex64};
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
@@ -35,7 +36,7 @@ use serde::{Deserialize, Serialize};
 use crate::acoustics_error::{AcousticsResult, check_in, check_range, invalid};
 use crate::hertz::{ContactPulse, HertzConfig, effective_modulus, hertz_stiffness};
 use crate::plate::PlateConfig;
-use crate::plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint, wall_index};
+use crate::plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint};
 use crate::sensor::{ClockConfig, FractionalDelay, PinkFilter, PinkState, SensorConfig, SensorDraw};
 use crate::synth_math::{BinTables, Envelope, Gauss, accumulate_path, fast_normal, log_uniform, uniform};
 use crate::synth_reverb::{Band, ReverbConfig, band_tail, octave_bands};
@@ -188,10 +189,7 @@ impl SessionAcoustics {
         for m in &mics.mics {
             let along = m.along + uniform(rng, [-sensor.jitter_horizontal, sensor.jitter_horizontal]);
             let height = m.height + uniform(rng, [-sensor.jitter_vertical, sensor.jitter_vertical]);
-            let half = match wall_index(m.wall) {
-                0 | 2 => geometry.width / 2.0,
-                _ => geometry.length / 2.0,
-            };
+            let half = geometry.wall_half_length(m.wall);
             jittered.push(Mic {
                 wall: m.wall,
                 along: along.clamp(-half, half),
@@ -253,8 +251,9 @@ impl SessionAcoustics {
         self.sensor.validate()?;
         self.clock.validate()?;
         self.geometry.validate().map_err(|e| invalid("geometry", format!("expected a valid box geometry: {e}")))?;
-        if !(8_000..=384_000).contains(&self.sample_rate) {
-            return Err(invalid("sample_rate", format!("expected 8000..=384000 Hz, got {}", self.sample_rate)));
+        if !boombox_core::SAMPLE_RATE_RANGE_HZ.contains(&self.sample_rate) {
+            let (lo, hi) = (boombox_core::SAMPLE_RATE_RANGE_HZ.start(), boombox_core::SAMPLE_RATE_RANGE_HZ.end());
+            return Err(invalid("sample_rate", format!("expected {lo}..={hi} Hz, got {}", self.sample_rate)));
         }
         let n = self.mics.mics.len();
         if n == 0 || n > 64 || self.sensors.len() != n || self.nominal_mics.mics.len() != n {
@@ -515,7 +514,7 @@ impl Synthesizer {
         let source = SourcePoint::from_impact(&self.session.geometry, impact.surface, impact.point);
         let eta_tail = match impact.surface {
             Surface::Floor => self.session.eta_floor,
-            Surface::Wall(w) => self.session.eta_walls[wall_index(w)],
+            Surface::Wall(w) => self.session.eta_walls[w.channel()],
         };
         let inv_n = 1.0 / n as f32;
 

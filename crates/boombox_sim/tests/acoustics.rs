@@ -1,7 +1,8 @@
 //! The acoustic rows of the simulator's realism checks (design §6) and the physical claims of
 //! §2-§4, each against an independent reference: closed forms, geometry, direct O(n^2) sums.
 
-use boombox_core::{BoxGeometry, Impact, MicLayout, Surface, Wall};
+use boombox_core::{BoxGeometry, MicLayout, Surface, Wall};
+use boombox_sim::Impact;
 use boombox_sim::{
     AcousticsConfig, AcousticsError, ClockConfig, PlateConfig, ReverbConfig, SensorConfig, SessionAcoustics,
     Synthesizer,

@@ -11,7 +11,8 @@
 #[path = "common/realism_util.rs"]
 mod realism_util;
 
-use boombox_core::{Impact, Shape, Surface};
+use boombox_core::{Shape, Surface};
+use boombox_sim::Impact;
 use boombox_sim::{AcousticsConfig, PlateConfig, SensorConfig};
 use realism_util::*;
 

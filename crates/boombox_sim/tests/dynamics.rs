@@ -5,7 +5,8 @@
 
 use std::sync::OnceLock;
 
-use boombox_core::{BoxGeometry, Impact, Shape, Surface};
+use boombox_core::{BoxGeometry, Shape, Surface};
+use boombox_sim::Impact;
 use boombox_sim::{
     DropDynamics, DropStart, DynamicsConfig, Materials, SimError, StopReason, TraceSample, drop_rng,
     simulate_drop_dynamics, simulate_drop_from,

@@ -101,7 +101,7 @@ fn audio_and_truth(d: &SimulatedDrop) -> String {
         h.update([surface_code(i.surface)]);
     }
     f64s(&mut h, &d.pose.position);
-    f64s(&mut h, &d.pose.rotation);
+    f64s(&mut h, &d.pose.rotation.to_wxyz());
     f64s(&mut h, &[d.planar.x, d.planar.y, d.planar.yaw, d.yaw_period, d.settle_time]);
     h.update([face_code(d.face_up), u8::from(d.leaning)]);
     hex(h)

@@ -4,10 +4,10 @@
 use std::io::Cursor;
 use std::path::PathBuf;
 
-use boombox_core::{Shape, Surface};
+use boombox_core::{SampleClock, Shape, Surface};
 use boombox_sim::{
-    BoxConfig, DropSimulator, SimError, frames_to_ns, session_file_name, session_shapes, simulate_dataset,
-    simulate_drop, simulate_session, simulate_session_to, surface_name,
+    BoxConfig, DropSimulator, SimError, session_file_name, session_shapes, simulate_dataset, simulate_drop,
+    simulate_session, simulate_session_to,
 };
 
 /// A box with short drops and gaps (the physics and acoustics are the default ones).
@@ -159,7 +159,7 @@ fn standalone_drop_is_deterministic_and_consistent() {
         let truth = drop.truth(1_000);
         assert_eq!(truth.pose.drop_id, drop_id);
         let q = truth.pose.orientation;
-        assert_eq!([q.w, q.x, q.y, q.z], drop.pose.rotation, "mcap quaternions are x, y, z, w");
+        assert_eq!([q.w, q.x, q.y, q.z], drop.pose.rotation.to_wxyz(), "the truth holds the pose's rotation");
         assert_eq!(truth.impacts.len(), drop.impacts.len());
         assert_eq!(truth.impacts[0].time_ns, 1_000 + (first * 1e9).round() as u64);
         assert_eq!(truth.pose.settle_time_ns, 1_000 + (drop.settle_time * 1e9).round() as u64);
@@ -177,10 +177,10 @@ fn standalone_drop_is_deterministic_and_consistent() {
 #[test]
 fn surface_names_are_the_serde_names() {
     use boombox_core::Wall;
-    assert_eq!(surface_name(Surface::Floor), "floor");
+    assert_eq!(serde_json::to_string(&Surface::Floor).expect("json"), "\"floor\"");
     for wall in Wall::BY_CHANNEL {
         let json = serde_json::to_string(&wall).expect("json");
-        assert_eq!(format!("\"{}\"", surface_name(Surface::Wall(wall))), json);
+        assert_eq!(serde_json::to_string(&Surface::Wall(wall)).expect("json"), json);
     }
 }
 
@@ -217,6 +217,7 @@ fn session_round_trips_through_the_reader() {
     let shapes = session_shapes(seed, session_id, 4);
     let fs = f64::from(config.sample_rate);
     let samples = |t: f64| (t * fs).round() as u64;
+    let clock = SampleClock::new(44_100, 0);
     let mut frame = 0u64;
     for (i, &shape) in shapes.iter().enumerate() {
         let id = i as u64;
@@ -228,15 +229,15 @@ fn session_round_trips_through_the_reader() {
         let truth = &session.truth[i];
         assert_eq!((truth.pose.drop_id, truth.pose.shape), (id, shape));
         assert_eq!(truth.pose.x, standalone.planar.x, "the session's drop is the standalone drop");
-        assert_eq!(session.rgb[i].time_ns, frames_to_ns(image_frame, 44_100));
+        assert_eq!(session.rgb[i].time_ns, clock.frame_to_ns(image_frame));
         assert_eq!(session.depth[i].time_ns, session.rgb[i].time_ns);
         assert_eq!(session.rgb[i].rgb, standalone.image.rgb, "image of drop {i}");
         assert_eq!(session.depth[i].depth_mm, standalone.image.depth_mm);
-        let settle_ns = frames_to_ns(release, 44_100) + (standalone.settle_time * 1e9).round() as u64;
+        let settle_ns = clock.frame_to_ns(release) + (standalone.settle_time * 1e9).round() as u64;
         assert_eq!(truth.pose.settle_time_ns, settle_ns);
         let t0 = truth.impacts[0].time_ns;
-        assert_eq!(t0, frames_to_ns(release, 44_100) + (standalone.impacts[0].time * 1e9).round() as u64);
-        assert_eq!(truth.impacts[0].surface, surface_name(standalone.impacts[0].surface));
+        assert_eq!(t0, clock.frame_to_ns(release) + (standalone.impacts[0].time * 1e9).round() as u64);
+        assert_eq!(truth.impacts[0].surface, standalone.impacts[0].surface);
         // The first impact is heard where the truth says (well above the gap's noise).
         let onset = session.frame_of_time(t0).expect("impact inside the audio");
         // Peaks are at least -25 dBFS (1843), hum at most -40 dBFS rms (328), noise -65 dBFS (18).

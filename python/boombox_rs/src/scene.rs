@@ -92,7 +92,7 @@ pub fn render<'py>(
         None => [1.0, 0.0, 0.0, 0.0],
     };
     let (_, size) = block_size(shape, size)?;
-    let block = BlockPose { position, rotation };
+    let block = BlockPose { position, rotation: boombox_core::Quaternion::from_wxyz(rotation) };
     let config = if noise { RenderConfig::default() } else { RenderConfig::noise_free() };
     let image = py
         .detach(|| {

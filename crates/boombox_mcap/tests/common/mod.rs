@@ -4,8 +4,8 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use boombox_core::Shape;
-use boombox_mcap::{DropTruth, Face, ImpactTruth, PoseTruth, SessionInfo, SessionWriter};
+use boombox_core::{Face, Quaternion, Shape, Surface, Wall};
+use boombox_mcap::{DropTruth, ImpactTruth, PoseTruth, SessionInfo, SessionWriter};
 
 pub const SAMPLE_RATE: u32 = 44_100;
 pub const CHANNELS: usize = 4;
@@ -56,7 +56,7 @@ pub fn truth(drop_id: u64, settle_ns: u64) -> DropTruth {
             y: -0.003 * k,
             yaw: 0.1 + 0.7 * k,
             position: [0.01 * k - 0.05, -0.003 * k, 0.0125].into(),
-            orientation: [0.0, 0.0, (0.35 * k).sin(), (0.35 * k).cos()].into(),
+            orientation: Quaternion::from_xyzw([0.0, 0.0, (0.35 * k).sin(), (0.35 * k).cos()]),
             face_up: Face::ALL[drop_id as usize % 6],
             leaning: drop_id % 2 == 1,
             settle_time_ns: settle_ns,
@@ -65,7 +65,7 @@ pub fn truth(drop_id: u64, settle_ns: u64) -> DropTruth {
             .map(|i| ImpactTruth {
                 time_ns: settle_ns - 400_000_000 + i * 20_000_000,
                 point: [0.001 * i as f64, -0.02, 0.0].into(),
-                surface: if i % 2 == 0 { "floor".into() } else { "plus_x".into() },
+                surface: if i % 2 == 0 { Surface::Floor } else { Surface::Wall(Wall::PlusX) },
                 impulse: 0.01 + 0.001 * i as f64,
                 normal_speed: 1.7 / (1.0 + i as f64),
             })

@@ -1,7 +1,8 @@
 //! Turning per-step contact records into impacts: merge the records of one surface that lie close in
 //! time and space, then derive the approach speed and the effective mass of the merged contact.
 
-use boombox_core::{Impact, Surface};
+use crate::Impact;
+use boombox_core::Surface;
 
 use super::math::{V3, add, norm, scale, sub};
 

@@ -4,8 +4,9 @@
 
 #![allow(dead_code)]
 
-use boombox_core::{BoxGeometry, Impact, MicLayout, Shape, Surface, Wall};
+use boombox_core::{BoxGeometry, MicLayout, Shape, Surface, Wall};
 use boombox_dsp::{GccConfig, GccPhat, PairDelay, TdoaLocator, fit_wave_speed};
+use boombox_sim::Impact;
 use boombox_sim::{
     AcousticsConfig, ClockConfig, DropDynamics, DynamicsConfig, Materials, SensorConfig, SessionAcoustics, Synthesizer,
     drop_rng, simulate_drop_dynamics,

@@ -63,9 +63,14 @@ def audible_onsets(audio: np.ndarray, sr: int, rel_db: float = -25.0, gap_s: flo
     return onsets
 
 
+def after_release_s(drop: dict, time_ns: np.ndarray | int) -> np.ndarray:
+    """Seconds after the release of a truth time (ns from the drop's first audio sample)."""
+    return (np.asarray(time_ns, dtype=np.float64) - drop["release_sample"] * 1e9 / drop["sample_rate"]) / 1e9
+
+
 def impact_window(drop: dict, index: int, n: int = 1024) -> np.ndarray | None:
     """Audio from just before impact `index` for n samples, None if the next impact falls inside."""
-    sr, times = drop["sample_rate"], drop["impacts"]["time"]
+    sr, times = drop["sample_rate"], after_release_s(drop, drop["impacts"]["time_ns"])
     start = drop["release_sample"] + int(round(times[index] * sr)) - 64
     if index + 1 < len(times) and times[index + 1] - times[index] < n / sr:
         return None
@@ -89,12 +94,13 @@ def main() -> None:
     drops = [boombox_rs.simulate_drop(args.seed, SHAPES[k % 3], box, drop_id=k) for k in range(args.drops)]
 
     # 1. One drop: waveforms with impact markers, spectrograms, the settled scene.
-    drop = max(drops[:12], key=lambda d: len(d["impacts"]["time"]))
+    drop = max(drops[:12], key=lambda d: len(d["impacts"]["time_ns"]))
     t = (np.arange(drop["audio"].shape[1]) - drop["release_sample"]) / sr
     fig, axes = plt.subplots(4, 1, figsize=(11, 8), sharex=True)
     for c, ax in enumerate(axes):
         ax.plot(t, drop["audio"][c] / 32768.0, lw=0.5, color="k")
-        for ti, surface in zip(drop["impacts"]["time"], drop["impacts"]["surface"], strict=True):
+        impacts = drop["impacts"]
+        for ti, surface in zip(after_release_s(drop, impacts["time_ns"]), impacts["surface"], strict=True):
             ax.axvline(ti, color="tab:red" if surface == "floor" else "tab:blue", lw=0.8, alpha=0.7)
         ax.set_ylabel(f"ch {c}\n(full scale)")
     axes[0].set_title(
@@ -136,7 +142,7 @@ def main() -> None:
 
     # 2. Bounces per drop (on the audio) and settle times.
     bounces = np.array([len(audible_onsets(d["audio"], sr)) for d in drops])
-    settle = np.array([d["settle_time"] for d in drops])
+    settle = np.array([after_release_s(d, d["settle_time_ns"]) for d in drops])
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     axes[0].hist(bounces, bins=np.arange(bounces.max() + 2) - 0.5, color="tab:gray", edgecolor="k")
     axes[0].axvspan(1.5, 6.5, color="tab:green", alpha=0.15, label="target 2-6")

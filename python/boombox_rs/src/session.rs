@@ -32,36 +32,40 @@ fn stack<T: Copy + Default>(
     Ok((data, [frames.len(), h, w]))
 }
 
-/// Builds the dict of one drop's ground truth. `orientation` is (w, x, y, z), like every rotation in
-/// this package (the MCAP message stores it as x, y, z, w).
-fn truth_dict<'py>(py: Python<'py>, t: &DropTruth) -> PyResult<Bound<'py, PyDict>> {
+/// Sets the keys of one drop's ground truth in `d`: the one truth layout of this package, the same
+/// for every `read_session(...)["truth"]` entry and for `simulate_drop`.
+///
+/// `drop_id`, `shape`, `pose` {x, y, yaw} (planar pick pose: metres, radians in [0, pi)),
+/// `position` [3] (m), `rotation` [4] (w, x, y, z: block frame to box frame), `face_up` ("+x" ..
+/// "-z"), `leaning`, `settle_time_ns`, and `impacts` {`time_ns` [K], `point` [K, 3] (m), `surface`
+/// (K names: "floor", "minus_x", "plus_y", "plus_x", "minus_y"), `impulse` [K] (N s),
+/// `normal_speed` [K] (m/s)}. Times are ns on the recording's clock (the clock of
+/// `audio_start_ns`; for `simulate_drop` sample 0 of its audio is at 0 ns).
+pub fn set_truth<'py>(py: Python<'py>, d: &Bound<'py, PyDict>, t: &DropTruth) -> PyResult<()> {
     let p = &t.pose;
-    let d = PyDict::new(py);
     d.set_item("drop_id", p.drop_id)?;
     d.set_item("shape", p.shape.name())?;
-    d.set_item("x", p.x)?;
-    d.set_item("y", p.y)?;
-    d.set_item("yaw", p.yaw)?;
+    let pose = PyDict::new(py);
+    pose.set_item("x", p.x)?;
+    pose.set_item("y", p.y)?;
+    pose.set_item("yaw", p.yaw)?;
+    d.set_item("pose", pose)?;
     d.set_item("position", vec![p.position.x, p.position.y, p.position.z].into_pyarray(py))?;
-    let q = p.orientation;
-    d.set_item("orientation", vec![q.w, q.x, q.y, q.z].into_pyarray(py))?;
+    d.set_item("rotation", p.orientation.to_wxyz().to_vec().into_pyarray(py))?;
     d.set_item("face_up", p.face_up.name())?;
     d.set_item("leaning", p.leaning)?;
     d.set_item("settle_time_ns", p.settle_time_ns)?;
     let impacts = PyDict::new(py);
     let n = t.impacts.len();
     impacts.set_item("time_ns", t.impacts.iter().map(|i| i.time_ns).collect::<Vec<u64>>().into_pyarray(py))?;
-    let points = Array2::from_shape_fn((n, 3), |(k, c)| {
-        let v = t.impacts[k].point;
-        [v.x, v.y, v.z][c]
-    });
+    let points = Array2::from_shape_fn((n, 3), |(k, c)| <[f64; 3]>::from(t.impacts[k].point)[c]);
     impacts.set_item("point", points.into_pyarray(py))?;
-    impacts.set_item("surface", t.impacts.iter().map(|i| i.surface.clone()).collect::<Vec<String>>())?;
+    impacts.set_item("surface", t.impacts.iter().map(|i| i.surface.name()).collect::<Vec<&str>>())?;
     impacts.set_item("impulse", t.impacts.iter().map(|i| i.impulse).collect::<Vec<f64>>().into_pyarray(py))?;
     impacts
         .set_item("normal_speed", t.impacts.iter().map(|i| i.normal_speed).collect::<Vec<f64>>().into_pyarray(py))?;
     d.set_item("impacts", impacts)?;
-    Ok(d)
+    Ok(())
 }
 
 /// The session as a dict of numpy arrays and plain values.
@@ -92,7 +96,9 @@ pub fn session_dict<'py>(py: Python<'py>, s: Session) -> PyResult<Bound<'py, PyD
 
     let truth = PyList::empty(py);
     for t in &s.truth {
-        truth.append(truth_dict(py, t)?)?;
+        let d = PyDict::new(py);
+        set_truth(py, &d, t)?;
+        truth.append(d)?;
     }
     out.set_item("truth", truth)?;
     out.set_item("metadata", s.metadata)?;
@@ -109,10 +115,10 @@ pub fn session_dict<'py>(py: Python<'py>, s: Session) -> PyResult<Bound<'py, PyD
 ///
 /// Returns audio [C, N] int16 (gaps zero-filled), sample_rate, channels, audio_start_ns,
 /// rgb [D, H, W, 3] uint8 and image_times_ns [D], depth [D, H, W] float32 mm and depth_times_ns
-/// [D], truth (one dict per drop: drop_id, shape, x, y, yaw, position [3], orientation [4]
-/// (w, x, y, z), face_up, leaning, settle_time_ns, impacts {time_ns, point [K, 3], surface,
-/// impulse, normal_speed}), metadata (record name -> key -> value), gaps {frame, frames,
-/// time_ns} and other_topics (topic -> message count).
+/// [D], truth (one dict per drop in the layout of [`set_truth`]: drop_id, shape, pose {x, y, yaw},
+/// position [3], rotation [4] (w, x, y, z), face_up, leaning, settle_time_ns, impacts {time_ns,
+/// point [K, 3], surface, impulse, normal_speed}), metadata (record name -> key -> value), gaps
+/// {frame, frames, time_ns} and other_topics (topic -> message count).
 #[pyfunction]
 pub fn read_session(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
     let session = py.detach(|| boombox_mcap::read_session(&path)).map_err(mcap_err)?;

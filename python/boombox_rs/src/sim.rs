@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use boombox_core::Shape;
+use boombox_core::{SampleClock, Shape};
 use boombox_sim::{BoxConfig, SessionSummary, SimError as RustSimError, SimulatedDrop};
 use ndarray::Array2;
 use numpy::IntoPyArray;
@@ -16,6 +16,7 @@ use crate::args;
 use crate::config::{dict_to_json, json_to_py, parse_dict_json};
 use crate::errors::{ConfigError, sim_err};
 use crate::scene::{parse_shape, set_images};
+use crate::session::set_truth;
 
 /// Every parameter of the virtual Boombox (geometry, mics, camera, dynamics, acoustics, sensor,
 /// clock, rendering, sessions); `BoxConfig()` is the paper's bin.
@@ -95,38 +96,13 @@ fn config_with(config: Option<&PyBoxConfig>, drops: Option<usize>) -> PyResult<B
     Ok(config)
 }
 
-/// The plain name of a serde enum value: "floor", "minus_x" for `{"wall": "minus_x"}`, and faces
-/// as "+x" .. "-z" (the names of the ground-truth messages).
-fn plain_name<T: serde::Serialize>(value: &T) -> String {
-    let mut v = serde_json::to_value(value).unwrap_or(serde_json::Value::Null);
-    while let serde_json::Value::Object(map) = v {
-        v = map.into_iter().next().map_or(serde_json::Value::Null, |(_, inner)| inner);
-    }
-    match v {
-        serde_json::Value::String(s) => s,
-        other => other.to_string(),
-    }
-}
-
-/// The face name "+x" .. "-z" of a face value, whichever crate's face type it is.
-fn face_name<T: serde::Serialize>(face: &T) -> String {
-    let name = plain_name(face);
-    let mapped = match name.as_str() {
-        "plus_x" => "+x",
-        "minus_x" => "-x",
-        "plus_y" => "+y",
-        "minus_y" => "-y",
-        "plus_z" => "+z",
-        "minus_z" => "-z",
-        other => other,
-    };
-    mapped.to_owned()
-}
-
+/// The dict of one standalone drop: the recording (size, sample_rate, audio, release_sample,
+/// yaw_period and the images) and the truth in the layout of `read_session`'s truth entries
+/// ([`set_truth`]), its times in ns from the first sample of `audio`.
 fn drop_dict<'py>(py: Python<'py>, d: SimulatedDrop) -> PyResult<Bound<'py, PyDict>> {
+    let release_ns = SampleClock::new(d.sample_rate, 0).frame_to_ns(d.release_sample as u64);
+    let truth = d.truth(release_ns);
     let out = PyDict::new(py);
-    out.set_item("drop_id", d.drop_id)?;
-    out.set_item("shape", d.shape.name())?;
     out.set_item("size", d.size.to_vec().into_pyarray(py))?;
     out.set_item("sample_rate", d.sample_rate)?;
     let channels = d.audio.len();
@@ -135,33 +111,15 @@ fn drop_dict<'py>(py: Python<'py>, d: SimulatedDrop) -> PyResult<Bound<'py, PyDi
         .map_err(|e| crate::errors::SimError::new_err(format!("simulated audio channels differ in length: {e}")))?;
     out.set_item("audio", audio.into_pyarray(py))?;
     out.set_item("release_sample", d.release_sample)?;
-    set_images(py, &out, d.image)?;
-    let pose = PyDict::new(py);
-    pose.set_item("x", d.planar.x)?;
-    pose.set_item("y", d.planar.y)?;
-    pose.set_item("yaw", d.planar.yaw)?;
-    out.set_item("pose", pose)?;
-    out.set_item("position", d.pose.position.to_vec().into_pyarray(py))?;
-    out.set_item("rotation", d.pose.rotation.to_vec().into_pyarray(py))?;
     out.set_item("yaw_period", d.yaw_period)?;
-    out.set_item("face_up", face_name(&d.face_up))?;
-    out.set_item("leaning", d.leaning)?;
-    out.set_item("settle_time", d.settle_time)?;
-    let k = d.impacts.len();
-    let impacts = PyDict::new(py);
-    impacts.set_item("time", d.impacts.iter().map(|i| i.time).collect::<Vec<f64>>().into_pyarray(py))?;
-    let points = Array2::from_shape_fn((k, 3), |(j, c)| d.impacts[j].point[c]);
-    impacts.set_item("point", points.into_pyarray(py))?;
-    impacts.set_item("surface", d.impacts.iter().map(|i| plain_name(&i.surface)).collect::<Vec<String>>())?;
-    impacts.set_item("impulse", d.impacts.iter().map(|i| i.impulse).collect::<Vec<f64>>().into_pyarray(py))?;
-    impacts
-        .set_item("normal_speed", d.impacts.iter().map(|i| i.normal_speed).collect::<Vec<f64>>().into_pyarray(py))?;
-    out.set_item("impacts", impacts)?;
+    set_truth(py, &out, &truth)?;
+    set_images(py, &out, d.image)?;
     Ok(out)
 }
 
 /// One standalone drop of `shape` in session 0 of `seed` (deterministic in seed, shape and
-/// drop_id): what the mics and the camera record, and the ground truth.
+/// drop_id): what the mics and the camera record, and the ground truth in the layout of
+/// `read_session`'s truth entries (times in ns from the first sample of the audio).
 #[pyfunction]
 #[pyo3(signature = (seed, shape, config=None, *, drop_id=0))]
 pub fn simulate_drop<'py>(

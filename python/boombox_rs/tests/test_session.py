@@ -65,8 +65,8 @@ def test_truth_is_consistent_with_the_images(simulated: tuple[Path, dict[str, An
     audio_end = s["audio_start_ns"] + s["audio"].shape[1] * 1e9 / s["sample_rate"]
     for t, image_time, depth in zip(truth, s["image_times_ns"], s["depth"], strict=True):
         assert t["face_up"] in FACES
-        assert np.linalg.norm(t["orientation"]) == pytest.approx(1.0, abs=1e-6)  # rapier works in f32
-        assert t["position"][:2].tolist() == pytest.approx([t["x"], t["y"]], abs=1e-9)
+        assert np.linalg.norm(t["rotation"]) == pytest.approx(1.0, abs=1e-6)  # rapier works in f32
+        assert t["position"][:2].tolist() == pytest.approx([t["pose"]["x"], t["pose"]["y"]], abs=1e-9)
         # The image is taken when the block has settled, and the audio covers the impacts.
         assert image_time >= t["settle_time_ns"]
         imp = t["impacts"]
@@ -79,7 +79,7 @@ def test_truth_is_consistent_with_the_images(simulated: tuple[Path, dict[str, An
         pose = boombox_rs.pose_from_mask(depth < 415.0)
         assert pose is not None
         if not t["leaning"]:
-            assert math.hypot(pose["x"] - t["x"], pose["y"] - t["y"]) < 0.006, (pose, t)
+            assert math.hypot(pose["x"] - t["pose"]["x"], pose["y"] - t["pose"]["y"]) < 0.006, (pose, t)
 
 
 def test_python_mcap_readers_see_the_same_session(simulated: tuple[Path, dict[str, Any], dict[str, Any]]) -> None:
@@ -127,10 +127,11 @@ def test_python_mcap_readers_see_the_same_session(simulated: tuple[Path, dict[st
     assert metadata == s["metadata"]
     assert len(poses) == len(impacts) == DROPS
     for t, p, im in zip(s["truth"], poses, impacts, strict=True):
-        for key in ("drop_id", "shape", "x", "y", "yaw", "face_up", "leaning", "settle_time_ns"):
+        for key in ("drop_id", "shape", "face_up", "leaning", "settle_time_ns"):
             assert t[key] == p[key], key
+        assert t["pose"] == {k: p[k] for k in ("x", "y", "yaw")}
         assert t["position"].tolist() == [p["position"][k] for k in "xyz"]
-        assert t["orientation"].tolist() == [p["orientation"][k] for k in "wxyz"]  # (w, x, y, z) in Python
+        assert t["rotation"].tolist() == [p["orientation"][k] for k in "wxyz"]  # (w, x, y, z) in Python
         assert im["drop_id"] == t["drop_id"]
         ours = t["impacts"]
         assert ours["time_ns"].tolist() == [i["time_ns"] for i in im["impacts"]]

@@ -15,6 +15,9 @@ from boombox_rs import BoxConfig, ConfigError
 
 SHAPES = ["cube", "small_cuboid", "large_cuboid"]
 FACES = {"+x", "-x", "+y", "-y", "+z", "-z"}
+# The one truth layout of a drop, in simulate_drop's result and in every read_session truth entry.
+TRUTH_KEYS = {"drop_id", "shape", "pose", "position", "rotation", "face_up", "leaning", "settle_time_ns", "impacts"}
+IMPACT_KEYS = {"time_ns", "point", "surface", "impulse", "normal_speed"}
 
 
 def test_box_config_defaults_and_round_trips() -> None:
@@ -78,11 +81,17 @@ def test_simulate_drop_layout(drops: dict[str, dict], shape: str) -> None:
     assert d["face_up"] in FACES and isinstance(d["leaning"], bool)
     # At rest on the floor (or leaning, a little higher): the centre is inside the bin and above the floor.
     assert abs(d["position"][0]) < 0.13 and abs(d["position"][1]) < 0.0775 and 0.0 < d["position"][2] < 0.1
+    assert TRUTH_KEYS <= d.keys() and set(d["pose"]) == {"x", "y", "yaw"}
     imp = d["impacts"]
-    k = len(imp["time"])
+    assert set(imp) == IMPACT_KEYS
+    k = len(imp["time_ns"])
     assert k > 0 and imp["point"].shape == (k, 3) and len(imp["surface"]) == k
-    assert np.all(np.diff(imp["time"]) >= 0) and imp["time"][0] > 0
-    assert 0 < d["settle_time"] <= 2.0 and d["settle_time"] >= imp["time"][0]
+    # Times are ns from the first sample of the audio: the impacts follow the release.
+    release_ns = d["release_sample"] * 1e9 / rate
+    assert imp["time_ns"].dtype == np.uint64 and np.all(np.diff(imp["time_ns"].astype(np.int64)) >= 0)
+    assert imp["time_ns"][0] > release_ns
+    settle_s = (d["settle_time_ns"] - release_ns) / 1e9
+    assert 0 < settle_s <= 2.0 and d["settle_time_ns"] >= imp["time_ns"][0]
     assert set(imp["surface"]) <= {"floor", "minus_x", "plus_y", "plus_x", "minus_y"}
     assert np.all(imp["impulse"] >= 0) and np.all(imp["normal_speed"] >= 0)
 
@@ -91,7 +100,7 @@ def test_simulate_drop_layout(drops: dict[str, dict], shape: str) -> None:
 def test_simulated_sound_starts_at_the_first_impact(drops: dict[str, dict], shape: str) -> None:
     d = drops[shape]
     x = d["audio"].astype(np.float64)
-    first = d["release_sample"] + int(d["impacts"]["time"][0] * d["sample_rate"])
+    first = round(int(d["impacts"]["time_ns"][0]) * d["sample_rate"] / 1e9)
     before = np.sqrt(np.mean(x[:, : d["release_sample"]] ** 2))
     # The first impact's peak against the RMS before the release (noise and mains hum, which may lie
     # only ~15 dB below a quiet drop's RMS).
@@ -116,6 +125,28 @@ def test_simulated_image_matches_the_truth(drops: dict[str, dict], shape: str) -
         if d["face_up"] in ("+z", "-z", "+y", "-y") and shape != "cube":
             m = boombox_rs.evaluate(d["mask"], d["mask"], d["pose"], d["yaw_period"])
             assert m["yaw_error_deg"] < 5.0
+
+
+def test_simulate_drop_and_read_session_share_one_truth_layout(tmp_path: Path) -> None:
+    summary = boombox_rs.simulate_session(tmp_path / "one.mcap", seed=5, drops=1)
+    (t,) = boombox_rs.read_session(summary["path"])["truth"]
+    # The same drop (seed 5, session 0, drop 0) simulated standalone.
+    d = boombox_rs.simulate_drop(5, t["shape"])
+    assert set(t) == TRUTH_KEYS and TRUTH_KEYS <= d.keys()
+    assert set(t["impacts"]) == set(d["impacts"]) == IMPACT_KEYS
+    for key in ("drop_id", "shape", "pose", "face_up", "leaning"):
+        assert d[key] == t[key], key
+    for key in ("position", "rotation"):
+        assert d[key].dtype == t[key].dtype == np.float64 and d[key].tolist() == t[key].tolist(), key
+    ours, theirs = d["impacts"], t["impacts"]
+    for key in ("point", "impulse", "normal_speed"):
+        assert ours[key].dtype == theirs[key].dtype and ours[key].tolist() == theirs[key].tolist(), key
+    assert ours["surface"] == theirs["surface"]
+    # Times are ns on each recording's own clock: the same times after the release.
+    assert type(d["settle_time_ns"]) is type(t["settle_time_ns"]) is int
+    assert ours["time_ns"].dtype == theirs["time_ns"].dtype == np.uint64
+    since = lambda x: (x["settle_time_ns"] - x["impacts"]["time_ns"].astype(np.int64)).tolist()  # noqa: E731
+    assert since(d) == since(t)
 
 
 def test_simulate_drop_is_deterministic() -> None:

@@ -374,9 +374,24 @@ def evaluate(
 
 # --- sessions ---
 
+# The one truth layout of a drop: every ``read_session(...)["truth"]`` entry and the truth keys of
+# ``simulate_drop(...)``:
+#   drop_id: int; shape: "cube" | "small_cuboid" | "large_cuboid";
+#   pose: {"x": m, "y": m, "yaw": rad in [0, pi)} (the planar pick pose, box frame);
+#   position: float64 [3] (m, the block's centre); rotation: float64 [4] (w, x, y, z; block frame to
+#   box frame); face_up: "+x" | "-x" | "+y" | "-y" | "+z" | "-z" (the block face pointing up);
+#   leaning: bool; settle_time_ns: int (when the block came to rest);
+#   impacts: {"time_ns": uint64 [K], "point": float64 [K, 3] (m), "surface": list of K names
+#   ("floor", "minus_x", "plus_y", "plus_x", "minus_y"), "impulse": float64 [K] (N s),
+#   "normal_speed": float64 [K] (m/s)}.
+# Times are ns on the recording's clock: the session clock of ``audio_start_ns`` for read_session,
+# ns from the first audio sample for simulate_drop (sample = time_ns * sample_rate / 1e9).
+
 def read_session(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Reads a session MCAP: audio [C, N] int16, sample_rate, channels, audio_start_ns, rgb [D, H, W, 3],
-    image_times_ns, depth [D, H, W] mm, depth_times_ns, truth (list of dicts), metadata, gaps, other_topics."""
+    image_times_ns, depth [D, H, W] mm, depth_times_ns, truth (one dict per drop in the truth layout above:
+    drop_id, shape, pose {x, y, yaw}, position, rotation (w, x, y, z), face_up, leaning, settle_time_ns,
+    impacts {time_ns, point, surface, impulse, normal_speed}), metadata, gaps, other_topics."""
 
 # --- the simulator ---
 
@@ -405,9 +420,11 @@ class BoxConfig:
     def __eq__(self, other: object, /) -> bool: ...
 
 def simulate_drop(seed: int, shape: _ShapeName, config: BoxConfig | None = None, *, drop_id: int = 0) -> dict[str, Any]:
-    """One standalone drop: audio [C, N] int16, sample_rate, release_sample, rgb, depth, mask, coverage, pose
-    {x, y, yaw}, position, rotation (w, x, y, z), size, yaw_period, face_up, leaning, settle_time, impacts
-    {time, point [K, 3], surface, impulse, normal_speed}, shape, drop_id."""
+    """One standalone drop: the recording (audio [C, N] int16, sample_rate, release_sample, rgb, depth, mask,
+    coverage, size, yaw_period) and its truth in the truth layout above, the same as a read_session truth
+    entry: drop_id, shape, pose {x, y, yaw}, position, rotation (w, x, y, z), face_up, leaning,
+    settle_time_ns, impacts {time_ns, point [K, 3], surface, impulse, normal_speed}; times in ns from the
+    first audio sample (the release is at ``release_sample``)."""
 
 def simulate_session(
     path: str | os.PathLike[str],

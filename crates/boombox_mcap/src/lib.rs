@@ -50,8 +50,7 @@ pub use reader::{
 pub use service::{EventMessage, PoseMessage, json_schema};
 pub use stream::{SessionItem, SessionStream};
 pub use truth::{
-    DropTruth, Face, ImpactTruth, ImpactsTruth, PoseTruth, Quaternion, Vector3, impacts_truth_json_schema,
-    pose_truth_json_schema,
+    DropTruth, ImpactTruth, ImpactsTruth, PoseTruth, Vector3, impacts_truth_json_schema, pose_truth_json_schema,
 };
 pub use writer::{Compression, SessionInfo, SessionWriter};
 

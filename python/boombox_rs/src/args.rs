@@ -71,6 +71,9 @@ extractors! {
     cfg_frames: usize, "frames", bad_config;
     cfg_hum_periods: usize, "hum_periods", bad_config;
     cfg_floor_segments: usize, "floor_segments", bad_config;
+    cfg_image_width: u32, "width", bad_config;
+    cfg_image_height_px: u32, "height_px", bad_config;
+    cfg_image_size: u32, "size", bad_config;
     channel: usize, "channel", bad_value;
 }
 

@@ -7,6 +7,8 @@ use boombox_sim::SimError as RustSimError;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyType};
 
 create_exception!(
     boombox_rs,
@@ -69,38 +71,118 @@ pub fn scene_err(e: RustSceneError) -> PyErr {
     SceneError::new_err(e.to_string())
 }
 
-/// Maps an MCAP error: file problems to `FileError` (an `OSError`), everything else to `McapError`.
+/// The `FileError` subclasses that are also the built-in `OSError` subclass of an OS error kind,
+/// so `except FileNotFoundError` works as it does for Python's own file functions:
+/// (class name, built-in base, docstring).
+const FILE_ERROR_KINDS: [(&str, &str, &str); 3] = [
+    ("NoSuchFileError", "FileNotFoundError", "A file or folder that must exist does not (a FileError and a FileNotFoundError)."),
+    (
+        "FilePermissionError",
+        "PermissionError",
+        "The OS refused access to a file or folder (a FileError and a PermissionError).",
+    ),
+    (
+        "FileAlreadyExistsError",
+        "FileExistsError",
+        "A file or folder is in the way of one to be created (a FileError and a FileExistsError).",
+    ),
+];
+
+/// The classes of [`FILE_ERROR_KINDS`], created once when the module is initialised.
+static FILE_ERROR_TYPES: PyOnceLock<[Py<PyType>; 3]> = PyOnceLock::new();
+
+/// Creates the classes of [`FILE_ERROR_KINDS`] (`FileError` and the built-in class as bases).
+fn file_error_types(py: Python<'_>) -> PyResult<&[Py<PyType>; 3]> {
+    FILE_ERROR_TYPES.get_or_try_init(py, || {
+        let builtins = py.import("builtins")?;
+        let make = |(name, base, doc): (&str, &str, &str)| -> PyResult<Py<PyType>> {
+            let namespace = PyDict::new(py);
+            namespace.set_item("__doc__", doc)?;
+            namespace.set_item("__module__", "boombox_rs")?;
+            let bases = (py.get_type::<FileError>(), builtins.getattr(base)?);
+            Ok(builtins.getattr("type")?.call1((name, bases, namespace))?.cast_into::<PyType>()?.unbind())
+        };
+        let [a, b, c] = FILE_ERROR_KINDS;
+        Ok([make(a)?, make(b)?, make(c)?])
+    })
+}
+
+/// The OS error code of an I/O error, or (for an error whose `io::Error` was flattened to text
+/// on the way) the `(os error N)` that std writes at the end of an OS error's message.
+fn os_error_code(io: Option<&std::io::Error>, message: &str) -> Option<i32> {
+    if let Some(code) = io.and_then(std::io::Error::raw_os_error) {
+        return Some(code);
+    }
+    let (_, tail) = message.rsplit_once("(os error ")?;
+    tail.split_once(')')?.0.parse().ok()
+}
+
+/// The `FileError` for a file problem: `NoSuchFileError` (a `FileNotFoundError`),
+/// `FilePermissionError` (a `PermissionError`) or `FileAlreadyExistsError` (a `FileExistsError`)
+/// by the OS error kind, plain `FileError` otherwise; the message is the Rust one, `errno` the
+/// OS error code where there is one. The one place where file errors are mapped.
+pub fn file_err(io: Option<&std::io::Error>, message: String) -> PyErr {
+    let code = os_error_code(io, &message);
+    let kind = io.map(std::io::Error::kind).or_else(|| code.map(|c| std::io::Error::from_raw_os_error(c).kind()));
+    let index = match kind {
+        Some(std::io::ErrorKind::NotFound) => Some(0),
+        Some(std::io::ErrorKind::PermissionDenied) => Some(1),
+        Some(std::io::ErrorKind::AlreadyExists) => Some(2),
+        _ => None,
+    };
+    Python::attach(|py| {
+        let made: PyResult<PyErr> = (|| {
+            let class = match index {
+                Some(i) => file_error_types(py)?[i].bind(py).clone(),
+                None => py.get_type::<FileError>(),
+            };
+            let value = class.call1((message.clone(),))?;
+            if let Some(code) = code {
+                value.setattr("errno", code)?;
+            }
+            Ok(PyErr::from_value(value))
+        })();
+        made.unwrap_or_else(|e| e)
+    })
+}
+
+/// Maps an MCAP error: file problems to a [`file_err`] class (an `OSError`), everything else to
+/// `McapError`.
 pub fn mcap_err(e: RustMcapError) -> PyErr {
     let message = e.to_string();
     match e {
-        RustMcapError::Io { .. } => FileError::new_err(message),
+        RustMcapError::Io { source, .. } => file_err(Some(&source), message),
         _ => McapError::new_err(message),
     }
 }
 
-/// Whether an I/O error lies anywhere in the error's source chain.
-fn has_io_source(e: &(dyn std::error::Error + 'static)) -> bool {
+/// The first I/O error in the error's source chain, and whether there is one (an MCAP I/O error
+/// counts even where its own source is not an `io::Error`).
+fn io_source<'a>(e: &'a (dyn std::error::Error + 'static)) -> (bool, Option<&'a std::io::Error>) {
     let mut next = Some(e);
     while let Some(err) = next {
-        if err.is::<std::io::Error>() || matches!(err.downcast_ref::<RustMcapError>(), Some(RustMcapError::Io { .. })) {
-            return true;
+        if let Some(io) = err.downcast_ref::<std::io::Error>() {
+            return (true, Some(io));
+        }
+        if let Some(RustMcapError::Io { source, .. }) = err.downcast_ref::<RustMcapError>() {
+            return (true, Some(source));
         }
         next = err.source();
     }
-    false
+    (false, None)
 }
 
 /// Maps a simulator error: configuration problems to `ConfigError`, file problems (an I/O error in
 /// its source chain) to `FileError`, everything else to `SimError`; the message is the Rust one.
 pub fn sim_err(e: RustSimError) -> PyErr {
     let message = e.to_string();
-    if has_io_source(&e) {
-        return FileError::new_err(message);
+    if let (true, io) = io_source(&e) {
+        return file_err(io, message);
     }
     match e {
         RustSimError::InvalidConfig { .. } | RustSimError::Parse { .. } => ConfigError::new_err(message),
         // Creating or writing a session file failed: a file problem, whatever layer reported it.
-        RustSimError::Output { .. } => FileError::new_err(message),
+        RustSimError::Output { .. } => file_err(None, message),
         _ => SimError::new_err(message),
     }
 }
@@ -115,5 +197,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SimError", py.get_type::<SimError>())?;
     m.add("McapError", py.get_type::<McapError>())?;
     m.add("FileError", py.get_type::<FileError>())?;
+    for ((name, _, _), class) in FILE_ERROR_KINDS.iter().zip(file_error_types(py)?) {
+        m.add(*name, class.bind(py))?;
+    }
     Ok(())
 }

@@ -246,7 +246,23 @@ fn detect<T: Sample + Clone>(
 ) -> PyResult<Vec<Event>> {
     let mut storage = None;
     let channels = rows(&view, &mut storage);
-    py.detach(|| boombox_dsp::detect_events(&channels, features, detector)).map_err(dsp_err)
+    // Pushed in blocks (the events do not depend on the blocks), so that Ctrl-C stops a long
+    // recording; a second of audio first.
+    let mut d = EventDetector::new(features, detector).map_err(dsp_err)?;
+    let mut events = Vec::new();
+    let n = channels.first().map_or(0, |c| c.len());
+    let work = |range: std::ops::Range<usize>| {
+        let block: Vec<&[T]> = channels.iter().map(|c| &c[range.clone()]).collect();
+        d.push(&block, &mut events)
+    };
+    if n == 0 {
+        // Nothing to cut: the detector still checks the channel count.
+        d.push(&channels, &mut events).map_err(dsp_err)?;
+    } else {
+        crate::interrupt::chunked(py, n, features.sample_rate as usize, work, dsp_err)?;
+    }
+    d.finish(&mut events);
+    Ok(events)
 }
 
 fn wrap(events: Vec<Event>) -> Vec<PyEvent> {

@@ -56,7 +56,11 @@ fn run_batch<T: Sample + Clone>(py: Python<'_>, plan: &LogMel, view: ndarray::Ar
     let mut storage = None;
     let per_event = events(&view, &mut storage);
     let refs: Vec<&[&[T]]> = per_event.iter().map(Vec::as_slice).collect();
-    py.detach(|| plan.process_batch(&refs)).map_err(dsp_err)
+    // In chunks of events, so that Ctrl-C stops a long batch.
+    let mut out = Vec::new();
+    let work = |range: std::ops::Range<usize>| plan.process_batch(&refs[range]).map(|chunk| out.extend(chunk));
+    crate::interrupt::chunked(py, refs.len(), crate::interrupt::cores(), work, dsp_err)?;
+    Ok(out)
 }
 
 /// Log-mel features of many event windows `[events, channels, window_samples]`, computed in

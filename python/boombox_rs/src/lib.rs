@@ -7,6 +7,8 @@ mod config;
 mod errors;
 mod events;
 mod features;
+mod geometry;
+mod interrupt;
 mod location;
 mod resample;
 mod scene;
@@ -18,7 +20,16 @@ use pyo3::prelude::*;
 /// The `boombox_rs._native` extension module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // Rust log records and tracing events (tracing's `log` feature, no subscriber) go to Python's
+    // `logging`, under the Rust target with `::` as `.` ("boombox_mcap.writer"). Loggers are
+    // cached, levels are not, so a level set later in Python takes effect. A logger already
+    // installed (the module initialised twice) stays.
+    let logger = pyo3_log::Logger::new(m.py(), pyo3_log::Caching::Loggers)?;
+    drop(logger.install());
     errors::register(m)?;
+    m.add_class::<geometry::PyBoxGeometry>()?;
+    m.add_class::<geometry::PyMicLayout>()?;
+    m.add_class::<geometry::PyCameraModel>()?;
     m.add_class::<config::PyFeatureConfig>()?;
     m.add_class::<events::PyDetectorConfig>()?;
     m.add_class::<events::PyEvent>()?;

@@ -1,17 +1,19 @@
-//! GCC-PHAT delays, TDoA location and the wave-speed fit for Python.
+//! GCC-PHAT delays, TDoA location and the wave-speed fit for Python. The location functions take
+//! the bin (`geometry`) and the mics they compute for (default: the paper's bin).
 
-use boombox_core::BoxGeometry;
 use boombox_dsp::{
     GccConfig, PairDelay, Sample, TdoaLocator, fit_wave_speed as rust_fit_wave_speed, gcc_phat as rust_gcc,
     predict_delays,
 };
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::args;
 use crate::arrays::{Audio2, rows};
-use crate::errors::{BoomboxError, ConfigError, dsp_err};
+use crate::errors::{BoomboxError, dsp_err};
+use crate::geometry::{PyBoxGeometry, PyMicLayout, geometry_or_default};
 
 fn delays_of<T: Sample + Clone>(
     py: Python<'_>,
@@ -56,8 +58,16 @@ pub fn gcc_phat<'py>(
     Ok(out)
 }
 
-/// Reads `[M, 2]` floor-plane mic positions.
-fn mic_positions(mics: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<[f64; 2]>> {
+/// The floor-plane mic positions: a `MicLayout` unfolded on `geometry` (see
+/// `MicLayout.unfolded`), or an `[M, 2]` float64 array of positions as they are.
+fn mic_positions(mics: &Bound<'_, PyAny>, geometry: &boombox_core::BoxGeometry) -> PyResult<Vec<[f64; 2]>> {
+    if let Ok(layout) = mics.cast::<PyMicLayout>() {
+        return Ok(layout.get().inner.unfolded(geometry));
+    }
+    let mics: PyReadonlyArray2<'_, f64> = mics.extract().map_err(|_| {
+        let type_name = mics.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
+        PyTypeError::new_err(format!("mics must be a MicLayout or an [M, 2] float64 array, got {type_name}"))
+    })?;
     let view = mics.as_array();
     if view.ncols() != 2 {
         return Err(BoomboxError::new_err(format!("mics must have shape [M, 2], got {:?}", view.shape())));
@@ -78,25 +88,25 @@ fn pair_delays(channels: usize, delays: &[f64]) -> PyResult<Vec<PairDelay>> {
     Ok(pairs.into_iter().zip(delays).map(|((i, j), &delay)| PairDelay { i, j, delay, peak: 1.0 }).collect())
 }
 
-/// The floor point whose predicted pair delays best fit `delays` (samples, pairs i < j in order).
+/// The point on the floor of `geometry` (default: the paper's bin) whose predicted pair delays
+/// best fit `delays` (samples, pairs i < j in order). `mics` is a `MicLayout` (unfolded on
+/// `geometry`) or `[M, 2]` floor-plane positions.
 ///
 /// Returns a dict with `x`, `y` (metres, box frame) and `rms_error` (samples).
 #[pyfunction]
-#[pyo3(signature = (delays, mics, speed, sample_rate, *, length=0.26, width=0.155, grid_m=0.001))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (delays, mics, speed, sample_rate, *, geometry=None, grid_m=0.001))]
 pub fn tdoa_locate<'py>(
     py: Python<'py>,
     delays: PyReadonlyArray1<'py, f64>,
-    mics: PyReadonlyArray2<'py, f64>,
+    mics: &Bound<'py, PyAny>,
     speed: f64,
     #[pyo3(from_py_with = args::sample_rate)] sample_rate: u32,
-    length: f64,
-    width: f64,
+    geometry: Option<&PyBoxGeometry>,
     grid_m: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let mics = mic_positions(&mics)?;
+    let geometry = geometry_or_default(geometry);
+    let mics = mic_positions(mics, &geometry)?;
     let delays = pair_delays(mics.len(), &delays.as_array().to_vec())?;
-    let geometry = BoxGeometry { length, width, ..BoxGeometry::default() };
     let locator = TdoaLocator::new(&mics, &geometry, speed, sample_rate, grid_m).map_err(dsp_err)?;
     let loc = py.detach(|| locator.locate(&delays)).map_err(dsp_err)?;
     let out = PyDict::new(py);
@@ -107,35 +117,36 @@ pub fn tdoa_locate<'py>(
 }
 
 /// Predicted pair delays (samples, pairs i < j) of a floor point for the given mics and speed.
+/// `mics` is a `MicLayout` (unfolded on `geometry`, default: the paper's bin) or `[M, 2]`
+/// floor-plane positions.
 #[pyfunction]
-#[pyo3(signature = (point, mics, speed, sample_rate, *, length=0.26, width=0.155))]
+#[pyo3(signature = (point, mics, speed, sample_rate, *, geometry=None))]
 pub fn tdoa_predict<'py>(
     py: Python<'py>,
     point: (f64, f64),
-    mics: PyReadonlyArray2<'py, f64>,
+    mics: &Bound<'py, PyAny>,
     speed: f64,
     #[pyo3(from_py_with = args::sample_rate)] sample_rate: u32,
-    length: f64,
-    width: f64,
+    geometry: Option<&PyBoxGeometry>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let mics = mic_positions(&mics)?;
-    // The floor's size does not enter the prediction, but it must still be a floor.
-    let geometry = BoxGeometry { length, width, ..BoxGeometry::default() };
-    geometry.validate().map_err(|e| ConfigError::new_err(e.to_string()))?;
+    let mics = mic_positions(mics, &geometry_or_default(geometry))?;
     let delays = predict_delays(&mics, speed, sample_rate, [point.0, point.1]).map_err(dsp_err)?;
     Ok(delays.into_pyarray(py))
 }
 
 /// Least-squares effective wave speed (m/s) from labelled examples: `points [K, 2]` true floor
-/// points and `delays [K, P]` their measured pair delays in samples.
+/// points and `delays [K, P]` their measured pair delays in samples. `mics` is a `MicLayout`
+/// (unfolded on `geometry`, default: the paper's bin) or `[M, 2]` floor-plane positions.
 #[pyfunction]
+#[pyo3(signature = (mics, points, delays, sample_rate, *, geometry=None))]
 pub fn fit_wave_speed(
-    mics: PyReadonlyArray2<'_, f64>,
+    mics: &Bound<'_, PyAny>,
     points: PyReadonlyArray2<'_, f64>,
     delays: PyReadonlyArray2<'_, f64>,
     #[pyo3(from_py_with = args::sample_rate)] sample_rate: u32,
+    geometry: Option<&PyBoxGeometry>,
 ) -> PyResult<f64> {
-    let mics = mic_positions(&mics)?;
+    let mics = mic_positions(mics, &geometry_or_default(geometry))?;
     let points = points.as_array();
     let delays = delays.as_array();
     if points.ncols() != 2 || points.nrows() != delays.nrows() {

@@ -1,7 +1,8 @@
-//! Rendering, mask -> pose and the metrics of `boombox_scene` for Python, with the default camera
-//! (`CameraModel::default()`: 128 x 128, 0.42 m above the floor of the default bin).
+//! Rendering, mask -> pose and the metrics of `boombox_scene` for Python. Each function takes the
+//! camera (and the bin, where it draws one) it computes for as keyword arguments; the default is
+//! the paper's bin and its camera (`CameraModel::default()`: 128 x 128, 0.42 m above the floor).
 
-use boombox_core::{BlockPose, BoxGeometry, CameraModel, Pose, Shape};
+use boombox_core::{BlockPose, CameraModel, Pose, Shape};
 use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, MaskPose, RenderConfig, Rendered};
 use ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -9,6 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyMapping};
 
 use crate::errors::{BoomboxError, SceneError, scene_err};
+use crate::geometry::{PyBoxGeometry, PyCameraModel, camera_or_default, geometry_or_default};
 
 // The Python defaults are written out as literals (so that the signature Python shows has the
 // numbers); these checks keep them equal to the Rust constants.
@@ -64,7 +66,8 @@ pub fn set_images(py: Python<'_>, out: &Bound<'_, PyDict>, image: Rendered) -> P
     Ok(())
 }
 
-/// Renders one block at rest (or anywhere) in the bin, seen by the default top-down camera.
+/// Renders one block at rest (or anywhere) in the bin `geometry`, seen by the top-down `camera`
+/// (default: the paper's bin and camera).
 ///
 /// `position` (x, y, z) is the block's centre in the box frame, metres; `rotation` (w, x, y, z) the
 /// unit quaternion taking the block's frame (x = its long axis) to the box frame. The block is
@@ -76,7 +79,8 @@ pub fn set_images(py: Python<'_>, out: &Bound<'_, PyDict>, image: Rendered) -> P
 /// as far as the camera sees it; one it cannot see at all (wholly below the floor, at or above the
 /// camera, around it, or out of view) is a `SceneError`, never an empty image.
 #[pyfunction]
-#[pyo3(signature = (position, rotation=None, shape=None, *, size=None, seed=0, noise=true))]
+#[pyo3(signature = (position, rotation=None, shape=None, *, size=None, seed=0, noise=true, camera=None, geometry=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn render<'py>(
     py: Python<'py>,
     position: &Bound<'py, PyAny>,
@@ -85,7 +89,10 @@ pub fn render<'py>(
     size: Option<&Bound<'py, PyAny>>,
     #[pyo3(from_py_with = crate::args::seed)] seed: u64,
     noise: bool,
+    camera: Option<&PyCameraModel>,
+    geometry: Option<&PyBoxGeometry>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let (camera, geometry) = (camera_or_default(camera), geometry_or_default(geometry));
     let position = numbers::<3>(position, "position (x, y, z, m)")?;
     let rotation = match rotation {
         Some(r) => numbers::<4>(r, "rotation (w, x, y, z)")?,
@@ -95,21 +102,24 @@ pub fn render<'py>(
     let block = BlockPose { position, rotation };
     let config = if noise { RenderConfig::default() } else { RenderConfig::noise_free() };
     let image = py
-        .detach(|| {
-            boombox_scene::render_seeded(&block, size, &CameraModel::default(), &BoxGeometry::default(), &config, seed)
-        })
+        .detach(|| boombox_scene::render_seeded(&block, size, &camera, &geometry, &config, seed))
         .map_err(scene_err)?;
     let out = PyDict::new(py);
     set_images(py, &out, image)?;
     Ok(out)
 }
 
-/// The empty bin seen by the default camera, noise-free: rgb [H, W, 3] uint8 and depth [H, W]
-/// float32 mm.
+/// The empty bin `geometry` seen by `camera` (default: the paper's bin and camera), noise-free:
+/// rgb [H, W, 3] uint8 and depth [H, W] float32 mm.
 #[pyfunction]
-pub fn background(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    let bg = boombox_scene::background(&CameraModel::default(), &BoxGeometry::default(), &RenderConfig::default())
-        .map_err(scene_err)?;
+#[pyo3(signature = (*, camera=None, geometry=None))]
+pub fn background<'py>(
+    py: Python<'py>,
+    camera: Option<&PyCameraModel>,
+    geometry: Option<&PyBoxGeometry>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (camera, geometry) = (camera_or_default(camera), geometry_or_default(geometry));
+    let bg = boombox_scene::background(&camera, &geometry, &RenderConfig::default()).map_err(scene_err)?;
     let (h, w) = (bg.height as usize, bg.width as usize);
     let shape_err = |e: ndarray::ShapeError| SceneError::new_err(format!("background image: {e}"));
     let out = PyDict::new(py);
@@ -140,7 +150,7 @@ fn mask_bytes(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<u8>, Vec<usiz
     Err(SceneError::new_err(format!("{what} must be a numpy uint8 or bool array, got {type_name}")))
 }
 
-/// A mask of the default camera's image size, [height, width].
+/// A mask of the camera's image size, [height, width].
 fn camera_mask(obj: &Bound<'_, PyAny>, what: &str, camera: &CameraModel) -> PyResult<Vec<u8>> {
     let (bytes, shape) = mask_bytes(obj, what)?;
     let expected = [camera.height_px as usize, camera.width as usize];
@@ -165,18 +175,20 @@ fn mask_pose_dict<'py>(py: Python<'py>, p: &MaskPose) -> PyResult<Bound<'py, PyD
     Ok(out)
 }
 
-/// The pose of the largest blob of `mask` ([H, W] uint8 or bool, non-zero = block) by the paper's
-/// minimum-area rectangle: x, y (metres, box frame, unprojected at `height` above the floor), yaw
-/// (radians in [0, pi)), corners_px [4, 2] (the pixel rectangle), area_px, length and width
-/// (metres). None for an empty mask. `height` must be 0 <= height < the camera's 0.42 m.
+/// The pose of the largest blob of `mask` ([H, W] uint8 or bool, non-zero = block, the image of
+/// `camera`, default: the paper's camera) by the paper's minimum-area rectangle: x, y (metres, box
+/// frame, unprojected through `camera` at `height` above the floor), yaw (radians in [0, pi)),
+/// corners_px [4, 2] (the pixel rectangle), area_px, length and width (metres). None for an empty
+/// mask. `height` must be 0 <= height < the camera's height.
 #[pyfunction]
-#[pyo3(signature = (mask, *, height=0.0125))]
+#[pyo3(signature = (mask, *, height=0.0125, camera=None))]
 pub fn pose_from_mask<'py>(
     py: Python<'py>,
     mask: &Bound<'py, PyAny>,
     height: f64,
+    camera: Option<&PyCameraModel>,
 ) -> PyResult<Option<Bound<'py, PyDict>>> {
-    let camera = CameraModel::default();
+    let camera = camera_or_default(camera);
     let bytes = camera_mask(mask, "mask", &camera)?;
     let pose = py.detach(|| boombox_scene::pose_from_mask(&bytes, &camera, height)).map_err(scene_err)?;
     pose.map(|p| mask_pose_dict(py, &p)).transpose()
@@ -211,9 +223,11 @@ fn planar_pose(obj: &Bound<'_, PyAny>) -> PyResult<Pose> {
 /// Scores a predicted mask against the true mask and pose: iou, detected, localized (the paper's
 /// rule), centre_error_cm and yaw_error_deg (None when nothing was detected). `truth_pose` is
 /// (x, y, yaw) or a dict with those keys; `yaw_period` is pi (the default, None) for a cuboid
-/// lying down, pi/2 for a cube. The true mask must not be empty.
+/// lying down, pi/2 for a cube. The true mask must not be empty. Both masks are images of `camera`
+/// (default: the paper's camera), through which the predicted pose is unprojected.
 #[pyfunction]
-#[pyo3(signature = (pred_mask, truth_mask, truth_pose, yaw_period=None, *, height=0.0125))]
+#[pyo3(signature = (pred_mask, truth_mask, truth_pose, yaw_period=None, *, height=0.0125, camera=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn evaluate<'py>(
     py: Python<'py>,
     pred_mask: &Bound<'py, PyAny>,
@@ -221,9 +235,10 @@ pub fn evaluate<'py>(
     truth_pose: &Bound<'py, PyAny>,
     yaw_period: Option<f64>,
     height: f64,
+    camera: Option<&PyCameraModel>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let yaw_period = yaw_period.unwrap_or(std::f64::consts::PI);
-    let camera = CameraModel::default();
+    let camera = camera_or_default(camera);
     let pred = camera_mask(pred_mask, "pred_mask", &camera)?;
     let truth = camera_mask(truth_mask, "truth_mask", &camera)?;
     let pose = planar_pose(truth_pose)?;

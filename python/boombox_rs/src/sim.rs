@@ -80,6 +80,24 @@ impl PyBoxConfig {
         self.inner.session.drops
     }
 
+    /// Inner size of the bin (what `render`, `background` and `tdoa_locate` take as `geometry`).
+    #[getter]
+    fn geometry(&self) -> crate::geometry::PyBoxGeometry {
+        crate::geometry::PyBoxGeometry { inner: self.inner.geometry }
+    }
+
+    /// The nominal microphones (what the location functions take as `mics`).
+    #[getter]
+    fn mics(&self) -> crate::geometry::PyMicLayout {
+        crate::geometry::PyMicLayout { inner: self.inner.mics.clone() }
+    }
+
+    /// The top-down camera (what the scene functions take as `camera`).
+    #[getter]
+    fn camera(&self) -> crate::geometry::PyCameraModel {
+        crate::geometry::PyCameraModel { inner: self.inner.camera }
+    }
+
     fn __repr__(&self) -> PyResult<String> {
         Ok(format!("BoxConfig({})", to_json(&self.inner)?))
     }

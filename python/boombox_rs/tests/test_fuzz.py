@@ -463,11 +463,17 @@ small_f64 = st.one_of(st.floats(-50, 50), f64s)
 def test_tdoa(delays: Any, mics: Any, speed: Any, sample_rate: Any, length: Any, width: Any, grid: Any) -> None:
     delays = np.asarray(delays, np.float64)
     pairs = len(mics) * (len(mics) - 1) // 2 if mics.ndim == 2 else 0
+    # The floor's size is a BoxGeometry, which refuses an impossible one itself.
+    try:
+        geometry: boombox_rs.BoxGeometry | None = boombox_rs.BoxGeometry(length=length, width=width)
+    except boombox_rs.ConfigError:
+        geometry = None
     for s, fs in ((speed, sample_rate), (300.0, 44100)):
-        call(boombox_rs.tdoa_locate, delays, mics, s, fs, length=length, width=width, grid_m=grid)
+        if geometry is not None:
+            call(boombox_rs.tdoa_locate, delays, mics, s, fs, geometry=geometry, grid_m=grid)
         call(boombox_rs.tdoa_locate, np.resize(delays, max(pairs, 1)), mics, s, fs, grid_m=max(abs(grid), 0.002))
         call(boombox_rs.tdoa_predict, (length, width), mics, s, fs)
-        predicted = call(boombox_rs.tdoa_predict, (0.01, -0.02), mics, s, fs, length=length, width=width)
+        predicted = call(boombox_rs.tdoa_predict, (0.01, -0.02), mics, s, fs, geometry=geometry)
         points = np.resize(np.array([length, width, 0.01, 0.02]), (2, 2))
         call(boombox_rs.fit_wave_speed, mics, points, np.resize(delays, (2, max(delays.size, 1))), fs)
         if predicted is not None and predicted.size:

@@ -132,7 +132,7 @@ def test_tdoa_refuses_nan_points_and_degenerate_mics() -> None:
     with pytest.raises(BoomboxError, match="delay of pair .* within"):
         boombox_rs.tdoa_locate(np.full(6, 1e300), MICS, 300.0, 44100)
     with pytest.raises(ConfigError, match="length"):
-        boombox_rs.tdoa_predict((0.0, 0.0), MICS, 300.0, 44100, length=-1.0)
+        boombox_rs.tdoa_predict((0.0, 0.0), MICS, 300.0, 44100, geometry=boombox_rs.BoxGeometry(length=-1.0))
     loc = boombox_rs.tdoa_locate(boombox_rs.tdoa_predict((0.05, -0.02), MICS, 300.0, 44100), MICS, 300.0, 44100)
     assert abs(loc["x"] - 0.05) < 1e-3 and abs(loc["y"] + 0.02) < 1e-3
 

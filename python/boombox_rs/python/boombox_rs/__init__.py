@@ -3,6 +3,10 @@
 The same Rust code the ``boomboxd`` service runs — log-mel features, the streaming event detector,
 GCC-PHAT and TDoA location, resampling — so training sees exactly the features the service computes;
 and the same scene code (rendering, mask -> pose, metrics), session MCAP reader and simulator.
+The scene and location functions take the box they compute for (``camera=``, ``geometry=``,
+``mics=``: ``CameraModel``, ``BoxGeometry``, ``MicLayout``, or a ``BoxConfig``'s), the paper's
+bin by default. Rust log messages go to Python's ``logging`` (loggers named after the Rust
+module, e.g. ``boombox_mcap.writer``).
 Arrays in and out are numpy: audio ``[channels, samples]`` int16 or float32, features
 ``[channels, n_mels, frames]`` float32.
 """
@@ -11,13 +15,19 @@ from ._native import (
     AudioError,
     BoomboxError,
     BoxConfig,
+    BoxGeometry,
+    CameraModel,
     ConfigError,
     DetectorConfig,
     Event,
     EventDetector,
     FeatureConfig,
+    FileAlreadyExistsError,
     FileError,
+    FilePermissionError,
     McapError,
+    MicLayout,
+    NoSuchFileError,
     SceneError,
     SimError,
     __version__,
@@ -45,13 +55,19 @@ __all__ = [
     "AudioError",
     "BoomboxError",
     "BoxConfig",
+    "BoxGeometry",
+    "CameraModel",
     "ConfigError",
     "DetectorConfig",
     "Event",
     "EventDetector",
     "FeatureConfig",
+    "FileAlreadyExistsError",
     "FileError",
+    "FilePermissionError",
     "McapError",
+    "MicLayout",
+    "NoSuchFileError",
     "SceneError",
     "SimError",
     "__version__",

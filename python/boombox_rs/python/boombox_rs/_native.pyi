@@ -7,6 +7,19 @@ from typing import Any, Literal, final
 import numpy as np
 import numpy.typing as npt
 
+from .types import (
+    BackgroundImages,
+    BoxGeometryDict,
+    CameraModelDict,
+    GccPhatResult,
+    MaskPose,
+    Metrics,
+    MicDict,
+    MicLayoutDict,
+    RenderedImages,
+    TdoaLocation,
+)
+
 __version__: str
 
 _Audio = npt.NDArray[np.int16] | npt.NDArray[np.float32]
@@ -31,6 +44,129 @@ class McapError(BoomboxError):
 
 class FileError(OSError):
     """A file or folder could not be created, read or written; the message names it and the OS error."""
+
+class NoSuchFileError(FileError, FileNotFoundError):
+    """A file or folder that must exist does not (a FileError and a FileNotFoundError)."""
+
+class FilePermissionError(FileError, PermissionError):
+    """The OS refused access to a file or folder (a FileError and a PermissionError)."""
+
+class FileAlreadyExistsError(FileError, FileExistsError):
+    """A file or folder is in the way of one to be created (a FileError and a FileExistsError)."""
+
+# --- the box: geometry, microphones, camera (the defaults are the paper's bin) ---
+
+@final
+class BoxGeometry:
+    """Inner dimensions of the bin, metres; ``BoxGeometry()`` is the paper's bin (26 x 15.5 x 13 cm)."""
+
+    def __new__(cls, *, length: float = 0.26, width: float = 0.155, height: float = 0.13) -> BoxGeometry: ...
+    @classmethod
+    def from_toml(cls, text: str) -> BoxGeometry:
+        """Parses TOML; missing fields take the defaults, unknown fields are an error."""
+    def to_toml(self) -> str:
+        """The geometry as a TOML document."""
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> BoxGeometry:
+        """Builds a geometry from a (possibly partial) dict of field values."""
+    def to_dict(self) -> BoxGeometryDict:
+        """Every field as a plain dict."""
+    def contains(self, x: float, y: float) -> bool:
+        """Whether the floor point (x, y) lies on the floor (edges included)."""
+    @property
+    def length(self) -> float:
+        """Inner length along x, metres."""
+    @property
+    def width(self) -> float:
+        """Inner width along y, metres."""
+    @property
+    def height(self) -> float:
+        """Inner height of the walls, metres."""
+    def __eq__(self, other: object, /) -> bool: ...
+
+@final
+class MicLayout:
+    """The contact microphones in channel order; ``MicLayout()`` is one at the centre of each wall, 4 cm up."""
+
+    def __new__(cls, *, mics: list[dict[str, Any]] | None = None) -> MicLayout: ...
+    @classmethod
+    def from_toml(cls, text: str) -> MicLayout:
+        """Parses TOML ([[mics]] tables; a partial entry takes the rest from its channel's default)."""
+    def to_toml(self) -> str:
+        """The layout as a TOML document."""
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> MicLayout:
+        """Builds a layout from a dict {"mics": [...]}."""
+    def to_dict(self) -> MicLayoutDict:
+        """The layout as {"mics": [{"wall", "along", "height"}, ...]}."""
+    @property
+    def mics(self) -> list[MicDict]:
+        """One dict per channel: wall, along (m), height (m)."""
+    @property
+    def channels(self) -> int:
+        """Number of channels."""
+    def positions(self, geometry: BoxGeometry | None = None) -> npt.NDArray[np.float64]:
+        """Box-frame positions [M, 3] of the mics on the walls of ``geometry`` (default: the paper's bin)."""
+    def unfolded(self, geometry: BoxGeometry | None = None) -> npt.NDArray[np.float64]:
+        """Floor-plane positions [M, 2] with the walls unfolded flat around the floor (what TDoA works with)."""
+    def __eq__(self, other: object, /) -> bool: ...
+
+@final
+class CameraModel:
+    """The top-down pinhole camera; ``CameraModel()`` is a 128 x 128 crop of the paper's floor from 0.42 m."""
+
+    def __new__(
+        cls,
+        *,
+        height: float = 0.42,
+        fx: float = 206.76923076923075,
+        fy: float = 346.83870967741933,
+        cx: float = 64.0,
+        cy: float = 64.0,
+        width: int = 128,
+        height_px: int = 128,
+    ) -> CameraModel: ...
+    @classmethod
+    def cropped_to_floor(
+        cls, geometry: BoxGeometry | None = None, *, height: float = 0.42, size: int = 128
+    ) -> CameraModel:
+        """The camera whose size x size image is exactly the floor of ``geometry``, seen from ``height`` m."""
+    @classmethod
+    def from_toml(cls, text: str) -> CameraModel:
+        """Parses TOML; missing fields take the default camera's, unknown fields are an error."""
+    def to_toml(self) -> str:
+        """The camera as a TOML document."""
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> CameraModel:
+        """Builds a camera from a (possibly partial) dict of field values."""
+    def to_dict(self) -> CameraModelDict:
+        """Every field as a plain dict."""
+    def project(self, point: tuple[float, float, float]) -> tuple[float, float] | None:
+        """Pixel coordinates (u, v) of a box-frame point; None at or above the camera."""
+    def unproject(self, uv: tuple[float, float], z: float) -> tuple[float, float, float]:
+        """The box-frame point at height ``z`` (m) seen at pixel (u, v)."""
+    @property
+    def height(self) -> float:
+        """Height of the optical centre above the floor, metres."""
+    @property
+    def fx(self) -> float:
+        """Focal length along u, pixels."""
+    @property
+    def fy(self) -> float:
+        """Focal length along v, pixels."""
+    @property
+    def cx(self) -> float:
+        """Principal point u, pixels."""
+    @property
+    def cy(self) -> float:
+        """Principal point v, pixels."""
+    @property
+    def width(self) -> int:
+        """Image width, pixels."""
+    @property
+    def height_px(self) -> int:
+        """Image height, pixels."""
+    def __eq__(self, other: object, /) -> bool: ...
 
 @final
 class FeatureConfig:
@@ -279,43 +415,46 @@ def gcc_phat(
     *,
     band_hz: tuple[float, float] | None = None,
     max_lag: float | None = None,
-) -> dict[str, npt.NDArray[Any]]:
+) -> GccPhatResult:
     """Pairwise GCC-PHAT delays: pairs [P, 2], delay [P] in samples, peak [P].
 
     Independent of either channel's level. ``band_hz`` must hold at least 4 FFT bins and be at least
     ``sample_rate / max_lag`` Hz wide, or the peak within the lag range is not resolved (a ConfigError).
     """
 
+_Mics = MicLayout | npt.NDArray[np.float64]
+
 def tdoa_locate(
     delays: npt.NDArray[np.float64],
-    mics: npt.NDArray[np.float64],
+    mics: _Mics,
     speed: float,
     sample_rate: int,
     *,
-    length: float = 0.26,
-    width: float = 0.155,
+    geometry: BoxGeometry | None = None,
     grid_m: float = 0.001,
-) -> dict[str, float]:
-    """The floor point (x, y, rms_error) whose predicted pair delays best fit the measured ones."""
+) -> TdoaLocation:
+    """The point on the floor of ``geometry`` (default: the paper's bin) whose predicted pair delays best fit
+    the measured ones. ``mics`` is a MicLayout (unfolded on ``geometry``) or [M, 2] floor-plane positions."""
 
 def tdoa_predict(
     point: tuple[float, float],
-    mics: npt.NDArray[np.float64],
+    mics: _Mics,
     speed: float,
     sample_rate: int,
     *,
-    length: float = 0.26,
-    width: float = 0.155,
+    geometry: BoxGeometry | None = None,
 ) -> npt.NDArray[np.float64]:
-    """Predicted pair delays in samples of a floor point (finite, within +-1000 m)."""
+    """Predicted pair delays in samples of a floor point (finite, within +-1000 m); ``mics`` as in tdoa_locate."""
 
 def fit_wave_speed(
-    mics: npt.NDArray[np.float64],
+    mics: _Mics,
     points: npt.NDArray[np.float64],
     delays: npt.NDArray[np.float64],
     sample_rate: int,
+    *,
+    geometry: BoxGeometry | None = None,
 ) -> float:
-    """Least-squares effective wave speed (m/s) from labelled examples."""
+    """Least-squares effective wave speed (m/s) from labelled examples; ``mics`` as in tdoa_locate."""
 
 def resample(audio: _Audio, from_hz: int, to_hz: int) -> npt.NDArray[np.float32]:
     """Resamples [channels, samples] with the service's rubato resampler.
@@ -324,7 +463,7 @@ def resample(audio: _Audio, from_hz: int, to_hz: int) -> npt.NDArray[np.float32]
     domain); only a result beyond the float32 range is an AudioError.
     """
 
-# --- scenes: rendering, mask -> pose, metrics (default camera: 128 x 128, 0.42 m above the floor) ---
+# --- scenes: rendering, mask -> pose, metrics (default: the paper's bin and camera) ---
 
 _ShapeName = Literal["cube", "small_cuboid", "large_cuboid"]
 _MaskArray = npt.NDArray[np.uint8] | npt.NDArray[np.bool_]
@@ -338,8 +477,11 @@ def render(
     size: _Numbers | None = None,
     seed: int = 0,
     noise: bool = True,
-) -> dict[str, npt.NDArray[Any]]:
-    """Renders a block (centre position (x, y, z) m, rotation (w, x, y, z)) seen by the default camera.
+    camera: CameraModel | None = None,
+    geometry: BoxGeometry | None = None,
+) -> RenderedImages:
+    """Renders a block (centre position (x, y, z) m, rotation (w, x, y, z)) in the bin ``geometry`` seen by
+    ``camera`` (default: the paper's bin and camera).
 
     The block is ``shape``'s default size or ``size`` (x, y, z extents, m); a cube when neither is given.
     Returns rgb [H, W, 3] uint8, depth [H, W] float32 mm, mask [H, W] uint8 and coverage [H, W] float32.
@@ -348,12 +490,13 @@ def render(
     camera, around it, or out of view) is a SceneError, never an empty image.
     """
 
-def background() -> dict[str, npt.NDArray[Any]]:
-    """The empty bin, noise-free: rgb [H, W, 3] uint8 and depth [H, W] float32 mm."""
+def background(*, camera: CameraModel | None = None, geometry: BoxGeometry | None = None) -> BackgroundImages:
+    """The empty bin ``geometry`` seen by ``camera`` (default: the paper's), noise-free: rgb and depth (mm)."""
 
-def pose_from_mask(mask: _MaskArray, *, height: float = 0.0125) -> dict[str, Any] | None:
-    """The paper's min-area-rectangle pose of the largest blob: x, y, yaw, corners_px [4, 2], area_px, length,
-    width; None for an empty mask. ``height`` (the unprojection plane) must be 0 <= height < 0.42 m."""
+def pose_from_mask(mask: _MaskArray, *, height: float = 0.0125, camera: CameraModel | None = None) -> MaskPose | None:
+    """The paper's min-area-rectangle pose of the largest blob of a mask seen by ``camera`` (default: the
+    paper's), unprojected through it: x, y, yaw, corners_px [4, 2], area_px, length, width; None for an empty
+    mask. ``height`` (the unprojection plane) must be 0 <= height < the camera's height."""
 
 def iou(a: _MaskArray, b: _MaskArray) -> float:
     """Intersection over union of two masks of the same shape; 1.0 when both are empty."""
@@ -365,8 +508,10 @@ def evaluate(
     yaw_period: float | None = None,
     *,
     height: float = 0.0125,
-) -> dict[str, Any]:
-    """iou, detected, localized, centre_error_cm and yaw_error_deg (None when nothing was detected).
+    camera: CameraModel | None = None,
+) -> Metrics:
+    """iou, detected, localized, centre_error_cm and yaw_error_deg (None when nothing was detected), for masks
+    seen by ``camera`` (default: the paper's).
 
     ``yaw_period`` is pi (the default) for a cuboid lying down, pi/2 for a cube. The true pose must be
     finite (x, y within +-1000 m).
@@ -402,6 +547,15 @@ class BoxConfig:
     @property
     def drops(self) -> int:
         """Drops per session."""
+    @property
+    def geometry(self) -> BoxGeometry:
+        """Inner size of the bin (what the scene and location functions take as ``geometry``)."""
+    @property
+    def mics(self) -> MicLayout:
+        """The nominal microphones (what the location functions take as ``mics``)."""
+    @property
+    def camera(self) -> CameraModel:
+        """The top-down camera (what the scene functions take as ``camera``)."""
     def __eq__(self, other: object, /) -> bool: ...
 
 def simulate_drop(seed: int, shape: _ShapeName, config: BoxConfig | None = None, *, drop_id: int = 0) -> dict[str, Any]:

@@ -1,0 +1,116 @@
+"""The shapes of the dicts ``boombox_rs`` returns, as ``TypedDict``s for type checkers and readers.
+
+Each is what one function or ``to_dict`` method returns; the arrays are numpy arrays.
+"""
+
+from __future__ import annotations
+
+from typing import Literal, TypedDict
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "BackgroundImages",
+    "BoxGeometryDict",
+    "CameraModelDict",
+    "GccPhatResult",
+    "MaskPose",
+    "Metrics",
+    "MicDict",
+    "MicLayoutDict",
+    "RenderedImages",
+    "TdoaLocation",
+]
+
+
+class BoxGeometryDict(TypedDict):
+    """``BoxGeometry.to_dict()``: inner size of the bin, metres."""
+
+    length: float
+    width: float
+    height: float
+
+
+class MicDict(TypedDict):
+    """One microphone: its wall (channel 0 at x = -L/2, 1 at y = +W/2, 2 at x = +L/2, 3 at y = -W/2), its
+    position along the wall from the wall's centre (m) and its height above the floor (m)."""
+
+    wall: Literal["minus_x", "plus_y", "plus_x", "minus_y"]
+    along: float
+    height: float
+
+
+class MicLayoutDict(TypedDict):
+    """``MicLayout.to_dict()``: the mics in channel order."""
+
+    mics: list[MicDict]
+
+
+class CameraModelDict(TypedDict):
+    """``CameraModel.to_dict()``: the camera's height (m), intrinsics (pixels) and image size."""
+
+    height: float
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height_px: int
+
+
+class GccPhatResult(TypedDict):
+    """``gcc_phat``: pairs [P, 2] (i < j), delay [P] (samples, arrival at j minus at i), peak [P]."""
+
+    pairs: npt.NDArray[np.int64]
+    delay: npt.NDArray[np.float64]
+    peak: npt.NDArray[np.float32]
+
+
+class TdoaLocation(TypedDict):
+    """``tdoa_locate``: the floor point (m, box frame) and the rms misfit of its delays (samples)."""
+
+    x: float
+    y: float
+    rms_error: float
+
+
+class BackgroundImages(TypedDict):
+    """``background``: the empty bin, rgb [H, W, 3] uint8 and depth [H, W] float32 mm."""
+
+    rgb: npt.NDArray[np.uint8]
+    depth: npt.NDArray[np.float32]
+
+
+class RenderedImages(TypedDict):
+    """``render``: rgb [H, W, 3] uint8, depth [H, W] float32 mm, mask [H, W] uint8 (1 = block), coverage
+    [H, W] float32 (fraction of each pixel the block covers)."""
+
+    rgb: npt.NDArray[np.uint8]
+    depth: npt.NDArray[np.float32]
+    mask: npt.NDArray[np.uint8]
+    coverage: npt.NDArray[np.float32]
+
+
+class MaskPose(TypedDict):
+    """``pose_from_mask``: x, y (m, box frame), yaw (rad in [0, pi)), corners_px [4, 2], area_px, length and
+    width (m)."""
+
+    x: float
+    y: float
+    yaw: float
+    corners_px: npt.NDArray[np.float32]
+    area_px: float
+    length: float
+    width: float
+
+
+class Metrics(TypedDict):
+    """``evaluate``: iou, detected, localized (the paper's rule), centre_error_cm and yaw_error_deg (None when
+    nothing was detected)."""
+
+    iou: float
+    detected: bool
+    localized: bool
+    centre_error_cm: float | None
+    yaw_error_deg: float | None

@@ -247,7 +247,7 @@ fn detect<T: Sample + Clone>(
     let mut storage = None;
     let channels = rows(&view, &mut storage);
     // Pushed in blocks (the events do not depend on the blocks), so that Ctrl-C stops a long
-    // recording; a second of audio first.
+    // recording.
     let mut d = EventDetector::new(features, detector).map_err(dsp_err)?;
     let mut events = Vec::new();
     let n = channels.first().map_or(0, |c| c.len());
@@ -259,7 +259,7 @@ fn detect<T: Sample + Clone>(
         // Nothing to cut: the detector still checks the channel count.
         d.push(&channels, &mut events).map_err(dsp_err)?;
     } else {
-        crate::interrupt::chunked(py, n, features.sample_rate as usize, work, dsp_err)?;
+        crate::interrupt::chunked(py, n, 4096, work, dsp_err)?;
     }
     d.finish(&mut events);
     Ok(events)

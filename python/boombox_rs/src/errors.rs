@@ -75,7 +75,11 @@ pub fn scene_err(e: RustSceneError) -> PyErr {
 /// so `except FileNotFoundError` works as it does for Python's own file functions:
 /// (class name, built-in base, docstring).
 const FILE_ERROR_KINDS: [(&str, &str, &str); 3] = [
-    ("NoSuchFileError", "FileNotFoundError", "A file or folder that must exist does not (a FileError and a FileNotFoundError)."),
+    (
+        "NoSuchFileError",
+        "FileNotFoundError",
+        "A file or folder that must exist does not (a FileError and a FileNotFoundError).",
+    ),
     (
         "FilePermissionError",
         "PermissionError",

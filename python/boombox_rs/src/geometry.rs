@@ -34,7 +34,8 @@ fn write_toml<T: Serialize>(class: &'static str, value: &T) -> PyResult<String> 
 
 /// Parses a (possibly partial) dict into a core type.
 fn parse_dict<T: DeserializeOwned>(class: &str, values: &Bound<'_, PyDict>) -> PyResult<T> {
-    parse_dict_json(&dict_to_json(values)?).map_err(|message| ConfigError::new_err(format!("invalid {class}: {message}")))
+    parse_dict_json(&dict_to_json(values)?)
+        .map_err(|message| ConfigError::new_err(format!("invalid {class}: {message}")))
 }
 
 /// A core type as nested plain dicts.

@@ -160,28 +160,28 @@ pub fn mcap_err(e: RustMcapError) -> PyErr {
     }
 }
 
-/// The first I/O error in the error's source chain, and whether there is one (an MCAP I/O error
-/// counts even where its own source is not an `io::Error`).
-fn io_source<'a>(e: &'a (dyn std::error::Error + 'static)) -> (bool, Option<&'a std::io::Error>) {
+/// The first I/O error in the error's source chain (an MCAP I/O error's own `io::Error`
+/// included).
+fn io_source<'a>(e: &'a (dyn std::error::Error + 'static)) -> Option<&'a std::io::Error> {
     let mut next = Some(e);
     while let Some(err) = next {
         if let Some(io) = err.downcast_ref::<std::io::Error>() {
-            return (true, Some(io));
+            return Some(io);
         }
         if let Some(RustMcapError::Io { source, .. }) = err.downcast_ref::<RustMcapError>() {
-            return (true, Some(source));
+            return Some(source);
         }
         next = err.source();
     }
-    (false, None)
+    None
 }
 
 /// Maps a simulator error: configuration problems to `ConfigError`, file problems (an I/O error in
 /// its source chain) to `FileError`, everything else to `SimError`; the message is the Rust one.
 pub fn sim_err(e: RustSimError) -> PyErr {
     let message = e.to_string();
-    if let (true, io) = io_source(&e) {
-        return file_err(io, message);
+    if let Some(io) = io_source(&e) {
+        return file_err(Some(io), message);
     }
     match e {
         RustSimError::InvalidConfig { .. } | RustSimError::Parse { .. } => ConfigError::new_err(message),

@@ -3,6 +3,8 @@ TOML round trips, and the box a BoxConfig describes."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -58,7 +60,7 @@ def test_dict_toml_and_repr_round_trip(value: object) -> None:
 
 
 @pytest.mark.parametrize("cls", CLASSES)
-def test_frozen_with_read_only_attributes(cls: type) -> None:
+def test_frozen_with_read_only_attributes(cls: Any) -> None:
     value = cls()
     field = next(iter(value.to_dict()))
     with pytest.raises(AttributeError):
@@ -72,7 +74,7 @@ def test_frozen_with_read_only_attributes(cls: type) -> None:
 
 
 @pytest.mark.parametrize("cls", CLASSES)
-def test_partial_dicts_take_the_defaults_and_unknown_fields_are_refused(cls: type) -> None:
+def test_partial_dicts_take_the_defaults_and_unknown_fields_are_refused(cls: Any) -> None:
     assert cls.from_dict({}) == cls()
     assert cls.from_toml("") == cls()
     with pytest.raises(ConfigError, match="unknown field `colour`"):

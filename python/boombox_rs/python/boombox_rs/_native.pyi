@@ -17,6 +17,7 @@ from .types import (
     MicDict,
     MicLayoutDict,
     RenderedImages,
+    SessionSummary,
     TdoaLocation,
 )
 
@@ -571,7 +572,7 @@ def simulate_session(
     drops: int | None = None,
     config: BoxConfig | None = None,
     progress: bool = False,
-) -> dict[str, Any]:
+) -> SessionSummary:
     """Simulates one session into an MCAP file; its summary: path, session_id, drops, duration_s, per_shape."""
 
 def simulate_dataset(
@@ -582,7 +583,7 @@ def simulate_dataset(
     drops: int | None = None,
     config: BoxConfig | None = None,
     progress: bool = True,
-) -> list[dict[str, Any]]:
+) -> list[SessionSummary]:
     """Simulates session_000.mcap .. in out_dir in parallel, with a progress bar on stderr; the summaries.
 
     ``sessions`` must be 1 ..= 100000.

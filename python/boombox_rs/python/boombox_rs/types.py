@@ -20,6 +20,8 @@ __all__ = [
     "MicDict",
     "MicLayoutDict",
     "RenderedImages",
+    "SessionSummary",
+    "ShapeCounts",
     "TdoaLocation",
 ]
 
@@ -114,3 +116,22 @@ class Metrics(TypedDict):
     localized: bool
     centre_error_cm: float | None
     yaw_error_deg: float | None
+
+
+class ShapeCounts(TypedDict):
+    """Drops per shape."""
+
+    cube: int
+    small_cuboid: int
+    large_cuboid: int
+
+
+class SessionSummary(TypedDict):
+    """``simulate_session`` (and each of ``simulate_dataset``'s): the file, the session id, its drops,
+    its duration (s) and its drops per shape."""
+
+    path: str
+    session_id: int
+    drops: int
+    duration_s: float
+    per_shape: ShapeCounts

@@ -6,7 +6,7 @@ use boombox_core::{BoxGeometry, CameraModel, CoreError, MicLayout, TomlError};
 use ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyType};
+use pyo3::types::{PyDict, PyType};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
@@ -158,12 +158,12 @@ fn checked_layout(inner: MicLayout) -> PyResult<PyMicLayout> {
 
 #[pymethods]
 impl PyMicLayout {
-    /// A layout from one dict per channel: `wall` ("minus_x", "plus_y", "plus_x", "minus_y"),
+    /// A layout from one dict per channel (a list or tuple of them): `wall` ("minus_x", "plus_y", "plus_x", "minus_y"),
     /// `along` (m along the wall from its centre) and `height` (m above the floor). A partial entry
     /// takes the missing fields from the default mic of its channel; `None` is the default layout.
     #[new]
     #[pyo3(signature = (*, mics=None))]
-    fn new(py: Python<'_>, mics: Option<&Bound<'_, PyList>>) -> PyResult<Self> {
+    fn new(py: Python<'_>, mics: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let values = PyDict::new(py);
         if let Some(mics) = mics {
             values.set_item("mics", mics)?;

@@ -111,6 +111,9 @@ def test_impossible_values_are_refused_with_the_field_and_the_value() -> None:
         MicLayout(mics=[])
     with pytest.raises(ConfigError, match="mic 1 along inf is out of range: expected a finite value"):
         MicLayout.from_toml("[[mics]]\n[[mics]]\nalong = inf\n")
+    assert MicLayout(mics=({}, {}, {}, {})) == MicLayout()
+    with pytest.raises(ConfigError, match='invalid type: string "minus_x", expected a sequence'):
+        MicLayout(mics="minus_x")  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="unknown variant `up`"):
         MicLayout(mics=[{"wall": "up"}])
 

@@ -6,7 +6,8 @@ and the same scene code (rendering, mask -> pose, metrics), session MCAP reader 
 The scene and location functions take the box they compute for (``camera=``, ``geometry=``,
 ``mics=``: ``CameraModel``, ``BoxGeometry``, ``MicLayout``, or a ``BoxConfig``'s), the paper's
 bin by default. Rust log messages go to Python's ``logging`` (loggers named after the Rust
-module, e.g. ``boombox_mcap.writer``).
+module, e.g. ``boombox_mcap.writer``). The dicts the functions return are described by the
+``TypedDict``s of ``boombox_rs.types``.
 Arrays in and out are numpy: audio ``[channels, samples]`` int16 or float32, features
 ``[channels, n_mels, frames]`` float32.
 """

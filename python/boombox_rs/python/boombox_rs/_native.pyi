@@ -89,7 +89,7 @@ class BoxGeometry:
 class MicLayout:
     """The contact microphones in channel order; ``MicLayout()`` is one at the centre of each wall, 4 cm up."""
 
-    def __new__(cls, *, mics: list[dict[str, Any]] | None = None) -> MicLayout: ...
+    def __new__(cls, *, mics: Sequence[dict[str, Any]] | None = None) -> MicLayout: ...
     @classmethod
     def from_toml(cls, text: str) -> MicLayout:
         """Parses TOML ([[mics]] tables; a partial entry takes the rest from its channel's default)."""

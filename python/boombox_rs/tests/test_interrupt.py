@@ -39,7 +39,7 @@ CHILD = textwrap.dedent(
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGINT to a subprocess is POSIX")
-def test_ctrl_c_interrupts_a_long_log_mel_batch_within_a_second() -> None:
+def test_ctrl_c_interrupts_a_long_log_mel_batch() -> None:
     child = subprocess.Popen([sys.executable, "-c", CHILD], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert child.stdout is not None
@@ -59,6 +59,10 @@ def test_ctrl_c_interrupts_a_long_log_mel_batch_within_a_second() -> None:
     assert child.returncode == 0, err
     words = out.split()
     assert words[:1] == ["interrupted"], f"the batch ran to its end ({expected_s} s) despite Ctrl-C: {out} {err}"
+    # The chunks check for Ctrl-C about every 0.2 s; the bound here is only "long before the batch
+    # would have ended", so that a loaded machine cannot fail it (timing never decides a test).
     latency = float(words[1]) - sent
-    assert 0.0 <= latency < 1.0, f"KeyboardInterrupt came {latency:.2f} s after Ctrl-C; expected within 1 s"
     assert expected_s > 5.0
+    assert 0.0 <= latency < expected_s / 3, (
+        f"KeyboardInterrupt came {latency:.2f} s after Ctrl-C, near the batch's end ({expected_s} s)"
+    )

@@ -1,11 +1,11 @@
-//! Log-mel pipeline benchmarks: one STFT frame and one channel, the mel filterbank on one frame,
-//! one default 4-channel event (i16 and f32), and a batch of 32 events.
+//! Log-mel pipeline benchmarks: one STFT frame and one channel, one default 4-channel event (i16
+//! and f32; the mel filterbank runs inside it, on blocks of frames), and a batch of 32 events.
 
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use std::hint::black_box;
 
-use boombox_dsp::{FeatureConfig, LogMel, MelFilterbank, Stft};
+use boombox_dsp::{FeatureConfig, LogMel, Stft};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -36,17 +36,6 @@ fn stft(c: &mut Criterion) {
             plan.spectrogram_into(&padded, &mut out, &mut scratch).unwrap();
         })
     });
-    group.finish();
-}
-
-fn mel(c: &mut Criterion) {
-    let config = FeatureConfig::default();
-    let bank = MelFilterbank::new(&config).unwrap();
-    let spectrum: Vec<f32> = (0..config.n_freqs()).map(|k| 1.0 + (k % 17) as f32).collect();
-    let mut out = vec![0.0f32; config.n_mels];
-    let mut group = c.benchmark_group("mel");
-    group.throughput(Throughput::Elements(1));
-    group.bench_function("frame_1025_to_128", |b| b.iter(|| bank.apply_into(black_box(&spectrum), &mut out).unwrap()));
     group.finish();
 }
 
@@ -82,5 +71,5 @@ fn log_mel(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, stft, mel, log_mel);
+criterion_group!(benches, stft, log_mel);
 criterion_main!(benches);

@@ -1,8 +1,10 @@
 //! [`FeatureConfig`]: the feature contract shared by training and the service.
 
+use boombox_core::{Config, SAMPLE_RATE_RANGE_HZ};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
+use crate::error::SourceError;
 use crate::{DspError, Result};
 
 /// Analysis window (periodic, as `scipy.signal.get_window(.., fftbins=True)`).
@@ -119,12 +121,22 @@ fn invalid(field: &'static str, message: String) -> DspError {
 /// Version tag mixed into the fingerprint; bump it when the meaning of a field changes.
 const FINGERPRINT_VERSION: &str = "boombox-features/1";
 
-impl FeatureConfig {
+impl Config for FeatureConfig {
+    type Error = DspError;
+    const NAME: &'static str = "FeatureConfig";
+
     /// Checks every field against what is physically and numerically possible.
-    pub fn validate(&self) -> Result<()> {
+    fn validate(&self) -> Result<()> {
         let sr = self.sample_rate;
-        if !(1000..=768_000).contains(&sr) {
-            return Err(invalid("sample_rate", format!("sample_rate {sr} Hz is outside 1000 ..= 768000 Hz")));
+        if !SAMPLE_RATE_RANGE_HZ.contains(&sr) {
+            return Err(invalid(
+                "sample_rate",
+                format!(
+                    "sample_rate {sr} Hz is outside {} ..= {} Hz",
+                    SAMPLE_RATE_RANGE_HZ.start(),
+                    SAMPLE_RATE_RANGE_HZ.end()
+                ),
+            ));
         }
         if !(1..=64).contains(&self.channels) {
             return Err(invalid("channels", format!("channels {} is outside 1 ..= 64", self.channels)));
@@ -205,7 +217,9 @@ impl FeatureConfig {
         }
         Ok(())
     }
+}
 
+impl FeatureConfig {
     /// Number of FFT bins, n_fft / 2 + 1.
     pub fn n_freqs(&self) -> usize {
         self.n_fft / 2 + 1
@@ -238,24 +252,10 @@ impl FeatureConfig {
         self.channels * self.n_mels * self.frames
     }
 
-    /// Parses TOML (unknown fields are an error) and validates the result.
-    pub fn from_toml(text: &str) -> Result<Self> {
-        let config: Self =
-            toml::from_str(text).map_err(|e| DspError::Parse { format: "TOML", message: e.to_string() })?;
-        config.validate()?;
-        Ok(config)
-    }
-
-    /// The config as TOML.
-    pub fn to_toml(&self) -> String {
-        // Serialising plain fields cannot fail.
-        toml::to_string(self).unwrap_or_default()
-    }
-
     /// Parses JSON (unknown fields are an error) and validates the result.
     pub fn from_json(text: &str) -> Result<Self> {
-        let config: Self =
-            serde_json::from_str(text).map_err(|e| DspError::Parse { format: "JSON", message: e.to_string() })?;
+        let config: Self = serde_json::from_str(text)
+            .map_err(|e| DspError::Json { config: Self::NAME, source: SourceError::new(e) })?;
         config.validate()?;
         Ok(config)
     }
@@ -349,7 +349,7 @@ mod tests {
     #[test]
     fn toml_and_json_round_trip_and_deny_unknown_fields() {
         let c = FeatureConfig { n_mels: 64, fmax: Some(16_000.0), mel_scale: MelScale::Htk, ..Default::default() };
-        assert_eq!(FeatureConfig::from_toml(&c.to_toml()).unwrap(), c);
+        assert_eq!(FeatureConfig::from_toml(&c.to_toml().unwrap()).unwrap(), c);
         assert_eq!(FeatureConfig::from_json(&c.to_json()).unwrap(), c);
         let err = FeatureConfig::from_toml("n_mel = 64").unwrap_err().to_string();
         assert!(err.contains("n_mel"), "{err}");

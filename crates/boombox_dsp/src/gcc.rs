@@ -25,6 +25,7 @@
 
 use std::sync::Arc;
 
+use boombox_core::Config;
 use realfft::num_complex::Complex;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use serde::{Deserialize, Serialize};
@@ -35,6 +36,10 @@ use crate::{DspError, Result, Sample, check_planar};
 /// Fewest cross-spectrum bins a band must hold: with fewer, PHAT's normalised correlation is a
 /// sum of a few unit cosines and peaks near 1 whatever the signals.
 pub const MIN_BAND_BINS: usize = 4;
+
+/// Longest signal a [`GccPhat`] plan accepts, samples: its FFT size, the next power of two at or
+/// above twice the length, must fit in a `usize`.
+pub const MAX_LEN: usize = 1 << (usize::BITS - 2);
 
 /// Settings of [`GccPhat`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -58,20 +63,22 @@ impl Default for GccConfig {
     }
 }
 
-impl GccConfig {
-    /// Checks the values against the sample rate: a band inside 0 ..= Nyquist with lo < hi, a
-    /// finite non-negative `max_lag`, and `0 < epsilon <= 1`.
-    pub fn validate(&self, sample_rate: u32) -> Result<()> {
-        if sample_rate == 0 {
-            return Err(DspError::Config { field: "sample_rate", message: "sample rate 0 Hz, expected > 0".into() });
-        }
-        let nyquist = f64::from(sample_rate) / 2.0;
+/// Reads and writes [`GccConfig`] like every Boombox config. [`Config::validate`] checks what
+/// does not depend on the sample rate; [`GccConfig::validate_with`] also checks the band against
+/// the Nyquist frequency, and is what [`GccPhat::new`] runs.
+impl Config for GccConfig {
+    type Error = DspError;
+    const NAME: &'static str = "GccConfig";
+
+    /// Checks the values on their own: a finite band with 0 <= lo < hi, a finite non-negative
+    /// `max_lag`, and `0 < epsilon <= 1`.
+    fn validate(&self) -> Result<()> {
         if let Some((lo, hi)) = self.band_hz
-            && !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi && hi <= nyquist)
+            && !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi)
         {
             return Err(DspError::Config {
                 field: "band_hz",
-                message: format!("band_hz ({lo}, {hi}) Hz, expected 0 <= lo < hi <= Nyquist {nyquist} Hz"),
+                message: format!("band_hz ({lo}, {hi}) Hz, expected finite 0 <= lo < hi"),
             });
         }
         if let Some(max_lag) = self.max_lag
@@ -92,6 +99,26 @@ impl GccConfig {
     }
 }
 
+impl GccConfig {
+    /// Checks the values against the sample rate: a band inside 0 ..= Nyquist with lo < hi, a
+    /// finite non-negative `max_lag`, and `0 < epsilon <= 1`.
+    pub fn validate_with(&self, sample_rate: u32) -> Result<()> {
+        if sample_rate == 0 {
+            return Err(DspError::Config { field: "sample_rate", message: "sample rate 0 Hz, expected > 0".into() });
+        }
+        let nyquist = f64::from(sample_rate) / 2.0;
+        if let Some((lo, hi)) = self.band_hz
+            && !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo < hi && hi <= nyquist)
+        {
+            return Err(DspError::Config {
+                field: "band_hz",
+                message: format!("band_hz ({lo}, {hi}) Hz, expected 0 <= lo < hi <= Nyquist {nyquist} Hz"),
+            });
+        }
+        self.validate()
+    }
+}
+
 /// The delay measured for one channel pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PairDelay {
@@ -109,6 +136,22 @@ pub struct PairDelay {
 /// (0,1), (0,2), (0,3), (1,2), (1,3), (2,3) for four channels.
 pub fn channel_pairs(channels: usize) -> impl Iterator<Item = (usize, usize)> {
     (0..channels).flat_map(move |i| (i + 1..channels).map(move |j| (i, j)))
+}
+
+/// Number of pairs of `channels` channels, `channels * (channels - 1) / 2`.
+pub fn pair_count(channels: usize) -> usize {
+    channels * channels.saturating_sub(1) / 2
+}
+
+/// Pair delays from one delay (samples) per pair in [`channel_pairs`] order, each with peak 1:
+/// the form [`crate::TdoaLocator::locate`] and [`crate::fit_wave_speed`] take. Errors with
+/// [`DspError::PairCount`] when `delays` does not hold one value per pair.
+pub fn pair_delays(channels: usize, delays: &[f64]) -> Result<Vec<PairDelay>> {
+    let expected = pair_count(channels);
+    if delays.len() != expected {
+        return Err(DspError::PairCount { channels, expected, actual: delays.len() });
+    }
+    Ok(channel_pairs(channels).zip(delays).map(|((i, j), &delay)| PairDelay { i, j, delay, peak: 1.0 }).collect())
 }
 
 /// A GCC-PHAT plan for signals of one length at one sample rate; holds the FFTs and all scratch,
@@ -156,14 +199,14 @@ impl GccPhat {
     /// two at or above `2·len`). Errors on `len == 0` (`TooShort`), a bad config, or a band too
     /// narrow to resolve a delay (see the module docs).
     pub fn new(len: usize, sample_rate: u32, config: &GccConfig) -> Result<Self> {
-        config.validate(sample_rate)?;
+        config.validate_with(sample_rate)?;
         if len == 0 {
             return Err(DspError::TooShort { what: "GCC-PHAT", min: 1, actual: 0 });
         }
-        let nfft = len
-            .checked_mul(2)
-            .and_then(usize::checked_next_power_of_two)
-            .ok_or_else(|| DspError::InvalidArgument(format!("GCC-PHAT length {len} is too large to plan")))?;
+        if len > MAX_LEN {
+            return Err(DspError::PlanTooLarge { what: "GCC-PHAT", max: MAX_LEN, actual: len });
+        }
+        let nfft = (2 * len).next_power_of_two();
         let nbins = nfft / 2 + 1;
         let bins = match config.band_hz {
             None => (0, nbins - 1),
@@ -282,7 +325,7 @@ impl GccPhat {
     pub fn pairwise<T: Sample>(&mut self, audio: &[&[T]], out: &mut Vec<PairDelay>) -> Result<()> {
         let n = check_planar(audio, None)?;
         if audio.len() < 2 {
-            return Err(DspError::InvalidArgument(format!("GCC-PHAT needs at least 2 channels, got {}", audio.len())));
+            return Err(DspError::TooFewChannels { what: "GCC-PHAT", min: 2, actual: audio.len() });
         }
         self.check_len(n)?;
         while self.spectra.len() < audio.len() {
@@ -435,13 +478,20 @@ mod tests {
     #[test]
     fn config_errors_name_the_field() {
         let bad = GccConfig { band_hz: Some((5000.0, 100.0)), ..GccConfig::default() };
-        let err = bad.validate(44_100).unwrap_err().to_string();
+        let err = bad.validate_with(44_100).unwrap_err().to_string();
         assert!(err.contains("band") && err.contains("5000"), "{err}");
         let bad = GccConfig { epsilon: 0.0, ..GccConfig::default() };
-        assert!(bad.validate(44_100).unwrap_err().to_string().contains("epsilon"));
+        assert!(bad.validate_with(44_100).unwrap_err().to_string().contains("epsilon"));
+        assert!(bad.validate().unwrap_err().to_string().contains("epsilon"));
         let bad = GccConfig { max_lag: Some(f64::NAN), ..GccConfig::default() };
-        assert!(bad.validate(44_100).unwrap_err().to_string().contains("max_lag"));
-        assert!(GccConfig::default().validate(0).is_err());
+        assert!(bad.validate_with(44_100).unwrap_err().to_string().contains("max_lag"));
+        assert!(GccConfig::default().validate_with(0).is_err());
+        // Above Nyquist only at this rate: fine on its own, refused at 8 kHz.
+        let high = GccConfig { band_hz: Some((100.0, 6000.0)), ..GccConfig::default() };
+        assert!(high.validate().is_ok());
+        assert!(high.validate_with(8000).unwrap_err().to_string().contains("Nyquist 4000 Hz"));
+        let err = GccPhat::new(MAX_LEN + 1, 44_100, &GccConfig::default()).unwrap_err();
+        assert_eq!(err, DspError::PlanTooLarge { what: "GCC-PHAT", max: MAX_LEN, actual: MAX_LEN + 1 });
         assert!(GccPhat::new(0, 44_100, &GccConfig::default()).is_err());
         let narrow = GccConfig { band_hz: Some((100.0, 100.1)), ..GccConfig::default() };
         assert!(GccPhat::new(16, 44_100, &narrow).unwrap_err().to_string().contains("no FFT bin"));
@@ -457,11 +507,26 @@ mod tests {
     }
 
     #[test]
+    fn pair_delays_follow_channel_pairs_and_count_them() {
+        let d = pair_delays(3, &[1.0, 2.0, 3.0]).unwrap();
+        let got: Vec<_> = d.iter().map(|p| (p.i, p.j, p.delay, p.peak)).collect();
+        assert_eq!(got, vec![(0, 1, 1.0, 1.0), (0, 2, 2.0, 1.0), (1, 2, 3.0, 1.0)]);
+        assert_eq!((pair_count(0), pair_count(1), pair_count(4)), (0, 0, 6));
+        let err = pair_delays(4, &[0.0; 3]).unwrap_err();
+        assert_eq!(err, DspError::PairCount { channels: 4, expected: 6, actual: 3 });
+        assert_eq!(err.to_string(), "expected 6 pair delays for 4 mics, got 3 (one per pair i < j)");
+    }
+
+    #[test]
     fn config_round_trips_and_rejects_unknown_fields() {
         let config = GccConfig { band_hz: Some((100.0, 8000.0)), max_lag: Some(50.0), epsilon: 1e-5 };
         let text = serde_json::to_string(&config).unwrap();
         assert_eq!(serde_json::from_str::<GccConfig>(&text).unwrap(), config);
         assert_eq!(serde_json::from_str::<GccConfig>("{}").unwrap(), GccConfig::default());
         assert!(serde_json::from_str::<GccConfig>(r#"{"epsilom": 1.0}"#).is_err());
+        assert_eq!(GccConfig::from_toml(&config.to_toml().unwrap()).unwrap(), config);
+        assert!(matches!(GccConfig::from_toml("epsilom = 1.0"), Err(DspError::Toml(_))));
+        let err = GccConfig::from_toml("epsilon = 2.0").unwrap_err();
+        assert!(matches!(err, DspError::Config { field: "epsilon", .. }), "{err}");
     }
 }

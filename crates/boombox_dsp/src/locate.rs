@@ -52,13 +52,10 @@ pub struct TdoaLocator {
 
 fn check_mics(mics: &[[f64; 2]]) -> Result<()> {
     if mics.len() < 2 {
-        return Err(DspError::InvalidArgument(format!("TDoA needs at least 2 mics, got {}", mics.len())));
+        return Err(DspError::TooFewChannels { what: "TDoA (one channel per mic)", min: 2, actual: mics.len() });
     }
     if let Some(m) = mics.iter().position(|p| !in_range(*p)) {
-        return Err(DspError::InvalidArgument(format!(
-            "mic {m} position {:?} m is out of range: expected finite metres within ±{MAX_COORDINATE_M} m",
-            mics[m]
-        )));
+        return Err(out_of_range("mic", Some(m), mics[m]));
     }
     Ok(())
 }
@@ -67,13 +64,12 @@ fn in_range(p: [f64; 2]) -> bool {
     p.iter().all(|v| v.is_finite() && v.abs() <= MAX_COORDINATE_M)
 }
 
-fn check_point(what: &str, p: [f64; 2]) -> Result<()> {
-    if in_range(p) {
-        return Ok(());
-    }
-    Err(DspError::InvalidArgument(format!(
-        "{what} {p:?} m is out of range: expected finite metres within ±{MAX_COORDINATE_M} m"
-    )))
+fn out_of_range(what: &'static str, index: Option<usize>, position: [f64; 2]) -> DspError {
+    DspError::Position { what, index, position, limit: MAX_COORDINATE_M }
+}
+
+fn check_point(what: &'static str, p: [f64; 2]) -> Result<()> {
+    if in_range(p) { Ok(()) } else { Err(out_of_range(what, None, p)) }
 }
 
 fn check_speed(speed: f64, sample_rate: u32) -> Result<()> {
@@ -113,22 +109,19 @@ pub fn predict_delays(mics: &[[f64; 2]], speed: f64, sample_rate: u32, point: [f
 
 fn check_pair(d: &PairDelay, mics: usize) -> Result<()> {
     if !d.peak.is_finite() {
-        return Err(DspError::InvalidArgument(format!(
-            "peak of pair ({}, {}) is {}, expected a finite correlation peak",
-            d.i, d.j, d.peak
-        )));
+        return Err(DspError::PairValue {
+            what: "peak",
+            i: d.i,
+            j: d.j,
+            value: f64::from(d.peak),
+            limit: f64::from(f32::MAX),
+        });
     }
     if d.i >= mics || d.j >= mics || d.i == d.j {
-        return Err(DspError::InvalidArgument(format!(
-            "pair ({}, {}) is not a pair of distinct mics among {mics}",
-            d.i, d.j
-        )));
+        return Err(DspError::PairIndex { i: d.i, j: d.j, mics });
     }
     if !(d.delay.is_finite() && d.delay.abs() <= MAX_DELAY_SAMPLES) {
-        return Err(DspError::InvalidArgument(format!(
-            "delay of pair ({}, {}) is {} samples, expected a finite number of samples within ±{MAX_DELAY_SAMPLES:e}",
-            d.i, d.j, d.delay
-        )));
+        return Err(DspError::PairValue { what: "delay", i: d.i, j: d.j, value: d.delay, limit: MAX_DELAY_SAMPLES });
     }
     Ok(())
 }
@@ -154,7 +147,7 @@ impl TdoaLocator {
     /// arrival times beyond [`MAX_DELAY_SAMPLES`] (a wave far too slow).
     pub fn new(mics: &[[f64; 2]], geometry: &BoxGeometry, speed: f64, sample_rate: u32, grid_m: f64) -> Result<Self> {
         check_mics(mics)?;
-        geometry.validate().map_err(|e| DspError::Config { field: "geometry", message: e.to_string() })?;
+        geometry.validate().map_err(|source| DspError::Geometry { source })?;
         check_speed(speed, sample_rate)?;
         if !(grid_m.is_finite() && grid_m > 0.0) {
             return Err(DspError::Config { field: "grid_m", message: format!("grid step {grid_m} m, expected > 0") });
@@ -174,12 +167,7 @@ impl TdoaLocator {
         let spread = channel_pairs(mics.len()).map(|(i, j)| distance(mics[i], mics[j])).fold(0.0, f64::max);
         let largest_delay = spread * samples_per_m;
         if largest_delay.is_nan() || largest_delay < MIN_SPREAD_SAMPLES {
-            return Err(DspError::InvalidArgument(format!(
-                "the mics are {spread} m apart at most, {:e} samples at {speed} m/s and {sample_rate} Hz: expected a \
-                 largest pair delay of at least {MIN_SPREAD_SAMPLES:e} samples (mics at one point, or a wave too \
-                 fast, leave every floor point equally likely)",
-                largest_delay
-            )));
+            return Err(DspError::MicSpread { spread_m: spread, speed, sample_rate, largest_delay });
         }
         let mut times = Vec::with_capacity(xs.len() * ys.len() * mics.len());
         for &y in &ys {
@@ -248,7 +236,7 @@ impl TdoaLocator {
     /// indices below the mic count and a finite delay.
     pub fn locate(&self, delays: &[PairDelay]) -> Result<Location> {
         if delays.is_empty() {
-            return Err(DspError::InvalidArgument("TDoA location needs at least 1 pair delay, got 0".into()));
+            return Err(DspError::TooFewPairs { what: "TDoA location", min: 1, actual: 0 });
         }
         for d in delays {
             check_pair(d, self.mics.len())?;
@@ -286,14 +274,12 @@ impl TdoaLocator {
 pub fn fit_wave_speed(mics: &[[f64; 2]], examples: &[([f64; 2], Vec<PairDelay>)], sample_rate: u32) -> Result<f64> {
     check_mics(mics)?;
     if sample_rate == 0 {
-        return Err(DspError::InvalidArgument("sample rate 0 Hz, expected > 0".into()));
+        return Err(DspError::Config { field: "sample_rate", message: "sample rate 0 Hz, expected > 0".into() });
     }
     let (mut dd, mut dt, mut pairs) = (0.0f64, 0.0f64, 0usize);
     for (e, (point, delays)) in examples.iter().enumerate() {
         if !in_range(*point) {
-            return Err(DspError::InvalidArgument(format!(
-                "example {e} point {point:?} m is out of range: expected finite metres within ±{MAX_COORDINATE_M} m"
-            )));
+            return Err(out_of_range("point of example", Some(e), *point));
         }
         for d in delays {
             check_pair(d, mics.len())?;
@@ -304,29 +290,17 @@ pub fn fit_wave_speed(mics: &[[f64; 2]], examples: &[([f64; 2], Vec<PairDelay>)]
         }
     }
     if pairs == 0 {
-        return Err(DspError::InvalidArgument(format!(
-            "wave-speed fit needs at least 1 pair delay, got 0 in {} examples",
-            examples.len()
-        )));
+        return Err(DspError::TooFewPairs { what: "wave-speed fit", min: 1, actual: 0 });
     }
     // Distances are metres; a squared difference below 1e-18 m² (1 nm) carries no information.
     if dd < 1e-18 {
-        return Err(DspError::InvalidArgument(format!(
-            "wave-speed fit is degenerate: all {pairs} pairs have zero distance difference, expected some non-zero"
-        )));
+        return Err(DspError::DegenerateFit { pairs });
     }
     // delay = diff · k with k = fs / c (samples per metre).
     let k = dt / dd;
-    if !(k > 0.0 && k.is_finite()) {
-        return Err(DspError::InvalidArgument(format!(
-            "wave-speed fit gives {k} samples per metre, expected > 0 (are the delay signs reversed?)"
-        )));
-    }
     let speed = f64::from(sample_rate) / k;
-    if !speed.is_finite() {
-        return Err(DspError::InvalidArgument(format!(
-            "wave-speed fit gives {k:e} samples per metre, an infinite speed: expected delays that differ from 0"
-        )));
+    if !(k > 0.0 && k.is_finite() && speed.is_finite()) {
+        return Err(DspError::WaveSpeedFit { samples_per_m: k, speed });
     }
     Ok(speed)
 }

@@ -1,5 +1,8 @@
 //! Log-mel features of one event, matching librosa's `melspectrogram` + `power_to_db`.
 
+use boombox_core::Config;
+use std::sync::{Arc, Mutex, PoisonError};
+
 use rayon::prelude::*;
 
 use crate::audio::{binary_exponent, peak, pow2};
@@ -37,21 +40,27 @@ impl LogMel {
     pub fn new(config: &FeatureConfig) -> Result<Self> {
         config.validate()?;
         if config.center && config.n_fft % 2 == 1 {
-            return Err(DspError::InvalidArgument(format!(
-                "log-mel with center = true needs an even n_fft (librosa gives {} frames, not {}, for odd n_fft), \
-                 got n_fft {}",
-                config.frames - 1,
-                config.frames,
-                config.n_fft
-            )));
+            return Err(DspError::Config {
+                field: "n_fft",
+                message: format!(
+                    "log-mel with center = true needs an even n_fft (librosa gives {} frames, not {}, for odd n_fft), \
+                     got n_fft {}",
+                    config.frames - 1,
+                    config.frames,
+                    config.n_fft
+                ),
+            });
         }
         if config.amin < f64::from(f32::MIN_POSITIVE) {
-            return Err(DspError::InvalidArgument(format!(
-                "amin {} is below the smallest normal f32 {:e}; expected amin >= {:e}",
-                config.amin,
-                f32::MIN_POSITIVE,
-                f32::MIN_POSITIVE
-            )));
+            return Err(DspError::Config {
+                field: "amin",
+                message: format!(
+                    "amin {} is below the smallest normal f32 {:e}; expected amin >= {:e}",
+                    config.amin,
+                    f32::MIN_POSITIVE,
+                    f32::MIN_POSITIVE
+                ),
+            });
         }
         let stft = Stft::new(config)?;
         let mel = MelFilterbank::new(config)?;
@@ -104,7 +113,7 @@ impl LogMel {
     ///
     /// Errors: `ChannelCount`, `ChannelLength`, `NonFinite` (from [`check_planar`]), `Length`
     /// for a window of the wrong length, `OutputSize` when `out.len() != output_len()`, and
-    /// `InvalidArgument` for a scratch made by another plan.
+    /// `ScratchMismatch` for a scratch made by another plan.
     #[allow(unsafe_code)]
     pub fn process_into<T: Sample>(&self, audio: &[&[T]], out: &mut [f32], scratch: &mut LogMelScratch) -> Result<()> {
         #[cfg(target_arch = "x86_64")]
@@ -133,11 +142,12 @@ impl LogMel {
         }
         let padded_len = self.stft.padded_len(self.config.window_samples());
         if scratch.padded.len() != padded_len {
-            return Err(DspError::InvalidArgument(format!(
-                "log-mel scratch holds a padded window of {} samples, expected {padded_len}: use make_scratch of \
-                 this plan",
-                scratch.padded.len()
-            )));
+            return Err(DspError::ScratchMismatch {
+                plan: "log-mel",
+                quantity: "a padded window (samples) of",
+                expected: padded_len,
+                actual: scratch.padded.len(),
+            });
         }
         let mut amin = self.config.amin;
         let mut max = self.mel_powers(audio, out, scratch, 0)?;
@@ -244,12 +254,10 @@ impl LogMel {
         for event in events {
             self.check_event(event)?;
         }
-        let len = events.len().checked_mul(self.output_len()).ok_or_else(|| {
-            DspError::InvalidArgument(format!(
-                "{} events of {} feature values each do not fit in memory",
-                events.len(),
-                self.output_len()
-            ))
+        let len = events.len().checked_mul(self.output_len()).ok_or(DspError::SizeOverflow {
+            what: "log-mel batch",
+            count: events.len(),
+            each: self.output_len(),
         })?;
         let mut out = vec![0.0; len];
         self.process_batch_into(events, &mut out)?;
@@ -279,9 +287,100 @@ impl LogMel {
     }
 }
 
+/// A bounded cache of [`LogMel`] plans, for callers that get a config with every call (the
+/// Python wheel) and should not plan FFTs and filterbanks again each time. It keeps the
+/// `capacity` most recently used plans (compared by config, `==`), dropping the least recently
+/// used one when a new config arrives: a long-running process that sees ever new configs holds
+/// at most `capacity` plans. A default plan is about 30 KB (window, filterbank and FFT twiddles).
+#[derive(Debug)]
+pub struct PlanCache {
+    capacity: usize,
+    /// Least recently used first.
+    plans: Mutex<Vec<(FeatureConfig, Arc<LogMel>)>>,
+}
+
+impl PlanCache {
+    /// An empty cache that holds at most `capacity` plans (0: plan every time, keep none).
+    pub const fn new(capacity: usize) -> Self {
+        Self { capacity, plans: Mutex::new(Vec::new()) }
+    }
+
+    /// Most plans kept.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Plans held now.
+    pub fn len(&self) -> usize {
+        self.lock().len()
+    }
+
+    /// Whether no plan is held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The plan for `config`, from the cache or planned now (see [`LogMel::new`] for the errors;
+    /// a config that fails is not cached). Planning happens outside the lock.
+    pub fn get(&self, config: &FeatureConfig) -> Result<Arc<LogMel>> {
+        {
+            let mut plans = self.lock();
+            if let Some(i) = plans.iter().position(|(c, _)| c == config) {
+                let entry = plans.remove(i);
+                let plan = entry.1.clone();
+                plans.push(entry);
+                return Ok(plan);
+            }
+        }
+        let plan = Arc::new(LogMel::new(config)?);
+        if self.capacity > 0 {
+            let mut plans = self.lock();
+            // Another thread may have planned the same config meanwhile: keep one entry.
+            plans.retain(|(c, _)| c != config);
+            if plans.len() >= self.capacity {
+                let excess = plans.len() + 1 - self.capacity;
+                plans.drain(..excess);
+            }
+            plans.push((config.clone(), plan.clone()));
+        }
+        Ok(plan)
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Vec<(FeatureConfig, Arc<LogMel>)>> {
+        // The vector is valid whatever a panicking holder did: entries are pushed whole.
+        self.plans.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn plan_cache_is_bounded_and_drops_the_least_recently_used() {
+        let cache = PlanCache::new(2);
+        let config = |frames| FeatureConfig { channels: 1, frames, ..Default::default() };
+        let a = cache.get(&config(4)).unwrap();
+        let b = cache.get(&config(5)).unwrap();
+        assert_eq!(cache.len(), 2);
+        // A hit returns the same plan and makes it the most recently used.
+        assert!(Arc::ptr_eq(&a, &cache.get(&config(4)).unwrap()));
+        // A third config evicts the least recently used one (frames 5), not frames 4.
+        cache.get(&config(6)).unwrap();
+        assert_eq!(cache.len(), 2);
+        assert!(Arc::ptr_eq(&a, &cache.get(&config(4)).unwrap()));
+        assert!(!Arc::ptr_eq(&b, &cache.get(&config(5)).unwrap()));
+        for frames in 7..20 {
+            cache.get(&config(frames)).unwrap();
+            assert!(cache.len() <= cache.capacity());
+        }
+        // Bad configs are refused and not cached; capacity 0 keeps nothing.
+        assert!(cache.get(&FeatureConfig { hop: 0, ..Default::default() }).is_err());
+        assert_eq!(cache.len(), 2);
+        let none = PlanCache::new(0);
+        none.get(&config(4)).unwrap();
+        assert!(none.is_empty());
+    }
 
     #[test]
     fn plan_is_send_and_sync() {
@@ -360,9 +459,13 @@ mod tests {
     #[test]
     fn refuses_odd_centred_fft_and_tiny_amin() {
         let c = FeatureConfig { n_fft: 2047, win_length: 2047, ..Default::default() };
-        assert!(matches!(LogMel::new(&c), Err(DspError::InvalidArgument(m)) if m.contains("even n_fft")));
+        assert!(
+            matches!(LogMel::new(&c), Err(DspError::Config { field: "n_fft", message }) if message.contains("even n_fft"))
+        );
         let c = FeatureConfig { amin: 1e-40, ..Default::default() };
-        assert!(matches!(LogMel::new(&c), Err(DspError::InvalidArgument(m)) if m.contains("amin")));
+        assert!(
+            matches!(LogMel::new(&c), Err(DspError::Config { field: "amin", message }) if message.contains("amin"))
+        );
         let c = FeatureConfig { n_fft: 2047, win_length: 2047, center: false, ..Default::default() };
         assert!(LogMel::new(&c).is_ok());
     }

@@ -1,5 +1,7 @@
 //! Mel filterbanks that reproduce `librosa.filters.mel` (and torchaudio's `melscale_fbanks`).
 
+use boombox_core::Config;
+
 use crate::config::{FeatureConfig, MelNorm, MelScale};
 use crate::{DspError, Result};
 
@@ -101,24 +103,6 @@ pub struct MelFilterbank {
     /// Per band: (first bin, offset into `weights`, number of weights).
     bands: Vec<(usize, usize, usize)>,
     weights: Vec<f32>,
-    /// The same weights laid out for the kernel: per band, lanes of 4 starting at a bin chosen so
-    /// that they stay inside the spectrum, zero-padded, plus a scalar tail for a band too wide to
-    /// pad (only when it spans almost every bin).
-    kernel: Vec<KernelBand>,
-    lanes: Vec<[f32; LANES]>,
-    tails: Vec<f32>,
-}
-
-const LANES: usize = 4;
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct KernelBand {
-    start: usize,
-    lane_offset: usize,
-    n_lanes: usize,
-    tail_start: usize,
-    tail_offset: usize,
-    tail_len: usize,
 }
 
 impl MelFilterbank {
@@ -143,37 +127,7 @@ impl MelFilterbank {
                 _ => bands.push((0, weights.len(), 0)),
             }
         }
-        let mut kernel = Vec::with_capacity(bands.len());
-        let mut lanes: Vec<[f32; LANES]> = Vec::new();
-        let mut tails = Vec::new();
-        for &(first, offset, len) in &bands {
-            let w = &weights[offset..offset + len];
-            let padded = len.div_ceil(LANES) * LANES;
-            let lane_offset = lanes.len();
-            let band = if padded <= n_freqs {
-                // Shift the start left when the padded lanes would run past the last bin.
-                let start = first.min(n_freqs - padded);
-                let mut flat = vec![0.0f32; padded];
-                flat[first - start..first - start + len].copy_from_slice(w);
-                lanes.extend(flat.chunks_exact(LANES).map(|c| [c[0], c[1], c[2], c[3]]));
-                KernelBand { start, lane_offset, n_lanes: padded / LANES, tail_start: 0, tail_offset: 0, tail_len: 0 }
-            } else {
-                let whole = len / LANES;
-                lanes.extend(w.chunks_exact(LANES).map(|c| [c[0], c[1], c[2], c[3]]));
-                let tail_offset = tails.len();
-                tails.extend_from_slice(&w[whole * LANES..]);
-                KernelBand {
-                    start: first,
-                    lane_offset,
-                    n_lanes: whole,
-                    tail_start: first + whole * LANES,
-                    tail_offset,
-                    tail_len: len - whole * LANES,
-                }
-            };
-            kernel.push(band);
-        }
-        Self { n_freqs, bands, weights, kernel, lanes, tails }
+        Self { n_freqs, bands, weights }
     }
 
     /// Number of mel bands.
@@ -221,7 +175,9 @@ impl MelFilterbank {
         if out.len() != self.n_mels() {
             return Err(DspError::OutputSize { expected: self.n_mels(), actual: out.len() });
         }
-        self.apply_strided(spectrum, out, 1);
+        for (o, &(first, offset, len)) in out.iter_mut().zip(&self.bands) {
+            *o = spectrum[first..first + len].iter().zip(&self.weights[offset..offset + len]).map(|(p, w)| p * w).sum();
+        }
         Ok(())
     }
 
@@ -271,32 +227,6 @@ impl MelFilterbank {
         }
         max.iter().fold(0.0f32, |a, &b| if b > a || b.is_nan() { b } else { a })
     }
-
-    /// Applies the filterbank to one frame: band m goes to `out[m * stride]`. Returns the
-    /// largest value written. The caller guarantees `spectrum.len() == n_freqs` and
-    /// `out.len() > (n_mels - 1) * stride`.
-    #[inline]
-    pub(crate) fn apply_strided(&self, spectrum: &[f32], out: &mut [f32], stride: usize) -> f32 {
-        let mut max = 0.0f32;
-        for (m, b) in self.kernel.iter().enumerate() {
-            let (p, _) = spectrum[b.start..b.start + b.n_lanes * LANES].as_chunks::<LANES>();
-            let w = &self.lanes[b.lane_offset..b.lane_offset + b.n_lanes];
-            let mut acc = [0.0f32; LANES];
-            for (p, w) in p.iter().zip(w) {
-                for i in 0..LANES {
-                    acc[i] += p[i] * w[i];
-                }
-            }
-            let mut sum = (acc[0] + acc[2]) + (acc[1] + acc[3]);
-            let tail = &spectrum[b.tail_start..b.tail_start + b.tail_len];
-            for (p, w) in tail.iter().zip(&self.tails[b.tail_offset..b.tail_offset + b.tail_len]) {
-                sum += p * w;
-            }
-            out[m * stride] = sum;
-            max = max.max(sum);
-        }
-        max
-    }
 }
 
 #[cfg(test)]
@@ -341,7 +271,7 @@ mod tests {
     }
 
     #[test]
-    fn kernel_matches_a_dense_product_for_narrow_and_wide_bands() {
+    fn apply_matches_a_dense_product_for_narrow_and_wide_bands() {
         let configs = [
             FeatureConfig::default(),
             FeatureConfig { n_fft: 18, win_length: 18, hop: 9, n_mels: 1, center: false, ..Default::default() },
@@ -368,9 +298,5 @@ mod tests {
                 assert!((f64::from(out[m]) - direct).abs() <= 1e-5 * direct.abs().max(1e-3), "{config:?} band {m}");
             }
         }
-        // The 18-point single band is too wide to pad to whole lanes: it takes the scalar tail.
-        let c = FeatureConfig { n_fft: 18, win_length: 18, hop: 9, n_mels: 1, center: false, ..Default::default() };
-        let bank = MelFilterbank::new(&c).unwrap();
-        assert!(bank.kernel[0].tail_len > 0, "{:?}", bank.kernel[0]);
     }
 }

@@ -19,16 +19,18 @@
 //! filter's overshoot on a peak within a few percent of f32::MAX) is an error,
 //! [`DspError::OutputOverflow`].
 
+use boombox_core::SAMPLE_RATE_RANGE_HZ;
 use rubato::audioadapter_buffers::direct::SequentialSliceOfVecs;
 use rubato::{Fft, FixedSync, Resampler, WindowFunction};
 
 use crate::audio::{binary_exponent, peak, pow2};
+use crate::error::SourceError;
 use crate::{DspError, Result, check_planar};
 
-/// Lowest sample rate accepted, Hz.
-pub const MIN_RATE_HZ: u32 = 1_000;
-/// Highest sample rate accepted, Hz.
-pub const MAX_RATE_HZ: u32 = 768_000;
+/// Lowest sample rate accepted, Hz: the start of [`boombox_core::SAMPLE_RATE_RANGE_HZ`].
+pub const MIN_RATE_HZ: u32 = *SAMPLE_RATE_RANGE_HZ.start();
+/// Highest sample rate accepted, Hz: the end of [`boombox_core::SAMPLE_RATE_RANGE_HZ`].
+pub const MAX_RATE_HZ: u32 = *SAMPLE_RATE_RANGE_HZ.end();
 /// Input frames per FFT block aimed at (rounded up to fit the rate ratio): long enough to keep the
 /// anti-aliasing cutoff close to Nyquist, short enough to keep the delay near 12 ms at 48 kHz.
 const TARGET_BLOCK: usize = 1024;
@@ -36,7 +38,7 @@ const TARGET_BLOCK: usize = 1024;
 const TINY_PEAK: f32 = 5.421_011e-20; // 2^-64
 
 fn check_rate(what: &'static str, hz: u32) -> Result<()> {
-    if !(MIN_RATE_HZ..=MAX_RATE_HZ).contains(&hz) {
+    if !SAMPLE_RATE_RANGE_HZ.contains(&hz) {
         return Err(DspError::Config {
             field: what,
             message: format!("sample rate {hz} Hz, expected {MIN_RATE_HZ} ..= {MAX_RATE_HZ} Hz"),
@@ -87,16 +89,18 @@ impl Engine {
             WindowFunction::BlackmanHarris2,
             FixedSync::Both,
         )
-        .map_err(|e| DspError::Resampler(e.to_string()))?;
+        .map_err(|source| DspError::ResamplerSetup { source })?;
         let (chunk_in, chunk_out) = (fft.input_frames_next(), fft.output_frames_next());
         let delay = fft.output_delay();
         if chunk_in != blocks * min_in || chunk_out != blocks * (to / g) || 2 * delay != chunk_out {
-            return Err(DspError::Resampler(format!(
-                "unexpected block sizes {chunk_in} -> {chunk_out} (delay {delay}), expected {} -> {} (delay {})",
-                blocks * min_in,
-                blocks * (to / g),
-                blocks * (to / g) / 2
-            )));
+            return Err(DspError::ResamplerBlocks {
+                expected_in: blocks * min_in,
+                expected_out: blocks * (to / g),
+                expected_delay: blocks * (to / g) / 2,
+                actual_in: chunk_in,
+                actual_out: chunk_out,
+                actual_delay: delay,
+            });
         }
         // The forward FFT sums at most chunk_in samples, the filter's gain is at most about 1 and
         // the inverse FFT sums at most chunk_out + 1 bins (rubato normalises the filter by the
@@ -120,10 +124,10 @@ impl Engine {
     fn run(&mut self) -> Result<()> {
         let channels = self.input.len();
         let input = SequentialSliceOfVecs::new(&self.input[..], channels, self.chunk_in)
-            .map_err(|e| DspError::Resampler(e.to_string()))?;
+            .map_err(|e| DspError::ResamplerBuffers { source: SourceError::new(e) })?;
         let mut output = SequentialSliceOfVecs::new_mut(&mut self.output[..], channels, self.chunk_out)
-            .map_err(|e| DspError::Resampler(e.to_string()))?;
-        self.fft.process_into_buffer(&input, &mut output, None).map_err(|e| DspError::Resampler(e.to_string()))?;
+            .map_err(|e| DspError::ResamplerBuffers { source: SourceError::new(e) })?;
+        self.fft.process_into_buffer(&input, &mut output, None).map_err(|source| DspError::Resample { source })?;
         Ok(())
     }
 }
@@ -315,11 +319,7 @@ impl StreamResampler {
 
     fn check_out(&self, out: &[Vec<f32>]) -> Result<()> {
         if out.len() != self.channels {
-            return Err(DspError::InvalidArgument(format!(
-                "resampler output has {} channel vectors, expected {}",
-                out.len(),
-                self.channels
-            )));
+            return Err(DspError::OutputChannels { expected: self.channels, actual: out.len() });
         }
         Ok(())
     }

@@ -2,10 +2,12 @@
 
 use std::sync::Arc;
 
+use boombox_core::Config;
 use realfft::num_complex::Complex;
 use realfft::{RealFftPlanner, RealToComplex};
 
 use crate::config::{FeatureConfig, PadMode, Window};
+use crate::error::SourceError;
 use crate::mel::BLOCK;
 use crate::{DspError, Result, Sample};
 
@@ -169,11 +171,12 @@ impl Stft {
             || scratch.fft.len() != self.fft.get_scratch_len()
             || scratch.block.len() != self.n_freqs()
         {
-            return Err(DspError::InvalidArgument(format!(
-                "STFT scratch was made for n_fft {}, expected one for n_fft {}: use make_scratch of this plan",
-                scratch.frame.len(),
-                self.n_fft
-            )));
+            return Err(DspError::ScratchMismatch {
+                plan: "STFT",
+                quantity: "n_fft",
+                expected: self.n_fft,
+                actual: scratch.frame.len(),
+            });
         }
         Ok(())
     }
@@ -235,7 +238,7 @@ impl Stft {
         }
         self.fft
             .process_with_scratch(input, out, fft_scratch)
-            .map_err(|e| DspError::InvalidArgument(format!("realfft rejected the STFT buffers: {e}")))
+            .map_err(|e| DspError::Fft { source: SourceError::new(e) })
     }
 
     /// |X|^power of every frame of an already padded signal (see [`pad_into`](Self::pad_into)),
@@ -372,7 +375,10 @@ mod tests {
             }
             let mut bad = stft.make_scratch();
             bad.frame.pop();
-            assert!(matches!(stft.spectrogram_into(&x, &mut out, &mut bad), Err(DspError::InvalidArgument(_))));
+            assert!(matches!(
+                stft.spectrogram_into(&x, &mut out, &mut bad),
+                Err(DspError::ScratchMismatch { plan: "STFT", .. })
+            ));
             assert!(matches!(stft.spectrogram_into(&x, &mut out[1..], &mut scratch), Err(DspError::OutputSize { .. })));
         }
     }

@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
+use boombox_core::Config;
 use boombox_dsp::{DspError, FeatureConfig, LogMel, MelFilterbank, MelNorm, MelScale, PadMode, Window, mel_filters};
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
@@ -500,7 +501,7 @@ fn bad_input_gets_the_documented_errors() {
     let other = LogMel::new(&FeatureConfig { frames: 9, ..c.clone() }).unwrap();
     assert!(matches!(
         plan.process_into(&[&good[..], &good[..]], &mut out, &mut other.make_scratch()),
-        Err(DspError::InvalidArgument(_))
+        Err(DspError::ScratchMismatch { plan: "log-mel", .. })
     ));
     assert!(matches!(LogMel::new(&FeatureConfig { hop: 0, ..c }), Err(DspError::Config { field: "hop", .. })));
 }

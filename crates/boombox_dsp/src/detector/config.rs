@@ -1,6 +1,7 @@
 //! [`DetectorConfig`]: the tuning of the event detector, its validation and the sizes it implies
 //! at a sample rate.
 
+use boombox_core::Config;
 use serde::{Deserialize, Serialize};
 
 use crate::{DspError, FeatureConfig, Result};
@@ -102,10 +103,13 @@ pub struct Band {
     pub window_frames: usize,
 }
 
-impl DetectorConfig {
+impl Config for DetectorConfig {
+    type Error = DspError;
+    const NAME: &'static str = "DetectorConfig";
+
     /// Checks every field on its own; [`DetectorConfig::validate_with`] also checks it against
     /// the feature config.
-    pub fn validate(&self) -> Result<()> {
+    fn validate(&self) -> Result<()> {
         if !(self.frame_ms.is_finite() && self.frame_ms > 0.0 && self.frame_ms <= 1000.0) {
             return Err(invalid("frame_ms", format!("frame_ms {} ms must be finite and in (0, 1000]", self.frame_ms)));
         }
@@ -213,8 +217,10 @@ impl DetectorConfig {
         }
         Ok(())
     }
+}
 
-    /// [`DetectorConfig::validate`], then the checks that need the feature config: a frame of
+impl DetectorConfig {
+    /// [`Config::validate`], then the checks that need the feature config: a frame of
     /// at least one sample and at most one event window, at least one band below 0.45 x the
     /// sample rate, and an association span that ends inside the event window.
     pub fn validate_with(&self, features: &FeatureConfig) -> Result<()> {

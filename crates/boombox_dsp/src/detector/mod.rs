@@ -72,6 +72,8 @@ mod hum;
 
 use std::collections::VecDeque;
 
+use boombox_core::Config;
+
 pub use config::{Band, DetectorConfig};
 
 use bands::FilterBank;

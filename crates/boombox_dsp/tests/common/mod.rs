@@ -1,12 +1,13 @@
-//! Synthetic audio for the detector tests: drops whose true arrival times, levels and clipping
-//! are known in closed form, and the backgrounds contact mics pick up (noise, mains hum, digital
-//! silence).
+//! The helpers the integration tests share: Gaussian noise ([`gauss`]), and synthetic audio for
+//! the detector tests: drops whose true arrival times, levels and clipping are known in closed
+//! form, and the backgrounds contact mics pick up (noise, mains hum, digital silence).
 
 #![allow(dead_code, clippy::unwrap_used)] // each test file uses part of it
 
 use boombox_dsp::Event;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
 
 pub const SR: usize = 44_100;
 pub const CH: usize = 4;
@@ -43,10 +44,9 @@ impl Drop {
     }
 }
 
+/// One draw of a standard normal (mean 0, standard deviation 1).
 pub fn gauss(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>();
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    StandardNormal.sample(rng)
 }
 
 /// Planar f32 audio: Gaussian noise of `noise_dbfs` RMS (none when `None`) plus the drops,

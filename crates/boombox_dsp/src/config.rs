@@ -305,6 +305,11 @@ mod tests {
     fn defaults_validate_and_match_the_design() {
         let c = FeatureConfig::default();
         c.validate().unwrap();
+        // The one sample-rate range, core's.
+        let low = FeatureConfig { sample_rate: SAMPLE_RATE_RANGE_HZ.start() - 1, ..c.clone() };
+        assert!(low.validate().unwrap_err().to_string().contains("outside 1000 ..= 768000 Hz"));
+        let top = FeatureConfig { sample_rate: *SAMPLE_RATE_RANGE_HZ.end(), fmax: None, ..c.clone() };
+        top.validate().unwrap();
         assert_eq!(c.window_samples(), 65_024);
         assert_eq!(c.pre_roll_samples(), 882);
         assert_eq!(c.feature_len(), 4 * 128 * 128);
@@ -351,8 +356,11 @@ mod tests {
         let c = FeatureConfig { n_mels: 64, fmax: Some(16_000.0), mel_scale: MelScale::Htk, ..Default::default() };
         assert_eq!(FeatureConfig::from_toml(&c.to_toml().unwrap()).unwrap(), c);
         assert_eq!(FeatureConfig::from_json(&c.to_json()).unwrap(), c);
-        let err = FeatureConfig::from_toml("n_mel = 64").unwrap_err().to_string();
-        assert!(err.contains("n_mel"), "{err}");
+        let err = FeatureConfig::from_toml("n_mel = 64").unwrap_err();
+        assert!(matches!(err, DspError::Toml(_)), "{err:?}");
+        let err = err.to_string();
+        assert!(err.contains("n_mel") && err.contains("FeatureConfig"), "{err}");
+        assert!(matches!(FeatureConfig::from_json("{"), Err(DspError::Json { config: "FeatureConfig", .. })));
         let err = FeatureConfig::from_json(r#"{"hop": 0}"#).unwrap_err().to_string();
         assert!(err.contains("hop 0"), "{err}");
         // A partial file takes the defaults for the rest.

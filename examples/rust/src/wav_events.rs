@@ -9,6 +9,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
+use boombox_core::Config;
 use boombox_dsp::{DetectorConfig, EventDetector, FeatureConfig, LogMel, resample};
 use ndarray::Array3;
 use ndarray_npy::write_npy;

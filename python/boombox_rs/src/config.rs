@@ -1,5 +1,6 @@
 //! `FeatureConfig` for Python: keyword construction with the Rust defaults, TOML and dict I/O.
 
+use boombox_core::Config;
 use boombox_dsp::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple, PyType};
@@ -113,6 +114,15 @@ pub fn parse_dict_json<T: DeserializeOwned>(json: &str) -> Result<T, String> {
     })
 }
 
+/// Reads a DSP config from a Python dict (as `to_dict` returns) and validates it; a dict that
+/// does not parse is a `ConfigError` naming the config.
+pub fn config_from_dict<T: Config<Error = boombox_dsp::DspError>>(values: &Bound<'_, PyDict>) -> PyResult<T> {
+    let config: T = parse_dict_json(&dict_to_json(values)?)
+        .map_err(|message| ConfigError::new_err(format!("invalid dict for {}: {message}", T::NAME)))?;
+    config.validate().map_err(dsp_err)?;
+    Ok(config)
+}
+
 /// Converts JSON text to a Python object with the standard library.
 pub fn json_to_py<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
     py.import("json")?.call_method1("loads", (text,))
@@ -184,17 +194,14 @@ impl PyFeatureConfig {
     }
 
     /// The config as a TOML document.
-    fn to_toml(&self) -> String {
-        self.inner.to_toml()
+    fn to_toml(&self) -> PyResult<String> {
+        self.inner.to_toml().map_err(dsp_err)
     }
 
     /// Builds a config from a dict of field values (as `to_dict` returns).
     #[classmethod]
     fn from_dict(_cls: &Bound<'_, PyType>, values: &Bound<'_, PyDict>) -> PyResult<Self> {
-        let inner: FeatureConfig = parse_dict_json(&dict_to_json(values)?)
-            .map_err(|message| dsp_err(boombox_dsp::DspError::Parse { format: "dict", message }))?;
-        inner.validate().map_err(dsp_err)?;
-        Ok(Self { inner })
+        Ok(Self { inner: config_from_dict(values)? })
     }
 
     /// Every field as a plain dict.

@@ -47,11 +47,15 @@ create_exception!(
     "A file or folder could not be created, read or written; the message names it and the OS error."
 );
 
-/// Maps a DSP error to the matching Python exception, keeping the Rust message.
+/// Maps a DSP error to the matching Python exception, keeping the Rust message: configuration
+/// problems to `ConfigError`, bad audio or output buffers to `AudioError`, everything else (mic
+/// positions, pair delays, fits, plans, the resampler's internals) to `BoomboxError`.
 pub fn dsp_err(e: DspError) -> PyErr {
     let message = e.to_string();
     match e {
-        DspError::Config { .. } | DspError::Parse { .. } => ConfigError::new_err(message),
+        DspError::Config { .. } | DspError::Toml(_) | DspError::Json { .. } | DspError::Geometry { .. } => {
+            ConfigError::new_err(message)
+        }
         DspError::ChannelCount { .. }
         | DspError::ChannelLength { .. }
         | DspError::Length { .. }
@@ -60,7 +64,9 @@ pub fn dsp_err(e: DspError) -> PyErr {
         | DspError::OutputOverflow { .. }
         | DspError::NonFinite { .. }
         | DspError::OutputSize { .. } => AudioError::new_err(message),
-        DspError::InvalidArgument(_) | DspError::Resampler(_) => BoomboxError::new_err(message),
+        // TooFewChannels, OutputChannels, ScratchMismatch, SizeOverflow, PlanTooLarge, Position,
+        // MicSpread, the pair and fit errors, Fft and the resampler's own errors.
+        _ => BoomboxError::new_err(message),
     }
 }
 

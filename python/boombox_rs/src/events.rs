@@ -1,12 +1,13 @@
 //! The streaming event detector for Python.
 
+use boombox_core::Config;
 use boombox_dsp::{DetectorConfig, Event, EventDetector, FeatureConfig, Sample};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyType};
 
 use crate::args;
 use crate::arrays::{Audio2, rows};
-use crate::config::{PyFeatureConfig, dict_to_json, json_to_py, or_default, parse_dict_json};
+use crate::config::{PyFeatureConfig, config_from_dict, json_to_py, or_default};
 use crate::errors::{AudioError, ConfigError, dsp_err};
 
 /// Settings of the event detector (thresholds, noise-floor tracking, grouping of onsets).
@@ -15,13 +16,6 @@ use crate::errors::{AudioError, ConfigError, dsp_err};
 pub struct PyDetectorConfig {
     /// The Rust config.
     pub inner: DetectorConfig,
-}
-
-fn parse_detector(json: &str) -> PyResult<DetectorConfig> {
-    let config: DetectorConfig =
-        parse_dict_json(json).map_err(|message| dsp_err(boombox_dsp::DspError::Parse { format: "dict", message }))?;
-    config.validate().map_err(dsp_err)?;
-    Ok(config)
 }
 
 #[pymethods]
@@ -70,16 +64,18 @@ impl PyDetectorConfig {
     /// Parses a TOML document (missing fields take the defaults, unknown fields are an error).
     #[classmethod]
     fn from_toml(_cls: &Bound<'_, PyType>, text: &str) -> PyResult<Self> {
-        let inner: DetectorConfig =
-            toml::from_str(text).map_err(|e| ConfigError::new_err(format!("cannot parse TOML config: {e}")))?;
-        inner.validate().map_err(dsp_err)?;
-        Ok(Self { inner })
+        DetectorConfig::from_toml(text).map(|inner| Self { inner }).map_err(dsp_err)
+    }
+
+    /// The config as a TOML document.
+    fn to_toml(&self) -> PyResult<String> {
+        self.inner.to_toml().map_err(dsp_err)
     }
 
     /// Builds a config from a dict of field values (as `to_dict` returns).
     #[classmethod]
     fn from_dict(_cls: &Bound<'_, PyType>, values: &Bound<'_, PyDict>) -> PyResult<Self> {
-        Ok(Self { inner: parse_detector(&dict_to_json(values)?)? })
+        Ok(Self { inner: config_from_dict(values)? })
     }
 
     /// Every field as a plain dict.

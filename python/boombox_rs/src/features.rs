@@ -1,8 +1,6 @@
 //! Log-mel features and the mel filterbank for Python.
 
-use std::sync::{Arc, Mutex};
-
-use boombox_dsp::{FeatureConfig, LogMel, Sample, mel_filters as rust_mel_filters};
+use boombox_dsp::{LogMel, PlanCache, Sample, mel_filters as rust_mel_filters};
 use ndarray::{Array2, Array3, Array4};
 use numpy::{IntoPyArray, PyArray2, PyArray3, PyArray4};
 use pyo3::prelude::*;
@@ -11,20 +9,13 @@ use crate::arrays::{Audio2, Audio3, events, rows};
 use crate::config::{PyFeatureConfig, or_default};
 use crate::errors::{AudioError, dsp_err};
 
-/// Plans made so far, so repeated calls do not re-plan FFTs and filterbanks. A handful of configs
-/// at most, so a linear scan with `==` beats hashing a fingerprint on every call.
-static PLANS: Mutex<Vec<(FeatureConfig, Arc<LogMel>)>> = Mutex::new(Vec::new());
+/// Most feature configs whose plans are kept between calls; a process that cycles through more
+/// plans the least recently used one again.
+const MAX_PLANS: usize = 8;
 
-/// The shared plan for `config`.
-fn plan(config: &FeatureConfig) -> PyResult<Arc<LogMel>> {
-    let mut plans = PLANS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-    if let Some((_, p)) = plans.iter().find(|(c, _)| c == config) {
-        return Ok(p.clone());
-    }
-    let p = Arc::new(LogMel::new(config).map_err(dsp_err)?);
-    plans.push((config.clone(), p.clone()));
-    Ok(p)
-}
+/// Plans made so far, so repeated calls do not re-plan FFTs and filterbanks (bounded, see
+/// [`PlanCache`]).
+static PLANS: PlanCache = PlanCache::new(MAX_PLANS);
 
 fn run_one<T: Sample + Clone>(py: Python<'_>, plan: &LogMel, view: ndarray::ArrayView2<'_, T>) -> PyResult<Vec<f32>> {
     let mut storage = None;
@@ -42,7 +33,7 @@ pub fn log_mel<'py>(
     config: Option<PyRef<'py, PyFeatureConfig>>,
 ) -> PyResult<Bound<'py, PyArray3<f32>>> {
     let config = or_default(config.as_deref());
-    let plan = plan(&config)?;
+    let plan = PLANS.get(&config).map_err(dsp_err)?;
     let out = match Audio2::extract(audio)? {
         Audio2::I16(a) => run_one(py, &plan, a.as_array())?,
         Audio2::F32(a) => run_one(py, &plan, a.as_array())?,
@@ -69,7 +60,7 @@ pub fn log_mel_batch<'py>(
     config: Option<PyRef<'py, PyFeatureConfig>>,
 ) -> PyResult<Bound<'py, PyArray4<f32>>> {
     let config = or_default(config.as_deref());
-    let plan = plan(&config)?;
+    let plan = PLANS.get(&config).map_err(dsp_err)?;
     let audio = Audio3::extract(events)?;
     let n_events = match &audio {
         Audio3::I16(a) => a.as_array().dim().0,

@@ -67,15 +67,7 @@ fn mic_positions(mics: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<[f64; 2]>> {
 
 /// Pair delays in canonical order (i < j) for `channels` mics.
 fn pair_delays(channels: usize, delays: &[f64]) -> PyResult<Vec<PairDelay>> {
-    let pairs: Vec<(usize, usize)> = (0..channels).flat_map(|i| (i + 1..channels).map(move |j| (i, j))).collect();
-    if pairs.len() != delays.len() {
-        return Err(BoomboxError::new_err(format!(
-            "expected {} pair delays for {channels} mics, got {}",
-            pairs.len(),
-            delays.len()
-        )));
-    }
-    Ok(pairs.into_iter().zip(delays).map(|((i, j), &delay)| PairDelay { i, j, delay, peak: 1.0 }).collect())
+    boombox_dsp::pair_delays(channels, delays).map_err(dsp_err)
 }
 
 /// The floor point whose predicted pair delays best fit `delays` (samples, pairs i < j in order).

@@ -318,6 +318,17 @@ mod tests {
     }
 
     #[test]
+    fn toml_round_trips_through_the_config_convention() {
+        let d = DetectorConfig { mains_hz: vec![60.0], threshold_db: 15.0, ..DetectorConfig::default() };
+        assert_eq!(DetectorConfig::from_toml(&d.to_toml().unwrap()).unwrap(), d);
+        assert_eq!(DetectorConfig::from_toml("").unwrap(), DetectorConfig::default());
+        let err = DetectorConfig::from_toml("threshold = 3.0").unwrap_err();
+        assert!(matches!(err, DspError::Toml(_)) && err.to_string().contains("DetectorConfig"), "{err}");
+        let err = DetectorConfig::from_toml("hysteresis_db = 20.0").unwrap_err();
+        assert!(matches!(err, DspError::Config { field: "hysteresis_db", .. }), "{err}");
+    }
+
+    #[test]
     fn bands_above_the_rate_are_left_out() {
         let d = DetectorConfig::default();
         let bands = d.bands(8000);

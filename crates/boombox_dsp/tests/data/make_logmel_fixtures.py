@@ -1,33 +1,35 @@
 #!/usr/bin/env python3
 """Generates the log-mel and mel-filterbank reference fixtures used by tests/logmel.rs.
 
-Run from anywhere with the project's venv (numpy, librosa, torch, torchaudio):
+Run from anywhere with the project's venv (numpy, librosa; torch and torchaudio for the
+torchaudio cases, which are skipped without them):
 
-    /work/main/.venv/bin/python crates/boombox_dsp/tests/data/make_logmel_fixtures.py
+    .venv/bin/python crates/boombox_dsp/tests/data/make_logmel_fixtures.py [--out DIR]
 
-References are computed in float64: the audio given to librosa / torchaudio is the stored int16
-divided by 32768, or the stored float32 upcast. The log-mel contract (boombox_dsp::LogMel):
-
-    S   = librosa.feature.melspectrogram(y, sr, n_fft, hop, win_length, window, center, pad_mode,
-                                         power, n_mels, fmin, fmax, htk, norm)      # [C, mels, T]
-    dB  = librosa.power_to_db(S, ref=np.max, amin=amin, top_db=top_db)            # over all of S
-    out = (dB + top_db) / top_db
+The references are those of python/boombox_rs/tests/reference.py, the module the Python parity
+tests use too (the log-mel contract is written down there). They are computed in float64: the
+audio given to librosa / torchaudio is the stored int16 divided by 32768, or the stored float32
+upcast.
 
 File format (little endian), one case per `.bin` file:
     b"BBXF", u32 header length, header (UTF-8 JSON), then the arrays listed in header["arrays"]
     ({"name", "dtype": "i16" | "i32" | "f32", "shape"}), each C-order, back to back.
 """
 
+import argparse
+import importlib.util
 import json
 import struct
+import sys
 from pathlib import Path
 
-import librosa
 import numpy as np
-import torch
-import torchaudio
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[4] / "python" / "boombox_rs" / "tests"))
+import reference  # noqa: E402  (the shared librosa / torchaudio references)
 
 OUT = Path(__file__).resolve().parent
+HAVE_TORCH = importlib.util.find_spec("torch") is not None and importlib.util.find_spec("torchaudio") is not None
 
 DEFAULT = dict(
     sample_rate=44100,
@@ -79,95 +81,38 @@ def write(name, header, arrays):
     print(f"{path.name}: {path.stat().st_size} bytes")
 
 
-def as_float64(audio):
-    if audio.dtype == np.int16:
-        return audio.astype(np.float64) / 32768.0
-    return audio.astype(np.float64)
+def skipped(name, source):
+    """Whether a torchaudio case must be skipped (no torch here); its audio is drawn all the same,
+    so that the random stream of the later cases does not change."""
+    if source == "torchaudio" and not HAVE_TORCH:
+        print(f"{name}.bin: skipped (needs torch and torchaudio)")
+        return True
+    return False
 
 
-def unit_db(S, c):
-    db = librosa.power_to_db(S, ref=np.max, amin=c["amin"], top_db=c["top_db"])
-    return (db + c["top_db"]) / c["top_db"]
-
-
-def librosa_logmel(audio, c):
-    S = librosa.feature.melspectrogram(
-        y=as_float64(audio),
-        sr=c["sample_rate"],
-        n_fft=c["n_fft"],
-        hop_length=c["hop"],
-        win_length=c["win_length"],
-        window=c["window"],
-        center=c["center"],
-        pad_mode=c["pad_mode"],
-        power=c["power"],
-        n_mels=c["n_mels"],
-        fmin=c["fmin"],
-        fmax=c["fmax"],
-        htk=c["mel_scale"] == "htk",
-        norm="slaney" if c["mel_norm"] == "slaney" else None,
-    )
-    return S
-
-
-def torchaudio_logmel(audio, c):
-    assert c["window"] == "hann"
-    t = torchaudio.transforms.MelSpectrogram(
-        sample_rate=c["sample_rate"],
-        n_fft=c["n_fft"],
-        win_length=c["win_length"],
-        hop_length=c["hop"],
-        f_min=c["fmin"],
-        f_max=c["fmax"],
-        n_mels=c["n_mels"],
-        window_fn=torch.hann_window,
-        power=c["power"],
-        center=c["center"],
-        pad_mode=c["pad_mode"],
-        norm="slaney" if c["mel_norm"] == "slaney" else None,
-        mel_scale=c["mel_scale"],
-    ).double()
-    with torch.no_grad():
-        S = t(torch.from_numpy(as_float64(audio))).numpy()
-    return S
-
-
-def logmel_case(name, c, audio, reference, description):
+def logmel_case(name, c, audio, source, description):
     assert audio.shape == (c["channels"], window_samples(c)), (audio.shape, c)
-    S = librosa_logmel(audio, c) if reference == "librosa" else torchaudio_logmel(audio, c)
+    if skipped(name, source):
+        return
+    if source == "librosa":
+        S = reference.librosa_mel_power(audio, c)
+    else:
+        assert c["window"] == "hann"
+        S = reference.torchaudio_mel_power(audio, c)
     assert S.shape == (c["channels"], c["n_mels"], c["frames"]), S.shape
-    expected = unit_db(S, c)
+    expected = reference.to_db_unit(S, c)
     dtype = "i16" if audio.dtype == np.int16 else "f32"
-    header = {"kind": "logmel", "reference": reference, "description": description, "config": c}
+    header = {"kind": "logmel", "reference": source, "description": description, "config": c}
     write(name, header, [("audio", dtype, audio), ("expected", "f32", expected)])
 
 
-def mel_case(name, c, reference, description):
-    if reference == "librosa":
-        dense = librosa.filters.mel(
-            sr=c["sample_rate"],
-            n_fft=c["n_fft"],
-            n_mels=c["n_mels"],
-            fmin=c["fmin"],
-            fmax=c["fmax"],
-            htk=c["mel_scale"] == "htk",
-            norm="slaney" if c["mel_norm"] == "slaney" else None,
-        )
+def mel_case(name, c, source, description):
+    if skipped(name, source):
+        return
+    if source == "librosa":
+        dense = reference.librosa_mel_filters(c)
     else:
-        fmax = c["fmax"] if c["fmax"] is not None else c["sample_rate"] / 2
-        dense = (
-            torchaudio.functional.melscale_fbanks(
-                c["n_fft"] // 2 + 1,
-                c["fmin"],
-                fmax,
-                c["n_mels"],
-                c["sample_rate"],
-                norm="slaney" if c["mel_norm"] == "slaney" else None,
-                mel_scale=c["mel_scale"],
-            )
-            .numpy()
-            .T
-        )
+        dense = reference.torchaudio_mel_filters(c)
     dense = np.asarray(dense, dtype=np.float32)
     first, length, weights = [], [], []
     for row in dense:
@@ -180,7 +125,7 @@ def mel_case(name, c, reference, description):
         length.append(nz[-1] + 1 - nz[0])
         weights.append(row[nz[0] : nz[-1] + 1])
     weights = np.concatenate(weights) if weights else np.zeros(0, np.float32)
-    header = {"kind": "mel", "reference": reference, "description": description, "config": c}
+    header = {"kind": "mel", "reference": source, "description": description, "config": c}
     write(name, header, [("first", "i32", first), ("len", "i32", length), ("weights", "f32", weights)])
 
 
@@ -195,6 +140,11 @@ def to_i16(x):
 
 
 def main():
+    global OUT
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=OUT, help="folder to write to (default: beside this script)")
+    OUT = parser.parse_args().out
+    OUT.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(20240611)
 
     # ---- mel filterbanks -------------------------------------------------------------------

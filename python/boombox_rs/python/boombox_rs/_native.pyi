@@ -143,6 +143,8 @@ class DetectorConfig:
     @classmethod
     def from_toml(cls, text: str) -> DetectorConfig:
         """Parses TOML; missing fields take the defaults, unknown fields are an error."""
+    def to_toml(self) -> str:
+        """The config as a TOML document."""
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> DetectorConfig:
         """Builds a config from a dict of field values."""

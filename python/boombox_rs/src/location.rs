@@ -77,15 +77,7 @@ fn mic_positions(mics: &Bound<'_, PyAny>, geometry: &boombox_core::BoxGeometry) 
 
 /// Pair delays in canonical order (i < j) for `channels` mics.
 fn pair_delays(channels: usize, delays: &[f64]) -> PyResult<Vec<PairDelay>> {
-    let pairs: Vec<(usize, usize)> = (0..channels).flat_map(|i| (i + 1..channels).map(move |j| (i, j))).collect();
-    if pairs.len() != delays.len() {
-        return Err(BoomboxError::new_err(format!(
-            "expected {} pair delays for {channels} mics, got {}",
-            pairs.len(),
-            delays.len()
-        )));
-    }
-    Ok(pairs.into_iter().zip(delays).map(|((i, j), &delay)| PairDelay { i, j, delay, peak: 1.0 }).collect())
+    boombox_dsp::pair_delays(channels, delays).map_err(dsp_err)
 }
 
 /// The point on the floor of `geometry` (default: the paper's bin) whose predicted pair delays

@@ -6,20 +6,19 @@
 //! field has a default (the paper's bin), so an empty file is a valid box; unknown fields are refused.
 //!
 //! ```
-//! use boombox_sim::BoxConfig;
+//! use boombox_sim::{BoxConfig, Config};
 //! let config = BoxConfig::from_toml("[session]\ndrops = 30\n")?;
 //! assert_eq!(config.session.drops, 30);
-//! assert_eq!(BoxConfig::from_toml(&config.to_toml())?, config);
+//! assert_eq!(BoxConfig::from_toml(&config.to_toml()?)?, config);
 //! # Ok::<(), boombox_sim::SimError>(())
 //! ```
 
-use boombox_core::{BoxGeometry, CameraModel, MicLayout, Shape, Wall};
+use boombox_core::{BoxGeometry, CameraModel, Config, MicLayout, Shape, Wall};
 use boombox_scene::{RenderConfig, SceneError};
 use serde::{Deserialize, Serialize};
 
-use crate::acoustics_error::AcousticsError;
 use crate::dynamics::DynamicsConfig;
-use crate::error::{Result, SimError};
+use crate::error::{FieldPath, Result, SimError, invalid};
 use crate::sensor::{ClockConfig, SensorConfig};
 use crate::synth::AcousticsConfig;
 
@@ -45,9 +44,12 @@ impl Default for SessionConfig {
     }
 }
 
-impl SessionConfig {
-    /// Checks every field; the error names it (`session.<field>`) with the value and the bound.
-    pub fn validate(&self) -> Result<()> {
+impl Config for SessionConfig {
+    type Error = SimError;
+    const NAME: &'static str = "SessionConfig";
+
+    /// Checks every field; the error names it with the value and the bound.
+    fn validate(&self) -> Result<()> {
         let check = |field: &'static str, v: f64, lo: f64, lo_open: bool, hi: f64| {
             let ok = v.is_finite() && v <= hi && if lo_open { v > lo } else { v >= lo };
             if ok {
@@ -57,19 +59,19 @@ impl SessionConfig {
                 Err(invalid(field, format!("{v} s is out of range: expected {lo} {op} value <= {hi} s")))
             }
         };
-        check("session.lead_in_s", self.lead_in_s, 0.0, false, 60.0)?;
-        check("session.drop_s", self.drop_s, 0.0, true, 600.0)?;
+        check("lead_in_s", self.lead_in_s, 0.0, false, 60.0)?;
+        check("drop_s", self.drop_s, 0.0, true, 600.0)?;
         for v in self.gap_s {
-            check("session.gap_s", v, 0.0, false, 3600.0)?;
+            check("gap_s", v, 0.0, false, 3600.0)?;
         }
         if self.gap_s[0] > self.gap_s[1] {
             return Err(invalid(
-                "session.gap_s",
+                "gap_s",
                 format!("min {} s exceeds max {} s: expected min <= max", self.gap_s[0], self.gap_s[1]),
             ));
         }
         if !(1..=1_000_000).contains(&self.drops) {
-            return Err(invalid("session.drops", format!("{} is out of range: expected 1 ..= 1000000", self.drops)));
+            return Err(invalid("drops", format!("{} is out of range: expected 1 ..= 1000000", self.drops)));
         }
         Ok(())
     }
@@ -119,40 +121,24 @@ impl Default for BoxConfig {
     }
 }
 
-fn invalid(field: &'static str, message: String) -> SimError {
-    SimError::InvalidConfig { field, message }
-}
-
-/// Tells which table of the box config a sub-config's error comes from (the sub-configs name their
-/// fields without the table).
-fn in_table(table: &str, error: SimError) -> SimError {
-    match error {
-        SimError::InvalidConfig { field, message } => {
-            SimError::InvalidConfig { field, message: format!("{message} (in [{table}])") }
-        }
-        other => other,
-    }
-}
-
-fn acoustics_error(table: &str, error: AcousticsError) -> SimError {
-    let AcousticsError::InvalidConfig { field, message } = error;
-    in_table(table, SimError::InvalidConfig { field, message })
-}
-
+/// A render config's range error as an invalid `render.<field>`; other scene errors as they are.
 fn scene_error(error: SceneError) -> SimError {
     match error {
         SceneError::OutOfRange { field, value, expected } => SimError::InvalidConfig {
-            field,
-            message: format!("{value} is out of range: expected {expected} (in [render])"),
+            field: FieldPath::new(field).within("render"),
+            message: format!("{value} is out of range: expected {expected}"),
         },
         other => SimError::Scene(other),
     }
 }
 
-impl BoxConfig {
-    /// Checks every value; the error names the field (dotted for nested values, or with the table in
-    /// the message), the value found and the bound it broke.
-    pub fn validate(&self) -> Result<()> {
+impl Config for BoxConfig {
+    type Error = SimError;
+    const NAME: &'static str = "BoxConfig";
+
+    /// Checks every value; the error names the field (a dotted path through the tables, e.g.
+    /// `dynamics.start.height`), the value found and the bound it broke.
+    fn validate(&self) -> Result<()> {
         if !(8_000..=384_000).contains(&self.sample_rate) {
             return Err(invalid(
                 "sample_rate",
@@ -162,15 +148,17 @@ impl BoxConfig {
         self.geometry.validate()?;
         self.validate_mics()?;
         self.camera.validate()?;
-        self.dynamics.validate().map_err(|e| in_table("dynamics", e))?;
+        self.dynamics.validate().map_err(|e| e.within("dynamics"))?;
         self.validate_fit()?;
-        self.acoustics.validate().map_err(|e| acoustics_error("acoustics", e))?;
-        self.sensor.validate().map_err(|e| acoustics_error("sensor", e))?;
-        self.clock.validate().map_err(|e| acoustics_error("clock", e))?;
+        self.acoustics.validate().map_err(|e| e.within("acoustics"))?;
+        self.sensor.validate().map_err(|e| e.within("sensor"))?;
+        self.clock.validate().map_err(|e| e.within("clock"))?;
         self.render.validate().map_err(scene_error)?;
-        self.session.validate()
+        self.session.validate().map_err(|e| e.within("session"))
     }
+}
 
+impl BoxConfig {
     fn validate_mics(&self) -> Result<()> {
         let n = self.mics.mics.len();
         if !(1..=64).contains(&n) {
@@ -225,22 +213,6 @@ impl BoxConfig {
         Ok(())
     }
 
-    /// Parses a TOML text (missing fields take their defaults; unknown fields are refused) and
-    /// validates it.
-    pub fn from_toml(text: &str) -> Result<Self> {
-        let config: Self =
-            toml::from_str(text).map_err(|e| SimError::Parse { format: "TOML", message: e.to_string() })?;
-        config.validate()?;
-        Ok(config)
-    }
-
-    /// The configuration as TOML text; [`BoxConfig::from_toml`] reads it back to an equal config.
-    pub fn to_toml(&self) -> String {
-        // Every field is a number, a bool, a string or an array or table of them, which TOML can
-        // always represent; the fallback is a TOML comment naming the reason, never silent garbage.
-        toml::to_string(self).unwrap_or_else(|e| format!("# the box config could not be written as TOML: {e}\n"))
-    }
-
     /// Extents (x, y, z) of the block of `shape`, metres.
     pub fn block_size(&self, shape: Shape) -> [f64; 3] {
         self.dynamics.sizes.get(shape)
@@ -260,7 +232,7 @@ mod tests {
     fn default_validates_and_round_trips() {
         let config = BoxConfig::default();
         config.validate().expect("default is valid");
-        let text = config.to_toml();
+        let text = config.to_toml().expect("writes");
         assert_eq!(BoxConfig::from_toml(&text).expect("parses"), config, "{text}");
     }
 

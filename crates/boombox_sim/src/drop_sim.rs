@@ -26,8 +26,9 @@ use rand_chacha::ChaCha8Rng;
 use crate::box_config::BoxConfig;
 use crate::dynamics::{DropDynamics, Materials, drop_rng, simulate_drop_dynamics};
 use crate::error::Result;
+use crate::random::uniform;
 use crate::synth::{SessionAcoustics, SynthScratch, Synthesizer};
-use crate::synth_math::uniform;
+use boombox_core::Config;
 
 /// The independent random streams of a session.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

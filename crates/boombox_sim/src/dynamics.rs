@@ -13,7 +13,7 @@ mod start;
 
 use std::sync::Mutex;
 
-use boombox_core::{BoxGeometry, Impact, Shape, Surface, Wall};
+use boombox_core::{BoxGeometry, Config, Impact, Shape, Surface, Wall};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::{

@@ -10,7 +10,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::acoustics_error::{AcousticsResult, check_in, check_positive, check_range, invalid};
+use boombox_core::Config;
+
+use crate::error::{Result, SimError, check_in, check_positive, check_range, invalid};
 
 /// Material and geometry ranges of the Hertz contact model.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -50,21 +52,24 @@ impl Default for HertzConfig {
     }
 }
 
-impl HertzConfig {
+impl Config for HertzConfig {
+    type Error = SimError;
+    const NAME: &'static str = "HertzConfig";
+
     /// Checks every field; the error names the field and states the expected and actual value.
-    pub fn validate(&self) -> AcousticsResult<()> {
-        check_range("hertz.wood_modulus", self.wood_modulus, 1.0e6, 1.0e12)?;
+    fn validate(&self) -> Result<()> {
+        check_range("wood_modulus", self.wood_modulus, 1.0e6, 1.0e12)?;
         if self.wood_modulus[0] <= 0.0 {
-            return Err(invalid("hertz.wood_modulus", format!("expected > 0, got {:?}", self.wood_modulus)));
+            return Err(invalid("wood_modulus", format!("expected > 0, got {:?}", self.wood_modulus)));
         }
-        check_in("hertz.wood_poisson", self.wood_poisson, 0.0, 0.499)?;
-        check_positive("hertz.plate_modulus", self.plate_modulus)?;
-        check_in("hertz.plate_poisson", self.plate_poisson, 0.0, 0.499)?;
-        check_range("hertz.corner_radius", self.corner_radius, 1.0e-6, 0.1)?;
-        check_range("hertz.floor_compliance", self.floor_compliance, 1.0e-4, 10.0)?;
-        check_range("hertz.wall_compliance", self.wall_compliance, 1.0e-4, 10.0)?;
+        check_in("wood_poisson", self.wood_poisson, 0.0, 0.499)?;
+        check_positive("plate_modulus", self.plate_modulus)?;
+        check_in("plate_poisson", self.plate_poisson, 0.0, 0.499)?;
+        check_range("corner_radius", self.corner_radius, 1.0e-6, 0.1)?;
+        check_range("floor_compliance", self.floor_compliance, 1.0e-4, 10.0)?;
+        check_range("wall_compliance", self.wall_compliance, 1.0e-4, 10.0)?;
         if !(10..=100_000).contains(&self.steps) {
-            return Err(invalid("hertz.steps", format!("expected 10..=100000, got {}", self.steps)));
+            return Err(invalid("steps", format!("expected 10..=100000, got {}", self.steps)));
         }
         Ok(())
     }

@@ -1,8 +1,13 @@
 //! The virtual Boombox. Drops of wooden blocks into the bin with rapier3d ([`dynamics`]) give the
 //! impacts; Hertz impact forces ([`hertz`]), dispersive bending-wave
 //! propagation on the unfolded bin with image sources and a late tail ([`plate`],
-//! [`plate_images`], [`synth_reverb`]), the contact microphones and the ADC ([`sensor`]), tied
-//! together by the per-session [`Synthesizer`] ([`synth`]).
+//! [`plate_images`], [`synth::reverb`]), the contact microphones and the ADC ([`sensor`]), tied
+//! together by the per-session [`Synthesizer`] ([`synth`]: the acoustics config, the per-session
+//! draw, synthesis, the tail and the ADC, one file each).
+//!
+//! Every config implements [`boombox_core::Config`] (re-exported here as [`Config`]):
+//! `from_toml`, `to_toml` and `validate`, with [`SimError`] as the error; an invalid value's
+//! [`FieldPath`] runs from the outermost config checked (`acoustics.hertz.steps`).
 //!
 //! On top: one TOML file per box ([`BoxConfig`], [`box_config`]); a session's state and its drops,
 //! each a [`SimulatedDrop`] with audio, the camera's RGB-D view and ground truth ([`DropSimulator`],
@@ -37,10 +42,9 @@
 //! let clean = synth.synthesize(&[impact], 8192, &mut rng);
 //! let recorded = synth.record(&clean, 0, &mut rng);
 //! assert_eq!(recorded.len(), 4);
-//! # Ok::<(), boombox_sim::AcousticsError>(())
+//! # Ok::<(), boombox_sim::SimError>(())
 //! ```
 
-pub mod acoustics_error;
 pub mod box_config;
 pub mod drop_sim;
 pub mod dynamics;
@@ -48,13 +52,13 @@ pub mod error;
 pub mod hertz;
 pub mod plate;
 pub mod plate_images;
+mod random;
 pub mod sensor;
 pub mod session;
 pub mod synth;
 mod synth_math;
-pub mod synth_reverb;
 
-pub use acoustics_error::{AcousticsError, AcousticsResult};
+pub use boombox_core::Config;
 pub use box_config::{BoxConfig, SessionConfig};
 pub use drop_sim::{
     DropScratch, DropSimulator, SimulatedDrop, Stream, simulate_drop, stream_rng, stream_seed, surface_name,
@@ -63,7 +67,7 @@ pub use dynamics::{
     BlockSizes, DropDynamics, DropStart, DynamicsConfig, MaterialRanges, Materials, StartRanges, StopReason,
     TraceSample, drop_rng, simulate_drop_dynamics, simulate_drop_from,
 };
-pub use error::{Result, SimError};
+pub use error::{FieldPath, Result, SimError};
 pub use hertz::{ContactPulse, HertzConfig};
 pub use plate::PlateConfig;
 pub use plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint};
@@ -72,5 +76,5 @@ pub use session::{
     SessionSummary, frames_to_ns, session_file_name, session_shapes, simulate_dataset, simulate_drop_session,
     simulate_session, simulate_session_shapes, simulate_session_to,
 };
+pub use synth::reverb::ReverbConfig;
 pub use synth::{AcousticsConfig, SessionAcoustics, SynthScratch, Synthesizer};
-pub use synth_reverb::ReverbConfig;

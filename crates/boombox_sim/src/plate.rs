@@ -44,7 +44,9 @@
 use realfft::num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
-use crate::acoustics_error::{AcousticsResult, check_in, check_positive};
+use boombox_core::Config;
+
+use crate::error::{Result, SimError, check_in, check_positive};
 
 /// Material of the bin's plates and the propagation switches.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -79,16 +81,21 @@ impl Default for PlateConfig {
     }
 }
 
-impl PlateConfig {
-    /// Checks every field.
-    pub fn validate(&self) -> AcousticsResult<()> {
-        check_positive("plate.youngs_modulus", self.youngs_modulus)?;
-        check_positive("plate.density", self.density)?;
-        check_in("plate.poisson", self.poisson, 0.0, 0.499)?;
-        check_in("plate.thickness", self.thickness, 1.0e-5, 0.1)?;
-        check_positive("plate.nondispersive_speed", self.nondispersive_speed)
-    }
+impl Config for PlateConfig {
+    type Error = SimError;
+    const NAME: &'static str = "PlateConfig";
 
+    /// Checks every field.
+    fn validate(&self) -> Result<()> {
+        check_positive("youngs_modulus", self.youngs_modulus)?;
+        check_positive("density", self.density)?;
+        check_in("poisson", self.poisson, 0.0, 0.499)?;
+        check_in("thickness", self.thickness, 1.0e-5, 0.1)?;
+        check_positive("nondispersive_speed", self.nondispersive_speed)
+    }
+}
+
+impl PlateConfig {
     /// Bending stiffness `D = E h^3 / 12 (1 - nu^2)`, N m.
     pub fn bending_stiffness(&self) -> f64 {
         self.youngs_modulus * self.thickness.powi(3) / (12.0 * (1.0 - self.poisson * self.poisson))

@@ -7,14 +7,17 @@
 //! bending wave over a disc of radius `a`, `2 J1(k a) / (k a)`. The sensor sits where it was
 //! glued (nominal position plus placement jitter; only the simulator knows the jittered one).
 //! The ADC adds white plus pink noise and mains hum (odd harmonics), scales the drop so that its
-//! peak lands in a drawn level (a few drops overshoot and clip) and quantises to int16. When the
-//! box uses four USB dongles each channel also has its own clock: a per-session offset, a drift,
-//! and a per-drop jitter.
+//! peak lands in a drawn level (a few drops overshoot and clip) and quantises to int16 (its code
+//! is in `synth/adc.rs`). When the box uses four USB dongles each channel also has its own clock:
+//! a per-session offset, a drift, and a per-drop jitter. The per-session draw of each channel is
+//! [`SensorDraw`] (drawn in `synth/draw.rs`).
 
 use realfft::num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 
-use crate::acoustics_error::{AcousticsResult, check_in, check_range, invalid};
+use boombox_core::Config;
+
+use crate::error::{Result, SimError, check_in, check_range, invalid};
 use crate::synth_math::bessel_j1;
 
 /// Ranges of the sensor model and of the ADC, drawn per session and microphone (levels per drop).
@@ -87,6 +90,38 @@ impl Default for SensorConfig {
     }
 }
 
+impl Config for SensorConfig {
+    type Error = SimError;
+    const NAME: &'static str = "SensorConfig";
+
+    /// Checks every field.
+    fn validate(&self) -> Result<()> {
+        check_range("highpass_hz", self.highpass_hz, 0.1, 20_000.0)?;
+        check_range("resonance_hz", self.resonance_hz, 10.0, 100_000.0)?;
+        check_range("resonance_q", self.resonance_q, 0.1, 1000.0)?;
+        check_range("disc_radius", self.disc_radius, 0.0, 0.05)?;
+        check_range("gain_db", self.gain_db, -60.0, 60.0)?;
+        check_in("jitter_horizontal", self.jitter_horizontal, 0.0, 0.05)?;
+        check_in("jitter_vertical", self.jitter_vertical, 0.0, 0.05)?;
+        check_range("noise_dbfs", self.noise_dbfs, -200.0, 0.0)?;
+        check_range("pink_fraction", self.pink_fraction, 0.0, 1.0)?;
+        check_range("hum_dbfs", self.hum_dbfs, -200.0, 0.0)?;
+        if self.mains_hz.is_empty() || self.mains_hz.iter().any(|f| !(f.is_finite() && *f > 0.0 && *f < 1000.0)) {
+            return Err(invalid(
+                "mains_hz",
+                format!("expected one or more frequencies in (0, 1000) Hz, got {:?}", self.mains_hz),
+            ));
+        }
+        if !(1..=32).contains(&self.hum_harmonics) {
+            return Err(invalid("hum_harmonics", format!("expected 1..=32, got {}", self.hum_harmonics)));
+        }
+        check_range("hum_harmonic_decay", self.hum_harmonic_decay, 0.0, 1.0)?;
+        check_range("peak_dbfs", self.peak_dbfs, -120.0, 0.0)?;
+        check_in("clip_probability", self.clip_probability, 0.0, 1.0)?;
+        check_range("clip_overshoot_db", self.clip_overshoot_db, 0.0, 40.0)
+    }
+}
+
 impl SensorConfig {
     /// Identical flat sensors at their nominal positions, no noise, no hum, no clipping, peaks at
     /// -6 dBFS: the configuration of the "clean impact" checks.
@@ -102,33 +137,6 @@ impl SensorConfig {
             clip_probability: 0.0,
             ..Self::default()
         }
-    }
-
-    /// Checks every field.
-    pub fn validate(&self) -> AcousticsResult<()> {
-        check_range("sensor.highpass_hz", self.highpass_hz, 0.1, 20_000.0)?;
-        check_range("sensor.resonance_hz", self.resonance_hz, 10.0, 100_000.0)?;
-        check_range("sensor.resonance_q", self.resonance_q, 0.1, 1000.0)?;
-        check_range("sensor.disc_radius", self.disc_radius, 0.0, 0.05)?;
-        check_range("sensor.gain_db", self.gain_db, -60.0, 60.0)?;
-        check_in("sensor.jitter_horizontal", self.jitter_horizontal, 0.0, 0.05)?;
-        check_in("sensor.jitter_vertical", self.jitter_vertical, 0.0, 0.05)?;
-        check_range("sensor.noise_dbfs", self.noise_dbfs, -200.0, 0.0)?;
-        check_range("sensor.pink_fraction", self.pink_fraction, 0.0, 1.0)?;
-        check_range("sensor.hum_dbfs", self.hum_dbfs, -200.0, 0.0)?;
-        if self.mains_hz.is_empty() || self.mains_hz.iter().any(|f| !(f.is_finite() && *f > 0.0 && *f < 1000.0)) {
-            return Err(invalid(
-                "sensor.mains_hz",
-                format!("expected one or more frequencies in (0, 1000) Hz, got {:?}", self.mains_hz),
-            ));
-        }
-        if !(1..=32).contains(&self.hum_harmonics) {
-            return Err(invalid("sensor.hum_harmonics", format!("expected 1..=32, got {}", self.hum_harmonics)));
-        }
-        check_range("sensor.hum_harmonic_decay", self.hum_harmonic_decay, 0.0, 1.0)?;
-        check_range("sensor.peak_dbfs", self.peak_dbfs, -120.0, 0.0)?;
-        check_in("sensor.clip_probability", self.clip_probability, 0.0, 1.0)?;
-        check_range("sensor.clip_overshoot_db", self.clip_overshoot_db, 0.0, 40.0)
     }
 }
 
@@ -153,12 +161,15 @@ impl Default for ClockConfig {
     }
 }
 
-impl ClockConfig {
+impl Config for ClockConfig {
+    type Error = SimError;
+    const NAME: &'static str = "ClockConfig";
+
     /// Checks every field.
-    pub fn validate(&self) -> AcousticsResult<()> {
-        check_in("clock.offset_samples", self.offset_samples, 0.0, 10_000.0)?;
-        check_in("clock.jitter_samples", self.jitter_samples, 0.0, 1000.0)?;
-        check_in("clock.drift_ppm", self.drift_ppm, 0.0, 10_000.0)
+    fn validate(&self) -> Result<()> {
+        check_in("offset_samples", self.offset_samples, 0.0, 10_000.0)?;
+        check_in("jitter_samples", self.jitter_samples, 0.0, 1000.0)?;
+        check_in("drift_ppm", self.drift_ppm, 0.0, 10_000.0)
     }
 }
 
@@ -212,117 +223,6 @@ impl SensorDraw {
     }
 }
 
-/// Paul Kellet's refined pink-noise filter (poles adapted to the sample rate), normalised to
-/// unit output power for unit-variance white input.
-#[derive(Debug, Clone)]
-pub(crate) struct PinkFilter {
-    poles: [f64; 6],
-    gains: [f64; 6],
-    direct: f64,
-    delayed: f64,
-    norm: f64,
-}
-
-impl PinkFilter {
-    pub(crate) fn new(sample_rate: f64) -> Self {
-        let base: [f64; 6] = [0.99886, 0.99332, 0.96900, 0.86650, 0.55000, -0.7616];
-        let gains = [0.0555179, 0.0750759, 0.1538520, 0.3104856, 0.5329522, -0.0168980];
-        let ratio = 44_100.0 / sample_rate;
-        let mut poles = base;
-        for p in poles.iter_mut().take(5) {
-            *p = p.powf(ratio);
-        }
-        let mut f = Self { poles, gains, direct: 0.5362, delayed: 0.115926, norm: 1.0 };
-        // Output power for unit white input = energy of the impulse response.
-        let mut state = PinkState::default();
-        let mut energy = 0.0;
-        for n in 0..200_000 {
-            let y = f.step(&mut state, if n == 0 { 1.0 } else { 0.0 });
-            energy += y * y;
-        }
-        f.norm = 1.0 / energy.sqrt();
-        f
-    }
-
-    #[inline]
-    pub(crate) fn step(&self, st: &mut PinkState, white: f64) -> f64 {
-        let mut sum = st.delayed;
-        for i in 0..6 {
-            st.b[i] = self.poles[i] * st.b[i] + self.gains[i] * white;
-            sum += st.b[i];
-        }
-        st.delayed = self.delayed * white;
-        (sum + self.direct * white) * self.norm
-    }
-}
-
-/// State of a [`PinkFilter`].
-#[derive(Debug, Clone, Default)]
-pub(crate) struct PinkState {
-    b: [f64; 6],
-    delayed: f64,
-}
-
-/// Windowed-sinc fractional delay with a polyphase table (for the clock model).
-#[derive(Debug, Clone)]
-pub(crate) struct FractionalDelay {
-    table: Vec<f32>,
-}
-
-const PHASES: usize = 256;
-const TAPS: usize = 16;
-
-impl FractionalDelay {
-    pub(crate) fn new() -> Self {
-        let mut table = vec![0.0f32; (PHASES + 1) * TAPS];
-        for ph in 0..=PHASES {
-            let frac = ph as f64 / PHASES as f64;
-            let mut row = [0.0f64; TAPS];
-            for (t, v) in row.iter_mut().enumerate() {
-                // tap t multiplies x[i0 + t - 7]; its distance from the read position i0 + frac
-                let x = t as f64 - 7.0 - frac;
-                let sinc =
-                    if x.abs() < 1e-12 { 1.0 } else { (std::f64::consts::PI * x).sin() / (std::f64::consts::PI * x) };
-                let u = (x / 8.5).clamp(-1.0, 1.0);
-                let window =
-                    0.42 + 0.5 * (std::f64::consts::PI * u).cos() + 0.08 * (2.0 * std::f64::consts::PI * u).cos();
-                *v = sinc * window;
-            }
-            let sum: f64 = row.iter().sum();
-            for (t, v) in row.iter().enumerate() {
-                table[ph * TAPS + t] = (v / sum) as f32;
-            }
-        }
-        Self { table }
-    }
-
-    /// `out[n] = x(n - delay - drift * n)` (band-limited interpolation; zero outside `x`).
-    pub(crate) fn apply(&self, x: &[f32], delay: f64, drift: f64, out: &mut [f32]) {
-        for (n, o) in out.iter_mut().enumerate() {
-            let pos = n as f64 - delay - drift * n as f64;
-            let i0 = pos.floor();
-            let ph = ((pos - i0) * PHASES as f64).round() as usize;
-            let row = &self.table[ph.min(PHASES) * TAPS..][..TAPS];
-            let base = i0 as i64 - 7;
-            let mut acc = 0.0f32;
-            if base >= 0 && (base as usize + TAPS) <= x.len() {
-                let xs = &x[base as usize..base as usize + TAPS];
-                for t in 0..TAPS {
-                    acc += xs[t] * row[t];
-                }
-            } else {
-                for t in 0..TAPS {
-                    let idx = base + t as i64;
-                    if idx >= 0 && (idx as usize) < x.len() {
-                        acc += x[idx as usize] * row[t];
-                    }
-                }
-            }
-            *o = acc;
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -355,62 +255,5 @@ mod tests {
         // Disc averaging: first zero of J1 at k a = 3.8317.
         let disc = SensorDraw { disc_radius: 0.01, ..d };
         assert!(disc.response(w(3000.0), 383.17, true).norm() < 1e-4);
-    }
-
-    #[test]
-    fn pink_filter_has_unit_power_and_equal_energy_per_octave() {
-        use crate::synth_math::Gauss;
-        use rand::SeedableRng;
-        let fs = 44_100.0;
-        let f = PinkFilter::new(fs);
-        let mut st = PinkState::default();
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-        let mut g = Gauss::default();
-        let long = 1 << 19;
-        let mut x = vec![0.0; long + 8192];
-        for v in x.iter_mut() {
-            *v = f.step(&mut st, g.sample(&mut rng));
-        }
-        let x = &x[8192..];
-        let p: f64 = x.iter().map(|v| v * v).sum::<f64>() / long as f64;
-        assert!((p - 1.0).abs() < 0.05, "{p}");
-        let n = 1 << 14;
-        let x = &x[..n];
-        // Mean periodogram value over sampled bins of a band (direct DFT sums).
-        let band = |lo: f64, hi: f64, stride: usize| {
-            let (mut e, mut count) = (0.0, 0);
-            let mut k = (lo / fs * n as f64) as usize;
-            let kh = (hi / fs * n as f64) as usize;
-            while k < kh {
-                let w = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
-                let (mut re, mut im) = (0.0, 0.0);
-                for (i, v) in x.iter().enumerate() {
-                    re += v * (w * i as f64).cos();
-                    im += v * (w * i as f64).sin();
-                }
-                e += re * re + im * im;
-                count += 1;
-                k += stride;
-            }
-            e / count as f64
-        };
-        // Pink: power per Hz falls 3 dB per octave; the mean frequencies of the two octaves are
-        // 8x apart, so -9 dB.
-        let ratio_db = 10.0 * (band(4000.0, 8000.0, 24) / band(500.0, 1000.0, 3)).log10();
-        assert!((ratio_db + 9.03).abs() < 2.0, "{ratio_db}");
-    }
-
-    #[test]
-    fn fractional_delay_moves_a_sine() {
-        let fd = FractionalDelay::new();
-        let n = 2000;
-        let f = 0.05;
-        let x: Vec<f32> = (0..n).map(|i| (2.0 * std::f64::consts::PI * f * i as f64).sin() as f32).collect();
-        let mut y = vec![0.0f32; n];
-        fd.apply(&x, 3.3, 0.0, &mut y);
-        for i in 100..1900 {
-            let want = (2.0 * std::f64::consts::PI * f * (i as f64 - 3.3)).sin();
-            assert!((f64::from(y[i]) - want).abs() < 2e-3, "{i}: {} vs {want}", y[i]);
-        }
     }
 }

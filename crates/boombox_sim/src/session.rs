@@ -27,7 +27,8 @@ use rayon::prelude::*;
 use crate::BoxConfig;
 use crate::drop_sim::{DropSimulator, SimulatedDrop, Span, Stream, stream_seed};
 use crate::dynamics::DropDynamics;
-use crate::error::{Result, SimError};
+use crate::error::{Result, SimError, invalid};
+use boombox_core::Config;
 
 /// What one written session holds.
 #[derive(Debug, Clone, PartialEq)]
@@ -77,14 +78,18 @@ pub fn frames_to_ns(frames: u64, sample_rate: u32) -> u64 {
     ((u128::from(frames) * 1_000_000_000 + sr / 2) / sr) as u64
 }
 
-fn output_error(path: &Path, error: impl ToString) -> SimError {
-    SimError::Output { path: path.to_path_buf(), message: error.to_string() }
+fn mcap_error(path: &Path, source: boombox_mcap::McapError) -> SimError {
+    SimError::Mcap { path: path.to_path_buf(), source }
+}
+
+fn io_error(path: &Path, action: &'static str, source: std::io::Error) -> SimError {
+    SimError::Io { path: path.to_path_buf(), action, source }
 }
 
 /// The session's metadata: the box config (the `boombox.box_config` record) and, in the
 /// `boombox.session` record, `source = boombox_sim`, the seed, the session id, the drop count and
 /// the session's draws as JSON (`materials`, `acoustics`: jittered mic positions, sensors, noise).
-fn session_info(sim: &DropSimulator, drops: usize) -> SessionInfo {
+fn session_info(sim: &DropSimulator, drops: usize) -> Result<SessionInfo> {
     let config = sim.config();
     let mut metadata = BTreeMap::new();
     metadata.insert("source".to_string(), "boombox_sim".to_string());
@@ -97,12 +102,12 @@ fn session_info(sim: &DropSimulator, drops: usize) -> SessionInfo {
     if let Ok(json) = serde_json::to_string(sim.acoustics()) {
         metadata.insert("acoustics".to_string(), json);
     }
-    SessionInfo {
+    Ok(SessionInfo {
         sample_rate: config.sample_rate,
         channels: config.mics.mics.len(),
-        box_config: Some(config.to_toml()),
+        box_config: Some(config.to_toml()?),
         metadata,
-    }
+    })
 }
 
 /// Writes one simulated drop whose span starts at session frame `first_frame`: the audio up to the
@@ -164,8 +169,8 @@ fn write_drops<W: Write + Seek>(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(W, SessionSummary)> {
     let sim = DropSimulator::new(config, seed, session_id)?;
-    let mut writer = SessionWriter::new_with(out, &session_info(&sim, ids.len()), Compression::Zstd)
-        .map_err(|e| output_error(path, e))?;
+    let mut writer = SessionWriter::new_with(out, &session_info(&sim, ids.len())?, Compression::Zstd)
+        .map_err(|e| mcap_error(path, e))?;
     let s = &config.session;
     let chunk = (2 * rayon::current_num_threads()).max(2);
     let mut frame = 0u64;
@@ -198,14 +203,14 @@ fn write_drops<W: Write + Seek>(
             .collect();
         for drop in drops {
             let drop = drop?;
-            write_drop(&mut writer, &drop, frame).map_err(|e| output_error(path, e))?;
+            write_drop(&mut writer, &drop, frame).map_err(|e| mcap_error(path, e))?;
             frame += drop.samples() as u64;
             per_shape[shape_index(drop.shape)] += 1;
             done += 1;
             progress(done, ids.len());
         }
     }
-    let out = writer.finish().map_err(|e| output_error(path, e))?;
+    let out = writer.finish().map_err(|e| mcap_error(path, e))?;
     let summary = SessionSummary {
         path: PathBuf::new(),
         session_id,
@@ -251,10 +256,13 @@ fn write_file(
     path: &Path,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<SessionSummary> {
-    let file = std::fs::File::create(path).map_err(|e| output_error(path, format!("cannot create: {e}")))?;
+    let file = std::fs::File::create(path).map_err(|e| io_error(path, "create", e))?;
     let out = std::io::BufWriter::with_capacity(1 << 20, file);
     let (out, mut summary) = write_drops(config, seed, session_id, ids, out, path, progress)?;
-    out.into_inner().map_err(|e| output_error(path, e.error()))?.sync_all().map_err(|e| output_error(path, e))?;
+    out.into_inner()
+        .map_err(|e| io_error(path, "flush", e.into_error()))?
+        .sync_all()
+        .map_err(|e| io_error(path, "sync", e))?;
     summary.path = path.to_path_buf();
     Ok(summary)
 }
@@ -291,12 +299,9 @@ pub fn simulate_dataset(
 ) -> Result<Vec<SessionSummary>> {
     config.validate()?;
     if !(1..=MAX_SESSIONS).contains(&sessions) {
-        return Err(SimError::InvalidConfig {
-            field: "sessions",
-            message: format!("{sessions} is out of range: expected 1 ..= {MAX_SESSIONS}"),
-        });
+        return Err(invalid("sessions", format!("{sessions} is out of range: expected 1 ..= {MAX_SESSIONS}")));
     }
-    std::fs::create_dir_all(out_dir).map_err(|e| output_error(out_dir, format!("cannot create directory: {e}")))?;
+    std::fs::create_dir_all(out_dir).map_err(|e| io_error(out_dir, "create directory", e))?;
     let total = sessions * config.session.drops;
     let done = AtomicUsize::new(0);
     (0..sessions as u64)

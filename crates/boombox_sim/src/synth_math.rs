@@ -1,56 +1,6 @@
-//! Small numeric helpers of the synthesizer: random draws that never panic, a Gaussian source,
-//! branch-free `exp` / `sincos` approximations that the compiler vectorises (the image-source
+//! Small numeric helpers of the synthesizer: branch-free `exp` / `sincos` approximations that the compiler vectorises (the image-source
 //! sum evaluates a few million of them per drop), and the propagation sum itself with the plate's
 //! near-field envelope tables.
-
-use rand::{Rng, RngExt};
-
-/// Uniform draw in `[lo, hi]` (a degenerate range gives `lo`; never panics).
-pub(crate) fn uniform<R: Rng + ?Sized>(rng: &mut R, range: [f64; 2]) -> f64 {
-    let u: f64 = rng.random();
-    range[0] + (range[1] - range[0]) * u
-}
-
-/// Log-uniform draw in `[lo, hi]`, both > 0.
-pub(crate) fn log_uniform<R: Rng + ?Sized>(rng: &mut R, range: [f64; 2]) -> f64 {
-    uniform(rng, [range[0].ln(), range[1].ln()]).exp()
-}
-
-/// Standard normal draws (Marsaglia's polar method), keeping the spare value of each pair.
-#[derive(Debug, Default, Clone)]
-pub(crate) struct Gauss {
-    spare: Option<f64>,
-}
-
-impl Gauss {
-    /// One N(0, 1) draw.
-    pub(crate) fn sample<R: Rng + ?Sized>(&mut self, rng: &mut R) -> f64 {
-        if let Some(v) = self.spare.take() {
-            return v;
-        }
-        loop {
-            let u = 2.0 * rng.random::<f64>() - 1.0;
-            let v = 2.0 * rng.random::<f64>() - 1.0;
-            let s = u * u + v * v;
-            if s > 0.0 && s < 1.0 {
-                let m = (-2.0 * s.ln() / s).sqrt();
-                self.spare = Some(v * m);
-                return u * m;
-            }
-        }
-    }
-}
-
-/// Approximately N(0, 1): the sum of four 16-bit uniforms from one `u64`, centred and scaled
-/// (Irwin-Hall; tails end at 3.46 sigma). Ten times cheaper than [`Gauss`], for the ADC's noise.
-#[inline]
-pub(crate) fn fast_normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
-    let u = rng.next_u64();
-    let sum = (u & 0xffff) + ((u >> 16) & 0xffff) + ((u >> 32) & 0xffff) + (u >> 48);
-    // Each term is uniform on {0..65535}: mean 32767.5, variance (65536^2 - 1) / 12.
-    const SCALE: f64 = 1.0 / 37_837.23; // 1 / sqrt(4 (65536^2 - 1) / 12)
-    (sum as f64 - 131_070.0) * SCALE
-}
 
 const MAGIC_ROUND: f32 = 12_582_912.0; // 1.5 * 2^23: adding and subtracting rounds to nearest.
 
@@ -371,24 +321,6 @@ mod tests {
     }
 
     #[test]
-    fn fast_normal_has_unit_variance() {
-        use rand::SeedableRng;
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
-        let n = 200_000;
-        let (mut s1, mut s2, mut s4) = (0.0, 0.0, 0.0);
-        for _ in 0..n {
-            let v = fast_normal(&mut rng);
-            s1 += v;
-            s2 += v * v;
-            s4 += v * v * v * v;
-        }
-        let (mean, var) = (s1 / n as f64, s2 / n as f64);
-        assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.01, "{mean} {var}");
-        // Irwin-Hall(4) kurtosis is 2.7 (Gaussian 3).
-        assert!((s4 / n as f64 - 2.7).abs() < 0.1);
-    }
-
-    #[test]
     fn bessel_j1_known_values() {
         // Abramowitz & Stegun table 9.1.
         for (x, v) in [(0.5, 0.242_268_457_7), (1.0, 0.440_050_585_7), (3.0, 0.339_058_958_5), (10.0, 0.043_472_746_2)]
@@ -397,22 +329,5 @@ mod tests {
         }
         assert!((bessel_j1(15.0) - 0.205_104_038_6).abs() < 2e-3);
         assert!((bessel_j1(3.831_705_970_2)).abs() < 1e-9);
-    }
-
-    #[test]
-    fn gauss_has_unit_variance() {
-        use rand::SeedableRng;
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let mut g = Gauss::default();
-        let n = 200_000;
-        let (mut s1, mut s2) = (0.0, 0.0);
-        for _ in 0..n {
-            let v = g.sample(&mut rng);
-            s1 += v;
-            s2 += v * v;
-        }
-        let mean = s1 / n as f64;
-        let var = s2 / n as f64 - mean * mean;
-        assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.01, "{mean} {var}");
     }
 }

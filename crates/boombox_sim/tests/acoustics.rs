@@ -3,7 +3,7 @@
 
 use boombox_core::{BoxGeometry, Impact, MicLayout, Surface, Wall};
 use boombox_sim::{
-    AcousticsConfig, AcousticsError, ClockConfig, PlateConfig, ReverbConfig, SensorConfig, SessionAcoustics,
+    AcousticsConfig, ClockConfig, Config, PlateConfig, ReverbConfig, SensorConfig, SessionAcoustics, SimError,
     Synthesizer,
 };
 use rand::{RngExt, SeedableRng};
@@ -539,7 +539,7 @@ fn configs_round_trip_and_reject_bad_values() {
 
     let bad = AcousticsConfig { grid: 1000, ..AcousticsConfig::default() };
     let err = bad.validate().expect_err("grid");
-    assert!(matches!(err, AcousticsError::InvalidConfig { field: "grid", .. }));
+    assert!(matches!(&err, SimError::InvalidConfig { field, .. } if *field == "grid"), "{err}");
     assert!(err.to_string().contains("1000"), "{err}");
     let bad = AcousticsConfig { eta_floor: [0.2, 0.1], ..AcousticsConfig::default() };
     assert!(bad.validate().is_err());

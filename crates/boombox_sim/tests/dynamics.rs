@@ -7,7 +7,7 @@ use std::sync::OnceLock;
 
 use boombox_core::{BoxGeometry, Impact, Shape, Surface};
 use boombox_sim::{
-    DropDynamics, DropStart, DynamicsConfig, Materials, SimError, StopReason, TraceSample, drop_rng,
+    Config, DropDynamics, DropStart, DynamicsConfig, Materials, SimError, StopReason, TraceSample, drop_rng,
     simulate_drop_dynamics, simulate_drop_from,
 };
 
@@ -418,11 +418,11 @@ fn config_round_trips_and_bad_values_are_named() {
     assert_eq!(DynamicsConfig::from_toml(&text).unwrap(), config);
     assert_eq!(DynamicsConfig::from_toml("dt = 0.0005").unwrap().dt, 0.0005);
     let err = DynamicsConfig::from_toml("dtt = 0.001").unwrap_err();
-    assert!(matches!(err, SimError::Parse { .. }) && err.to_string().contains("dtt"), "{err}");
+    assert!(matches!(err, SimError::Toml(_)) && err.to_string().contains("dtt"), "{err}");
 
     let bad = DynamicsConfig { dt: 0.5, ..config };
     let err = bad.validate().unwrap_err();
-    assert!(matches!(err, SimError::InvalidConfig { field: "dt", .. }));
+    assert!(matches!(&err, SimError::InvalidConfig { field, .. } if *field == "dt"), "{err}");
     assert!(err.to_string().contains("0.5") && err.to_string().contains("0.01"), "{err}");
 
     let mut bad = config;

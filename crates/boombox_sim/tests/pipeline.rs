@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use boombox_core::{Shape, Surface};
 use boombox_sim::{
-    BoxConfig, DropSimulator, SimError, frames_to_ns, session_file_name, session_shapes, simulate_dataset,
+    BoxConfig, Config, DropSimulator, SimError, frames_to_ns, session_file_name, session_shapes, simulate_dataset,
     simulate_drop, simulate_session, simulate_session_to, surface_name,
 };
 
@@ -42,7 +42,7 @@ fn box_config_toml_round_trip_with_changed_values() {
     config.clock.enabled = true;
     config.render.supersampling = 2;
     config.mics.mics[1].along = 0.02;
-    let text = config.to_toml();
+    let text = config.to_toml().expect("writes");
     let back = BoxConfig::from_toml(&text).expect("parses back");
     assert_eq!(back, config, "{text}");
     // A partial file keeps the other defaults.
@@ -56,24 +56,24 @@ fn box_config_toml_round_trip_with_changed_values() {
 #[test]
 fn box_config_errors_name_the_field() {
     let err = BoxConfig::from_toml("[session]\ndrop_s = -1.0\n").expect_err("negative drop_s");
-    assert!(matches!(err, SimError::InvalidConfig { field: "session.drop_s", .. }), "{err}");
+    assert!(matches!(&err, SimError::InvalidConfig { field, .. } if *field == "session.drop_s"), "{err}");
     assert!(err.to_string().contains("-1"), "{err}");
 
     let err = BoxConfig::from_toml("[session]\ngap_s = [1.0, 0.5]\n").expect_err("inverted gap");
-    assert!(matches!(err, SimError::InvalidConfig { field: "session.gap_s", .. }), "{err}");
+    assert!(matches!(&err, SimError::InvalidConfig { field, .. } if *field == "session.gap_s"), "{err}");
 
     let err = BoxConfig::from_toml("[dynamics]\ndt = 0.5\n").expect_err("huge dt");
-    assert!(matches!(err, SimError::InvalidConfig { field: "dt", .. }), "{err}");
-    assert!(err.to_string().contains("[dynamics]"), "{err}");
+    assert!(matches!(&err, SimError::InvalidConfig { field, .. } if *field == "dynamics.dt"), "{err}");
+    assert!(err.to_string().contains("dynamics.dt"), "{err}");
 
     let err = BoxConfig::from_toml("[render]\nsupersampling = 0\n").expect_err("no rays");
-    assert!(matches!(err, SimError::InvalidConfig { field: "supersampling", .. }), "{err}");
+    assert!(matches!(&err, SimError::InvalidConfig { field, .. } if *field == "render.supersampling"), "{err}");
 
     let err = BoxConfig::from_toml("sample_rate = 100\n").expect_err("low rate");
-    assert!(matches!(err, SimError::InvalidConfig { field: "sample_rate", .. }), "{err}");
+    assert!(matches!(&err, SimError::InvalidConfig { field, .. } if *field == "sample_rate"), "{err}");
 
     let err = BoxConfig::from_toml("[session]\ndrops_per_session = 3\n").expect_err("unknown field");
-    assert!(matches!(err, SimError::Parse { .. }) && err.to_string().contains("drops_per_session"), "{err}");
+    assert!(matches!(err, SimError::Toml(_)) && err.to_string().contains("drops_per_session"), "{err}");
 
     let mut config = BoxConfig::default();
     config.dynamics.sizes.large_cuboid = [0.2, 0.025, 0.025];

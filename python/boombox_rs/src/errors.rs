@@ -90,17 +90,20 @@ fn has_io_source(e: &(dyn std::error::Error + 'static)) -> bool {
     false
 }
 
-/// Maps a simulator error: configuration problems to `ConfigError`, file problems (an I/O error in
-/// its source chain) to `FileError`, everything else to `SimError`; the message is the Rust one.
+/// Maps a simulator error: configuration problems (a bad value, TOML or dict that cannot be
+/// read) to `ConfigError`, file problems (an I/O error in its source chain, or a session file the
+/// writer failed on) to `FileError`, everything else to `SimError`; the message is the Rust one.
 pub fn sim_err(e: RustSimError) -> PyErr {
     let message = e.to_string();
     if has_io_source(&e) {
         return FileError::new_err(message);
     }
     match e {
-        RustSimError::InvalidConfig { .. } | RustSimError::Parse { .. } => ConfigError::new_err(message),
+        RustSimError::InvalidConfig { .. } | RustSimError::Toml(_) | RustSimError::Parse { .. } => {
+            ConfigError::new_err(message)
+        }
         // Creating or writing a session file failed: a file problem, whatever layer reported it.
-        RustSimError::Output { .. } => FileError::new_err(message),
+        RustSimError::Io { .. } | RustSimError::Mcap { .. } => FileError::new_err(message),
         _ => SimError::new_err(message),
     }
 }

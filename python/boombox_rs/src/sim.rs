@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use boombox_core::Shape;
+use boombox_core::{Config, Shape};
 use boombox_sim::{BoxConfig, SessionSummary, SimError as RustSimError, SimulatedDrop};
 use ndarray::Array2;
 use numpy::IntoPyArray;
@@ -51,8 +51,8 @@ impl PyBoxConfig {
     }
 
     /// The config as a TOML document (what `boombox-sim config` prints and sessions store).
-    fn to_toml(&self) -> String {
-        self.inner.to_toml()
+    fn to_toml(&self) -> PyResult<String> {
+        self.inner.to_toml().map_err(sim_err)
     }
 
     /// Builds a config from a (possibly partial, nested) dict of field values, as `to_dict` returns.

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use boombox_core::Shape;
+use boombox_core::{Config, Shape};
 use boombox_sim::{
     BoxConfig, SessionSummary, session_shapes, simulate_dataset, simulate_drop_session, simulate_session_to,
 };
@@ -145,7 +145,7 @@ fn main() -> Result<()> {
                 .with_context(|| format!("simulating drop {drop_id} into {}", out.display()))?;
             println!("{}", summary_line(&summary));
         }
-        Command::Config => print!("{}", BoxConfig::default().to_toml()),
+        Command::Config => print!("{}", BoxConfig::default().to_toml()?),
         Command::Bench { drops, seed, config } => {
             let mut config = load_config(config.as_deref())?;
             config.session.drops = drops.max(1);

@@ -1,10 +1,11 @@
 //! The dynamics configuration (one part of a box config) and the per-session materials.
 
-use boombox_core::Shape;
-use rand::{Rng, RngExt};
+use boombox_core::{Config, Shape};
+use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, SimError};
+use crate::error::{Result, SimError, invalid};
+use crate::random::uniform;
 
 /// Block sizes per shape: (x, y, z) extents in the block's own frame, metres.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -158,10 +159,6 @@ impl Default for DynamicsConfig {
     }
 }
 
-fn invalid(field: &'static str, message: String) -> SimError {
-    SimError::InvalidConfig { field, message }
-}
-
 /// `lo < value <= hi` (with `lo_open`) or `lo <= value <= hi`, finite.
 fn in_range(field: &'static str, value: f64, lo: f64, hi: f64, lo_open: bool, unit: &str) -> Result<()> {
     let ok = value.is_finite() && value <= hi && if lo_open { value > lo } else { value >= lo };
@@ -187,9 +184,12 @@ fn range_pair(field: &'static str, r: [f64; 2], lo: f64, hi: f64, unit: &str) ->
 /// more would run for hours.
 pub const MAX_STEPS: f64 = 1e7;
 
-impl DynamicsConfig {
+impl Config for DynamicsConfig {
+    type Error = SimError;
+    const NAME: &'static str = "DynamicsConfig";
+
     /// Checks every value; the error names the field, the value and the bound it broke.
-    pub fn validate(&self) -> Result<()> {
+    fn validate(&self) -> Result<()> {
         in_range("dt", self.dt, 0.0, 0.01, true, "s")?;
         if !(1..=64).contains(&self.solver_iterations) {
             return Err(invalid(
@@ -221,7 +221,7 @@ impl DynamicsConfig {
         in_range("start.spin_sigma", s.spin_sigma, 0.0, 1000.0, false, "rad/s")?;
         in_range("start.rim_margin", s.rim_margin, -1.0, 1.0, false, "m")?;
         if s.max_tries == 0 {
-            return Err(invalid("start.max_tries", "0: expected at least 1".into()));
+            return Err(invalid("start.max_tries", "0: expected at least 1"));
         }
         let m = &self.materials;
         range_pair("materials.floor_restitution", m.floor_restitution, 0.0, 1.0, "")?;
@@ -246,31 +246,6 @@ impl DynamicsConfig {
         in_range("min_normal_speed", self.min_normal_speed, 0.0, 100.0, false, "m/s")?;
         Ok(())
     }
-
-    /// Parses a TOML text (missing fields take their defaults) and validates it.
-    pub fn from_toml(text: &str) -> Result<Self> {
-        let config: Self =
-            toml::from_str(text).map_err(|e| SimError::Parse { format: "TOML", message: e.to_string() })?;
-        config.validate()?;
-        Ok(config)
-    }
-
-    /// The configuration as TOML text.
-    pub fn to_toml(&self) -> Result<String> {
-        toml::to_string(self).map_err(|e| SimError::Parse { format: "TOML", message: e.to_string() })
-    }
-}
-
-/// Uniform in [r0, r1] (r0 == r1 gives r0; never panics).
-pub(crate) fn uniform(rng: &mut (impl Rng + ?Sized), r: [f64; 2]) -> f64 {
-    r[0] + (r[1] - r[0]) * rng.random::<f64>()
-}
-
-/// Standard normal by Box-Muller (one value per call, two uniforms).
-pub(crate) fn standard_normal(rng: &mut (impl Rng + ?Sized)) -> f64 {
-    let u1 = 1.0 - rng.random::<f64>(); // (0, 1]
-    let u2 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
 /// The materials of one session (one "day" of recording): fixed for all its drops.

@@ -4,8 +4,9 @@ use boombox_core::BoxGeometry;
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
-use super::config::{DynamicsConfig, standard_normal, uniform};
+use super::config::DynamicsConfig;
 use super::math::{Quat, V3, quat_rotate};
+use crate::random::{box_muller, uniform};
 
 /// The state a block is released in.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -73,10 +74,10 @@ impl DropStart {
         let y = uniform(rng, [-s.y, s.y]);
         let z = uniform(rng, s.height);
         let rotation = uniform_rotation(rng);
-        let vx = s.horizontal_speed_sigma * standard_normal(rng);
-        let vy = s.horizontal_speed_sigma * standard_normal(rng);
+        let vx = s.horizontal_speed_sigma * box_muller(rng);
+        let vy = s.horizontal_speed_sigma * box_muller(rng);
         let vz = uniform(rng, s.vertical_speed);
-        let angvel = std::array::from_fn(|_| s.spin_sigma * standard_normal(rng));
+        let angvel = std::array::from_fn(|_| s.spin_sigma * box_muller(rng));
         Self { position: [x, y, z], rotation, linvel: [vx, vy, vz], angvel }
     }
 

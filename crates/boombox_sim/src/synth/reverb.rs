@@ -7,11 +7,16 @@
 //! (each path's band energy at its group arrival), carried forward along the band's decay: the
 //! tail continues the early part's energy rather than adding a level of its own.
 
+use rand::Rng;
+use realfft::num_complex::Complex32;
 use serde::{Deserialize, Serialize};
 
-use crate::acoustics_error::{AcousticsResult, check_in};
+use boombox_core::Config;
+
+use crate::error::{Result, SimError, check_in};
 use crate::plate::PlateConfig;
 use crate::plate_images::PlatePath;
+use crate::synth::{MARGIN, SynthScratch, Synthesizer};
 
 /// Switches and constants of the late tail.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -32,11 +37,14 @@ impl Default for ReverbConfig {
     }
 }
 
-impl ReverbConfig {
+impl Config for ReverbConfig {
+    type Error = SimError;
+    const NAME: &'static str = "ReverbConfig";
+
     /// Checks every field.
-    pub fn validate(&self) -> AcousticsResult<()> {
-        check_in("reverb.t60_constant", self.t60_constant, 1e-3, 100.0)?;
-        check_in("reverb.fade_in", self.fade_in, 0.0, 0.05)
+    fn validate(&self) -> Result<()> {
+        check_in("t60_constant", self.t60_constant, 1e-3, 100.0)?;
+        check_in("fade_in", self.fade_in, 0.0, 0.05)
     }
 }
 
@@ -131,6 +139,78 @@ pub(crate) fn band_tail(
         reference: 0.75 * r_hi / band.group_speed,
         t60: t60_constant / (band.centre * eta_tail),
     })
+}
+
+impl Synthesizer {
+    /// Builds the tail of one impact at one sensor into `sc.tail_spec`; false when it is empty.
+    pub(super) fn add_tail<R: Rng + ?Sized>(
+        &self,
+        sc: &mut SynthScratch,
+        coverage: f64,
+        eta_tail: f64,
+        onset_buf: f64,
+        rng: &mut R,
+    ) -> bool {
+        let n = self.n;
+        let fs = self.fs;
+        let cfg = &self.session.acoustics.reverb;
+        let content_end = n - MARGIN;
+        let fade_out = self.fade_out.len();
+        let mut any = false;
+        sc.tail.fill(0.0);
+        for (bi, band) in self.bands.iter().enumerate() {
+            let Some(tail) = band_tail(
+                band,
+                &sc.paths,
+                coverage,
+                sc.band_energy[bi],
+                self.admittance,
+                eta_tail,
+                cfg.t60_constant,
+                fs,
+            ) else {
+                continue;
+            };
+            let first = (onset_buf + tail.start * fs).ceil().max(0.0) as usize;
+            if first >= content_end {
+                continue;
+            }
+            // Unit-power band noise: complex Gaussian bins, inverse FFT.
+            sc.tail_spec.fill(Complex32::new(0.0, 0.0));
+            let half = std::f64::consts::FRAC_1_SQRT_2;
+            for j in band.lo..band.hi {
+                let re = sc.gauss.sample(rng) * half;
+                let im = sc.gauss.sample(rng) * half;
+                sc.tail_spec[j] = Complex32::new(re as f32, im as f32);
+            }
+            if self.inverse.process_with_scratch(&mut sc.tail_spec, &mut sc.time, &mut sc.fft_scratch).is_err() {
+                continue;
+            }
+            // At least four periods of the band's centre: a faster ramp would splatter this band's
+            // tail over the bands above it.
+            let fade_in = (cfg.fade_in.max(4.0 / band.centre) * fs).max(1.0);
+            let norm = 1.0 / (2.0 * (band.hi - band.lo) as f64).sqrt();
+            let rate = (-6.91 / (tail.t60 * fs)).exp();
+            let t0 = (first as f64 - onset_buf) / fs;
+            let mut env = tail.power.sqrt() * (-6.91 * (t0 - tail.reference) / tail.t60).exp() * norm;
+            for t in first..content_end {
+                let a = (t - first) as f64;
+                let fin = if a < fade_in { 0.5 - 0.5 * (std::f64::consts::PI * a / fade_in).cos() } else { 1.0 };
+                let left = content_end - t;
+                let fout = if left < fade_out { self.fade_out[left] } else { 1.0 };
+                sc.tail[t] += sc.time[t] * (env * fin) as f32 * fout;
+                env *= rate;
+                if env < 1e-30 {
+                    break;
+                }
+            }
+            any = true;
+        }
+        if !any {
+            return false;
+        }
+        self.forward.process_with_scratch(&mut sc.tail, &mut sc.tail_spec, &mut sc.fft_scratch).is_ok()
+    }
 }
 
 #[cfg(test)]

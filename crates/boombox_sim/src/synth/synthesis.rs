@@ -1,0 +1,185 @@
+//! Synthesis: the impacts of one drop in, the clean vibration at each sensor out (the image sum
+//! of the early part, the late tail, the sensor responses, the causality cut; see [`crate::synth`]).
+
+use boombox_core::{Impact, Surface};
+use rand::Rng;
+use realfft::num_complex::{Complex32, Complex64};
+
+use crate::hertz::{ContactPulse, hertz_stiffness};
+use crate::plate_images::{SourcePoint, wall_index};
+use crate::random::{log_uniform, uniform};
+use crate::synth::{PRE_ROLL, SynthScratch, Synthesizer};
+use crate::synth_math::accumulate_path;
+
+impl Synthesizer {
+    /// (unscaled: its impulse is what the contact model gives, not the impact's).
+    pub fn contact_pulse(&self, impact: &Impact, radius: f64, compliance: f64) -> ContactPulse {
+        let mut p = ContactPulse::default();
+        self.integrate_pulse(&mut p, impact, radius, compliance);
+        p
+    }
+
+    fn integrate_pulse(&self, p: &mut ContactPulse, impact: &Impact, radius: f64, compliance: f64) {
+        let k = hertz_stiffness(self.e_star, radius);
+        let steps = self.session.acoustics.hertz.steps;
+        p.integrate(impact.effective_mass, impact.normal_speed, k, compliance, self.impedance, steps);
+    }
+
+    /// Clean vibration at the sensors (f32, full scale arbitrary: plate velocity in m/s times the
+    /// sensor response) for the impacts of one drop, `n_samples` long from t = 0. Impacts below
+    /// `skip_fraction` of the largest impulse, and impacts with non-finite or non-positive
+    /// values, are skipped (and draw nothing from `rng`).
+    pub fn synthesize(&self, impacts: &[Impact], n_samples: usize, rng: &mut impl Rng) -> Vec<Vec<f32>> {
+        let mut scratch = self.make_scratch();
+        let mut out = vec![Vec::new(); self.channels()];
+        self.synthesize_into(impacts, n_samples, &mut out, &mut scratch, rng);
+        out
+    }
+
+    /// [`Synthesizer::synthesize`] into caller buffers: `out` is resized to one zeroed vector of
+    /// `n_samples` per channel.
+    pub fn synthesize_into<R: Rng + ?Sized>(
+        &self,
+        impacts: &[Impact],
+        n_samples: usize,
+        out: &mut Vec<Vec<f32>>,
+        scratch: &mut SynthScratch,
+        rng: &mut R,
+    ) {
+        out.resize_with(self.channels(), Vec::new);
+        for ch in out.iter_mut() {
+            ch.clear();
+            ch.resize(n_samples, 0.0);
+        }
+        let valid = |i: &Impact| {
+            i.time.is_finite()
+                && i.point.iter().all(|v| v.is_finite())
+                && [i.impulse, i.normal_speed, i.effective_mass].iter().all(|v| v.is_finite() && *v > 0.0)
+        };
+        let j_max = impacts.iter().filter(|i| valid(i)).map(|i| i.impulse).fold(0.0, f64::max);
+        let threshold = self.session.acoustics.skip_fraction * j_max;
+        for impact in impacts.iter().filter(|i| valid(i) && i.impulse >= threshold) {
+            self.add_impact(impact, out, scratch, rng);
+        }
+    }
+
+    fn add_impact<R: Rng + ?Sized>(&self, impact: &Impact, out: &mut [Vec<f32>], sc: &mut SynthScratch, rng: &mut R) {
+        let cfg = &self.session.acoustics;
+        let n = self.n;
+        let bins = n / 2 + 1;
+        let n_samples = out.first().map_or(0, Vec::len);
+        let onset = impact.time * self.fs;
+        let n0 = onset.floor();
+        let frac = onset - n0;
+        // Per-impact draws (always both, in this order).
+        let radius = log_uniform(rng, cfg.hertz.corner_radius);
+        let compliance = match impact.surface {
+            Surface::Floor => uniform(rng, cfg.hertz.floor_compliance),
+            Surface::Wall(_) => uniform(rng, cfg.hertz.wall_compliance),
+        };
+        let start = n0 as i64 - PRE_ROLL as i64;
+        if start >= n_samples as i64 || start + (n as i64) <= 0 {
+            return;
+        }
+        self.integrate_pulse(&mut sc.pulse, impact, radius, compliance);
+        let raw = sc.pulse.impulse();
+        if raw <= 0.0 {
+            return;
+        }
+        sc.pulse_time.fill(0.0);
+        let onset_buf = PRE_ROLL as f64 + frac;
+        // First grid sample at or after the first touch.
+        let first_heard = (onset_buf.ceil() as usize).min(n);
+        sc.pulse.render(impact.impulse / raw, onset_buf, self.fs, &mut sc.pulse_time);
+        if self.forward.process_with_scratch(&mut sc.pulse_time, &mut sc.pulse_spec, &mut sc.fft_scratch).is_err() {
+            return;
+        }
+        for (b, e) in self.bands.iter().zip(sc.band_energy.iter_mut()) {
+            *e = 2.0 / n as f64 * sc.pulse_spec[b.lo..b.hi].iter().map(|c| f64::from(c.norm_sqr())).sum::<f64>();
+        }
+        let source = SourcePoint::from_impact(&self.session.geometry, impact.surface, impact.point);
+        let eta_tail = match impact.surface {
+            Surface::Floor => self.session.eta_floor,
+            Surface::Wall(w) => self.session.eta_walls[wall_index(w)],
+        };
+        let inv_n = 1.0 / n as f32;
+
+        for (m, rx) in self.receivers.iter().enumerate() {
+            let coverage = self.tracer.trace(source, rx, &self.losses, &mut sc.paths);
+            // Early part: the image sum.
+            sc.h_re.fill(0.0);
+            sc.h_im.fill(0.0);
+            let reference = sc
+                .paths
+                .iter()
+                .min_by(|a, b| (a.distance * a.eta).total_cmp(&(b.distance * b.eta)))
+                .map(|p| (p.coefficient.norm() / p.distance.sqrt(), p.distance * p.eta / 4.0));
+            let cut_ln = cfg.image_cutoff.ln();
+            for p in &sc.paths {
+                let beta = p.distance * p.eta / 4.0;
+                let a = p.coefficient.norm() / p.distance.sqrt();
+                let mut j_max = bins;
+                if let Some((a0, b0)) = reference
+                    && a > 0.0
+                    && a0 > 0.0
+                {
+                    let excess = (a / a0).ln() - cut_ln;
+                    if excess <= 0.0 && beta >= b0 {
+                        continue;
+                    }
+                    if beta > b0 {
+                        let k_cut = excess / (beta - b0);
+                        j_max = self.bins.k.partition_point(|&kv| f64::from(kv) <= k_cut).min(bins);
+                    }
+                }
+                if j_max <= 1 {
+                    continue;
+                }
+                let coefficient = if cfg.edge_phase {
+                    p.coefficient
+                } else {
+                    Complex64::new(p.coefficient.norm().copysign(p.coefficient.re), 0.0)
+                };
+                // Physics-convention coefficient -> the DFT's: conjugate (see crate::plate).
+                let c = coefficient.conj() * self.admittance;
+                accumulate_path(
+                    &self.envelope,
+                    &self.bins,
+                    1,
+                    j_max,
+                    &mut sc.h_re,
+                    &mut sc.h_im,
+                    [c.re as f32, c.im as f32],
+                    p.distance as f32,
+                    beta as f32,
+                );
+            }
+            for j in 0..bins {
+                sc.spec[j] = sc.pulse_spec[j] * Complex32::new(sc.h_re[j], sc.h_im[j]);
+            }
+            // Late part: the tail.
+            if cfg.reverb.enabled && self.add_tail(sc, coverage, eta_tail, onset_buf, rng) {
+                for j in 0..bins {
+                    sc.spec[j] += sc.tail_spec[j];
+                }
+            }
+            let table = &self.sensor_tables[m];
+            for j in 0..bins {
+                sc.spec[j] *= table[j];
+            }
+            sc.spec[0] = Complex32::new(0.0, 0.0);
+            sc.spec[bins - 1].im = 0.0;
+            if self.inverse.process_with_scratch(&mut sc.spec, &mut sc.time, &mut sc.fft_scratch).is_err() {
+                continue;
+            }
+            // Causality: nothing before the first touch (grid samples before `onset_buf`).
+            sc.time[..first_heard].fill(0.0);
+            let dst = &mut out[m];
+            let lo = (-start).max(0) as usize;
+            let hi = ((n_samples as i64 - start).min(n as i64)).max(0) as usize;
+            for t in lo..hi {
+                dst[(start + t as i64) as usize] += sc.time[t] * inv_n;
+            }
+        }
+    }
+}

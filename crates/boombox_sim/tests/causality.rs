@@ -8,20 +8,22 @@
 //! before an impact on a real box too. `cargo test -p boombox_sim --test causality -- --nocapture`
 //! prints the median and the largest level before the onset, dB re the channel's peak.
 
-#[path = "common/realism_util.rs"]
-mod realism_util;
+mod common;
 
 use boombox_core::{Impact, Shape, Surface};
-use boombox_sim::{AcousticsConfig, PlateConfig, SensorConfig};
-use realism_util::*;
+use boombox_sim::{
+    AcousticsConfig, BoxConfig, ImageTracer, Losses, PlateConfig, Receiver, SensorConfig, SourcePoint, Stream,
+    stream_rng,
+};
+use common::*;
 
 const SEED: u64 = 20_240_603;
 const SESSIONS: u64 = 3;
 const DROPS_PER_SESSION: u64 = 4;
 
-/// First sample at or after `time` (s): every earlier sample lies before the impact.
-fn onset_sample(time: f64) -> usize {
-    (time * f64::from(FS)).ceil() as usize
+/// First sample at or after `time` (s) at `fs` Hz: every earlier sample lies before the impact.
+fn onset_sample(time: f64, fs: u32) -> usize {
+    (time * f64::from(fs)).ceil() as usize
 }
 
 /// Largest |x| before `onset` relative to the largest |x| of the channel, dB (-inf when it is 0).
@@ -42,24 +44,42 @@ struct PreOnset {
     first: Vec<f64>,
     /// (impact, channel, samples before the onset that are not exactly zero) of every violation.
     nonzero: Vec<(Impact, usize, usize)>,
-    /// (impact, channel) of every impact that was not heard after its onset either.
+    /// (impact, channel) of every impact that was not heard after its onset either, although the
+    /// image model has a path from it to the channel's sensor.
     silent: Vec<(Impact, usize)>,
+    /// Impact-channels the image model has no path for (e.g. direct paths only, and the straight
+    /// line from a high point on a wall to the next wall's sensor crosses their vertical corner,
+    /// which the model drops): nothing to hear, before or after the onset.
+    no_path: usize,
+}
+
+/// Whether the session's image model has at least one path from `impact` to sensor `channel`.
+fn has_path(session: &Session, impact: &Impact, channel: usize) -> bool {
+    let a = session.sim.acoustics();
+    let (g, cfg) = (&a.geometry, &a.acoustics);
+    let tracer = ImageTracer::new(g, cfg.image_order, cfg.rim_reflection);
+    let m = &a.mics.mics[channel];
+    let receiver = Receiver { wall: m.wall, position: m.unfolded(g), height: m.height };
+    let losses = Losses { floor: a.eta_floor, walls: a.eta_walls };
+    let mut paths = Vec::new();
+    tracer.trace(SourcePoint::from_impact(g, impact.surface, impact.point), &receiver, &losses, &mut paths);
+    !paths.is_empty()
 }
 
 fn measure(acoustics: AcousticsConfig) -> PreOnset {
     let sensor = SensorConfig { noise: false, hum: false, ..SensorConfig::default() };
-    let chain = Chain { acoustics, sensor, ..Chain::full() };
-    let grid = chain.acoustics.grid;
+    let config = BoxConfig { acoustics, sensor, ..BoxConfig::default() };
+    let (grid, fs) = (config.acoustics.grid, config.sample_rate);
     let mut m = PreOnset::default();
     for s in 0..SESSIONS {
-        let session = chain.session(SEED, s);
+        let session = Session::new(&config, SEED, s);
         for k in 0..DROPS_PER_SESSION {
             let id = s * 100 + k;
             let d = session.dynamics(Shape::ALL[(id % 3) as usize], id);
-            let impacts = shifted(&d.impacts, release_sample() as f64 / f64::from(FS));
-            let mut rng = AudioRng::new(SEED, (1 << 44) + id);
+            let impacts = shifted(&d.impacts, session.release_sample() as f64 / f64::from(fs));
+            let mut rng = stream_rng(SEED, s, Stream::Audio, id);
             for imp in &impacts {
-                let onset = onset_sample(imp.time);
+                let onset = onset_sample(imp.time, fs);
                 let clean = session.synth.synthesize(std::slice::from_ref(imp), onset + grid, &mut rng);
                 for (c, x) in clean.iter().enumerate() {
                     let db = pre_onset_db(x, onset);
@@ -71,13 +91,16 @@ fn measure(acoustics: AcousticsConfig) -> PreOnset {
                     if bad > 0 {
                         m.nonzero.push((*imp, c, bad));
                     }
-                    // The check can fail only on a sound that is there: it must be, after the onset.
-                    if !x[onset..].iter().any(|&v| v != 0.0) {
+                    // The check can fail only on a sound that is there: it must be, after the onset,
+                    // wherever the image model has a path.
+                    if !has_path(&session, imp, c) {
+                        m.no_path += 1;
+                    } else if !x[onset..].iter().any(|&v| v != 0.0) {
                         m.silent.push((*imp, c));
                     }
                 }
             }
-            let first = impacts.first().map_or(0, |i| onset_sample(i.time));
+            let first = impacts.first().map_or(0, |i| onset_sample(i.time, fs));
             let whole = session.synth.synthesize(&impacts, first + grid, &mut rng);
             for (c, x) in whole.iter().enumerate() {
                 m.first.push(pre_onset_db(x, first));
@@ -99,10 +122,11 @@ fn summary(name: &str, m: &PreOnset) -> String {
         format!("median {:.1} dB max {:.1} dB ({} impact-channels)", quantile(v, 0.5), quantile(v, 1.0), v.len())
     };
     format!(
-        "{name}: floor {}; wall {}; whole drop before its first impact {}",
+        "{name}: floor {}; wall {}; whole drop before its first impact {}; impact-channels without a path {}",
         stat(&m.floor),
         stat(&m.wall),
-        stat(&m.first)
+        stat(&m.first),
+        m.no_path
     )
 }
 
@@ -111,6 +135,8 @@ fn check(name: &str, acoustics: AcousticsConfig) {
     let line = summary(name, &m);
     println!("{line}");
     assert!(m.floor.len() >= 40 && m.wall.len() >= 8, "too few impacts to judge: {line}");
+    let total = m.floor.len() + m.wall.len();
+    assert!(20 * m.no_path <= total, "{} of {total} impact-channels have no path, expected <= 5 %: {line}", m.no_path);
     assert!(
         m.silent.is_empty(),
         "expected every impact to be heard after its onset, {} were not: {:?}",

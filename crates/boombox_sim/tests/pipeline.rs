@@ -4,7 +4,7 @@
 use std::io::Cursor;
 use std::path::PathBuf;
 
-use boombox_core::{Shape, Surface};
+use boombox_core::{Shape, Surface, TomlError};
 use boombox_sim::{
     BoxConfig, Config, DropSimulator, SimError, frames_to_ns, session_file_name, session_shapes, simulate_dataset,
     simulate_drop, simulate_session, simulate_session_to, surface_name,
@@ -286,4 +286,20 @@ fn other_seeds_give_other_sessions_and_the_dataset_names_its_files() {
     let (out, _) =
         simulate_session_to(&config, 5, 1, &shapes, Cursor::new(Vec::new()), &mut |_, _| {}).expect("in memory");
     assert_eq!(out.into_inner(), files[1]);
+}
+
+#[test]
+fn file_errors_keep_the_os_error_as_their_source() {
+    let config = short_config(1);
+    let missing = temp_path("no_such_dir").join("session.mcap");
+    let err = simulate_session(&config, 1, 0, &missing, &mut |_, _| {}).expect_err("no directory");
+    let SimError::Io { path, action, source } = &err else { panic!("expected SimError::Io, got {err:?}") };
+    assert_eq!((path, *action, source.kind()), (&missing, "create", std::io::ErrorKind::NotFound));
+    let chained = std::error::Error::source(&err).and_then(|s| s.downcast_ref::<std::io::Error>());
+    assert!(chained.is_some_and(|e| e.kind() == std::io::ErrorKind::NotFound), "{err}");
+    assert!(err.to_string().contains("no_such_dir") && err.to_string().contains("cannot create"), "{err}");
+
+    let err = BoxConfig::from_toml("[session]\ndrops = \"many\"\n").expect_err("a string for a count");
+    assert!(matches!(&err, SimError::Toml(TomlError::Parse { config: "BoxConfig", .. })), "{err:?}");
+    assert!(err.to_string().contains("drops"), "{err}");
 }

@@ -8,16 +8,22 @@
 //! phase speed, centroid, noise and hum levels) live in `dynamics.rs` and `acoustics.rs`.
 //! `cargo test -p boombox_sim --test realism -- --nocapture` prints every measured number.
 
-#[path = "common/realism_util.rs"]
-mod realism_util;
+//!
+//! Every drop is made by the shipped [`boombox_sim::DropSimulator`] from the default box config
+//! (durations from its `SessionConfig::default()`); single taps and mirrored impacts go through the
+//! synthesizer and ADC it plans for the session.
+
+mod common;
 
 use std::sync::OnceLock;
 
 use boombox_core::{Shape, Surface, Wall};
 use boombox_dsp::{DetectorConfig, FeatureConfig, GccConfig, GccPhat, TdoaLocator, detect_events};
-use boombox_sim::{AcousticsConfig, ClockConfig, ReverbConfig, SensorConfig, drop_rng};
+use boombox_sim::{
+    AcousticsConfig, BoxConfig, ClockConfig, ReverbConfig, SensorConfig, SimulatedDrop, Stream, drop_rng, stream_rng,
+};
+use common::*;
 use rand::RngExt;
-use realism_util::*;
 
 const SEED: u64 = 20_211_108;
 /// Sessions of the shared drop set and of the single-impact check (times [`scale`]), and drops
@@ -34,30 +40,36 @@ fn scale() -> u64 {
 /// The shared full-model drops (default box, every effect on), with the speed each session's
 /// tap calibration fitted.
 struct Set {
-    sessions: Vec<Session>,
+    /// The box.
+    config: BoxConfig,
     speeds: Vec<f64>,
     /// (session index, drop)
-    drops: Vec<(usize, SimDrop)>,
+    drops: Vec<(usize, SimulatedDrop)>,
+}
+
+/// The generator of the test's own draws (tap points and levels) under stream `stream`.
+fn test_rng(stream: u64) -> rand_chacha::ChaCha8Rng {
+    drop_rng(SEED, stream)
 }
 
 fn full_set() -> &'static Set {
     static SET: OnceLock<Set> = OnceLock::new();
     SET.get_or_init(|| {
-        let chain = Chain::full();
-        let sessions: Vec<Session> = (0..SESSIONS * scale()).map(|s| chain.session(SEED, s)).collect();
+        let config = BoxConfig::default();
+        let mut sessions: Vec<Session> = (0..SESSIONS * scale()).map(|s| Session::new(&config, SEED, s)).collect();
         let speeds = sessions
             .iter()
             .enumerate()
-            .map(|(i, s)| calibrate_speed(s, 1, &mut AudioRng::new(SEED, (1 << 42) + i as u64)))
+            .map(|(i, s)| calibrate_speed(s, 1, &mut test_rng((1 << 42) + i as u64)))
             .collect();
         let mut drops = Vec::new();
-        for (si, session) in sessions.iter().enumerate() {
+        for (si, session) in sessions.iter_mut().enumerate() {
             for k in 0..DROPS_PER_SESSION {
                 let id = si as u64 * 1000 + k;
                 drops.push((si, session.drop(Shape::ALL[(id % 3) as usize], id)));
             }
         }
-        Set { sessions, speeds, drops }
+        Set { config, speeds, drops }
     })
 }
 
@@ -81,17 +93,16 @@ fn audible_bounces_per_drop_on_the_audio_are_2_to_6() {
     // detector makes on a real box too (2 of ~850 onsets at BOOMBOX_REALISM_SCALE=4).
     let mut stray = Vec::new();
     for (_, d) in &set.drops {
-        let on = onsets(&d.channels(), d.release_sample, &config);
+        let on = onsets(&channels(&d.audio), d.sample_rate, d.release_sample, &config);
         for &t in &on {
-            if !d.dynamics.impacts.iter().any(|i| (-0.002..=0.006).contains(&(t - i.time))) {
-                let after =
-                    d.dynamics.impacts.iter().filter(|i| i.time <= t).map(|i| t - i.time).fold(f64::MAX, f64::min);
+            if !d.impacts.iter().any(|i| (-0.002..=0.006).contains(&(t - i.time))) {
+                let after = d.impacts.iter().filter(|i| i.time <= t).map(|i| t - i.time).fold(f64::MAX, f64::min);
                 println!("onset at {t:.4} s of a {} drop lies {after:.4} s after the last impact", d.shape.name());
                 stray.push(t);
             }
         }
         counts.push(on.len() as f64);
-        from_impulses.push(audible_from_impulses(&d.dynamics.impacts) as f64);
+        from_impulses.push(audible_from_impulses(&d.impacts) as f64);
     }
     let in_range = fraction_in(&counts, 2.0, 6.0);
     println!(
@@ -122,13 +133,14 @@ fn audible_bounces_per_drop_on_the_audio_are_2_to_6() {
 /// speed, direct paths, no tail), ideal sensors, located with the known speed.
 #[test]
 fn gcc_phat_locates_a_clean_impact_within_half_a_centimetre() {
-    let chain = Chain { acoustics: AcousticsConfig::ideal(), sensor: SensorConfig::ideal(), ..Chain::full() };
-    let session = chain.session(SEED, 7);
-    let g = chain.geometry;
-    let speed = chain.acoustics.plate.nondispersive_speed;
-    let loc = TdoaLocator::new(&chain.mics.unfolded(&g), &g, speed, FS, 0.001).expect("locator");
-    let mut plan = GccPhat::new(TAP_LEN, FS, &gcc_config(&loc)).expect("plan");
-    let mut rng = AudioRng::new(SEED, 700);
+    let config =
+        BoxConfig { acoustics: AcousticsConfig::ideal(), sensor: SensorConfig::ideal(), ..BoxConfig::default() };
+    let session = Session::new(&config, SEED, 7);
+    let (g, fs) = (config.geometry, config.sample_rate);
+    let speed = config.acoustics.plate.nondispersive_speed;
+    let loc = TdoaLocator::new(&config.mics.unfolded(&g), &g, speed, fs, 0.001).expect("locator");
+    let mut plan = GccPhat::new(TAP_LEN, fs, &gcc_config(&loc)).expect("plan");
+    let mut rng = test_rng(700);
     let mut errors = Vec::new();
     for _ in 0..20 {
         let (x, y) = (rng.random_range(-0.12..0.12), rng.random_range(-0.07..0.07));
@@ -146,24 +158,25 @@ fn gcc_phat_locates_a_clean_impact_within_half_a_centimetre() {
 /// jittered positions, noise, hum); the locator knows the nominal mics and the speed its
 /// session's tap calibration fitted.
 ///
-/// Measured (seed 20211108): median 2.6 cm, p90 5.5 cm over 60 impacts; 2.75 cm and 6.2 cm over
-/// 240 (`BOOMBOX_REALISM_SCALE=4`). The model is two orders of magnitude harder than the clean
+/// Measured (seed 20211108, the simulator's own session streams): median 3.2 cm, p90 6.9 cm over
+/// 60 impacts (with the former hand-assembled chain's streams: 2.6 and 5.5 cm; 2.75 and 6.2 cm
+/// over 240 at `BOOMBOX_REALISM_SCALE=4`). The model is two orders of magnitude harder than the clean
 /// case (0.3 mm), but the p90 misses the design's > 10 cm.
 /// The bounds below bracket what it does, so a change in either direction is seen.
 #[test]
 fn gcc_phat_on_one_full_model_impact_is_centimetres_off() {
-    let chain = Chain::full();
-    let g = chain.geometry;
-    let mics = chain.mics.unfolded(&g);
+    let config = BoxConfig::default();
+    let (g, fs) = (config.geometry, config.sample_rate);
+    let mics = config.mics.unfolded(&g);
     let mut errors = Vec::new();
     let mut speeds = Vec::new();
     for s in 0..SESSIONS * scale() {
-        let session = chain.session(SEED, 100 + s);
-        let mut rng = AudioRng::new(SEED, 600 + s);
+        let session = Session::new(&config, SEED, 100 + s);
+        let mut rng = test_rng(600 + s);
         let speed = calibrate_speed(&session, 1, &mut rng);
         speeds.push(speed);
-        let loc = TdoaLocator::new(&mics, &g, speed, FS, 0.001).expect("locator");
-        let mut plan = GccPhat::new(TAP_LEN, FS, &gcc_config(&loc)).expect("plan");
+        let loc = TdoaLocator::new(&mics, &g, speed, fs, 0.001).expect("locator");
+        let mut plan = GccPhat::new(TAP_LEN, fs, &gcc_config(&loc)).expect("plan");
         for _ in 0..15 {
             let (x, y) = (rng.random_range(-0.11..0.11), rng.random_range(-0.06..0.06));
             let v = rng.random_range(1.0..2.4);
@@ -193,28 +206,28 @@ fn gcc_phat_over_a_whole_drop_is_no_better_than_the_bin_centre() {
     let set = full_set();
     let features = FeatureConfig::default();
     let detector = DetectorConfig::default();
-    let g = set.sessions[0].chain.geometry;
-    let mics = set.sessions[0].chain.mics.unfolded(&g);
+    let (g, fs) = (set.config.geometry, set.config.sample_rate);
+    let mics = set.config.mics.unfolded(&g);
     let locators: Vec<TdoaLocator> =
-        set.speeds.iter().map(|&c| TdoaLocator::new(&mics, &g, c, FS, 0.001).expect("locator")).collect();
+        set.speeds.iter().map(|&c| TdoaLocator::new(&mics, &g, c, fs, 0.001).expect("locator")).collect();
     let max_lag = locators.iter().map(TdoaLocator::max_lag_samples).fold(0.0, f64::max);
     let config = GccConfig { max_lag: Some(max_lag + 4.0), ..gcc_config(&locators[0]) };
-    let mut plan = GccPhat::new(features.window_samples(), FS, &config).expect("plan");
+    let mut plan = GccPhat::new(features.window_samples(), fs, &config).expect("plan");
     let (mut gcc, mut centre) = (Vec::new(), Vec::new());
     let mut late = 0;
     for (si, d) in &set.drops {
         // Each drop is one event, at the drop's first impact (the faint first grazes of a wall
         // excepted: they may lie under the noise, and the onset is then the next impact's).
-        let events = detect_events(&d.channels(), &features, &detector).expect("events");
-        assert_eq!(events.len(), 1, "a drop of {} impacts gave {events:#?}", d.dynamics.impacts.len());
+        let events = detect_events(&channels(&d.audio), &features, &detector).expect("events");
+        assert_eq!(events.len(), 1, "a drop of {} impacts gave {events:#?}", d.impacts.len());
         let event = &events[0];
-        let first = d.release_sample as f64 + d.dynamics.impacts[0].time * f64::from(FS);
-        let error_ms = (event.onset as f64 - first) / f64::from(FS) * 1000.0;
+        let first = d.release_sample as f64 + d.impacts[0].time * f64::from(fs);
+        let error_ms = (event.onset as f64 - first) / f64::from(fs) * 1000.0;
         assert!(error_ms > -5.0, "onset {error_ms:.1} ms before the first impact: {event:?}");
         late += usize::from(error_ms > 5.0);
         let delays = delays(&mut plan, &window(&d.audio, event.start as usize, event.len));
         let p = locators[*si].locate(&delays).expect("locate");
-        let truth = [d.dynamics.final_position[0], d.dynamics.final_position[1]];
+        let truth = [d.pose.position[0], d.pose.position[1]];
         gcc.push(dist([p.x, p.y], truth));
         centre.push(dist([0.0, 0.0], truth));
     }
@@ -251,16 +264,18 @@ fn mirror_symmetry_swaps_channels_0_and_2_on_the_full_chain() {
         reverb: ReverbConfig { enabled: false, ..ReverbConfig::default() },
         ..AcousticsConfig::default()
     };
-    let chain = Chain { acoustics, sensor, clock: ClockConfig::default(), ..Chain::full() };
-    let session = chain.session(SEED, 11);
+    let config = BoxConfig { acoustics, sensor, clock: ClockConfig::default(), ..BoxConfig::default() };
+    let session = Session::new(&config, SEED, 11);
     // The first drop that struck an x wall, so that the wall mapping is exercised too.
     let d = (0..40u64)
         .map(|id| session.dynamics(Shape::ALL[(id % 3) as usize], 3000 + id))
         .find(|d| d.impacts.iter().any(|i| matches!(i.surface, Surface::Wall(Wall::MinusX | Wall::PlusX))))
         .expect("a drop that hits an x wall");
-    let impacts = shifted(&d.impacts, release_sample() as f64 / f64::from(FS));
-    let a = session.record(&impacts, drop_len(), &mut AudioRng::new(SEED, 900));
-    let b = session.record(&mirrored(&impacts), drop_len(), &mut AudioRng::new(SEED, 900));
+    let impacts = shifted(&d.impacts, session.release_sample() as f64 / f64::from(config.sample_rate));
+    // The same audio stream for both: what is drawn per impact (corner radii, levels) is equal.
+    let rng = || stream_rng(SEED, 11, Stream::Audio, 900);
+    let a = session.record(&impacts, session.drop_len(), &mut rng());
+    let b = session.record(&mirrored(&impacts), session.drop_len(), &mut rng());
     let max_diff = |x: &[i16], y: &[i16]| x.iter().zip(y).map(|(p, q)| (i32::from(*p) - i32::from(*q)).abs()).max();
     let peak = a.iter().flat_map(|c| c.iter()).map(|v| i32::from(*v).abs()).max().unwrap_or(0);
     let swapped = [max_diff(&a[0], &b[2]), max_diff(&a[2], &b[0]), max_diff(&a[1], &b[1]), max_diff(&a[3], &b[3])];
@@ -277,26 +292,18 @@ fn mirror_symmetry_swaps_channels_0_and_2_on_the_full_chain() {
     assert!(unswapped > peak / 10, "channels 0 and 0' differ by only {unswapped} counts");
 }
 
-/// Row "determinism": the whole chain (materials, dynamics, session acoustics, synthesis, ADC,
-/// with the ChaCha8 streams a simulator would use) gives identical int16 audio for the same seeds
-/// and different audio for another drop.
+/// Row "determinism": the simulator (materials, dynamics, session acoustics, synthesis, ADC and
+/// the camera, with its per-session and per-drop ChaCha8 streams) gives identical drops for the
+/// same seeds and a different drop for another drop id or seed.
 #[test]
 fn the_chain_is_deterministic() {
-    let chain = Chain { clock: ClockConfig { enabled: true, ..ClockConfig::default() }, ..Chain::full() };
-    let run = |seed: u64, drop_id: u64| {
-        let session = chain.session(seed, 0);
-        let d = session.drop(Shape::SmallCuboid, drop_id);
-        let impacts = shifted(&d.dynamics.impacts, release_sample() as f64 / f64::from(FS));
-        let chacha = session.record(&impacts, drop_len(), &mut drop_rng(seed, (1 << 43) + drop_id));
-        (d.dynamics, d.audio, chacha)
-    };
-    let (d1, a1, c1) = run(SEED, 5);
-    let (d2, a2, c2) = run(SEED, 5);
-    let (d3, a3, c3) = run(SEED, 6);
-    assert_eq!(d1, d2);
-    assert!(a1 == a2, "same seeds gave different int16 audio");
-    assert!(c1 == c2, "same seeds gave different int16 audio (ChaCha8 audio stream)");
+    let config = BoxConfig { clock: ClockConfig { enabled: true, ..ClockConfig::default() }, ..BoxConfig::default() };
+    let run = |seed: u64, drop_id: u64| Session::new(&config, seed, 0).drop(Shape::SmallCuboid, drop_id);
+    let (d1, d2, d3, d4) = (run(SEED, 5), run(SEED, 5), run(SEED, 6), run(SEED + 1, 5));
+    assert!(d1 == d2, "same seeds gave different drops");
     assert_ne!(d1.impacts, d3.impacts);
-    assert!(a1 != a3 && c1 != c3, "another drop gave the same audio");
-    assert!(a1.iter().all(|c| c.len() == drop_len()) && a1.len() == 4);
+    assert!(d1.audio != d3.audio, "another drop gave the same audio");
+    assert!(d1.audio != d4.audio, "another seed gave the same audio");
+    let len = Session::new(&config, SEED, 0).drop_len();
+    assert!(d1.audio.iter().all(|c| c.len() == len) && d1.audio.len() == 4);
 }

@@ -23,6 +23,12 @@
 //! before it, and what wraps round from the grid's end, fall there and not onto the impact's
 //! own sound. On the default box that cut removes a median -77 dB (floor) and -67 dB (walls) re
 //! the channel's peak, -51 and -28 dB at most (`tests/causality.rs`).
+//!
+//! One job per file: `config.rs` the acoustics config ([`AcousticsConfig`]), `draw.rs` the
+//! per-session draw with each microphone's sensor ([`SessionAcoustics`]), this file the plan
+//! ([`Synthesizer::new`]), `synthesis.rs` the early part ([`Synthesizer::synthesize`]),
+//! [`reverb`] the late tail, and `adc.rs` the recording ([`Synthesizer::record`]: clocks,
+//! level, noise, hum, quantisation).
 
 mod adc;
 mod config;

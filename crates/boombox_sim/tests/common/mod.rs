@@ -1,174 +1,63 @@
-//! Helpers of the whole-chain realism checks (`simulator.md` section 6): drops built from the
-//! existing pieces (rapier dynamics -> session acoustics -> synthesizer -> ADC), an onset detector
-//! that counts bounces on the audio, and the GCC-PHAT / TDoA baseline with its tap calibration.
+//! Shared helpers of the simulator's integration tests: sessions of the shipped simulator
+//! ([`DropSimulator`], with the synthesizer it plans for the session for single taps), an onset
+//! detector that counts bounces on the audio, and the GCC-PHAT / TDoA baseline with its tap
+//! calibration (`simulator.md` sections 6 and 7).
 
 #![allow(dead_code)]
 
-use boombox_core::{BoxGeometry, Impact, MicLayout, Shape, Surface, Wall};
+use boombox_core::{Impact, Shape, Surface, Wall};
 use boombox_dsp::{GccConfig, GccPhat, PairDelay, TdoaLocator, fit_wave_speed};
-use boombox_sim::{
-    AcousticsConfig, ClockConfig, DropDynamics, DynamicsConfig, Materials, SensorConfig, SessionAcoustics, Synthesizer,
-    drop_rng, simulate_drop_dynamics,
-};
-use rand::{Rng, RngExt, TryRng};
+use boombox_sim::{BoxConfig, DropDynamics, DropSimulator, SimulatedDrop, Synthesizer};
+use rand::{Rng, RngExt};
 
-/// Sample rate of every check, Hz.
-pub const FS: u32 = 44_100;
-/// Audio before the release in a standalone drop recording, s (SIM_API's `lead_in_s`).
-pub const LEAD_IN_S: f64 = 0.25;
-/// Audio from the release on, s (SIM_API's `drop_s`).
-pub const DROP_S: f64 = 2.0;
-/// RNG streams: drops use their id, sessions and per-drop audio live far above.
-const SESSION_STREAM: u64 = 1 << 40;
-const AUDIO_STREAM: u64 = 1 << 41;
-
-/// SplitMix64: the audio RNG of these checks. The dev profile builds `rand_chacha` unoptimised,
-/// where ChaCha8 makes recording a 2.25 s drop (two normals per sample and channel) 25x slower;
-/// this generator is compiled with the test crate. Seeded from the chain's ChaCha8 streams.
-#[derive(Debug, Clone)]
-pub struct AudioRng(u64);
-
-impl AudioRng {
-    /// The audio RNG of `stream` under `seed` (one ChaCha8 draw).
-    pub fn new(seed: u64, stream: u64) -> Self {
-        Self(drop_rng(seed, stream).next_u64())
-    }
-}
-
-impl TryRng for AudioRng {
-    type Error = std::convert::Infallible;
-
-    fn try_next_u32(&mut self) -> Result<u32, Self::Error> {
-        Ok((self.try_next_u64()? >> 32) as u32)
-    }
-
-    fn try_next_u64(&mut self) -> Result<u64, Self::Error> {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        Ok(z ^ (z >> 31))
-    }
-
-    fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Self::Error> {
-        for chunk in dst.chunks_mut(8) {
-            let v = self.try_next_u64()?.to_le_bytes();
-            chunk.copy_from_slice(&v[..chunk.len()]);
-        }
-        Ok(())
-    }
-}
-
-/// One "box": everything the chain needs.
-#[derive(Debug, Clone)]
-pub struct Chain {
-    /// The bin.
-    pub geometry: BoxGeometry,
-    /// Nominal microphone layout (all a baseline knows).
-    pub mics: MicLayout,
-    /// Rigid-body model.
-    pub dynamics: DynamicsConfig,
-    /// Propagation model.
-    pub acoustics: AcousticsConfig,
-    /// Sensor and ADC model.
-    pub sensor: SensorConfig,
-    /// Per-channel clocks.
-    pub clock: ClockConfig,
-}
-
-impl Chain {
-    /// The default box: every realism effect on.
-    pub fn full() -> Self {
-        Self {
-            geometry: BoxGeometry::default(),
-            mics: MicLayout::default(),
-            dynamics: DynamicsConfig::default(),
-            acoustics: AcousticsConfig::default(),
-            sensor: SensorConfig::default(),
-            clock: ClockConfig::default(),
-        }
-    }
-
-    /// Draws session `session_id` of `seed`: materials, then the acoustics (one RNG, in that order).
-    pub fn session(&self, seed: u64, session_id: u64) -> Session {
-        let mut rng = drop_rng(seed, SESSION_STREAM + session_id);
-        let materials = Materials::draw(&self.dynamics, &mut rng);
-        let acoustics = SessionAcoustics::draw(
-            &self.acoustics,
-            &self.sensor,
-            &self.clock,
-            &self.geometry,
-            &self.mics,
-            FS,
-            &mut rng,
-        );
-        let synth = Synthesizer::new(&acoustics).expect("valid session");
-        Session { chain: self.clone(), seed, materials, synth }
-    }
-}
-
-/// One recording session.
+/// One recording session of the shipped simulator.
+#[derive(Debug)]
 pub struct Session {
-    /// The box.
-    pub chain: Chain,
-    /// The seed every drop of the session derives from.
-    pub seed: u64,
-    /// Materials of the day.
-    pub materials: Materials,
-    /// The planned synthesizer (holds the session acoustics).
+    /// The simulator: the session's draws and its drops.
+    pub sim: DropSimulator,
+    /// A synthesizer planned for the simulator's own session acoustics (the same draws), for
+    /// sounds that are not whole drops: calibration taps, mirrored impacts.
     pub synth: Synthesizer,
 }
 
-/// One simulated drop.
-pub struct SimDrop {
-    /// The shape dropped.
-    pub shape: Shape,
-    /// Impacts (times since the release), resting pose, settle time.
-    pub dynamics: DropDynamics,
-    /// What the ADC wrote, `[channel][sample]`, `LEAD_IN_S + DROP_S` long.
-    pub audio: Vec<Vec<i16>>,
-    /// Index of the release in `audio`.
-    pub release_sample: usize,
-}
-
-impl SimDrop {
-    /// The recording, per channel.
-    pub fn channels(&self) -> Vec<&[i16]> {
-        self.audio.iter().map(Vec::as_slice).collect()
-    }
-}
-
-/// Samples of a drop recording.
-pub fn drop_len() -> usize {
-    ((LEAD_IN_S + DROP_S) * f64::from(FS)).round() as usize
-}
-
-/// Release sample of a drop recording.
-pub fn release_sample() -> usize {
-    (LEAD_IN_S * f64::from(FS)).round() as usize
-}
-
-/// `impacts` with their times moved by `dt` seconds.
-pub fn shifted(impacts: &[Impact], dt: f64) -> Vec<Impact> {
-    impacts.iter().map(|i| Impact { time: i.time + dt, ..*i }).collect()
-}
-
 impl Session {
-    /// Simulates drop `drop_id` of `shape`: dynamics from `(seed, drop_id)`, audio from its own
-    /// stream, recorded with `first_sample = 0` (a standalone recording).
-    pub fn drop(&self, shape: Shape, drop_id: u64) -> SimDrop {
-        let dynamics = self.dynamics(shape, drop_id);
-        let release = release_sample();
-        let impacts = shifted(&dynamics.impacts, release as f64 / f64::from(FS));
-        let audio = self.record(&impacts, drop_len(), &mut AudioRng::new(self.seed, AUDIO_STREAM + drop_id));
-        SimDrop { shape, dynamics, audio, release_sample: release }
+    /// Session `session_id` of `seed` of the box `config`.
+    pub fn new(config: &BoxConfig, seed: u64, session_id: u64) -> Self {
+        let sim = DropSimulator::new(config, seed, session_id).expect("valid box config");
+        let synth = Synthesizer::new(sim.acoustics()).expect("valid session");
+        Self { sim, synth }
+    }
+
+    /// The box config.
+    pub fn config(&self) -> &BoxConfig {
+        self.sim.config()
+    }
+
+    /// The audio sample rate, Hz.
+    pub fn sample_rate(&self) -> u32 {
+        self.config().sample_rate
+    }
+
+    /// Drop `drop_id` of `shape` as the simulator records it standalone: `lead_in_s` before the
+    /// release and `drop_s` after it (the config's `session`).
+    pub fn drop(&mut self, shape: Shape, drop_id: u64) -> SimulatedDrop {
+        self.sim.simulate(shape, drop_id).expect("drop simulates")
     }
 
     /// The dynamics alone of drop `drop_id`.
     pub fn dynamics(&self, shape: Shape, drop_id: u64) -> DropDynamics {
-        let c = &self.chain;
-        simulate_drop_dynamics(shape, &c.dynamics, &self.materials, &c.geometry, self.seed, drop_id)
-            .expect("drop simulates")
+        self.sim.dynamics(shape, drop_id).expect("drop simulates")
+    }
+
+    /// Samples of a standalone drop recording (`lead_in_s + drop_s`).
+    pub fn drop_len(&self) -> usize {
+        let s = &self.config().session;
+        self.config().samples(s.lead_in_s) + self.config().samples(s.drop_s)
+    }
+
+    /// Index of the release in a standalone drop recording.
+    pub fn release_sample(&self) -> usize {
+        self.config().samples(self.config().session.lead_in_s)
     }
 
     /// Synthesizes and records `impacts` (times from sample 0) into `n` int16 samples per channel.
@@ -176,6 +65,16 @@ impl Session {
         let clean = self.synth.synthesize(impacts, n, rng);
         self.synth.record(&clean, 0, rng)
     }
+}
+
+/// The recording of a drop, per channel.
+pub fn channels(audio: &[Vec<i16>]) -> Vec<&[i16]> {
+    audio.iter().map(Vec::as_slice).collect()
+}
+
+/// `impacts` with their times moved by `dt` seconds.
+pub fn shifted(impacts: &[Impact], dt: f64) -> Vec<Impact> {
+    impacts.iter().map(|i| Impact { time: i.time + dt, ..*i }).collect()
 }
 
 /// The impacts of a drop mirrored x -> -x (walls -x and +x swap).
@@ -254,8 +153,8 @@ impl Default for OnsetConfig {
 /// The drop's envelope from sample `from` on: the sum over channels of each 1 ms frame's mean
 /// square, after the high-pass, in dB (one value per whole frame). The filter runs over the whole
 /// recording, so that its start-up transient has died out by `from` (the release, 0.25 s in).
-pub fn envelope_db(audio: &[&[i16]], from: usize, config: &OnsetConfig) -> Vec<f64> {
-    let fs = f64::from(FS);
+pub fn envelope_db(audio: &[&[i16]], fs: u32, from: usize, config: &OnsetConfig) -> Vec<f64> {
+    let fs = f64::from(fs);
     let frame = (config.frame_s * fs).round().max(1.0) as usize;
     let n = audio.iter().map(|c| c.len()).min().unwrap_or(0);
     let frames = n.saturating_sub(from) / frame;
@@ -282,12 +181,12 @@ pub fn envelope_db(audio: &[&[i16]], from: usize, config: &OnsetConfig) -> Vec<f
 /// reach `threshold_db` below the loudest frame after the envelope had been below the release
 /// level (`threshold_db - hysteresis_db`; armed at `from`), at least `min_separation_s` after the
 /// previous counted onset.
-pub fn onsets(audio: &[&[i16]], from: usize, config: &OnsetConfig) -> Vec<f64> {
-    let env = envelope_db(audio, from, config);
+pub fn onsets(audio: &[&[i16]], fs: u32, from: usize, config: &OnsetConfig) -> Vec<f64> {
+    let env = envelope_db(audio, fs, from, config);
     let peak = env.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let on = peak + config.threshold_db;
     let off = on - config.hysteresis_db;
-    let frame = (config.frame_s * f64::from(FS)).round().max(1.0) / f64::from(FS);
+    let frame = (config.frame_s * f64::from(fs)).round().max(1.0) / f64::from(fs);
     let mut armed = true;
     let mut out: Vec<f64> = Vec::new();
     for (k, &e) in env.iter().enumerate() {
@@ -389,19 +288,20 @@ pub const TAP_TIME: f64 = 0.05;
 /// Records `tap` alone (at [`TAP_TIME`]) and returns the pair delays of its window.
 pub fn tap_delays(session: &Session, plan: &mut GccPhat, tap: &Impact, rng: &mut impl Rng) -> Vec<PairDelay> {
     let tap = Impact { time: TAP_TIME, ..*tap };
-    let audio = session.record(&[tap], (TAP_TIME * f64::from(FS)) as usize + TAP_LEN + 512, rng);
-    let start = (TAP_TIME * f64::from(FS)) as usize - TAP_PRE;
+    let fs = f64::from(session.sample_rate());
+    let audio = session.record(&[tap], (TAP_TIME * fs) as usize + TAP_LEN + 512, rng);
+    let start = (TAP_TIME * fs) as usize - TAP_PRE;
     delays(plan, &window(&audio, start, TAP_LEN))
 }
 
 /// The section 7 calibration: a 5 x 3 grid of known floor points (5 cm apart in x, 5 cm in y),
 /// `taps` taps each; returns the wave speed fitted with `fit_wave_speed` against the nominal mics.
 pub fn calibrate_speed(session: &Session, taps: usize, rng: &mut impl Rng) -> f64 {
-    let g = &session.chain.geometry;
-    let mics = session.chain.mics.unfolded(g);
+    let (g, fs) = (&session.config().geometry, session.sample_rate());
+    let mics = session.config().mics.unfolded(g);
     // Any plausible speed works for the plan: only its max_lag depends on it (generous at 100 m/s).
-    let probe = TdoaLocator::new(&mics, g, 100.0, FS, 0.005).expect("locator");
-    let mut plan = GccPhat::new(TAP_LEN, FS, &gcc_config(&probe)).expect("plan");
+    let probe = TdoaLocator::new(&mics, g, 100.0, fs, 0.005).expect("locator");
+    let mut plan = GccPhat::new(TAP_LEN, fs, &gcc_config(&probe)).expect("plan");
     let mut examples = Vec::new();
     for ix in -2..=2 {
         for iy in -1..=1 {
@@ -414,7 +314,7 @@ pub fn calibrate_speed(session: &Session, taps: usize, rng: &mut impl Rng) -> f6
             }
         }
     }
-    fit_wave_speed(&mics, &examples, FS).expect("speed fit")
+    fit_wave_speed(&mics, &examples, fs).expect("speed fit")
 }
 
 /// Median and other quantiles (nearest rank on a sorted copy).

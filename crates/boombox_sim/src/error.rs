@@ -54,7 +54,7 @@ impl PartialEq<&str> for FieldPath {
 /// Compares with a dotted path.
 impl PartialEq<str> for FieldPath {
     fn eq(&self, other: &str) -> bool {
-        self == &other
+        self.segments.iter().copied().eq(other.split('.'))
     }
 }
 
@@ -117,15 +117,21 @@ pub enum SimError {
         #[source]
         source: std::io::Error,
     },
-    /// The MCAP writer refused or failed to write a session file.
-    #[error("session file {path}: {source}")]
-    Mcap {
-        /// The file (`<writer>` for a caller's writer).
-        path: PathBuf,
-        /// The writer's error.
-        #[source]
-        source: boombox_mcap::McapError,
-    },
+    /// The MCAP writer refused or failed to write a session file (boxed: the writer's error is
+    /// large, and every `Result` of the crate carries this type).
+    #[error(transparent)]
+    Mcap(Box<SessionFileError>),
+}
+
+/// A session file the MCAP writer failed on.
+#[derive(Debug, thiserror::Error)]
+#[error("session file {path}: {source}")]
+pub struct SessionFileError {
+    /// The file (`<writer>` for a caller's writer).
+    pub path: PathBuf,
+    /// The writer's error.
+    #[source]
+    pub source: boombox_mcap::McapError,
 }
 
 impl SimError {

@@ -67,7 +67,7 @@ pub use dynamics::{
     BlockSizes, DropDynamics, DropStart, DynamicsConfig, MaterialRanges, Materials, StartRanges, StopReason,
     TraceSample, drop_rng, simulate_drop_dynamics, simulate_drop_from,
 };
-pub use error::{FieldPath, Result, SimError};
+pub use error::{FieldPath, Result, SessionFileError, SimError};
 pub use hertz::{ContactPulse, HertzConfig};
 pub use plate::PlateConfig;
 pub use plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint};

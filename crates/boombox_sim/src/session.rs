@@ -27,7 +27,7 @@ use rayon::prelude::*;
 use crate::BoxConfig;
 use crate::drop_sim::{DropSimulator, SimulatedDrop, Span, Stream, stream_seed};
 use crate::dynamics::DropDynamics;
-use crate::error::{Result, SimError, invalid};
+use crate::error::{Result, SessionFileError, SimError, invalid};
 use boombox_core::Config;
 
 /// What one written session holds.
@@ -79,7 +79,7 @@ pub fn frames_to_ns(frames: u64, sample_rate: u32) -> u64 {
 }
 
 fn mcap_error(path: &Path, source: boombox_mcap::McapError) -> SimError {
-    SimError::Mcap { path: path.to_path_buf(), source }
+    SimError::Mcap(Box::new(SessionFileError { path: path.to_path_buf(), source }))
 }
 
 fn io_error(path: &Path, action: &'static str, source: std::io::Error) -> SimError {

@@ -103,7 +103,7 @@ pub fn sim_err(e: RustSimError) -> PyErr {
             ConfigError::new_err(message)
         }
         // Creating or writing a session file failed: a file problem, whatever layer reported it.
-        RustSimError::Io { .. } | RustSimError::Mcap { .. } => FileError::new_err(message),
+        RustSimError::Io { .. } | RustSimError::Mcap(_) => FileError::new_err(message),
         _ => SimError::new_err(message),
     }
 }

@@ -1,11 +1,14 @@
 //! The acoustic rows of the simulator's realism checks (design §6) and the physical claims of
 //! §2-§4, each against an independent reference: closed forms, geometry, direct O(n^2) sums.
 
+mod common;
+
 use boombox_core::{BoxGeometry, Impact, MicLayout, Surface, Wall};
 use boombox_sim::{
     AcousticsConfig, ClockConfig, Config, PlateConfig, ReverbConfig, SensorConfig, SessionAcoustics, SimError,
     Synthesizer,
 };
+use common::quantile;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use realfft::RealFftPlanner;
@@ -34,11 +37,6 @@ fn spectrum(x: &[f32], n: usize) -> Vec<Complex64> {
     let mut out = fft.make_output_vec();
     fft.process(&mut buf, &mut out).expect("fft");
     out
-}
-
-fn quantile(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
 /// Lag (samples, parabolic) of the maximum of the direct cross-correlation sum_n a[n] b[n - lag].
@@ -111,16 +109,16 @@ fn hertz_pulses_have_the_designed_duration_and_bandwidth() {
         taus.push(tau);
         f3s.push(f3);
     }
-    let (tau50, f350) = (quantile(&mut taus, 0.5), quantile(&mut f3s, 0.5));
+    let (tau50, f350) = (quantile(&taus, 0.5), quantile(&f3s, 0.5));
     eprintln!(
         "floor pulses: tau p10 {:.3} p50 {:.3} p90 {:.3} ms ({}% in 0.3-0.6); -3 dB p10 {:.0} p50 {:.0} p90 {:.0} Hz ({}% in 1-2.5 kHz)",
-        quantile(&mut taus, 0.1) * 1e3,
+        quantile(&taus, 0.1) * 1e3,
         tau50 * 1e3,
-        quantile(&mut taus, 0.9) * 1e3,
+        quantile(&taus, 0.9) * 1e3,
         inside_tau * 100 / trials,
-        quantile(&mut f3s, 0.1),
+        quantile(&f3s, 0.1),
         f350,
-        quantile(&mut f3s, 0.9),
+        quantile(&f3s, 0.9),
         inside_f3 * 100 / trials
     );
     assert!((0.3e-3..=0.6e-3).contains(&tau50), "median tau {tau50}");
@@ -288,13 +286,13 @@ fn spectral_centroid_of_drops_is_1_to_4_khz() {
         }
     }
     let inside = centroids.iter().filter(|c| (1000.0..=4000.0).contains(*c)).count();
-    let med = quantile(&mut centroids, 0.5);
+    let med = quantile(&centroids, 0.5);
     eprintln!(
         "centroid (magnitude) p10 {:.0} p50 {med:.0} p90 {:.0} Hz, {inside}/{} in 1-4 kHz; power-weighted median {:.0} Hz",
-        quantile(&mut centroids, 0.1),
-        quantile(&mut centroids, 0.9),
+        quantile(&centroids, 0.1),
+        quantile(&centroids, 0.9),
         centroids.len(),
-        quantile(&mut power_centroids, 0.5)
+        quantile(&power_centroids, 0.5)
     );
     assert!((1000.0..=4000.0).contains(&med));
     assert!(inside * 10 >= 9 * centroids.len(), "{inside}/{}", centroids.len());

@@ -1,25 +1,30 @@
 //! Realism checks of the drop dynamics (`simulator.md` sections 1 and 6) and the API contract.
 //!
 //! The statistical checks share one set of drops (200 per shape, 600 in all, sessions of 20 drops
-//! with their own materials), simulated once per test binary.
+//! with their own materials), made by the shipped [`DropSimulator`] (its session materials and
+//! its per-drop dynamics stream), simulated once per test binary.
+
+mod common;
 
 use std::sync::OnceLock;
 
 use boombox_core::{BoxGeometry, Impact, Shape, Surface};
 use boombox_sim::{
-    Config, DropDynamics, DropStart, DynamicsConfig, Materials, SimError, StopReason, TraceSample, drop_rng,
-    simulate_drop_dynamics, simulate_drop_from,
+    BoxConfig, Config, DropDynamics, DropSimulator, DropStart, DynamicsConfig, Materials, SimError, StopReason, Stream,
+    TraceSample, drop_rng, simulate_drop_dynamics, simulate_drop_from, stream_seed,
 };
+
+use common::quantile;
 
 const SEED: u64 = 20_211_108;
 const DROPS_PER_SHAPE: u64 = 200;
 const SESSION_DROPS: u64 = 20;
-/// Streams above this one hold the sessions' material RNGs, so they never meet a drop's stream.
-const SESSION_STREAM: u64 = 1 << 40;
 const G: f64 = 9.81;
 
-fn session_materials(config: &DynamicsConfig, drop_id: u64) -> Materials {
-    Materials::draw(config, &mut drop_rng(SEED, SESSION_STREAM + drop_id / SESSION_DROPS))
+/// The simulator of the session drop `drop_id` belongs to (`SESSION_DROPS` drops per session).
+fn session_of(config: &DynamicsConfig, drop_id: u64) -> DropSimulator {
+    let config = BoxConfig { dynamics: *config, ..BoxConfig::default() };
+    DropSimulator::new(&config, SEED, drop_id / SESSION_DROPS).expect("valid config")
 }
 
 struct Drop {
@@ -30,13 +35,15 @@ struct Drop {
 
 fn run_set(dt: f64) -> Vec<Drop> {
     let config = DynamicsConfig { dt, ..DynamicsConfig::default() };
-    let geometry = BoxGeometry::default();
     let mut drops = Vec::new();
+    let mut sim = session_of(&config, 0);
     for id in 0..3 * DROPS_PER_SHAPE {
+        if id % SESSION_DROPS == 0 {
+            sim = session_of(&config, id);
+        }
         let shape = Shape::ALL[(id % 3) as usize];
-        let materials = session_materials(&config, id);
-        let out = simulate_drop_dynamics(shape, &config, &materials, &geometry, SEED, id).expect("drop simulates");
-        drops.push(Drop { shape, materials, out });
+        let out = sim.dynamics(shape, id).expect("drop simulates");
+        drops.push(Drop { shape, materials: *sim.materials(), out });
     }
     drops
 }
@@ -58,12 +65,6 @@ fn audible(impacts: &[Impact]) -> Vec<&Impact> {
         }
     }
     out
-}
-
-fn quantile(values: &[f64], q: f64) -> f64 {
-    let mut v = values.to_vec();
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
 fn mean(values: &[f64]) -> f64 {
@@ -198,8 +199,9 @@ fn impacts_dissipate_no_more_than_restitution_allows() {
     let mut worst = (0.0, String::new());
     for id in 0..150u64 {
         let shape = Shape::ALL[(id % 3) as usize];
-        let materials = session_materials(&config, id);
-        let mut rng = drop_rng(SEED, id);
+        let sim = session_of(&config, id);
+        let materials = *sim.materials();
+        let mut rng = drop_rng(stream_seed(SEED, sim.session_id(), Stream::Dynamics), id);
         let (start, _) = DropStart::draw(config.sizes.get(shape), &config, &geometry, &mut rng);
         let mut trace = Vec::new();
         let out = simulate_drop_from(shape, &config, &materials, &geometry, &start, Some(&mut trace)).unwrap();

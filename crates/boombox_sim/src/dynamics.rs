@@ -14,7 +14,7 @@ mod start;
 use std::sync::Mutex;
 
 use crate::Impact;
-use boombox_core::{BoxGeometry, Shape, Surface, Wall};
+use boombox_core::{BoxGeometry, Config, Shape, Surface, Wall};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::{

@@ -16,4 +16,4 @@ pub mod render;
 pub use error::{Result, SceneError};
 pub use metrics::{Metrics, MetricsSummary, centre_error_cm, evaluate, iou, localization_success, mean, yaw_error_deg};
 pub use pose::{DEFAULT_UNPROJECT_HEIGHT, MaskPose, Moments, moments, pose_from_mask};
-pub use render::{Background, RenderConfig, Rendered, Renderer, background, render, render_seeded};
+pub use render::{Background, GrainPhases, RenderConfig, Rendered, Renderer, background, quantize, render};

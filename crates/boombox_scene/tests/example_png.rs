@@ -1,8 +1,11 @@
 //! Writes an example render as a PNG under the target's temporary directory, for a person to look
-//! at (it is not committed). The test checks only that the file was written and decodes back.
+//! at (it is not committed). The test checks only that the file was written and decodes back. The
+//! renders are clean (the camera noise is the simulator's).
+
+mod common;
 
 use boombox_core::{BlockPose, BoxGeometry, CameraModel, Shape};
-use boombox_scene::{RenderConfig, render_seeded};
+use boombox_scene::{RenderConfig, render};
 
 #[test]
 fn writes_example_png() {
@@ -20,7 +23,7 @@ fn writes_example_png() {
     let mut canvas = vec![0u8; 3 * w * 3 * h * scenes.len()];
     let stride = 3 * w * scenes.len();
     for (k, (pose, shape)) in scenes.iter().enumerate() {
-        let r = render_seeded(pose, shape.default_size(), &cam, &g, &cfg, 7 + k as u64).unwrap();
+        let r = render(pose, shape.default_size(), &cam, &g, &cfg, &common::grain(7 + k as u64)).unwrap();
         for row in 0..h {
             for col in 0..w {
                 let i = row * w + col;

@@ -10,7 +10,7 @@ use boombox_scene::{
     DEFAULT_UNPROJECT_HEIGHT, Metrics, RenderConfig, Renderer, SceneError, centre_error_cm, evaluate, iou,
     localization_success, mean, pose_from_mask, yaw_error_deg,
 };
-use common::{rect_mask, rng};
+use common::{grain, rect_mask};
 
 #[test]
 fn iou_identities() {
@@ -93,7 +93,7 @@ fn evaluate_and_mean() {
     let mut renderer = Renderer::new(&cam, &BoxGeometry::default(), &RenderConfig::default()).unwrap();
     let size = Shape::SmallCuboid.default_size();
     let block = BlockPose::lying(0.03, -0.02, 0.8, size);
-    let truth_img = renderer.render(&block, size, &mut rng(1)).unwrap();
+    let truth_img = renderer.render(&block, size, &grain(1)).unwrap();
     let truth = block.planar();
     let period = block.yaw_symmetry(size);
     let h = DEFAULT_UNPROJECT_HEIGHT;
@@ -106,14 +106,14 @@ fn evaluate_and_mean() {
 
     // A prediction of the block 2 cm further along x.
     let moved = BlockPose::lying(0.05, -0.02, 0.8, size);
-    let pred_img = renderer.render(&moved, size, &mut rng(2)).unwrap();
+    let pred_img = renderer.render(&moved, size, &grain(2)).unwrap();
     let off = evaluate(&pred_img.mask, &truth_img.mask, &truth, period, &cam, h).unwrap();
     assert!(off.iou < 0.5 && off.detected);
     assert!((off.centre_error_cm.unwrap() - 2.0).abs() < 0.2, "{off:?}");
     // 2 cm is about 10 px along u; the true rectangle's half diagonal is about 13 px.
     assert!(off.localized, "{off:?}");
     let far = BlockPose::lying(-0.08, 0.05, 0.8 + FRAC_PI_2, size);
-    let far_img = renderer.render(&far, size, &mut rng(3)).unwrap();
+    let far_img = renderer.render(&far, size, &grain(3)).unwrap();
     let miss = evaluate(&far_img.mask, &truth_img.mask, &truth, period, &cam, h).unwrap();
     assert!(!miss.localized && miss.iou == 0.0);
     assert!((miss.yaw_error_deg.unwrap() - 90.0).abs() < 3.0, "{miss:?}");

@@ -47,7 +47,7 @@ fn recovers_rendered_blocks() {
     let mut worst = [0.0f64; 4];
     for i in 0..200 {
         let (shape, size, pose) = random_lying(&cam, &mut r);
-        let img = renderer.render(&pose, size, &mut rng(i)).unwrap();
+        let img = renderer.render(&pose, size, &grain(i)).unwrap();
         let p = pose_from_mask(&img.mask, &cam, size[2] / 2.0).unwrap().unwrap();
         // Centre error in pixels, at the block's half height.
         let z = size[2] / 2.0;
@@ -85,7 +85,7 @@ fn recovers_rendered_blocks() {
     {
         let size = shape.default_size();
         let pose = BlockPose::standing(x, y, yaw, size);
-        let img = renderer.render(&pose, size, &mut rng(k as u64)).unwrap();
+        let img = renderer.render(&pose, size, &grain(k as u64)).unwrap();
         let p = pose_from_mask(&img.mask, &cam, size[0]).unwrap().unwrap();
         let (est, truth) = (cam.project([p.x, p.y, size[0]]).unwrap(), cam.project([x, y, size[0]]).unwrap());
         assert!((est[0] - truth[0]).abs() < 1.5 && (est[1] - truth[1]).abs() < 1.5, "{shape:?}: {est:?} vs {truth:?}");
@@ -191,7 +191,7 @@ fn works_for_other_image_sizes() {
     let cam = CameraModel { width: 64, height_px: 96, ..CameraModel::cropped_to_floor(&g, 0.42, 64) };
     let size = Shape::LargeCuboid.default_size();
     let pose = BlockPose::lying(0.02, 0.0, 0.5, size);
-    let img = Renderer::new(&cam, &g, &RenderConfig::noise_free()).unwrap().render(&pose, size, &mut rng(0)).unwrap();
+    let img = Renderer::new(&cam, &g, &RenderConfig::default()).unwrap().render(&pose, size, &grain(0)).unwrap();
     assert_eq!(img.mask.len(), 64 * 96);
     let p = pose_from_mask(&img.mask, &cam, 0.0125).unwrap().unwrap();
     assert!((p.x - 0.02).abs() < 0.004 && p.y.abs() < 0.004, "{p:?}");

@@ -1,16 +1,16 @@
 //! Rendering against independent references: the exact projected silhouette (2-D polygon
-//! clipping), closed-form depths and shading, perspective magnification, noise statistics and
-//! determinism.
+//! clipping), closed-form depths and shading, perspective magnification and determinism. (The
+//! camera noise and its statistics are the simulator's: `boombox_sim`'s `tests/camera_noise.rs`.)
 
 mod common;
 
 use boombox_core::{BlockPose, BoxGeometry, CameraModel, Shape};
-use boombox_scene::{RenderConfig, Renderer, SceneError, background, moments, render, render_seeded};
+use boombox_scene::{GrainPhases, RenderConfig, Renderer, SceneError, background, moments, render};
 use common::*;
 use rand::RngExt;
 
-fn noise_free(cam: &CameraModel) -> Renderer {
-    Renderer::new(cam, &BoxGeometry::default(), &RenderConfig::noise_free()).expect("valid defaults")
+fn clean(cam: &CameraModel) -> Renderer {
+    Renderer::new(cam, &BoxGeometry::default(), &RenderConfig::default()).expect("valid defaults")
 }
 
 fn shade(albedo: [u8; 3], n: [f64; 3], cfg: &RenderConfig) -> [f64; 3] {
@@ -43,10 +43,10 @@ fn assorted_poses() -> Vec<(Shape, BlockPose)> {
 #[test]
 fn coverage_matches_the_exact_projected_silhouette() {
     let cam = CameraModel::default();
-    let mut renderer = noise_free(&cam);
+    let mut renderer = clean(&cam);
     for (shape, pose) in assorted_poses() {
         let size = shape.default_size();
-        let r = renderer.render(&pose, size, &mut rng(1)).unwrap();
+        let r = renderer.render(&pose, size, &grain(1)).unwrap();
         let hull = convex_hull(&projected_corners(&cam, &pose, size));
         let (mut exact_total, mut rendered_total) = (0.0, 0.0);
         for row in 0..128usize {
@@ -88,7 +88,7 @@ fn mask_centroid_and_yaw_match_the_projected_pose() {
     let (mut worst_px, mut worst_deg, mut worst_to_centre) = (0.0f64, 0.0f64, 0.0f64);
     for i in 0..300 {
         let (shape, size, pose) = random_lying(&cam, &mut r);
-        let img = renderer.render(&pose, size, &mut rng(i)).unwrap();
+        let img = renderer.render(&pose, size, &grain(i)).unwrap();
         let m = moments(&img.mask, &cam).unwrap().unwrap();
         let (_, reference, ..) = polygon_moments(&convex_hull(&projected_corners(&cam, &pose, size)));
         let d = (m.centroid_px[0] - reference[0]).hypot(m.centroid_px[1] - reference[1]);
@@ -122,7 +122,7 @@ fn mask_centroid_and_yaw_match_the_projected_pose() {
     {
         let size = shape.default_size();
         let pose = BlockPose::standing(x, y, yaw, size);
-        let img = renderer.render(&pose, size, &mut rng(100 + k as u64)).unwrap();
+        let img = renderer.render(&pose, size, &grain(100 + k as u64)).unwrap();
         let m = moments(&img.mask, &cam).unwrap().unwrap();
         let reference = polygon_centroid(&convex_hull(&projected_corners(&cam, &pose, size)));
         let d = (m.centroid_px[0] - reference[0]).hypot(m.centroid_px[1] - reference[1]);
@@ -140,7 +140,7 @@ fn mask_centroid_and_yaw_match_the_projected_pose() {
 fn coverage_principal_axis_matches_the_silhouette() {
     // Tighter than the realism check: the coverage's moments against the exact silhouette's.
     let cam = CameraModel::default();
-    let mut renderer = noise_free(&cam);
+    let mut renderer = clean(&cam);
     let mut r = rng(8);
     let mut n = 0;
     while n < 60 {
@@ -149,7 +149,7 @@ fn coverage_principal_axis_matches_the_silhouette() {
             continue;
         }
         n += 1;
-        let img = renderer.render(&pose, size, &mut rng(0)).unwrap();
+        let img = renderer.render(&pose, size, &grain(0)).unwrap();
         let m = moments(&img.coverage, &cam).unwrap().unwrap();
         let hull = convex_hull(&projected_corners(&cam, &pose, size));
         let (area, _, a, b, c) = polygon_moments(&hull);
@@ -163,11 +163,11 @@ fn coverage_principal_axis_matches_the_silhouette() {
 fn coverage_moments_are_sub_pixel() {
     // The coverage (not the thresholded mask) tracks the exact silhouette centroid closely.
     let cam = CameraModel::default();
-    let mut renderer = noise_free(&cam);
+    let mut renderer = clean(&cam);
     let mut r = rng(5);
     for _ in 0..40 {
         let (_, size, pose) = random_lying(&cam, &mut r);
-        let img = renderer.render(&pose, size, &mut rng(0)).unwrap();
+        let img = renderer.render(&pose, size, &grain(0)).unwrap();
         let m = moments(&img.coverage, &cam).unwrap().unwrap();
         let reference = polygon_centroid(&convex_hull(&projected_corners(&cam, &pose, size)));
         let d = (m.centroid_px[0] - reference[0]).hypot(m.centroid_px[1] - reference[1]);
@@ -180,7 +180,7 @@ fn standing_large_cuboid_top_is_magnified_by_perspective() {
     let cam = CameraModel::default();
     let size = Shape::LargeCuboid.default_size();
     let pose = BlockPose::standing(0.0, 0.0, 0.0, size);
-    let img = noise_free(&cam).render(&pose, size, &mut rng(3)).unwrap();
+    let img = clean(&cam).render(&pose, size, &grain(3)).unwrap();
     // Seen from straight above its centre only the top face (at z = 0.1 m) shows.
     let area: f64 = img.coverage.iter().map(|&c| f64::from(c)).sum();
     let footprint = (size[1] * cam.fx / cam.height) * (size[2] * cam.fy / cam.height);
@@ -196,8 +196,8 @@ fn standing_large_cuboid_top_is_magnified_by_perspective() {
 fn depth_is_z_depth_in_mm() {
     let cam = CameraModel::default();
     let size = Shape::Cube.default_size();
-    let mut renderer = noise_free(&cam);
-    let img = renderer.render(&BlockPose::lying(0.0, 0.0, 0.0, size), size, &mut rng(4)).unwrap();
+    let mut renderer = clean(&cam);
+    let img = renderer.render(&BlockPose::lying(0.0, 0.0, 0.0, size), size, &grain(4)).unwrap();
     for (i, (&d, &c)) in img.depth_mm.iter().zip(&img.coverage).enumerate() {
         if c == 0.0 {
             assert_eq!(d, 420.0, "floor pixel {i}");
@@ -210,7 +210,7 @@ fn depth_is_z_depth_in_mm() {
     // Off centre, side faces show: their depths lie between the top and the floor, and z-depth
     // (not ray length) keeps the top face flat at 395 mm even near the image edge.
     let pose = BlockPose::lying(0.1, 0.05, 0.0, size);
-    let img = renderer.render(&pose, size, &mut rng(4)).unwrap();
+    let img = renderer.render(&pose, size, &grain(4)).unwrap();
     let top = cam.project([0.1, 0.05, 0.025]).unwrap();
     let i = top[1] as usize * 128 + top[0] as usize;
     assert!((img.depth_mm[i] - 395.0).abs() < 1e-3, "{}", img.depth_mm[i]);
@@ -226,10 +226,10 @@ fn depth_is_z_depth_in_mm() {
 #[test]
 fn shading_follows_the_lambert_formula() {
     let cam = CameraModel::default();
-    let cfg = RenderConfig { grain_amplitude: 0.0, ..RenderConfig::noise_free() };
+    let cfg = RenderConfig { grain_amplitude: 0.0, ..RenderConfig::default() };
     let mut renderer = Renderer::new(&cam, &BoxGeometry::default(), &cfg).unwrap();
     let size = Shape::LargeCuboid.default_size();
-    let img = renderer.render(&BlockPose::lying(0.0, 0.0, 0.0, size), size, &mut rng(0)).unwrap();
+    let img = renderer.render(&BlockPose::lying(0.0, 0.0, 0.0, size), size, &grain(0)).unwrap();
     let top = shade(cfg.wood_albedo, [0.0, 0.0, 1.0], &cfg).map(|c| c.round() as u8);
     let floor = shade(cfg.floor_albedo, [0.0, 0.0, 1.0], &cfg).map(|c| c.round() as u8);
     let centre = 64 * 128 + 64;
@@ -237,7 +237,7 @@ fn shading_follows_the_lambert_formula() {
     assert_eq!(&img.rgb[0..3], &floor);
     // A standing stick off centre shows a side face at 0.35 + 0.65 n.l.
     let pose = BlockPose::standing(0.08, 0.0, 0.0, size);
-    let img = renderer.render(&pose, size, &mut rng(0)).unwrap();
+    let img = renderer.render(&pose, size, &grain(0)).unwrap();
     // standing(yaw 0): block z points along -x, so the face towards the camera (at -x) is +z.
     let side = shade(cfg.wood_albedo, [-1.0, 0.0, 0.0], &cfg).map(|c| c.round() as u8);
     let p = cam.project([0.08 - 0.0125, 0.0, 0.05]).unwrap();
@@ -246,9 +246,9 @@ fn shading_follows_the_lambert_formula() {
     assert_eq!(&img.rgb[3 * i..3 * i + 3], &side, "pixel at {p:?}");
 
     // With the grain the top face stays within the grain amplitude of the formula and averages to it.
-    let cfg = RenderConfig::noise_free();
+    let cfg = RenderConfig::default();
     let mut renderer = Renderer::new(&cam, &BoxGeometry::default(), &cfg).unwrap();
-    let img = renderer.render(&BlockPose::lying(0.0, 0.0, 0.0, size), size, &mut rng(9)).unwrap();
+    let img = renderer.render(&BlockPose::lying(0.0, 0.0, 0.0, size), size, &grain(9)).unwrap();
     let top = shade(cfg.wood_albedo, [0.0, 0.0, 1.0], &cfg);
     let (mut sum, mut n, mut spread) = (0.0, 0.0, 0.0f64);
     for i in 0..128 * 128 {
@@ -265,109 +265,31 @@ fn shading_follows_the_lambert_formula() {
 }
 
 #[test]
-fn default_noise_has_the_configured_statistics() {
-    let cam = CameraModel::default();
-    let cfg = RenderConfig::default();
-    let mut renderer = Renderer::new(&cam, &BoxGeometry::default(), &cfg).unwrap();
-    let size = Shape::SmallCuboid.default_size();
-    let pose = BlockPose::lying(0.02, 0.01, 0.6, size);
-    let floor = shade(cfg.floor_albedo, [0.0, 0.0, 1.0], &cfg);
-    let (mut factors, mut holes, mut edge) = (vec![], 0usize, 0usize);
-    let (mut dsum, mut dsq, mut dn) = (0.0, 0.0, 0.0);
-    let (mut rsq, mut rn) = (0.0, 0.0);
-    for seed in 0..60 {
-        let img = renderer.render(&pose, size, &mut rng(seed)).unwrap();
-        // Floor pixels far from the block: brightness factor and noise.
-        let floor_px: Vec<usize> = (0..128 * 20).collect();
-        let mean = floor_px.iter().map(|&i| f64::from(img.rgb[3 * i])).sum::<f64>() / floor_px.len() as f64;
-        factors.push(mean / floor[0]);
-        for &i in &floor_px {
-            rsq += (f64::from(img.rgb[3 * i]) - mean).powi(2);
-            rn += 1.0;
-            let d = f64::from(img.depth_mm[i]) - 420.0;
-            dsum += d;
-            dsq += d * d;
-            dn += 1.0;
-        }
-        for i in 0..128 * 128 {
-            let c = img.coverage[i];
-            let is_edge = c > 0.0 && c < 1.0;
-            edge += usize::from(is_edge);
-            if img.depth_mm[i] == 0.0 {
-                assert!(is_edge, "holes only on the outline, pixel {i} coverage {c}");
-                holes += 1;
-            }
-        }
-    }
-    let (lo, hi) = factors.iter().fold((f64::MAX, f64::MIN), |(a, b), &f| (a.min(f), b.max(f)));
-    assert!(lo >= 0.9 - 0.005 && hi <= 1.1 + 0.005, "brightness factors {lo}..{hi}");
-    assert!(lo < 0.94 && hi > 1.06, "brightness factors spread over +-10 %: {lo}..{hi}");
-    // sigma 2 levels, plus 1/12 level^2 of rounding.
-    let rgb_sd = (rsq / rn).sqrt();
-    assert!((rgb_sd - (4.0f64 + 1.0 / 12.0).sqrt()).abs() < 0.1, "rgb noise sd {rgb_sd}");
-    let (dmean, dsd) = (dsum / dn, (dsq / dn - (dsum / dn).powi(2)).sqrt());
-    assert!(dmean.abs() < 0.02 && (dsd - 0.7).abs() < 0.02, "depth noise mean {dmean} sd {dsd}");
-    let frac = holes as f64 / edge as f64;
-    assert!((frac - 0.5).abs() < 0.05, "hole fraction on the outline {frac}");
-}
-
-#[test]
-fn wood_separates_from_the_floor_by_colour() {
-    // The floor is grey (R - B about 4 levels), the wood orange (R - B about 95 x shading, 33 on
-    // the darkest side face). After a 3 x 3 box mean (the paper blurs before its HSV threshold)
-    // the noise cannot bridge the gap: one threshold at R - B = 16 separates them.
-    let cam = CameraModel::default();
-    let mut renderer = Renderer::new(&cam, &BoxGeometry::default(), &RenderConfig::default()).unwrap();
-    let mut r = rng(77);
-    let (mut wood, mut floor) = (0, 0);
-    for seed in 0..20 {
-        let (_, size, pose) = random_lying(&cam, &mut r);
-        let img = renderer.render(&pose, size, &mut rng(seed)).unwrap();
-        for row in 2..126usize {
-            for col in 2..126usize {
-                let around = |radius: usize| {
-                    (row - radius..=row + radius)
-                        .flat_map(move |y| (col - radius..=col + radius).map(move |x| y * 128 + x))
-                };
-                let mean = |ch: usize| around(1).map(|i| f64::from(img.rgb[3 * i + ch])).sum::<f64>() / 9.0;
-                let diff = mean(0) - mean(2);
-                if around(1).all(|i| img.coverage[i] == 1.0) {
-                    wood += 1;
-                    assert!(diff > 16.0, "wood at ({col}, {row}): R - B {diff}");
-                } else if around(2).all(|i| img.coverage[i] == 0.0) {
-                    floor += 1;
-                    assert!(diff < 16.0, "floor at ({col}, {row}): R - B {diff}");
-                }
-            }
-        }
-    }
-    assert!(wood > 1000 && floor > 100_000, "{wood} {floor}");
-}
-
-#[test]
-fn same_seed_gives_identical_images() {
+fn same_grain_gives_identical_images() {
     let cam = CameraModel::default();
     let g = BoxGeometry::default();
     let cfg = RenderConfig::default();
     let size = Shape::LargeCuboid.default_size();
     let pose = BlockPose::lying(0.01, 0.02, 0.9, size);
-    let a = render_seeded(&pose, size, &cam, &g, &cfg, 42).unwrap();
-    let b = render_seeded(&pose, size, &cam, &g, &cfg, 42).unwrap();
+    let a = render(&pose, size, &cam, &g, &cfg, &grain(42)).unwrap();
+    let b = render(&pose, size, &cam, &g, &cfg, &grain(42)).unwrap();
     assert_eq!(a, b);
     assert_eq!(
         a.depth_mm.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
         b.depth_mm.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
     );
-    let c = render_seeded(&pose, size, &cam, &g, &cfg, 43).unwrap();
-    assert_ne!(a.rgb, c.rgb);
-    assert_eq!(a.mask, c.mask, "noise never moves the mask");
-    // A reused renderer and buffer give the same as a fresh one.
+    let c = render(&pose, size, &cam, &g, &cfg, &grain(43)).unwrap();
+    assert_ne!(a.rgb, c.rgb, "the grain moves");
+    assert_eq!((&a.mask, &a.depth_mm), (&c.mask, &c.depth_mm), "the grain never moves the mask or the depth");
+    // A reused renderer and buffer give the same as a fresh one, and the radiance is the colour
+    // before quantisation.
     let mut renderer = Renderer::new(&cam, &g, &cfg).unwrap();
-    let mut out = renderer.render(&BlockPose::standing(0.0, 0.0, 0.0, size), size, &mut rng(1)).unwrap();
-    renderer.render_into(&pose, size, &mut rng(42), &mut out).unwrap();
-    let again = render(&pose, size, &cam, &g, &cfg, &mut rng(42)).unwrap();
-    assert_eq!(out, again);
-    assert_eq!(out, a, "render_seeded uses ChaCha8 seeded from the u64");
+    let mut out = renderer.render(&BlockPose::standing(0.0, 0.0, 0.0, size), size, &GrainPhases::default()).unwrap();
+    renderer.render_into(&pose, size, &grain(42), &mut out).unwrap();
+    assert_eq!(out, a);
+    let quantized: Vec<u8> = renderer.radiance().iter().map(|&c| boombox_scene::quantize(c)).collect();
+    assert_eq!(quantized, a.rgb);
+    assert!(renderer.radiance().iter().any(|&c| c.fract() != 0.0), "the radiance is not yet quantised");
 }
 
 #[test]
@@ -403,49 +325,49 @@ fn config_round_trips_and_bad_values_are_refused() {
     let err = Renderer::new(&cam, &g, &RenderConfig { supersampling: 0, ..cfg.clone() }).unwrap_err();
     assert!(matches!(err, SceneError::OutOfRange { field: "supersampling", .. }), "{err}");
     assert!(err.to_string().contains("1 to 16") && err.to_string().contains('0'), "{err}");
-    let err = Renderer::new(&cam, &g, &RenderConfig { edge_hole_probability: 1.5, ..cfg.clone() }).unwrap_err();
-    assert!(err.to_string().contains("1.5"), "{err}");
+    let err = Renderer::new(&cam, &g, &RenderConfig { grain_amplitude: 1.5, ..cfg.clone() }).unwrap_err();
+    assert!(err.to_string().contains("grain_amplitude") && err.to_string().contains("1.5"), "{err}");
     let err = Renderer::new(&cam, &g, &RenderConfig { light_direction: [0.0; 3], ..cfg.clone() }).unwrap_err();
     assert!(err.to_string().contains("light_direction"), "{err}");
     let err = Renderer::new(&cam, &BoxGeometry { width: -1.0, ..g }, &cfg).unwrap_err();
     assert!(err.to_string().contains("width") && err.to_string().contains("-1"), "{err}");
 
     let mut renderer = Renderer::new(&cam, &g, &cfg).unwrap();
-    let err = renderer.render(&BlockPose::default(), [0.1, 0.0, 0.025], &mut rng(0)).unwrap_err();
+    let err = renderer.render(&BlockPose::default(), [0.1, 0.0, 0.025], &grain(0)).unwrap_err();
     assert!(err.to_string().contains("size.y"), "{err}");
     let bad = BlockPose { rotation: [0.0; 4], ..BlockPose::default() };
-    let err = renderer.render(&bad, [0.1, 0.025, 0.025], &mut rng(0)).unwrap_err();
+    let err = renderer.render(&bad, [0.1, 0.025, 0.025], &grain(0)).unwrap_err();
     assert!(err.to_string().contains("rotation"), "{err}");
     // A block reaching above the camera, beside it, is drawn as far as it is below it (the whole
     // image is cast).
     let tall = BlockPose { position: [0.03, 0.0, 0.3], ..BlockPose::default() };
-    let img = renderer.render(&tall, [0.02, 0.02, 0.3], &mut rng(0)).unwrap();
+    let img = renderer.render(&tall, [0.02, 0.02, 0.3], &grain(0)).unwrap();
     assert_eq!(img.mask.len(), 128 * 128);
     assert!(img.mask.contains(&1));
 }
 
 #[test]
 fn blocks_the_camera_cannot_see_are_errors_not_empty_images() {
-    let cfg = RenderConfig::noise_free();
+    let cfg = RenderConfig::default();
     let mut renderer = Renderer::new(&CameraModel::default(), &BoxGeometry::default(), &cfg).unwrap();
     let size = [0.05, 0.025, 0.025];
     let at = |x: f64, y: f64, z: f64| BlockPose { position: [x, y, z], ..BlockPose::default() };
-    let err = renderer.render(&at(0.0, 0.0, -0.05), size, &mut rng(0)).unwrap_err();
+    let err = renderer.render(&at(0.0, 0.0, -0.05), size, &grain(0)).unwrap_err();
     assert!(err.to_string().contains("block top") && err.to_string().contains("below the floor"), "{err}");
-    let err = renderer.render(&at(0.0, 0.0, 0.5), size, &mut rng(0)).unwrap_err();
+    let err = renderer.render(&at(0.0, 0.0, 0.5), size, &grain(0)).unwrap_err();
     assert!(err.to_string().contains("block bottom") && err.to_string().contains("0.42"), "{err}");
-    let err = renderer.render(&at(0.0, 0.0, 0.42), size, &mut rng(0)).unwrap_err();
+    let err = renderer.render(&at(0.0, 0.0, 0.42), size, &grain(0)).unwrap_err();
     assert!(matches!(err, SceneError::CameraInBlock { .. }), "{err}");
-    let err = renderer.render(&at(1.0, 0.0, 0.0125), size, &mut rng(0)).unwrap_err();
+    let err = renderer.render(&at(1.0, 0.0, 0.0125), size, &grain(0)).unwrap_err();
     assert!(matches!(err, SceneError::OutOfView { .. }) && err.to_string().contains("camera's view"), "{err}");
-    let err = renderer.render(&at(0.0, 0.0, 0.0125), [1e-6; 3], &mut rng(0)).unwrap_err();
+    let err = renderer.render(&at(0.0, 0.0, 0.0125), [1e-6; 3], &grain(0)).unwrap_err();
     assert!(matches!(err, SceneError::OutOfView { rays_per_px: 16, .. }), "{err}");
     // Partly visible: sunk halfway into the floor, or across a wall; drawn as far as it is seen.
-    let half_sunk = renderer.render(&at(0.0, 0.0, 0.0), size, &mut rng(0)).unwrap();
-    let lying = renderer.render(&at(0.0, 0.0, 0.0125), size, &mut rng(0)).unwrap();
+    let half_sunk = renderer.render(&at(0.0, 0.0, 0.0), size, &grain(0)).unwrap();
+    let lying = renderer.render(&at(0.0, 0.0, 0.0125), size, &grain(0)).unwrap();
     let covered = |r: &boombox_scene::Rendered| r.coverage.iter().map(|&c| f64::from(c)).sum::<f64>();
     // The top face of the sunk block is 12.5 mm lower: smaller in the image, and no side shows.
     assert!(covered(&half_sunk) > 0.9 * covered(&lying) && covered(&half_sunk) < covered(&lying));
-    let across = renderer.render(&at(0.13, 0.0, 0.0125), size, &mut rng(0)).unwrap();
+    let across = renderer.render(&at(0.13, 0.0, 0.0125), size, &grain(0)).unwrap();
     assert!(covered(&across) > 0.3 * covered(&lying) && covered(&across) < 0.7 * covered(&lying));
 }

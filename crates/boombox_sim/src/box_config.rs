@@ -18,6 +18,7 @@ use boombox_scene::{RenderConfig, SceneError};
 use serde::{Deserialize, Serialize};
 
 use crate::acoustics_error::AcousticsError;
+use crate::camera_noise::CameraNoiseConfig;
 use crate::dynamics::DynamicsConfig;
 use crate::error::{Result, SimError};
 use crate::sensor::{ClockConfig, SensorConfig};
@@ -95,8 +96,10 @@ pub struct BoxConfig {
     pub sensor: SensorConfig,
     /// Per-channel clocks (separate USB dongles).
     pub clock: ClockConfig,
-    /// How the camera's RGB-D view is rendered.
+    /// How the camera's RGB-D view is rendered (the clean scene).
     pub render: RenderConfig,
+    /// The camera's imperfections added to the clean render.
+    pub camera_noise: CameraNoiseConfig,
     /// Drop and session timing.
     pub session: SessionConfig,
 }
@@ -114,6 +117,7 @@ impl Default for BoxConfig {
             sensor: SensorConfig::default(),
             clock: ClockConfig::default(),
             render: RenderConfig::default(),
+            camera_noise: CameraNoiseConfig::default(),
             session: SessionConfig::default(),
         }
     }
@@ -168,6 +172,7 @@ impl BoxConfig {
         self.sensor.validate().map_err(|e| acoustics_error("sensor", e))?;
         self.clock.validate().map_err(|e| acoustics_error("clock", e))?;
         self.render.validate().map_err(scene_error)?;
+        self.camera_noise.validate().map_err(|e| in_table("camera_noise", e))?;
         self.session.validate()
     }
 

@@ -1,5 +1,5 @@
 //! [`DropSimulator`]: one recording session's state (materials, acoustics, sensors, the planned
-//! synthesizer and the renderer) and the drops simulated in it, each a [`SimulatedDrop`]: what the
+//! synthesizer and the camera) and the drops simulated in it, each a [`SimulatedDrop`]: what the
 //! box and the camera record plus the ground truth.
 //!
 //! Random streams. Every output is a pure function of `(seed, session_id, drop_id)` and the
@@ -19,11 +19,12 @@
 
 use boombox_core::{BlockPose, Face, Impact, Pose, Shape, Surface, Wall};
 use boombox_mcap::{DropTruth, ImpactTruth, PoseTruth, Quaternion, Vector3};
-use boombox_scene::{Rendered, Renderer};
+use boombox_scene::Rendered;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::box_config::BoxConfig;
+use crate::camera_noise::SimulatedCamera;
 use crate::dynamics::{DropDynamics, Materials, drop_rng, simulate_drop_dynamics};
 use crate::error::Result;
 use crate::synth::{SessionAcoustics, SynthScratch, Synthesizer};
@@ -200,16 +201,16 @@ pub(crate) struct Span {
 }
 
 /// Reusable per-thread buffers of [`DropSimulator::simulate_with`]: the synthesizer's scratch, a
-/// renderer (it keeps its own scratch) and the clean signal.
+/// camera (it keeps its own scratch) and the clean signal.
 #[derive(Debug, Clone)]
 pub struct DropScratch {
     synth: SynthScratch,
-    renderer: Renderer,
+    camera: SimulatedCamera,
     clean: Vec<Vec<f32>>,
     shifted: Vec<Impact>,
 }
 
-/// The per-session state: materials, acoustics and sensors drawn for this "day", plans and renderer.
+/// The per-session state: materials, acoustics and sensors drawn for this "day", plans and camera.
 ///
 /// `Sync`: simulate drops of one session on several threads with [`DropSimulator::simulate_with`]
 /// and one [`DropScratch`] per thread; the result does not depend on the thread or the order.
@@ -221,14 +222,14 @@ pub struct DropSimulator {
     materials: Materials,
     acoustics: SessionAcoustics,
     synth: Synthesizer,
-    renderer: Renderer,
+    camera: SimulatedCamera,
     scratch: Option<DropScratch>,
 }
 
 impl DropSimulator {
     /// Validates `config` and draws session `session_id` of `seed`: the materials, then the
     /// acoustics and sensors (from the [`Stream::Session`] generator), and plans the synthesizer
-    /// and the renderer.
+    /// and the camera.
     pub fn new(config: &BoxConfig, seed: u64, session_id: u64) -> Result<Self> {
         config.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(seed, session_id, Stream::Session));
@@ -243,8 +244,8 @@ impl DropSimulator {
             &mut rng,
         );
         let synth = Synthesizer::new(&acoustics)?;
-        let renderer = Renderer::new(&config.camera, &config.geometry, &config.render)?;
-        Ok(Self { config: config.clone(), seed, session_id, materials, acoustics, synth, renderer, scratch: None })
+        let camera = SimulatedCamera::new(&config.camera, &config.geometry, &config.render, &config.camera_noise)?;
+        Ok(Self { config: config.clone(), seed, session_id, materials, acoustics, synth, camera, scratch: None })
     }
 
     /// The box config.
@@ -277,7 +278,7 @@ impl DropSimulator {
     pub fn make_scratch(&self) -> DropScratch {
         DropScratch {
             synth: self.synth.make_scratch(),
-            renderer: self.renderer.clone(),
+            camera: self.camera.clone(),
             clean: Vec::new(),
             shifted: Vec::new(),
         }
@@ -362,7 +363,7 @@ impl DropSimulator {
         // The camera's view of the settled block.
         let pose = BlockPose { position: dynamics.final_position, rotation: dynamics.final_rotation };
         let mut rng = stream_rng(self.seed, self.session_id, Stream::Render, drop_id);
-        let image = scratch.renderer.render(&pose, size, &mut rng)?;
+        let image = scratch.camera.render(&pose, size, &mut rng)?;
 
         Ok(SimulatedDrop {
             drop_id,

@@ -58,6 +58,10 @@ pub enum SimError {
         /// What went wrong (the I/O or MCAP writer's message).
         message: String,
     },
+    /// The caller asked the job to stop (Ctrl-C, see [`crate::Progress::cancelled`]) before it
+    /// finished.
+    #[error("interrupted: stopped by the caller before the simulation finished")]
+    Interrupted,
 }
 
 /// Result with [`SimError`].

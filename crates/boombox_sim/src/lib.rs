@@ -7,8 +7,9 @@
 //! On top: one TOML file per box ([`BoxConfig`], [`box_config`]); a session's state and its drops,
 //! each a [`SimulatedDrop`] with audio, the camera's RGB-D view and ground truth ([`DropSimulator`],
 //! [`drop_sim`]); sessions and data sets written as MCAP with `boombox_mcap`
-//! ([`simulate_session`], [`simulate_dataset`], [`session`]); and the `boombox-sim` binary
-//! (`dataset`, `drop`, `config`, `bench`).
+//! ([`simulate_session`], [`session`]) and the one data set entry point ([`simulate_dataset`],
+//! [`dataset`]) that the `boombox-sim` command (crate `boombox_sim_cli`) and the Python module
+//! call. The camera's noise model is here too ([`camera_noise`]): `boombox_scene` renders clean.
 //!
 //! ```
 //! use boombox_core::{BoxGeometry, Impact, MicLayout, Surface};
@@ -42,6 +43,8 @@
 
 pub mod acoustics_error;
 pub mod box_config;
+pub mod camera_noise;
+pub mod dataset;
 pub mod drop_sim;
 pub mod dynamics;
 pub mod error;
@@ -56,6 +59,8 @@ pub mod synth_reverb;
 
 pub use acoustics_error::{AcousticsError, AcousticsResult};
 pub use box_config::{BoxConfig, SessionConfig};
+pub use camera_noise::{CameraNoise, CameraNoiseConfig, SimulatedCamera};
+pub use dataset::{DatasetOptions, Progress, simulate_dataset};
 pub use drop_sim::{
     DropScratch, DropSimulator, SimulatedDrop, Stream, simulate_drop, stream_rng, stream_seed, surface_name,
 };
@@ -69,8 +74,8 @@ pub use plate::PlateConfig;
 pub use plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint};
 pub use sensor::{ClockConfig, SensorConfig, SensorDraw};
 pub use session::{
-    SessionSummary, frames_to_ns, session_file_name, session_shapes, simulate_dataset, simulate_drop_session,
-    simulate_session, simulate_session_shapes, simulate_session_to,
+    SessionSummary, frames_to_ns, session_file_name, session_shapes, simulate_drop_session, simulate_session,
+    simulate_session_shapes, simulate_session_to,
 };
 pub use synth::{AcousticsConfig, SessionAcoustics, SynthScratch, Synthesizer};
 pub use synth_reverb::ReverbConfig;

@@ -16,7 +16,6 @@
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use boombox_core::Shape;
 use boombox_mcap::{Compression, SessionInfo, SessionWriter};
@@ -137,9 +136,10 @@ pub fn simulate_session_to<W: Write + Seek>(
     out: W,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(W, SessionSummary)> {
-    write_session(config, seed, session_id, shapes, out, Path::new("<writer>"), progress)
+    write_session(config, seed, session_id, shapes, out, Path::new("<writer>"), progress, &|| false)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn write_session<W: Write + Seek>(
     config: &BoxConfig,
     seed: u64,
@@ -148,12 +148,18 @@ fn write_session<W: Write + Seek>(
     out: W,
     path: &Path,
     progress: &mut dyn FnMut(usize, usize),
+    cancelled: &Cancelled,
 ) -> Result<(W, SessionSummary)> {
     let ids: Vec<(u64, Shape)> = shapes.iter().enumerate().map(|(i, &shape)| (i as u64, shape)).collect();
-    write_drops(config, seed, session_id, &ids, out, path, progress)
+    write_drops(config, seed, session_id, &ids, out, path, progress, cancelled)
 }
 
-/// Writes the drops `ids` (id, shape), in this order, as one session to `out`.
+/// Whether to stop a session: asked before every drop (see [`crate::Progress::cancelled`]).
+pub(crate) type Cancelled<'a> = dyn Fn() -> bool + Sync + 'a;
+
+/// Writes the drops `ids` (id, shape), in this order, as one session to `out`; stops with
+/// [`SimError::Interrupted`] once `cancelled()` says so (asked before every drop).
+#[allow(clippy::too_many_arguments)]
 fn write_drops<W: Write + Seek>(
     config: &BoxConfig,
     seed: u64,
@@ -162,6 +168,7 @@ fn write_drops<W: Write + Seek>(
     out: W,
     path: &Path,
     progress: &mut dyn FnMut(usize, usize),
+    cancelled: &Cancelled,
 ) -> Result<(W, SessionSummary)> {
     let sim = DropSimulator::new(config, seed, session_id)?;
     let mut writer = SessionWriter::new_with(out, &session_info(&sim, ids.len()), Compression::Zstd)
@@ -174,8 +181,10 @@ fn write_drops<W: Write + Seek>(
     for batch in ids.chunks(chunk) {
         // Each drop is independent of the others: the dynamics first (they fix the spans' lengths
         // and so each span's first frame, which sets the hum's phase), then audio and image.
-        let dynamics: Vec<Result<DropDynamics>> =
-            batch.par_iter().map(|&(id, shape)| sim.dynamics(shape, id)).collect();
+        let dynamics: Vec<Result<DropDynamics>> = batch
+            .par_iter()
+            .map(|&(id, shape)| if cancelled() { Err(SimError::Interrupted) } else { sim.dynamics(shape, id) })
+            .collect();
         let mut jobs = Vec::with_capacity(batch.len());
         let mut first = frame;
         for (&(id, shape), dynamics) in batch.iter().zip(dynamics) {
@@ -193,11 +202,19 @@ fn write_drops<W: Write + Seek>(
             .into_par_iter()
             .map_init(
                 || sim.make_scratch(),
-                |scratch, (id, shape, dynamics, span)| sim.record_drop(shape, id, dynamics, span, scratch),
+                |scratch, (id, shape, dynamics, span)| {
+                    if cancelled() {
+                        return Err(SimError::Interrupted);
+                    }
+                    sim.record_drop(shape, id, dynamics, span, scratch)
+                },
             )
             .collect();
         for drop in drops {
             let drop = drop?;
+            if cancelled() {
+                return Err(SimError::Interrupted);
+            }
             write_drop(&mut writer, &drop, frame).map_err(|e| output_error(path, e))?;
             frame += drop.samples() as u64;
             per_shape[shape_index(drop.shape)] += 1;
@@ -226,7 +243,7 @@ pub fn simulate_session_shapes(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<SessionSummary> {
     let ids: Vec<(u64, Shape)> = shapes.iter().enumerate().map(|(i, &shape)| (i as u64, shape)).collect();
-    write_file(config, seed, session_id, &ids, path, progress)
+    write_file(config, seed, session_id, &ids, path, progress, &|| false)
 }
 
 /// A one-drop session file holding drop `drop_id` of session `session_id` of `seed` as `shape`: the
@@ -240,20 +257,22 @@ pub fn simulate_drop_session(
     shape: Shape,
     path: &Path,
 ) -> Result<SessionSummary> {
-    write_file(config, seed, session_id, &[(drop_id, shape)], path, &mut |_, _| {})
+    write_file(config, seed, session_id, &[(drop_id, shape)], path, &mut |_, _| {}, &|| false)
 }
 
-fn write_file(
+/// Writes the drops `ids` as one session to a new file at `path` (see `write_drops`).
+pub(crate) fn write_file(
     config: &BoxConfig,
     seed: u64,
     session_id: u64,
     ids: &[(u64, Shape)],
     path: &Path,
     progress: &mut dyn FnMut(usize, usize),
+    cancelled: &Cancelled,
 ) -> Result<SessionSummary> {
     let file = std::fs::File::create(path).map_err(|e| output_error(path, format!("cannot create: {e}")))?;
     let out = std::io::BufWriter::with_capacity(1 << 20, file);
-    let (out, mut summary) = write_drops(config, seed, session_id, ids, out, path, progress)?;
+    let (out, mut summary) = write_drops(config, seed, session_id, ids, out, path, progress, cancelled)?;
     out.into_inner().map_err(|e| output_error(path, e.error()))?.sync_all().map_err(|e| output_error(path, e))?;
     summary.path = path.to_path_buf();
     Ok(summary)
@@ -275,38 +294,5 @@ pub fn simulate_session(
     simulate_session_shapes(config, seed, session_id, &shapes, path, progress)
 }
 
-/// Most sessions one data set may hold (ids 0 ..= 99999).
+/// Most sessions one data set may hold (ids 0 ..= 99999; see [`crate::simulate_dataset`]).
 pub const MAX_SESSIONS: usize = 100_000;
-
-/// The data set: `sessions` sessions (ids 0, 1, ...) named `session_000.mcap` .. in `out_dir`
-/// (created if missing); runs sessions in parallel (rayon, and the drops of each session too).
-/// `progress(done, total)` counts drops over all sessions. `sessions` must be 1 ..=
-/// [`MAX_SESSIONS`].
-pub fn simulate_dataset(
-    config: &BoxConfig,
-    seed: u64,
-    sessions: usize,
-    out_dir: &Path,
-    progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Vec<SessionSummary>> {
-    config.validate()?;
-    if !(1..=MAX_SESSIONS).contains(&sessions) {
-        return Err(SimError::InvalidConfig {
-            field: "sessions",
-            message: format!("{sessions} is out of range: expected 1 ..= {MAX_SESSIONS}"),
-        });
-    }
-    std::fs::create_dir_all(out_dir).map_err(|e| output_error(out_dir, format!("cannot create directory: {e}")))?;
-    let total = sessions * config.session.drops;
-    let done = AtomicUsize::new(0);
-    (0..sessions as u64)
-        .into_par_iter()
-        .map(|session_id| {
-            let path = out_dir.join(session_file_name(session_id));
-            simulate_session(config, seed, session_id, &path, &mut |_, _| {
-                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                progress(d, total);
-            })
-        })
-        .collect()
-}

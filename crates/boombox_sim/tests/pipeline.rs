@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 use boombox_core::{Shape, Surface};
 use boombox_sim::{
-    BoxConfig, DropSimulator, SimError, frames_to_ns, session_file_name, session_shapes, simulate_dataset,
-    simulate_drop, simulate_session, simulate_session_to, surface_name,
+    BoxConfig, DatasetOptions, DropSimulator, SimError, frames_to_ns, session_file_name, session_shapes,
+    simulate_dataset, simulate_drop, simulate_session, simulate_session_to, surface_name,
 };
 
 /// A box with short drops and gaps (the physics and acoustics are the default ones).
@@ -261,7 +261,8 @@ fn other_seeds_give_other_sessions_and_the_dataset_names_its_files() {
     let config = short_config(2);
     let dir = temp_path("dataset");
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let summaries = simulate_dataset(&config, 5, 2, &dir, &|d, total| {
+    let options = DatasetOptions { seed: 5, sessions: 2, drops: None };
+    let summaries = simulate_dataset(&config, &options, &dir, &|d: usize, total: usize| {
         assert_eq!(total, 4);
         done.fetch_max(d, std::sync::atomic::Ordering::Relaxed);
     })

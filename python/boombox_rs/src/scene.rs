@@ -3,12 +3,13 @@
 
 use boombox_core::{BlockPose, BoxGeometry, CameraModel, Pose, Shape};
 use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, MaskPose, RenderConfig, Rendered};
+use boombox_sim::CameraNoiseConfig;
 use ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyMapping};
 
-use crate::errors::{BoomboxError, SceneError, scene_err};
+use crate::errors::{BoomboxError, SceneError, scene_err, sim_err};
 
 // The Python defaults are written out as literals (so that the signature Python shows has the
 // numbers); these checks keep them equal to the Rust constants.
@@ -69,7 +70,8 @@ pub fn set_images(py: Python<'_>, out: &Bound<'_, PyDict>, image: Rendered) -> P
 /// `position` (x, y, z) is the block's centre in the box frame, metres; `rotation` (w, x, y, z) the
 /// unit quaternion taking the block's frame (x = its long axis) to the box frame. The block is
 /// `shape`'s default size, or `size` (x, y, z extents, metres); a cube when neither is given.
-/// `noise=False` renders without the sensor's imperfections (no jitter, noise, blur or holes).
+/// `noise=False` renders without the sensor's imperfections (no jitter, noise, blur or holes; the
+/// simulator's camera noise model, `CameraNoiseConfig`).
 /// Returns rgb [H, W, 3] uint8, depth [H, W] float32 mm, mask [H, W] uint8 (1 = block) and
 /// coverage [H, W] float32 (fraction of each pixel the block covers).
 /// A block partly hidden (sunk into the floor, across a wall, reaching above the camera) is drawn
@@ -93,12 +95,11 @@ pub fn render<'py>(
     };
     let (_, size) = block_size(shape, size)?;
     let block = BlockPose { position, rotation };
-    let config = if noise { RenderConfig::default() } else { RenderConfig::noise_free() };
-    let image = py
-        .detach(|| {
-            boombox_scene::render_seeded(&block, size, &CameraModel::default(), &BoxGeometry::default(), &config, seed)
-        })
-        .map_err(scene_err)?;
+    let noise = if noise { CameraNoiseConfig::default() } else { CameraNoiseConfig::none() };
+    let (camera, geometry) = (CameraModel::default(), BoxGeometry::default());
+    let mut camera =
+        boombox_sim::SimulatedCamera::new(&camera, &geometry, &RenderConfig::default(), &noise).map_err(sim_err)?;
+    let image = py.detach(|| camera.render_seeded(&block, size, seed)).map_err(scene_err)?;
     let out = PyDict::new(py);
     set_images(py, &out, image)?;
     Ok(out)

@@ -2,11 +2,12 @@
 //! of sessions, with the heavy work done with the GIL released.
 
 use std::path::PathBuf;
-use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 use boombox_core::Shape;
-use boombox_sim::{BoxConfig, SessionSummary, SimError as RustSimError, SimulatedDrop};
+use boombox_progress::DropsBar;
+use boombox_sim::{BoxConfig, DatasetOptions, Progress, SessionSummary, SimError as RustSimError, SimulatedDrop};
 use ndarray::Array2;
 use numpy::IntoPyArray;
 use pyo3::prelude::*;
@@ -191,67 +192,53 @@ fn summary_dict<'py>(py: Python<'py>, s: &SessionSummary) -> PyResult<Bound<'py,
     Ok(out)
 }
 
-/// A text progress bar on Python's `sys.stderr`, redrawn at most ten times a second.
-struct ProgressBar {
-    label: &'static str,
-    start: Instant,
-    last_draw: Option<Instant>,
+/// Runs `job` on a thread of its own with the GIL released, while this thread checks Python's
+/// signals every 100 ms (they are only handled on Python's main thread, so the job's own threads
+/// cannot). On Ctrl-C (or any signal handler that raises) it sets `stop`, which the job polls
+/// through its [`Progress`], waits for the job to wind down (the drops in flight finish) and
+/// returns the handler's exception, `KeyboardInterrupt` for Ctrl-C.
+fn interruptible<T: Send>(py: Python<'_>, stop: &AtomicBool, job: impl FnOnce() -> T + Send) -> PyResult<T> {
+    py.detach(|| {
+        std::thread::scope(|scope| {
+            let waiter = std::thread::current();
+            let handle = scope.spawn(move || {
+                let out = job();
+                waiter.unpark();
+                out
+            });
+            let mut raised = None;
+            while !handle.is_finished() {
+                std::thread::park_timeout(Duration::from_millis(100));
+                if raised.is_none()
+                    && let Err(e) = Python::attach(|py| py.check_signals())
+                {
+                    stop.store(true, Ordering::Relaxed);
+                    raised = Some(e);
+                }
+            }
+            let out = handle.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            raised.map_or(Ok(out), Err)
+        })
+    })
 }
 
-/// Minutes and seconds, e.g. "3:07".
-fn clock(d: Duration) -> String {
-    let s = d.as_secs();
-    format!("{}:{:02}", s / 60, s % 60)
+/// The progress of `simulate_dataset`: the shared terminal bar (if asked for) and the stop flag.
+struct DatasetProgress<'a> {
+    bar: Option<&'a DropsBar>,
+    stop: &'a AtomicBool,
 }
 
-impl ProgressBar {
-    fn new(label: &'static str) -> Self {
-        Self { label, start: Instant::now(), last_draw: None }
+impl Progress for DatasetProgress<'_> {
+    fn start(&self, total: usize) {
+        self.bar.inspect(|b| b.start(total));
     }
 
-    /// The bar's line for `done` of `total`.
-    fn line(&self, done: usize, total: usize) -> String {
-        const WIDTH: usize = 30;
-        let fraction = if total == 0 { 1.0 } else { (done as f64 / total as f64).min(1.0) };
-        let filled = (fraction * WIDTH as f64).round() as usize;
-        let elapsed = self.start.elapsed();
-        let left = if done > 0 && done < total {
-            format!(", {} left", clock(elapsed.mul_f64((total - done) as f64 / done as f64)))
-        } else {
-            String::new()
-        };
-        format!(
-            "\r{} [{}{}] {done}/{total} ({:.0}%) {} elapsed{left}",
-            self.label,
-            "#".repeat(filled),
-            "-".repeat(WIDTH - filled),
-            100.0 * fraction,
-            clock(elapsed)
-        )
+    fn advance(&self, done: usize, total: usize) {
+        self.bar.inspect(|b| b.advance(done, total));
     }
 
-    /// Draws the bar (always at the start and the end), ending the line when all is done.
-    fn update(&mut self, done: usize, total: usize) {
-        let now = Instant::now();
-        let finished = done >= total;
-        if !finished && self.last_draw.is_some_and(|t| now.duration_since(t) < Duration::from_millis(100)) {
-            return;
-        }
-        self.last_draw = Some(now);
-        let mut line = self.line(done, total);
-        if finished {
-            line.push('\n');
-        }
-        Python::attach(|py| {
-            let written: PyResult<()> = (|| {
-                let stderr = py.import("sys")?.getattr("stderr")?;
-                stderr.call_method1("write", (line,))?;
-                stderr.call_method0("flush")?;
-                Ok(())
-            })();
-            // A closed or missing stderr must not stop the simulation.
-            drop(written);
-        });
+    fn cancelled(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
     }
 }
 
@@ -269,19 +256,28 @@ pub fn simulate_session<'py>(
     progress: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let config = config_with(config, drops)?;
-    let mut bar = progress.then(|| ProgressBar::new("simulate session"));
+    let bar = progress.then(|| DropsBar::new(config.session.drops));
     let mut report = |done: usize, total: usize| {
-        if let Some(bar) = bar.as_mut() {
-            bar.update(done, total);
+        if let Some(bar) = &bar {
+            bar.set(done, total);
         }
     };
-    let summary =
-        py.detach(|| boombox_sim::simulate_session(&config, seed, session_id, &path, &mut report)).map_err(sim_err)?;
-    summary_dict(py, &summary)
+    let summary = py.detach(|| boombox_sim::simulate_session(&config, seed, session_id, &path, &mut report));
+    bar.inspect(DropsBar::finish);
+    summary_dict(py, &summary.map_err(sim_err)?)
 }
 
+// The Python defaults are written out as literals (so that the signature Python shows has the
+// numbers); these checks keep them equal to the one Rust definition the command line uses too.
+const _: () = assert!(DatasetOptions::DEFAULT.seed == 0);
+const _: () = assert!(DatasetOptions::DEFAULT.sessions == 5);
+const _: () = assert!(DatasetOptions::DEFAULT.drops.is_none());
+
 /// Simulates a data set: `sessions` sessions named session_000.mcap .. in `out_dir`, in parallel,
-/// with the GIL released and a progress bar on stderr; returns the sessions' summaries.
+/// with the GIL released and a progress bar on stderr (when it is a terminal); returns the
+/// sessions' summaries. The same entry point and defaults as `boombox-sim dataset`. Ctrl-C stops
+/// it within a second with `KeyboardInterrupt`: the sessions being written are removed, the
+/// finished ones stay.
 #[pyfunction]
 #[pyo3(signature = (out_dir, *, seed=0, sessions=5, drops=None, config=None, progress=true))]
 #[allow(clippy::too_many_arguments)]
@@ -294,16 +290,13 @@ pub fn simulate_dataset<'py>(
     config: Option<&PyBoxConfig>,
     progress: bool,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
-    let config = config_with(config, drops)?;
-    let bar = progress.then(|| Mutex::new(ProgressBar::new("simulate")));
-    let report = |done: usize, total: usize| {
-        if let Some(bar) = bar.as_ref() {
-            // A poisoned lock only means an earlier draw panicked; keep drawing.
-            let mut bar = bar.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-            bar.update(done, total);
-        }
-    };
-    let summaries =
-        py.detach(|| boombox_sim::simulate_dataset(&config, seed, sessions, &out_dir, &report)).map_err(sim_err)?;
+    let config = config_with(config, None)?;
+    let options = DatasetOptions { seed, sessions, drops };
+    let bar = progress.then(|| DropsBar::new(0));
+    let stop = AtomicBool::new(false);
+    let watch = DatasetProgress { bar: bar.as_ref(), stop: &stop };
+    let summaries = interruptible(py, &stop, || boombox_sim::simulate_dataset(&config, &options, &out_dir, &watch));
+    bar.inspect(DropsBar::finish);
+    let summaries = summaries?.map_err(sim_err)?;
     summaries.iter().map(|s| summary_dict(py, s)).collect()
 }

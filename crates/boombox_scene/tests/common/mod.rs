@@ -3,12 +3,20 @@
 #![allow(dead_code)]
 
 use boombox_core::{BlockPose, CameraModel, Shape};
+use boombox_scene::GrainPhases;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// A deterministic test RNG.
 pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
+}
+
+/// A grain placement drawn from `rng(seed)`: the draws a seeded render made before the noise moved
+/// to the simulator, so a clean render of a seed is the image it was.
+pub fn grain(seed: u64) -> GrainPhases {
+    let mut r = rng(seed);
+    GrainPhases::from_unit([r.random(), r.random(), r.random()])
 }
 
 /// Projected corners of a block (pixels).

@@ -1,4 +1,6 @@
-//! `boombox-sim`: the virtual Boombox on the command line.
+//! `boombox-sim`: the virtual Boombox on the command line (`cargo run --release -p boombox_sim_cli
+//! -- ...`). `dataset` calls the same entry point with the same defaults as Python's
+//! `boombox_rs.simulate_dataset` ([`boombox_sim::simulate_dataset`], [`DatasetOptions::DEFAULT`]).
 //!
 //! ```text
 //! boombox-sim dataset --out DIR [--seed 0] [--sessions 5] [--drops 315] [--config box.toml]
@@ -13,11 +15,12 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use boombox_core::Shape;
+use boombox_progress::DropsBar;
 use boombox_sim::{
-    BoxConfig, SessionSummary, session_shapes, simulate_dataset, simulate_drop_session, simulate_session_to,
+    BoxConfig, DatasetOptions, Progress, SessionSummary, session_shapes, simulate_dataset, simulate_drop_session,
+    simulate_session_to,
 };
 use clap::{Parser, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
 
 #[derive(Parser)]
 #[command(name = "boombox-sim", version, about = "Simulate Boombox drops and sessions as MCAP files")]
@@ -34,10 +37,10 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Seed of the whole data set.
-        #[arg(long, default_value_t = 0)]
+        #[arg(long, default_value_t = DatasetOptions::DEFAULT.seed)]
         seed: u64,
         /// Number of sessions.
-        #[arg(long, default_value_t = 5)]
+        #[arg(long, default_value_t = DatasetOptions::DEFAULT.sessions)]
         sessions: usize,
         /// Drops per session (default: the config's `session.drops`, 315).
         #[arg(long)]
@@ -91,15 +94,6 @@ fn load_config(path: Option<&Path>) -> Result<BoxConfig> {
     }
 }
 
-fn progress_bar(total: usize) -> ProgressBar {
-    let bar = ProgressBar::new(total as u64);
-    let style =
-        ProgressStyle::with_template("{bar:40.cyan/blue} {pos}/{len} drops  {per_sec}  {elapsed} elapsed, ETA {eta}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar());
-    bar.set_style(style);
-    bar
-}
-
 fn summary_line(s: &SessionSummary) -> String {
     format!(
         "{}: session {}, {} drops ({} cube, {} small_cuboid, {} large_cuboid), {:.1} s of audio",
@@ -117,20 +111,16 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Dataset { out, seed, sessions, drops, config } => {
-            let mut config = load_config(config.as_deref())?;
-            if let Some(drops) = drops {
-                config.session.drops = drops;
-                config.validate().context("--drops")?;
-            }
-            let total = sessions * config.session.drops;
-            let bar = progress_bar(total);
+            let config = load_config(config.as_deref())?;
+            let bar = DropsBar::new(0);
             let start = Instant::now();
-            let summaries = simulate_dataset(&config, seed, sessions, &out, &|done, _| bar.set_position(done as u64))
-                .with_context(|| format!("simulating the data set into {}", out.display()))?;
-            bar.finish_and_clear();
+            let summaries = simulate_dataset(&config, &DatasetOptions { seed, sessions, drops }, &out, &bar);
+            bar.finish();
+            let summaries = summaries.with_context(|| format!("simulating the data set into {}", out.display()))?;
             for s in &summaries {
                 println!("{}", summary_line(s));
             }
+            let total: usize = summaries.iter().map(|s| s.drops).sum();
             let secs = start.elapsed().as_secs_f64();
             println!(
                 "{total} drops in {} sessions in {secs:.1} s ({:.2} drops/s)",
@@ -151,13 +141,14 @@ fn main() -> Result<()> {
             config.session.drops = drops.max(1);
             config.validate()?;
             let shapes = session_shapes(seed, 0, config.session.drops);
-            let bar = progress_bar(shapes.len());
+            let bar = DropsBar::new(shapes.len());
             let start = Instant::now();
-            let (bytes, summary) =
-                simulate_session_to(&config, seed, 0, &shapes, Cursor::new(Vec::new()), &mut |done, _| {
-                    bar.set_position(done as u64)
-                })?;
-            bar.finish_and_clear();
+            let written =
+                simulate_session_to(&config, seed, 0, &shapes, Cursor::new(Vec::new()), &mut |done, total| {
+                    bar.advance(done, total)
+                });
+            bar.finish();
+            let (bytes, summary) = written?;
             let secs = start.elapsed().as_secs_f64();
             let threads = rayon::current_num_threads();
             let rate = summary.drops as f64 / secs;

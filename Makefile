@@ -50,7 +50,7 @@ bench: wheel ## criterion benches and the Python feature benchmark (ratios vs li
 	cargo bench -p boombox_dsp -- --warm-up-time 1 --measurement-time 3
 	$(PY) python/boombox_rs/benches/bench_features.py
 	cargo bench -p boombox_sim -- --warm-up-time 1 --measurement-time 3
-	cargo run --release -q -p boombox_sim --bin boombox-sim -- bench
+	cargo run --release -q -p boombox_sim_cli -- bench
 
 lint: wheel ## rustfmt, clippy (warnings denied), ruff, mypy stubtest
 	cargo fmt --all -- --check
@@ -60,7 +60,7 @@ lint: wheel ## rustfmt, clippy (warnings denied), ruff, mypy stubtest
 	$(VENV)/bin/python -m mypy.stubtest boombox_rs --allowlist python/boombox_rs/stubtest-allowlist.txt
 
 dataset: ## Simulate the default data set (5 sessions x 315 drops) into out/dataset
-	cargo run --release -q -p boombox_sim --bin boombox-sim -- dataset --out out/dataset
+	cargo run --release -q -p boombox_sim_cli -- dataset --out out/dataset
 
 sim-report: wheel ## Figures and numbers of the simulator's realism report (crates/boombox_sim/docs)
 	$(PY) crates/boombox_sim/docs/make_report.py

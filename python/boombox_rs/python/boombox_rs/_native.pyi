@@ -431,5 +431,6 @@ def simulate_dataset(
 ) -> list[dict[str, Any]]:
     """Simulates session_000.mcap .. in out_dir in parallel, with a progress bar on stderr; the summaries.
 
-    ``sessions`` must be 1 ..= 100000.
+    ``sessions`` must be 1 ..= 100000. The same entry point and defaults as ``boombox-sim dataset``.
+    Ctrl-C stops it within a second with ``KeyboardInterrupt``; the unfinished sessions are removed.
     """

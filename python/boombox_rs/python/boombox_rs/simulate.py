@@ -7,11 +7,15 @@ progress bar on stderr, and prints one line per session on stdout.
 from __future__ import annotations
 
 import argparse
+import inspect
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from ._native import BoomboxError, BoxConfig, simulate_dataset
+
+# The defaults are simulate_dataset's (the Rust `DatasetOptions::DEFAULT`), not written again here.
+_DEFAULTS = {name: p.default for name, p in inspect.signature(simulate_dataset).parameters.items()}
 
 
 def _count(text: str) -> int:
@@ -34,8 +38,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m boombox_rs.simulate", description="Simulate a Boombox data set (session_NNN.mcap files)."
     )
     parser.add_argument("--out", required=True, type=Path, help="folder to write session_NNN.mcap into")
-    parser.add_argument("--seed", type=_seed, default=0, help="seed of the whole data set (default 0)")
-    parser.add_argument("--sessions", type=_count, default=5, help="number of sessions (default 5)")
+    seed, sessions = _DEFAULTS["seed"], _DEFAULTS["sessions"]
+    parser.add_argument("--seed", type=_seed, default=seed, help=f"seed of the whole data set (default {seed})")
+    parser.add_argument("--sessions", type=_count, default=sessions, help=f"number of sessions (default {sessions})")
     parser.add_argument("--drops", type=_count, default=None, help="drops per session (default: the config's, 315)")
     parser.add_argument("--config", type=Path, default=None, help="box configuration TOML (default: the paper's bin)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -53,6 +58,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (BoomboxError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print("interrupted: the unfinished sessions were removed", file=sys.stderr)
+        return 130
     for s in summaries:
         shapes = ", ".join(f"{n} {shape}" for shape, n in s["per_shape"].items())
         print(f"{s['path']}: {s['drops']} drops ({shapes}), {s['duration_s']:.1f} s")

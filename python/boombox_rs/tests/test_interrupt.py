@@ -10,8 +10,9 @@ import textwrap
 import time
 from pathlib import Path
 
-import boombox_rs
 import pytest
+
+import boombox_rs
 
 # Prints "started" just before the call; 600 drops take far longer than the test waits.
 SCRIPT = textwrap.dedent(

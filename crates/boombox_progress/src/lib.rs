@@ -7,7 +7,11 @@
 //! gets no bar), redrawn at most 20 times a second.
 
 use boombox_sim::Progress;
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+/// The `indicatif` this bar is drawn with, for a caller that draws it elsewhere than on stderr
+/// ([`DropsBar::with_target`], e.g. the wheel on Python's `sys.stderr`).
+pub use indicatif;
 
 /// The bar's template: the bar, drops done of all, the rate, elapsed time and time left.
 pub const TEMPLATE: &str = "{bar:40.cyan/blue} {pos}/{len} drops  {per_sec}  {elapsed} elapsed, ETA {eta}";
@@ -21,7 +25,12 @@ pub struct DropsBar {
 impl DropsBar {
     /// A bar on stderr for `total` drops (0 until [`Progress::start`] says how many).
     pub fn new(total: usize) -> Self {
-        let bar = ProgressBar::new(total as u64);
+        Self::with_target(total, ProgressDrawTarget::stderr())
+    }
+
+    /// The same bar drawn on `target`.
+    pub fn with_target(total: usize, target: ProgressDrawTarget) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(total as u64), target);
         // The template is a constant that parses (a test says so); the plain bar is the fallback.
         bar.set_style(ProgressStyle::with_template(TEMPLATE).unwrap_or_else(|_| ProgressStyle::default_bar()));
         Self { bar }
@@ -51,6 +60,11 @@ impl DropsBar {
     /// Removes the bar from the terminal (the job is over, done or not).
     pub fn finish(&self) {
         self.bar.finish_and_clear();
+    }
+
+    /// Draws the bar a last time and leaves it there (the cursor stays at its end).
+    pub fn finish_and_keep(&self) {
+        self.bar.finish();
     }
 }
 

@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use boombox_core::Shape;
 use boombox_progress::DropsBar;
+use boombox_progress::indicatif::{ProgressDrawTarget, TermLike};
 use boombox_sim::{BoxConfig, DatasetOptions, Progress, SessionSummary, SimError as RustSimError, SimulatedDrop};
 use ndarray::Array2;
 use numpy::IntoPyArray;
@@ -222,6 +223,77 @@ fn interruptible<T: Send>(py: Python<'_>, stop: &AtomicBool, job: impl FnOnce() 
     })
 }
 
+/// Python's `sys.stderr` as the terminal of the shared progress bar, so that the bar shows where
+/// Python's own output goes (a terminal, a notebook, pytest's capture); a closed or missing
+/// stderr only loses the bar.
+#[derive(Debug)]
+struct PyStderr;
+
+impl PyStderr {
+    fn call(&self, method: &str, text: Option<&str>) -> std::io::Result<()> {
+        Python::attach(|py| {
+            let stderr = py.import("sys")?.getattr("stderr")?;
+            match text {
+                Some(text) => stderr.call_method1(method, (text,))?,
+                None => stderr.call_method0(method)?,
+            };
+            Ok::<_, PyErr>(())
+        })
+        .map_err(|e| std::io::Error::other(e.to_string()))
+    }
+
+    fn write(&self, text: &str) -> std::io::Result<()> {
+        self.call("write", Some(text))
+    }
+
+    fn cursor(&self, n: usize, code: char) -> std::io::Result<()> {
+        if n == 0 { Ok(()) } else { self.write(&format!("\x1b[{n}{code}")) }
+    }
+}
+
+impl TermLike for PyStderr {
+    fn width(&self) -> u16 {
+        100
+    }
+    fn move_cursor_up(&self, n: usize) -> std::io::Result<()> {
+        self.cursor(n, 'A')
+    }
+    fn move_cursor_down(&self, n: usize) -> std::io::Result<()> {
+        self.cursor(n, 'B')
+    }
+    fn move_cursor_right(&self, n: usize) -> std::io::Result<()> {
+        self.cursor(n, 'C')
+    }
+    fn move_cursor_left(&self, n: usize) -> std::io::Result<()> {
+        self.cursor(n, 'D')
+    }
+    fn write_line(&self, line: &str) -> std::io::Result<()> {
+        self.write(&format!("{line}\n"))
+    }
+    fn write_str(&self, text: &str) -> std::io::Result<()> {
+        self.write(text)
+    }
+    fn clear_line(&self) -> std::io::Result<()> {
+        self.write("\r\x1b[2K")
+    }
+    fn flush(&self) -> std::io::Result<()> {
+        self.call("flush", None)
+    }
+}
+
+/// The shared drops bar (`boombox_progress`) on Python's `sys.stderr`, redrawn at most ten times a
+/// second.
+fn stderr_bar(total: usize) -> DropsBar {
+    DropsBar::with_target(total, ProgressDrawTarget::term_like_with_hz(Box::new(PyStderr), 10))
+}
+
+/// Leaves the finished bar on its line and ends the line.
+fn end_bar(bar: &DropsBar) {
+    bar.finish_and_keep();
+    // A closed or missing stderr must not turn a finished simulation into an error.
+    drop(PyStderr.write_line(""));
+}
+
 /// The progress of `simulate_dataset`: the shared terminal bar (if asked for) and the stop flag.
 struct DatasetProgress<'a> {
     bar: Option<&'a DropsBar>,
@@ -256,14 +328,14 @@ pub fn simulate_session<'py>(
     progress: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let config = config_with(config, drops)?;
-    let bar = progress.then(|| DropsBar::new(config.session.drops));
+    let bar = progress.then(|| stderr_bar(config.session.drops));
     let mut report = |done: usize, total: usize| {
         if let Some(bar) = &bar {
             bar.set(done, total);
         }
     };
     let summary = py.detach(|| boombox_sim::simulate_session(&config, seed, session_id, &path, &mut report));
-    bar.inspect(DropsBar::finish);
+    bar.as_ref().inspect(|b| end_bar(b));
     summary_dict(py, &summary.map_err(sim_err)?)
 }
 
@@ -292,11 +364,11 @@ pub fn simulate_dataset<'py>(
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let config = config_with(config, None)?;
     let options = DatasetOptions { seed, sessions, drops };
-    let bar = progress.then(|| DropsBar::new(0));
+    let bar = progress.then(|| stderr_bar(0));
     let stop = AtomicBool::new(false);
     let watch = DatasetProgress { bar: bar.as_ref(), stop: &stop };
     let summaries = interruptible(py, &stop, || boombox_sim::simulate_dataset(&config, &options, &out_dir, &watch));
-    bar.inspect(DropsBar::finish);
+    bar.as_ref().inspect(|b| end_bar(b));
     let summaries = summaries?.map_err(sim_err)?;
     summaries.iter().map(|s| summary_dict(py, s)).collect()
 }

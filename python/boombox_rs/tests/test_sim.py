@@ -138,7 +138,8 @@ def test_simulate_dataset_with_progress(tmp_path: Path, capsys: pytest.CaptureFi
         assert s["drops"] == 2 and Path(s["path"]).is_file()
         assert len(boombox_rs.read_session(s["path"])["truth"]) == 2
     err = capsys.readouterr().err
-    assert "simulate [" in err and "100%" in err and err.endswith("\n")
+    # The shared indicatif bar (boombox_progress), drawn on Python's sys.stderr: 2 x 2 drops.
+    assert "4/4 drops" in err and err.endswith("\n")
 
     quiet = boombox_rs.simulate_dataset(tmp_path / "quiet", seed=1, sessions=1, drops=1, progress=False)
     assert len(quiet) == 1

@@ -17,6 +17,7 @@ use boombox_core::{BoxGeometry, CameraModel, Config, MicLayout, SAMPLE_RATE_RANG
 use boombox_scene::{RenderConfig, SceneError};
 use serde::{Deserialize, Serialize};
 
+use crate::camera_noise::CameraNoiseConfig;
 use crate::dynamics::DynamicsConfig;
 use crate::error::{FieldPath, Result, SimError, invalid};
 use crate::sensor::{ClockConfig, SensorConfig};
@@ -97,8 +98,10 @@ pub struct BoxConfig {
     pub sensor: SensorConfig,
     /// Per-channel clocks (separate USB dongles).
     pub clock: ClockConfig,
-    /// How the camera's RGB-D view is rendered.
+    /// How the camera's RGB-D view is rendered (the clean scene).
     pub render: RenderConfig,
+    /// The camera's imperfections added to the clean render.
+    pub camera_noise: CameraNoiseConfig,
     /// Drop and session timing.
     pub session: SessionConfig,
 }
@@ -116,6 +119,7 @@ impl Default for BoxConfig {
             sensor: SensorConfig::default(),
             clock: ClockConfig::default(),
             render: RenderConfig::default(),
+            camera_noise: CameraNoiseConfig::default(),
             session: SessionConfig::default(),
         }
     }
@@ -155,6 +159,7 @@ impl Config for BoxConfig {
         self.sensor.validate().map_err(|e| e.within("sensor"))?;
         self.clock.validate().map_err(|e| e.within("clock"))?;
         self.render.validate().map_err(scene_error)?;
+        self.camera_noise.validate().map_err(|e| e.within("camera_noise"))?;
         self.session.validate().map_err(|e| e.within("session"))
     }
 }

@@ -121,6 +121,10 @@ pub enum SimError {
     /// large, and every `Result` of the crate carries this type).
     #[error(transparent)]
     Mcap(Box<SessionFileError>),
+    /// The caller asked the job to stop (Ctrl-C, see [`crate::Progress::cancelled`]) before it
+    /// finished.
+    #[error("interrupted: stopped by the caller before the simulation finished")]
+    Interrupted,
 }
 
 /// A session file the MCAP writer failed on.

@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 use boombox_core::{SampleClock, Shape, Surface, TomlError};
 use boombox_sim::{
-    BoxConfig, Config, DropSimulator, SimError, session_file_name, session_shapes, simulate_dataset, simulate_drop,
-    simulate_session, simulate_session_to,
+    BoxConfig, Config, DatasetOptions, DropSimulator, SimError, session_file_name, session_shapes, simulate_dataset,
+    simulate_drop, simulate_session, simulate_session_to,
 };
 
 /// A box with short drops and gaps (the physics and acoustics are the default ones).
@@ -262,7 +262,8 @@ fn other_seeds_give_other_sessions_and_the_dataset_names_its_files() {
     let config = short_config(2);
     let dir = temp_path("dataset");
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let summaries = simulate_dataset(&config, 5, 2, &dir, &|d, total| {
+    let options = DatasetOptions { seed: 5, sessions: 2, drops: None };
+    let summaries = simulate_dataset(&config, &options, &dir, &|d: usize, total: usize| {
         assert_eq!(total, 4);
         done.fetch_max(d, std::sync::atomic::Ordering::Relaxed);
     })

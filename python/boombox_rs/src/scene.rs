@@ -4,12 +4,13 @@
 
 use boombox_core::{BlockPose, CameraModel, Pose, Shape};
 use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, MaskPose, RenderConfig, Rendered};
+use boombox_sim::CameraNoiseConfig;
 use ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyMapping};
 
-use crate::errors::{BoomboxError, SceneError, scene_err};
+use crate::errors::{BoomboxError, SceneError, scene_err, sim_err};
 use crate::geometry::{PyBoxGeometry, PyCameraModel, camera_or_default, geometry_or_default};
 
 // The Python defaults are written out as literals (so that the signature Python shows has the
@@ -72,7 +73,8 @@ pub fn set_images(py: Python<'_>, out: &Bound<'_, PyDict>, image: Rendered) -> P
 /// `position` (x, y, z) is the block's centre in the box frame, metres; `rotation` (w, x, y, z) the
 /// unit quaternion taking the block's frame (x = its long axis) to the box frame. The block is
 /// `shape`'s default size, or `size` (x, y, z extents, metres); a cube when neither is given.
-/// `noise=False` renders without the sensor's imperfections (no jitter, noise, blur or holes).
+/// `noise=False` renders without the sensor's imperfections (no jitter, noise, blur or holes; the
+/// simulator's camera noise model, `CameraNoiseConfig`).
 /// Returns rgb [H, W, 3] uint8, depth [H, W] float32 mm, mask [H, W] uint8 (1 = block) and
 /// coverage [H, W] float32 (fraction of each pixel the block covers).
 /// A block partly hidden (sunk into the floor, across a wall, reaching above the camera) is drawn
@@ -100,10 +102,10 @@ pub fn render<'py>(
     };
     let (_, size) = block_size(shape, size)?;
     let block = BlockPose { position, rotation: boombox_core::Quaternion::from_wxyz(rotation) };
-    let config = if noise { RenderConfig::default() } else { RenderConfig::noise_free() };
-    let image = py
-        .detach(|| boombox_scene::render_seeded(&block, size, &camera, &geometry, &config, seed))
-        .map_err(scene_err)?;
+    let noise = if noise { CameraNoiseConfig::default() } else { CameraNoiseConfig::none() };
+    let mut camera =
+        boombox_sim::SimulatedCamera::new(&camera, &geometry, &RenderConfig::default(), &noise).map_err(sim_err)?;
+    let image = py.detach(|| camera.render_seeded(&block, size, seed)).map_err(scene_err)?;
     let out = PyDict::new(py);
     set_images(py, &out, image)?;
     Ok(out)

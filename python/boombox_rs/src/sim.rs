@@ -2,11 +2,13 @@
 //! of sessions, with the heavy work done with the GIL released.
 
 use std::path::PathBuf;
-use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 use boombox_core::{Config, SampleClock, Shape};
-use boombox_sim::{BoxConfig, SessionSummary, SimError as RustSimError, SimulatedDrop};
+use boombox_progress::DropsBar;
+use boombox_progress::indicatif::{ProgressDrawTarget, TermLike};
+use boombox_sim::{BoxConfig, DatasetOptions, Progress, SessionSummary, SimError as RustSimError, SimulatedDrop};
 use ndarray::Array2;
 use numpy::IntoPyArray;
 use pyo3::prelude::*;
@@ -167,67 +169,124 @@ fn summary_dict<'py>(py: Python<'py>, s: &SessionSummary) -> PyResult<Bound<'py,
     Ok(out)
 }
 
-/// A text progress bar on Python's `sys.stderr`, redrawn at most ten times a second.
-struct ProgressBar {
-    label: &'static str,
-    start: Instant,
-    last_draw: Option<Instant>,
+/// Runs `job` on a thread of its own with the GIL released, while this thread checks Python's
+/// signals every 100 ms (they are only handled on Python's main thread, so the job's own threads
+/// cannot). On Ctrl-C (or any signal handler that raises) it sets `stop`, which the job polls
+/// through its [`Progress`], waits for the job to wind down (the drops in flight finish) and
+/// returns the handler's exception, `KeyboardInterrupt` for Ctrl-C.
+fn interruptible<T: Send>(py: Python<'_>, stop: &AtomicBool, job: impl FnOnce() -> T + Send) -> PyResult<T> {
+    py.detach(|| {
+        std::thread::scope(|scope| {
+            let waiter = std::thread::current();
+            let handle = scope.spawn(move || {
+                let out = job();
+                waiter.unpark();
+                out
+            });
+            let mut raised = None;
+            while !handle.is_finished() {
+                std::thread::park_timeout(Duration::from_millis(100));
+                if raised.is_none()
+                    && let Err(e) = Python::attach(|py| py.check_signals())
+                {
+                    stop.store(true, Ordering::Relaxed);
+                    raised = Some(e);
+                }
+            }
+            let out = handle.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            raised.map_or(Ok(out), Err)
+        })
+    })
 }
 
-/// Minutes and seconds, e.g. "3:07".
-fn clock(d: Duration) -> String {
-    let s = d.as_secs();
-    format!("{}:{:02}", s / 60, s % 60)
-}
+/// Python's `sys.stderr` as the terminal of the shared progress bar, so that the bar shows where
+/// Python's own output goes (a terminal, a notebook, pytest's capture); a closed or missing
+/// stderr only loses the bar.
+#[derive(Debug)]
+struct PyStderr;
 
-impl ProgressBar {
-    fn new(label: &'static str) -> Self {
-        Self { label, start: Instant::now(), last_draw: None }
-    }
-
-    /// The bar's line for `done` of `total`.
-    fn line(&self, done: usize, total: usize) -> String {
-        const WIDTH: usize = 30;
-        let fraction = if total == 0 { 1.0 } else { (done as f64 / total as f64).min(1.0) };
-        let filled = (fraction * WIDTH as f64).round() as usize;
-        let elapsed = self.start.elapsed();
-        let left = if done > 0 && done < total {
-            format!(", {} left", clock(elapsed.mul_f64((total - done) as f64 / done as f64)))
-        } else {
-            String::new()
-        };
-        format!(
-            "\r{} [{}{}] {done}/{total} ({:.0}%) {} elapsed{left}",
-            self.label,
-            "#".repeat(filled),
-            "-".repeat(WIDTH - filled),
-            100.0 * fraction,
-            clock(elapsed)
-        )
-    }
-
-    /// Draws the bar (always at the start and the end), ending the line when all is done.
-    fn update(&mut self, done: usize, total: usize) {
-        let now = Instant::now();
-        let finished = done >= total;
-        if !finished && self.last_draw.is_some_and(|t| now.duration_since(t) < Duration::from_millis(100)) {
-            return;
-        }
-        self.last_draw = Some(now);
-        let mut line = self.line(done, total);
-        if finished {
-            line.push('\n');
-        }
+impl PyStderr {
+    fn call(&self, method: &str, text: Option<&str>) -> std::io::Result<()> {
         Python::attach(|py| {
-            let written: PyResult<()> = (|| {
-                let stderr = py.import("sys")?.getattr("stderr")?;
-                stderr.call_method1("write", (line,))?;
-                stderr.call_method0("flush")?;
-                Ok(())
-            })();
-            // A closed or missing stderr must not stop the simulation.
-            drop(written);
-        });
+            let stderr = py.import("sys")?.getattr("stderr")?;
+            match text {
+                Some(text) => stderr.call_method1(method, (text,))?,
+                None => stderr.call_method0(method)?,
+            };
+            Ok::<_, PyErr>(())
+        })
+        .map_err(|e| std::io::Error::other(e.to_string()))
+    }
+
+    fn write(&self, text: &str) -> std::io::Result<()> {
+        self.call("write", Some(text))
+    }
+
+    fn cursor(&self, n: usize, code: char) -> std::io::Result<()> {
+        if n == 0 { Ok(()) } else { self.write(&format!("\x1b[{n}{code}")) }
+    }
+}
+
+impl TermLike for PyStderr {
+    fn width(&self) -> u16 {
+        100
+    }
+    fn move_cursor_up(&self, n: usize) -> std::io::Result<()> {
+        self.cursor(n, 'A')
+    }
+    fn move_cursor_down(&self, n: usize) -> std::io::Result<()> {
+        self.cursor(n, 'B')
+    }
+    fn move_cursor_right(&self, n: usize) -> std::io::Result<()> {
+        self.cursor(n, 'C')
+    }
+    fn move_cursor_left(&self, n: usize) -> std::io::Result<()> {
+        self.cursor(n, 'D')
+    }
+    fn write_line(&self, line: &str) -> std::io::Result<()> {
+        self.write(&format!("{line}\n"))
+    }
+    fn write_str(&self, text: &str) -> std::io::Result<()> {
+        self.write(text)
+    }
+    fn clear_line(&self) -> std::io::Result<()> {
+        self.write("\r\x1b[2K")
+    }
+    fn flush(&self) -> std::io::Result<()> {
+        self.call("flush", None)
+    }
+}
+
+/// The shared drops bar (`boombox_progress`) on Python's `sys.stderr`, redrawn at most ten times a
+/// second.
+fn stderr_bar(total: usize) -> DropsBar {
+    DropsBar::with_target(total, ProgressDrawTarget::term_like_with_hz(Box::new(PyStderr), 10))
+}
+
+/// Leaves the finished bar on its line and ends the line.
+fn end_bar(bar: &DropsBar) {
+    bar.finish_and_keep();
+    // A closed or missing stderr must not turn a finished simulation into an error.
+    drop(PyStderr.write_line(""));
+}
+
+/// The progress of `simulate_dataset`: the shared terminal bar (if asked for) and the stop flag.
+struct DatasetProgress<'a> {
+    bar: Option<&'a DropsBar>,
+    stop: &'a AtomicBool,
+}
+
+impl Progress for DatasetProgress<'_> {
+    fn start(&self, total: usize) {
+        self.bar.inspect(|b| b.start(total));
+    }
+
+    fn advance(&self, done: usize, total: usize) {
+        self.bar.inspect(|b| b.advance(done, total));
+    }
+
+    fn cancelled(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
     }
 }
 
@@ -245,19 +304,28 @@ pub fn simulate_session<'py>(
     progress: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let config = config_with(config, drops)?;
-    let mut bar = progress.then(|| ProgressBar::new("simulate session"));
+    let bar = progress.then(|| stderr_bar(config.session.drops));
     let mut report = |done: usize, total: usize| {
-        if let Some(bar) = bar.as_mut() {
-            bar.update(done, total);
+        if let Some(bar) = &bar {
+            bar.set(done, total);
         }
     };
-    let summary =
-        py.detach(|| boombox_sim::simulate_session(&config, seed, session_id, &path, &mut report)).map_err(sim_err)?;
-    summary_dict(py, &summary)
+    let summary = py.detach(|| boombox_sim::simulate_session(&config, seed, session_id, &path, &mut report));
+    bar.as_ref().inspect(|b| end_bar(b));
+    summary_dict(py, &summary.map_err(sim_err)?)
 }
 
+// The Python defaults are written out as literals (so that the signature Python shows has the
+// numbers); these checks keep them equal to the one Rust definition the command line uses too.
+const _: () = assert!(DatasetOptions::DEFAULT.seed == 0);
+const _: () = assert!(DatasetOptions::DEFAULT.sessions == 5);
+const _: () = assert!(DatasetOptions::DEFAULT.drops.is_none());
+
 /// Simulates a data set: `sessions` sessions named session_000.mcap .. in `out_dir`, in parallel,
-/// with the GIL released and a progress bar on stderr; returns the sessions' summaries.
+/// with the GIL released and a progress bar on stderr (when it is a terminal); returns the
+/// sessions' summaries. The same entry point and defaults as `boombox-sim dataset`. Ctrl-C stops
+/// it within a second with `KeyboardInterrupt`: the sessions being written are removed, the
+/// finished ones stay.
 #[pyfunction]
 #[pyo3(signature = (out_dir, *, seed=0, sessions=5, drops=None, config=None, progress=true))]
 #[allow(clippy::too_many_arguments)]
@@ -270,16 +338,13 @@ pub fn simulate_dataset<'py>(
     config: Option<&PyBoxConfig>,
     progress: bool,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
-    let config = config_with(config, drops)?;
-    let bar = progress.then(|| Mutex::new(ProgressBar::new("simulate")));
-    let report = |done: usize, total: usize| {
-        if let Some(bar) = bar.as_ref() {
-            // A poisoned lock only means an earlier draw panicked; keep drawing.
-            let mut bar = bar.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-            bar.update(done, total);
-        }
-    };
-    let summaries =
-        py.detach(|| boombox_sim::simulate_dataset(&config, seed, sessions, &out_dir, &report)).map_err(sim_err)?;
+    let config = config_with(config, None)?;
+    let options = DatasetOptions { seed, sessions, drops };
+    let bar = progress.then(|| stderr_bar(0));
+    let stop = AtomicBool::new(false);
+    let watch = DatasetProgress { bar: bar.as_ref(), stop: &stop };
+    let summaries = interruptible(py, &stop, || boombox_sim::simulate_dataset(&config, &options, &out_dir, &watch));
+    bar.as_ref().inspect(|b| end_bar(b));
+    let summaries = summaries?.map_err(sim_err)?;
     summaries.iter().map(|s| summary_dict(py, s)).collect()
 }

@@ -13,7 +13,7 @@
 //! # Ok::<(), boombox_sim::SimError>(())
 //! ```
 
-use boombox_core::{BoxGeometry, CameraModel, Config, MicLayout, SAMPLE_RATE_RANGE_HZ, Shape, Wall};
+use boombox_core::{BoxGeometry, CameraModel, Config, MicLayout, SAMPLE_RATE_RANGE_HZ, Shape};
 use boombox_scene::{RenderConfig, SceneError};
 use serde::{Deserialize, Serialize};
 

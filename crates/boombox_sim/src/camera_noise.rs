@@ -27,7 +27,7 @@ use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, SimError, invalid};
+use crate::error::{Result, invalid};
 
 /// The camera's imperfections, added to a clean render (the `[camera_noise]` table of a box).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -9,6 +9,8 @@
 
 use std::path::Path;
 
+use boombox_core::Config;
+
 use crate::BoxConfig;
 use crate::error::{Result, SimError, invalid};
 use crate::session::{MAX_SESSIONS, SessionSummary, session_file_name, session_shapes, write_file};
@@ -157,7 +159,7 @@ mod tests {
         let stop = StopAfter { after: 1, done: AtomicUsize::new(0), started: AtomicUsize::new(0) };
         let options = DatasetOptions { seed: 3, sessions: 2, drops: Some(40) };
         let err = simulate_dataset(&short_config(), &options, &dir, &stop).expect_err("stopped");
-        assert_eq!(err, SimError::Interrupted);
+        assert!(matches!(err, SimError::Interrupted), "{err}");
         assert_eq!(stop.started.load(Ordering::Relaxed), 80, "start gets the total");
         let done = stop.done.load(Ordering::Relaxed);
         assert!((1..40).contains(&done), "stopped after the drops in flight: {done} of 80 written");
@@ -177,7 +179,7 @@ mod tests {
             (DatasetOptions { drops: Some(0), ..DatasetOptions::DEFAULT }, "session.drops"),
         ] {
             let err = simulate_dataset(&BoxConfig::default(), &options, &dir, &none).expect_err("refused");
-            assert!(matches!(err, SimError::InvalidConfig { field: f, .. } if f == field), "{err}");
+            assert!(matches!(err, SimError::InvalidConfig { field: ref f, .. } if *f == field), "{err}");
         }
         assert!(!dir.exists(), "nothing is created for a refused data set");
     }

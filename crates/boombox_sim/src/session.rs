@@ -26,7 +26,7 @@ use rayon::prelude::*;
 use crate::BoxConfig;
 use crate::drop_sim::{DropSimulator, SimulatedDrop, Span, Stream, stream_seed};
 use crate::dynamics::DropDynamics;
-use crate::error::{Result, SessionFileError, SimError, invalid};
+use crate::error::{Result, SessionFileError, SimError};
 use boombox_core::Config;
 
 /// What one written session holds.

@@ -4,7 +4,7 @@
 use boombox_core::{BlockPose, BoxGeometry, CameraModel, Shape};
 use boombox_scene::{GrainPhases, RenderConfig, Rendered, Renderer};
 use boombox_sim::camera_noise::render_seeded;
-use boombox_sim::{BoxConfig, CameraNoiseConfig, SimError, SimulatedCamera};
+use boombox_sim::{BoxConfig, CameraNoiseConfig, Config, SimError, SimulatedCamera};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -156,7 +156,7 @@ fn bad_noise_values_are_refused_with_the_field_and_the_value() {
         ("edge_hole_probability", CameraNoiseConfig { edge_hole_probability: 1.5, ..CameraNoiseConfig::default() }),
     ] {
         let err = bad.validate().unwrap_err();
-        assert!(matches!(err, SimError::InvalidConfig { field: f, .. } if f == field), "{field}: {err}");
+        assert!(matches!(err, SimError::InvalidConfig { field: ref f, .. } if *f == field), "{field}: {err}");
     }
     let err = BoxConfig::from_toml("[camera_noise]\nedge_hole_probability = 1.5\n").unwrap_err().to_string();
     assert!(err.contains("edge_hole_probability") && err.contains("1.5") && err.contains("[camera_noise]"), "{err}");

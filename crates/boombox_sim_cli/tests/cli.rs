@@ -3,7 +3,7 @@
 
 use std::process::Command;
 
-use boombox_sim::{BoxConfig, DatasetOptions, session_file_name, simulate_dataset};
+use boombox_sim::{BoxConfig, Config, DatasetOptions, session_file_name, simulate_dataset};
 
 fn boombox_sim() -> Command {
     Command::new(env!("CARGO_BIN_EXE_boombox-sim"))
@@ -26,7 +26,7 @@ fn dataset_writes_what_the_library_writes() {
     config.session.gap_s = [0.05, 0.1];
     let toml_path = dir.join("box.toml");
     std::fs::create_dir_all(&dir).expect("temp dir");
-    std::fs::write(&toml_path, config.to_toml()).expect("config file");
+    std::fs::write(&toml_path, config.to_toml().expect("writes TOML")).expect("config file");
     let out = boombox_sim()
         .args(["dataset", "--seed", "4", "--sessions", "2", "--drops", "2", "--out"])
         .arg(&cli_dir)

@@ -159,7 +159,12 @@ fn bad_noise_values_are_refused_with_the_field_and_the_value() {
         assert!(matches!(err, SimError::InvalidConfig { field: ref f, .. } if *f == field), "{field}: {err}");
     }
     let err = BoxConfig::from_toml("[camera_noise]\nedge_hole_probability = 1.5\n").unwrap_err().to_string();
-    assert!(err.contains("edge_hole_probability") && err.contains("1.5") && err.contains("[camera_noise]"), "{err}");
+    assert!(
+        err.contains("edge_hole_probability")
+            && err.contains("1.5")
+            && err.contains("camera_noise.edge_hole_probability"),
+        "{err}"
+    );
     let config = BoxConfig::from_toml("[camera_noise]\nblur_sigma_px = 0.0\n").unwrap();
     assert_eq!(config.camera_noise, CameraNoiseConfig { blur_sigma_px: 0.0, ..CameraNoiseConfig::default() });
     assert!(BoxConfig::from_toml("[camera_noise]\nnoise = 1.0\n").is_err(), "unknown fields are refused");

@@ -207,7 +207,6 @@ fn collect_session<R: Read>(mut stream: SessionStream<R>) -> Result<Session> {
     };
     let mut poses: Vec<PoseTruth> = Vec::new();
     let mut impacts: BTreeMap<u64, ImpactsTruth> = BTreeMap::new();
-    let mut first_audio_log_time = None;
     for item in stream.by_ref() {
         match item? {
             SessionItem::Metadata { name, values } => {
@@ -217,7 +216,6 @@ fn collect_session<R: Read>(mut stream: SessionStream<R>) -> Result<Session> {
                 session.metadata.insert(name, values);
             }
             SessionItem::Audio(block) => {
-                first_audio_log_time.get_or_insert(block.capture_ns);
                 let channels = usize::from(block.channels);
                 if session.audio.is_empty() {
                     session.audio = vec![Vec::new(); channels];
@@ -260,13 +258,13 @@ fn collect_session<R: Read>(mut stream: SessionStream<R>) -> Result<Session> {
     session.rgb.sort_by_key(|f| f.time_ns);
     session.depth.sort_by_key(|f| f.time_ns);
     let record = session.session_record();
-    match (stream.audio_format(), first_audio_log_time) {
-        (Some((rate, channels, start_ns)), Some(log_time)) => {
+    match stream.audio_format() {
+        Some((rate, channels, start_ns)) => {
             // The record may follow the audio in a file from another writer: check it here too.
-            check_against_record(record, log_time, rate, channels)?;
+            check_against_record(record, start_ns, rate, channels)?;
             (session.sample_rate, session.channels, session.audio_start_ns) = (rate, channels, start_ns);
         }
-        _ => {
+        None => {
             let rate = record_number(record, topics::SESSION_SAMPLE_RATE_KEY)?;
             let channels = record_number(record, topics::SESSION_CHANNELS_KEY)?;
             let (Some(rate), Some(channels)) = (rate, channels) else {

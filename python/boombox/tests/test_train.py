@@ -110,3 +110,42 @@ def test_bad_options_state_the_value(tmp_path: Path) -> None:
 def test_run_json_is_plain_json(base: Path) -> None:
     run = json.loads((shared_run(base, "rgb") / "run.json").read_text())
     assert run["target"] == "rgb" and run["options"]["augment"] is None
+
+
+def test_foreground_weight_weighs_the_block_pixels() -> None:
+    from boombox.train import BoomboxModule
+
+    label = torch.zeros(1, 3, 2, 2)
+    output = torch.zeros(1, 3, 2, 2)
+    output[0, :, 0, 0] = 1.0  # wrong by 1 on one pixel (the block's), right on three
+    module = BoomboxModule(target="rgb", foreground_weight=7.0)
+    assert module.loss(output, label).item() == pytest.approx(0.25)  # the recipe: the plain mean
+    block = torch.zeros(1, 1, 2, 2)
+    block[0, 0, 0, 0] = 1.0
+    # One pixel of weight 7 against three of weight 1: 7 / 10 of the error.
+    assert module.loss(output, label, 1.0 + 6.0 * block).item() == pytest.approx(0.7)
+    depth = BoomboxModule(target="depth", foreground_weight=7.0)
+    d_label = torch.tensor([[[[0.5, 0.0], [0.5, 0.5]]]])  # one pixel without a reading
+    d_out = torch.tensor([[[[0.7, 9.0], [0.5, 0.5]]]])
+    assert depth.loss(d_out, d_label, 1.0 + 6.0 * block).item() == pytest.approx(7 * 0.2 / 9)
+    with pytest.raises(TrainError, match="needs the label masks"):
+        module.pixel_weights(torch.tensor([0]), output)
+
+
+def test_foreground_weighted_run_records_its_weight_and_resumes_only_with_it(base: Path, tmp_path: Path) -> None:
+    common = {
+        "data": shared_dataset(base),
+        "target": "rgb",
+        "epochs": 1,
+        "batch_size": 8,
+        "max_train_samples": 16,
+        "progress": False,
+        "foreground_weight": 10.0,
+    }
+    out = tmp_path / "fg"
+    result = train(TrainOptions(out=out, **common))
+    assert result["epochs"] == 1 and read_run(out)["options"]["foreground_weight"] == 10.0
+    with pytest.raises(TrainError, match="foreground weight 10.0, not 1.0"):
+        train(TrainOptions(out=out, resume=True, **(common | {"epochs": 2, "foreground_weight": 1.0})))
+    with pytest.raises(ValueError, match="foreground_weight must be at least 1, got 0.5"):
+        TrainOptions(data=tmp_path, target="rgb", out=tmp_path, foreground_weight=0.5)

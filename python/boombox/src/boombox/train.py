@@ -3,7 +3,10 @@
 The paper's recipe: one network per output (RGB with MSE on rgb / 255, depth with L1 on mm / 430 over
 the pixels the camera has a reading for), Adam at 1e-3 halved at epochs 20, 50 and 100, batch 32,
 model selection on validation IoU (at the best of the mask thresholds ``THRESHOLD_FRACTIONS``, see
-``boombox.evaluate``; the run's mask rule keeps the best checkpoint's). Runs are seeded and
+``boombox.evaluate``; the run's mask rule keeps the best checkpoint's). ``foreground_weight`` (1, the
+recipe, by default) weighs the training loss of the block's pixels (the label masks) that many times the
+floor's, so the few pixels that carry the block's position are not drowned by the floor's; validation
+losses stay unweighted. Runs are seeded and
 deterministic; a run directory holds the split
 (``split.json``), the run record (``run.json``: the data set's manifest reference, the mask rule, the
 known block sizes, the options), the checkpoints (``checkpoints/best-*.ckpt`` by validation IoU and
@@ -74,6 +77,7 @@ class TrainOptions:
     threads: int | None = None
     max_train_samples: int | None = None
     resume: bool = False
+    foreground_weight: float = 1.0
     accelerator: str = "auto"
     devices: int | str = "auto"
     num_nodes: int = 1
@@ -94,6 +98,8 @@ class TrainOptions:
             raise TrainError(f"max_train_samples must be at least 1, got {self.max_train_samples}")
         if self.split not in ("random", "session", "box"):
             raise TrainError(f"split must be 'random', 'session' or 'box', got {self.split!r}")
+        if not self.foreground_weight >= 1:
+            raise TrainError(f"foreground_weight must be at least 1, got {self.foreground_weight}")
         if not (self.lr > 0 and 0 < self.gamma <= 1):
             raise TrainError(f"lr must be > 0 and gamma in (0, 1], got lr {self.lr}, gamma {self.gamma}")
 
@@ -107,6 +113,8 @@ class BoomboxModule(L.LightningModule):
     (``MaskRule.at_fraction``) and logs the best fraction's metrics as ``val_iou``, ``val_localization``
     and ``val_centre_cm``, the fraction as ``val_threshold_fraction`` and the midpoint's IoU as
     ``val_iou_midpoint``; ``threshold_fraction`` (saved in the checkpoints) is the latest best fraction.
+    With ``foreground_weight`` above 1, ``masks`` (set by ``train``: the data set, whose ``mask`` holds the
+    label masks by sample index) gives each training pixel its weight.
     """
 
     def __init__(
@@ -117,6 +125,7 @@ class BoomboxModule(L.LightningModule):
         lr: float = 1e-3,
         milestones: Sequence[int] = MILESTONES,
         gamma: float = 0.5,
+        foreground_weight: float = 1.0,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -124,6 +133,7 @@ class BoomboxModule(L.LightningModule):
         self.net = EncoderDecoder(in_channels=in_channels, target=target)  # type: ignore[arg-type]
         self.evaluator: Evaluator | None = None
         self.rule: MaskRule | None = None
+        self.masks: BoomboxData | None = None
         self.threshold_fraction: float | None = None
         # Per fraction: sums of IoU, localization and centre error, and the counts (synchronised under DDP).
         n = len(THRESHOLD_FRACTIONS)
@@ -135,17 +145,37 @@ class BoomboxModule(L.LightningModule):
         """The predicted image [B, K, 128, 128] in [0, 1]."""
         return self.net(features)
 
-    def loss(self, output: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
-        """MSE for RGB; L1 over the pixels with a depth reading (label > 0) for depth."""
-        if self.target == "rgb":
-            return torch.nn.functional.mse_loss(output, label)
-        valid = label > 0
-        return (output - label).abs().masked_select(valid).mean() if valid.any() else (output * 0).sum()
+    def loss(self, output: torch.Tensor, label: torch.Tensor, weight: torch.Tensor | None = None) -> torch.Tensor:
+        """MSE for RGB; L1 over the pixels with a depth reading (label > 0) for depth. With ``weight``
+        ([B, 1, H, W]) the weighted mean of the pixels' errors."""
+        error = (output - label).square() if self.target == "rgb" else (output - label).abs()
+        if weight is None:
+            weight = torch.ones_like(label[:, :1])
+        weight = weight.expand_as(label)
+        if self.target == "depth":
+            weight = weight * (label > 0)
+        total = weight.sum()
+        return (error * weight).sum() / total if total > 0 else (output * 0).sum()
+
+    def pixel_weights(self, index: torch.Tensor, like: torch.Tensor) -> torch.Tensor | None:
+        """The training weights [B, 1, H, W] of the samples ``index``: ``foreground_weight`` on the block's
+        label pixels, 1 elsewhere; None with the recipe's weight of 1."""
+        weight = float(self.hparams.foreground_weight)
+        if weight == 1.0:
+            return None
+        if self.masks is None:
+            raise TrainError("a foreground weight needs the label masks (BoomboxModule.masks), which are not set")
+        masks = np.stack([self.masks.mask[i] for i in index.cpu().tolist()])
+        if masks.shape[1:] != tuple(like.shape[2:]):
+            raise TrainError(f"label masks are {masks.shape[1:]}, the network's output {tuple(like.shape[2:])}")
+        block = torch.from_numpy(masks.astype(np.float32)).to(like.device)[:, None]
+        return 1.0 + (weight - 1.0) * block
 
     def training_step(self, batch: tuple[torch.Tensor, torch.Tensor, torch.Tensor], batch_idx: int) -> torch.Tensor:
-        """One step: the loss of a batch."""
-        features, label, _ = batch
-        loss = self.loss(self(features), label)
+        """One step: the (optionally foreground-weighted) loss of a batch."""
+        features, label, index = batch
+        output = self(features)
+        loss = self.loss(output, label, self.pixel_weights(index, output))
         self.log("train_loss", loss, on_step=True, on_epoch=True, prog_bar=True, batch_size=len(features))
         return loss
 
@@ -363,6 +393,11 @@ def train(options: TrainOptions) -> dict[str, Any]:
         check_data(run, data)
         if run["target"] != options.target:
             raise TrainError(f"the run in {out} trains target {run['target']!r}, not {options.target!r}")
+        weight = run["options"].get("foreground_weight", 1.0)
+        if weight != options.foreground_weight:
+            raise TrainError(
+                f"the run in {out} trains with foreground weight {weight}, not {options.foreground_weight}"
+            )
         split = run["split"]
         rule = MaskRule(**run.get("label_mask_rule", run["mask_rule"]))
         known = {k: tuple(v) for k, v in run["known_sizes"].items()}
@@ -401,8 +436,14 @@ def train(options: TrainOptions) -> dict[str, Any]:
 
     channels = int(data.features.shape[1])
     module = BoomboxModule(
-        target=options.target, in_channels=channels, lr=options.lr, milestones=options.milestones, gamma=options.gamma
+        target=options.target,
+        in_channels=channels,
+        lr=options.lr,
+        milestones=options.milestones,
+        gamma=options.gamma,
+        foreground_weight=options.foreground_weight,
     )
+    module.masks = data
     module.evaluator = Evaluator(data, known_sizes=known)
     module.rule = rule
     datamodule = BoomboxDataModule(

@@ -44,6 +44,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=0, help="data-loader worker processes (default 0)")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default 1 on a CPU)")
     p.add_argument("--max-train-samples", type=int, default=None, help="train on at most this many samples (by seed)")
+    p.add_argument(
+        "--foreground-weight",
+        type=float,
+        default=1.0,
+        help="training loss weight of the block's pixels against the floor's (default 1: the paper's recipe)",
+    )
     p.add_argument("--resume", action="store_true", help="continue the run in --out from checkpoints/last.ckpt")
     p.add_argument("--accelerator", default="auto", help="Lightning accelerator: auto, cpu, gpu, ... (default auto)")
     p.add_argument("--devices", type=_devices, default="auto", help="devices per node (default auto)")
@@ -105,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         threads=args.threads,
         max_train_samples=args.max_train_samples,
+        foreground_weight=args.foreground_weight,
         resume=args.resume,
         accelerator=args.accelerator,
         devices=args.devices,

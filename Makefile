@@ -12,10 +12,19 @@ export CARGO_TERM_COLOR ?= never
 
 WHEEL_SRC := $(shell find python/boombox_rs/src python/boombox_rs/python crates -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name 'Cargo.toml' | grep -v '/tests/') Cargo.toml python/boombox_rs/pyproject.toml
 
-.PHONY: help venv wheel boombox test test-rust test-python bench lint fmt clean dataset sim-report detector-report models
+.PHONY: help demo venv wheel boombox test test-rust test-python bench lint fmt clean dataset sim-report detector-report models
 
 help: ## List the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
+
+demo: ## Build boomboxd and run the shipped models on ten simulated drops (table on stdout; PNGs and MCAP in out/demo)
+	@command -v cargo >/dev/null || { echo "cargo is needed (https://rustup.rs)"; exit 1; }
+	cargo build --release -q -p boomboxd
+	mkdir -p out/demo
+	@if ls models/boombox_*.onnx >/dev/null 2>&1; then model="--model models"; else model=""; \
+		echo "models/ holds no trained bundle yet (models/README.md says why): drops, events and truth only"; fi; \
+	set -x; target/release/boomboxd run --source sim:0:19 --drops 10 $$model --log out/demo/demo.mcap --png out/demo/png --table
+	@echo "MCAP log: out/demo/demo.mcap (open it in Foxglove); predicted images: out/demo/png"
 
 # Two stages: the light one is all `cargo test` needs (no torch); the full one adds the rest.
 $(VENV)/.light: python/requirements-rust-tests.txt

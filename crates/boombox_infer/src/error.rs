@@ -31,6 +31,41 @@ pub enum InferError {
         /// Why the config is invalid.
         source: Box<dyn std::error::Error + Send + Sync>,
     },
+    /// An ONNX file without the bundle metadata: not a Boombox model bundle.
+    #[error(
+        "{path}: no {key:?} in the ONNX metadata_props (found {keys:?}): not a Boombox bundle; export it with `boombox export`",
+        key = crate::BUNDLE_METADATA_KEY
+    )]
+    MissingMetadata {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The metadata keys it has.
+        keys: Vec<String>,
+    },
+    /// tract could not read, optimise or run a network.
+    #[error("{path}: {action} the network failed: {reason}")]
+    Model {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What was being done ("reading", "optimising", "running").
+        action: &'static str,
+        /// tract's message.
+        reason: String,
+    },
+    /// Features of the wrong size for the network's input.
+    #[error("features of {actual} values given, the network's input takes {expected}")]
+    InputSize {
+        /// The input's size.
+        expected: usize,
+        /// The size given.
+        actual: usize,
+    },
+    /// The two networks of a predictor do not fit together or are missing.
+    #[error("model bundle: {0}")]
+    Bundle(String),
+    /// Post-processing (mask to pose) failed.
+    #[error("post-processing: {0}")]
+    Scene(#[from] boombox_scene::SceneError),
 }
 
 /// The crate's result type.

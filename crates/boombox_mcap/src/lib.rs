@@ -36,6 +36,7 @@
 mod error;
 mod reader;
 mod service;
+mod service_writer;
 mod stream;
 mod time;
 pub mod topics;
@@ -48,6 +49,7 @@ pub use reader::{
     read_session_bytes,
 };
 pub use service::{EventMessage, PoseMessage, json_schema};
+pub use service_writer::SceneBlock;
 pub use stream::{SessionItem, SessionStream};
 pub use truth::{
     DropTruth, ImpactTruth, ImpactsTruth, PoseTruth, Vector3, impacts_truth_json_schema, pose_truth_json_schema,

@@ -360,7 +360,7 @@ impl<W: Write + Seek> SessionWriter<W> {
     }
 
     /// Checks an image's size and value count; returns its row step in bytes.
-    fn image_step(
+    pub(crate) fn image_step(
         what: &str,
         width: u32,
         height: u32,

@@ -1,0 +1,103 @@
+//! `boomboxd.toml`: one file composing the feature, detector, capture, model and output settings.
+//! Every field has a default; an unknown field is an error.
+
+use std::path::PathBuf;
+
+use boombox_dsp::{DetectorConfig, FeatureConfig};
+use serde::{Deserialize, Serialize};
+
+/// Where the audio comes from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CaptureConfig {
+    /// The source: `wav:PATH`, `mcap:PATH` or `sim[:SEED[:DAY]]`.
+    pub source: String,
+    /// Drops the simulator source simulates.
+    pub sim_drops: usize,
+    /// Pace file and simulator sources at real time (as a live box would deliver them) instead of
+    /// as fast as they read.
+    pub realtime: bool,
+}
+
+impl Default for CaptureConfig {
+    fn default() -> Self {
+        Self { source: "sim:0".into(), sim_drops: 10, realtime: false }
+    }
+}
+
+/// The model bundle.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelConfig {
+    /// Directory holding `boombox_rgb.onnx` and/or `boombox_depth.onnx`; none: events and
+    /// features only.
+    pub dir: Option<PathBuf>,
+}
+
+/// Where the outputs go (stdout always gets one JSON line per event).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// The MCAP log.
+    pub mcap: Option<PathBuf>,
+    /// A directory for each event's predicted images as PNG.
+    pub png: Option<PathBuf>,
+}
+
+/// The whole service configuration.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServiceConfig {
+    /// Log-mel features (must be the model's).
+    pub features: FeatureConfig,
+    /// The event detector.
+    pub detector: DetectorConfig,
+    /// The audio source.
+    pub capture: CaptureConfig,
+    /// The model bundle.
+    pub model: ModelConfig,
+    /// Outputs.
+    pub output: OutputConfig,
+}
+
+impl ServiceConfig {
+    /// Reads and validates a TOML config.
+    pub fn from_toml(text: &str) -> anyhow::Result<Self> {
+        let config: Self = toml::from_str(text).map_err(|e| anyhow::anyhow!("invalid boomboxd config: {e}"))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks every part.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        use boombox_core::Config;
+        self.features.validate().map_err(|e| anyhow::anyhow!("[features]: {e}"))?;
+        self.detector.validate_with(&self.features).map_err(|e| anyhow::anyhow!("[detector]: {e}"))?;
+        if self.capture.sim_drops == 0 {
+            anyhow::bail!("[capture] sim_drops must be at least 1, got 0");
+        }
+        Ok(())
+    }
+
+    /// The config as TOML (what the MCAP log's metadata holds).
+    pub fn to_toml(&self) -> anyhow::Result<String> {
+        Ok(toml::to_string(self)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_round_trip_and_unknown_fields_are_refused() -> anyhow::Result<()> {
+        let config = ServiceConfig::default();
+        assert_eq!(ServiceConfig::from_toml(&config.to_toml()?)?, config);
+        assert_eq!(ServiceConfig::from_toml("")?, config);
+        let err = ServiceConfig::from_toml("[capture]\nsorce = \"sim\"\n").err().map(|e| e.to_string());
+        assert!(err.as_deref().is_some_and(|e| e.contains("sorce")), "{err:?}");
+        let err = ServiceConfig::from_toml("[features]\nn_mels = 0\n").err().map(|e| e.to_string());
+        assert!(err.as_deref().is_some_and(|e| e.contains("[features]")), "{err:?}");
+        Ok(())
+    }
+}

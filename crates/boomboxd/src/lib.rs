@@ -1,0 +1,7 @@
+//! The Boombox service's parts, as a library for its binary, tests and benchmarks: the config
+//! ([`config`]), the pipeline from audio blocks to predictions ([`pipeline`]) and the outputs
+//! ([`output`]: JSON lines, MCAP log, PNGs).
+
+pub mod config;
+pub mod output;
+pub mod pipeline;

@@ -1,0 +1,307 @@
+//! The service's outputs: the JSON line per event (schema [`EVENT_LINE_VERSION`]), the MCAP log
+//! and the PNG images, and the comparison with the truth when the source knows it.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use boombox_core::{BlockPose, CameraModel, Shape};
+use boombox_dsp::Event;
+use boombox_infer::Predictor;
+use boombox_mcap::{EventMessage, PoseMessage, PoseTruth, SceneBlock, SessionInfo, SessionWriter};
+use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, GrainPhases, Metrics, Renderer};
+use boombox_sim::BoxConfig;
+use schemars::JsonSchema;
+use serde::Serialize;
+
+use crate::pipeline::EventOutput;
+
+/// Version of the JSON line schema; bumped when a field changes meaning or disappears.
+pub const EVENT_LINE_VERSION: u32 = 1;
+
+/// The predicted pick pose of a JSON line.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct PredictedLine {
+    /// Centre x in the box frame, metres.
+    pub x: f64,
+    /// Centre y in the box frame, metres.
+    pub y: f64,
+    /// Yaw of the block's long side, radians in [0, pi).
+    pub yaw: f64,
+    /// Long side of the mask's rectangle on the floor, metres.
+    pub length: f64,
+    /// Short side, metres.
+    pub width: f64,
+    /// The nearest known block.
+    #[schemars(with = "String")]
+    pub shape: Shape,
+    /// How well the rectangle fits that block, in (0, 1].
+    pub shape_fit: f64,
+    /// How far to trust the pose, in [0, 1] (shape fit times the RGB/depth mask agreement);
+    /// below about 0.3, look with a camera instead.
+    pub confidence: f64,
+    /// IoU of the RGB and the depth network's masks (both networks only).
+    pub mask_agreement: Option<f64>,
+}
+
+/// The true resting pose (simulated sources) and the prediction's scores against it.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct TruthLine {
+    /// The drop's id in its session.
+    pub drop_id: u64,
+    /// The block.
+    #[schemars(with = "String")]
+    pub shape: Shape,
+    /// Centre x, metres.
+    pub x: f64,
+    /// Centre y, metres.
+    pub y: f64,
+    /// Yaw, radians.
+    pub yaw: f64,
+    /// IoU of the predicted and the true mask (with a model).
+    pub iou: Option<f64>,
+    /// The paper's localization success (with a model).
+    pub localized: Option<bool>,
+    /// Centre error, cm (with a model and a detected block).
+    pub centre_error_cm: Option<f64>,
+    /// Yaw error with the shape's symmetry, degrees (with a model and a detected block).
+    pub yaw_error_deg: Option<f64>,
+}
+
+/// Time spent, ms.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct LatencyLine {
+    /// From the arrival of the block that completed the event to the prediction.
+    pub total_ms: f64,
+    /// The RGB network.
+    pub rgb_ms: Option<f64>,
+    /// The depth network.
+    pub depth_ms: Option<f64>,
+}
+
+/// One line on stdout per event.
+#[derive(Debug, Clone, Serialize, JsonSchema)]
+pub struct EventLine {
+    /// [`EVENT_LINE_VERSION`].
+    pub version: u32,
+    /// Capture time of the onset, ns.
+    pub onset_ns: u64,
+    /// The detector's event.
+    pub event: Event,
+    /// The prediction (with a model; `null` when no block was found in its images).
+    pub predicted: Option<PredictedLine>,
+    /// The truth, when the source knows it.
+    pub truth: Option<TruthLine>,
+    /// Time spent.
+    pub latency: LatencyLine,
+}
+
+/// The JSON schema of [`EventLine`].
+pub fn event_line_schema() -> String {
+    serde_json::to_string_pretty(&schemars::schema_for!(EventLine)).unwrap_or_default()
+}
+
+/// The yaw symmetry of a block seen from above: a cube repeats every quarter turn, a cuboid
+/// every half turn.
+fn yaw_period(shape: Shape) -> f64 {
+    match shape {
+        Shape::Cube => std::f64::consts::FRAC_PI_2,
+        _ => std::f64::consts::PI,
+    }
+}
+
+/// Renders true masks for the camera of the model (simulated sources).
+pub struct TruthScorer {
+    renderer: Renderer,
+    camera: CameraModel,
+    config: BoxConfig,
+}
+
+impl TruthScorer {
+    /// A scorer for images of `camera` of the box `config`.
+    pub fn new(camera: &CameraModel, config: &BoxConfig) -> anyhow::Result<Self> {
+        let renderer = Renderer::new(camera, &config.geometry, &config.render).context("truth renderer")?;
+        Ok(Self { renderer, camera: camera.clone(), config: config.clone() })
+    }
+
+    /// The truth line of `truth`, with the prediction's metrics when `pred_mask` is given.
+    pub fn score(&mut self, truth: &PoseTruth, pred_mask: Option<&[u8]>) -> anyhow::Result<TruthLine> {
+        let mut line = TruthLine {
+            drop_id: truth.drop_id,
+            shape: truth.shape,
+            x: truth.x,
+            y: truth.y,
+            yaw: truth.yaw,
+            iou: None,
+            localized: None,
+            centre_error_cm: None,
+            yaw_error_deg: None,
+        };
+        if let Some(mask) = pred_mask {
+            let pose = BlockPose {
+                position: [truth.position.x, truth.position.y, truth.position.z],
+                rotation: truth.orientation,
+            };
+            let size = self.config.block_size(truth.shape);
+            let rendered = self.renderer.render(&pose, size, &GrainPhases::default()).context("truth mask")?;
+            let m: Metrics = boombox_scene::evaluate(
+                mask,
+                &rendered.mask,
+                &truth.planar(),
+                yaw_period(truth.shape),
+                &self.camera,
+                DEFAULT_UNPROJECT_HEIGHT,
+            )
+            .context("scoring against the truth")?;
+            line.iou = Some(m.iou);
+            line.localized = Some(m.localized);
+            line.centre_error_cm = m.centre_error_cm;
+            line.yaw_error_deg = m.yaw_error_deg;
+        }
+        Ok(line)
+    }
+}
+
+/// The JSON line of an event.
+pub fn event_line(out: &EventOutput, truth: Option<TruthLine>) -> EventLine {
+    let p = out.prediction.as_ref();
+    let predicted = p.and_then(|p| {
+        let pose = p.pose?;
+        let shape = p.shape?;
+        Some(PredictedLine {
+            x: pose.x,
+            y: pose.y,
+            yaw: pose.yaw,
+            length: pose.length,
+            width: pose.width,
+            shape: shape.shape,
+            shape_fit: shape.fit,
+            confidence: p.confidence,
+            mask_agreement: p.mask_agreement,
+        })
+    });
+    EventLine {
+        version: EVENT_LINE_VERSION,
+        onset_ns: out.onset_ns,
+        event: out.event.clone(),
+        predicted,
+        truth,
+        latency: LatencyLine {
+            total_ms: out.latency_ms,
+            rgb_ms: p.filter(|p| p.rgb.is_some()).map(|p| p.timings.rgb_ms),
+            depth_ms: p.filter(|p| p.depth_mm.is_some()).map(|p| p.timings.depth_ms),
+        },
+    }
+}
+
+/// The MCAP log of a run: the audio as it came, and per event the event, its features, the
+/// predicted images, the pose and the scene.
+pub struct McapLog {
+    writer: SessionWriter,
+    path: PathBuf,
+    sample_rate: u32,
+    feature_shape: [usize; 3],
+    floor: [f64; 2],
+}
+
+impl McapLog {
+    /// Creates the log at `path` with the config and the model fingerprints as metadata.
+    pub fn create(
+        path: &Path,
+        features: &boombox_dsp::FeatureConfig,
+        config_toml: &str,
+        predictor: Option<&Predictor>,
+        floor: [f64; 2],
+    ) -> anyhow::Result<Self> {
+        let sample_rate = features.sample_rate;
+        let mut info = SessionInfo::new(sample_rate);
+        info.channels = features.channels;
+        info.metadata.insert("producer".into(), format!("boomboxd {}", env!("CARGO_PKG_VERSION")));
+        let mut writer = SessionWriter::create(path, &info).with_context(|| format!("creating {}", path.display()))?;
+        let mut service = BTreeMap::from([("config_toml".to_string(), config_toml.to_string())]);
+        if let Some(p) = predictor {
+            for net in p.networks() {
+                let m = net.metadata();
+                let kind = format!("{:?}", m.output).to_lowercase();
+                service.insert(format!("model_{kind}_path"), net.path().display().to_string());
+                service.insert(format!("model_{kind}_data_fingerprint"), m.training.data_fingerprint.clone());
+                service.insert(format!("model_{kind}_feature_fingerprint"), m.feature_fingerprint.clone());
+            }
+        }
+        writer.write_metadata("boomboxd", service)?;
+        let feature_shape = [features.channels, features.n_mels, features.frames];
+        Ok(Self { writer, path: path.to_path_buf(), sample_rate, feature_shape, floor })
+    }
+
+    /// Logs one block of audio.
+    pub fn audio(&mut self, block: &boombox_core::AudioBlock) -> anyhow::Result<()> {
+        self.writer.write_audio(block.capture_ns, &block.samples).with_context(|| format!("logging audio to {}", self.path.display()))
+    }
+
+    /// Logs one event and what came of it.
+    pub fn event(&mut self, out: &EventOutput, truth: Option<&PoseTruth>, truth_size: Option<[f64; 3]>) -> anyhow::Result<()> {
+        let t = out.onset_ns;
+        let w = &mut self.writer;
+        w.write_event(&EventMessage { onset_ns: t, sample_rate: self.sample_rate, event: out.event.clone() })?;
+        let [channels, n_mels, frames] = self.feature_shape;
+        w.write_features(t, channels, n_mels, frames, &out.features)?;
+        let mut predicted = None;
+        if let Some(p) = &out.prediction {
+            let (width, height) = (p.width, p.height);
+            if let Some(rgb) = &p.rgb {
+                w.write_predicted_rgb(t, width, height, rgb)?;
+            }
+            if let Some(depth) = &p.depth_mm {
+                w.write_predicted_depth(t, width, height, depth)?;
+            }
+            if let (Some(pose), Some(shape)) = (p.pose, p.shape) {
+                w.write_pose(&PoseMessage { onset_ns: t, shape: shape.shape, x: pose.x, y: pose.y, yaw: pose.yaw })?;
+                let size = shape.shape.default_size();
+                predicted = Some(SceneBlock {
+                    centre: [pose.x, pose.y, size[2] / 2.0],
+                    yaw: pose.yaw,
+                    size,
+                    color: [0.9, 0.5, 0.1, 0.8],
+                });
+            }
+        }
+        let truth_block = truth.zip(truth_size).map(|(t, size)| SceneBlock {
+            centre: [t.position.x, t.position.y, t.position.z],
+            yaw: t.yaw,
+            size,
+            color: [0.1, 0.7, 0.2, 0.4],
+        });
+        w.write_scene(t, self.floor, predicted.as_ref(), truth_block.as_ref())?;
+        Ok(())
+    }
+
+    /// Completes the file (summary and footer).
+    pub fn finish(self) -> anyhow::Result<()> {
+        self.writer.finish().with_context(|| format!("finishing {}", self.path.display()))?;
+        Ok(())
+    }
+}
+
+/// Writes an event's predicted images as PNGs into `dir`: `event_NNNN_rgb.png` (rgb8) and
+/// `event_NNNN_depth.png` (16-bit grey, mm).
+pub fn write_pngs(dir: &Path, index: usize, out: &EventOutput) -> anyhow::Result<()> {
+    let Some(p) = &out.prediction else { return Ok(()) };
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let (width, height) = (p.width, p.height);
+    if let Some(rgb) = &p.rgb {
+        let path = dir.join(format!("event_{index:04}_rgb.png"));
+        image::RgbImage::from_raw(width, height, rgb.clone())
+            .context("predicted rgb image size")?
+            .save(&path)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(depth) = &p.depth_mm {
+        let path = dir.join(format!("event_{index:04}_depth.png"));
+        let mm: Vec<u16> = depth.iter().map(|&d| d.round().clamp(0.0, 65535.0) as u16).collect();
+        image::ImageBuffer::<image::Luma<u16>, _>::from_raw(width, height, mm)
+            .context("predicted depth image size")?
+            .save(&path)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,178 @@
+//! boomboxd end to end, without a model: the simulator, MCAP and WAV sources give the same events
+//! and bit-identical features; SIGTERM finalises the log and SIGKILL leaves it readable up to its
+//! last chunk; bad input gets a message that says what is wrong.
+#![allow(clippy::unwrap_used)]
+
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+use boombox_mcap::{SessionItem, SessionStream, read_session, topics};
+
+fn boomboxd() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_boomboxd"));
+    c.env("RUST_LOG", "warn");
+    c
+}
+
+fn run_ok(args: &[&str]) -> Vec<serde_json::Value> {
+    let out = boomboxd().args(args).output().unwrap();
+    assert!(out.status.success(), "boomboxd {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+fn run_err(args: &[&str]) -> String {
+    let out: Output = boomboxd().args(args).output().unwrap();
+    assert!(!out.status.success(), "boomboxd {args:?} should have failed");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("boomboxd_cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// The raw message bytes of `topic` in an MCAP, in log order.
+fn messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| m.data.into_owned())
+        .collect()
+}
+
+fn write_wav(path: &Path, audio: &[Vec<i16>], rate: u32) {
+    let spec = hound::WavSpec { channels: audio.len() as u16, sample_rate: rate, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let mut w = hound::WavWriter::create(path, spec).unwrap();
+    for i in 0..audio[0].len() {
+        for c in audio {
+            w.write_sample(c[i]).unwrap();
+        }
+    }
+    w.finalize().unwrap();
+}
+
+#[test]
+fn simulator_mcap_and_wav_sources_agree_bit_for_bit() {
+    let sim_log = tmp("sim.mcap");
+    let lines = run_ok(&["run", "--source", "sim:0:3", "--drops", "3", "--log", sim_log.to_str().unwrap()]);
+    assert_eq!(lines.len(), 3, "{lines:?}");
+    for line in &lines {
+        assert_eq!(line["version"], 1);
+        assert!(line["predicted"].is_null(), "no model: no prediction");
+        assert!(line["truth"]["shape"].is_string(), "the simulator knows the truth: {line}");
+    }
+    // The log holds the audio, the events and the features, and closes with a summary.
+    let session = read_session(&sim_log).unwrap();
+    assert_eq!(session.channels, 4);
+    assert_eq!(session.other_topics.get(topics::FEATURES), Some(&3), "{:?}", session.other_topics);
+    assert!(session.metadata["boomboxd"]["config_toml"].contains("[features]"));
+
+    // The same audio from a WAV file: the same events, the same feature bytes.
+    let wav = tmp("sim.wav");
+    write_wav(&wav, &session.audio, session.sample_rate);
+    let wav_log = tmp("wav.mcap");
+    let wav_lines = run_ok(&["run", "--source", &format!("wav:{}", wav.display()), "--log", wav_log.to_str().unwrap()]);
+    let events = |ls: &[serde_json::Value]| ls.iter().map(|l| l["event"].clone()).collect::<Vec<_>>();
+    assert_eq!(events(&wav_lines), events(&lines));
+    assert_eq!(messages(&wav_log, topics::FEATURES), messages(&sim_log, topics::FEATURES));
+
+    // Replaying the log is a third way to the same events.
+    let replay_log = tmp("replay.mcap");
+    let replay = run_ok(&["replay", sim_log.to_str().unwrap(), "--log", replay_log.to_str().unwrap()]);
+    assert_eq!(events(&replay), events(&lines));
+    assert_eq!(messages(&replay_log, topics::FEATURES), messages(&sim_log, topics::FEATURES));
+}
+
+/// Starts a paced simulator run logging to `log`, waits for its first JSON line, and returns it.
+fn start_paced(log: &Path) -> std::process::Child {
+    let mut child = boomboxd()
+        .args(["run", "--source", "sim:0:1", "--drops", "12", "--realtime", "--log", log.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.as_mut().unwrap()).read_line(&mut first).unwrap();
+    assert!(first.contains("\"version\":1"), "{first}");
+    child
+}
+
+#[test]
+fn sigterm_finalises_the_log() {
+    let log = tmp("term.mcap");
+    let child = start_paced(&log);
+    Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "SIGTERM is a clean stop: {:?}", out.status);
+    let session = read_session(&log).unwrap(); // needs the summary and footer
+    assert!(session.other_topics.get(topics::EVENTS).is_some_and(|&n| n >= 1), "{:?}", session.other_topics);
+}
+
+#[test]
+fn after_sigkill_the_log_reads_up_to_its_last_chunk() {
+    let log = tmp("kill.mcap");
+    let mut child = start_paced(&log);
+    // Let a few more chunks be written.
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(read_session(&log).is_err(), "a killed writer leaves no footer");
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut ended_with_error = false;
+    for item in SessionStream::open(&log).unwrap() {
+        match item {
+            Ok(SessionItem::Audio(_)) => *counts.entry("audio").or_default() += 1,
+            Ok(SessionItem::Event(_)) => *counts.entry("events").or_default() += 1,
+            Ok(_) => {}
+            Err(_) => {
+                ended_with_error = true;
+                break;
+            }
+        }
+    }
+    assert!(counts.get("audio").is_some_and(|&n| n > 10), "{counts:?}");
+    assert!(counts.get("events").is_some_and(|&n| n >= 1), "{counts:?}");
+    let _ = ended_with_error; // a kill between chunks leaves a clean end, one inside a chunk a torn one
+}
+
+#[test]
+fn bad_input_says_what_is_wrong() {
+    let stereo = tmp("stereo.wav");
+    write_wav(&stereo, &[vec![0i16; 4410], vec![0i16; 4410]], 44_100);
+    let err = run_err(&["run", "--source", &format!("wav:{}", stereo.display())]);
+    assert!(err.contains("2 channels, expected 4"), "{err}");
+
+    let config = tmp("bad.toml");
+    std::fs::write(&config, "[capture]\nsorce = \"sim\"\n").unwrap();
+    let err = run_err(&["run", "--config", config.to_str().unwrap()]);
+    assert!(err.contains("sorce"), "{err}");
+
+    let empty = tmp("no_model");
+    std::fs::create_dir_all(&empty).unwrap();
+    let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--model", empty.to_str().unwrap()]);
+    assert!(err.contains("holds neither boombox_rgb.onnx nor boombox_depth.onnx"), "{err}");
+
+    let not_onnx = tmp("junk_model");
+    std::fs::create_dir_all(&not_onnx).unwrap();
+    std::fs::write(not_onnx.join("boombox_rgb.onnx"), b"not a model").unwrap();
+    let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--model", not_onnx.to_str().unwrap()]);
+    assert!(err.contains("boombox_rgb.onnx") && err.contains("reading the network failed"), "{err}");
+
+    let err = run_err(&["run", "--source", "alsa"]);
+    assert!(err.contains("expected wav:PATH"), "{err}");
+
+    // A session cut short: replay says how far it got.
+    let whole = tmp("whole.mcap");
+    run_ok(&["run", "--source", "sim:0:2", "--drops", "2", "--log", whole.to_str().unwrap()]);
+    let bytes = std::fs::read(&whole).unwrap();
+    let cut = tmp("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let out = boomboxd().args(["replay", cut.to_str().unwrap()]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("cut.mcap"), "{err}");
+}

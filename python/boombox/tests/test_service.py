@@ -1,0 +1,132 @@
+"""The service against the training side: bundles exported by ``boombox export`` run in ``boomboxd``
+(tract), whose MCAP log decodes with the Python ``mcap`` readers and Foxglove's schemas; the features it
+logs equal ``boombox_rs.log_mel`` on the audio read back from the same log, bit for bit, and its
+predicted images equal onnxruntime's on those features."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fixtures_train import shared_run
+
+import boombox_rs
+from boombox.evaluate import DEPTH_SCALE
+from boombox.export import export_run
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _boomboxd() -> Path:
+    """The boomboxd binary of this tree (built here if `cargo test` has not built it)."""
+    path = Path(os.environ.get("BOOMBOXD", ROOT / "target" / "debug" / "boomboxd"))
+    if "BOOMBOXD" not in os.environ:
+        subprocess.run(["cargo", "build", "-q", "-p", "boomboxd"], cwd=ROOT, check=True)
+    assert path.exists(), f"no boomboxd binary at {path}"
+    return path
+
+
+@pytest.fixture(scope="module")
+def service_run(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    base = tmp_path_factory.getbasetemp()
+    out = tmp_path_factory.mktemp("service")
+    models = out / "models"
+    for target in ("rgb", "depth"):
+        export_run(shared_run(base, target), models / f"boombox_{target}.onnx", check_samples=2)
+    session = out / "session.mcap"
+    boombox_rs.simulate_session(session, seed=0, session_id=7, drops=3)
+    log = out / "log.mcap"
+    done = subprocess.run(
+        [str(_boomboxd()), "replay", str(session), "--model", str(models), "--log", str(log)],
+        capture_output=True,
+        text=True,
+        env=os.environ | {"RUST_LOG": "warn"},
+    )
+    assert done.returncode == 0, done.stderr
+    lines = [json.loads(line) for line in done.stdout.splitlines()]
+    return {"models": models, "session": session, "log": log, "lines": lines}
+
+
+def _messages(path: Path) -> dict[str, list]:
+    """Every message of the log by topic, in log order: protobuf ones decoded with the schemas the file
+    carries (Foxglove's), JSON ones parsed."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    by_topic: dict[str, list] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None, "the log has a summary section"
+        encodings = {c.topic: c.message_encoding for c in summary.channels.values()}
+        protobuf = [t for t, e in encodings.items() if e == "protobuf"]
+        for _, channel, message, decoded in reader.iter_decoded_messages(topics=protobuf):
+            by_topic.setdefault(channel.topic, []).append((message.log_time, decoded))
+        for _, channel, message in reader.iter_messages(topics=[t for t in encodings if t not in protobuf]):
+            by_topic.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data)))
+    return by_topic
+
+
+def test_every_event_is_reported_with_its_prediction_and_truth(service_run: dict) -> None:
+    lines = service_run["lines"]
+    assert len(lines) == 3
+    for line in lines:
+        assert line["version"] == 1 and line["event"]["len"] == 65024
+        assert line["latency"]["rgb_ms"] > 0 and line["latency"]["depth_ms"] > 0
+        truth = line["truth"]
+        assert truth["shape"] in ("cube", "small_cuboid", "large_cuboid")
+        assert 0.0 <= truth["iou"] <= 1.0
+        if line["predicted"] is not None:
+            p = line["predicted"]
+            assert 0.0 <= p["confidence"] <= 1.0 and 0.0 <= p["mask_agreement"] <= 1.0
+
+
+def test_the_log_decodes_with_foxglove_schemas(service_run: dict) -> None:
+    topics = _messages(service_run["log"])
+    for topic in ("/boombox/audio", "/boombox/events", "/boombox/features", "/boombox/predicted/rgb",
+                  "/boombox/predicted/depth", "/boombox/scene"):
+        assert topic in topics, sorted(topics)
+    assert len(topics["/boombox/events"]) == 3
+    _, scene = topics["/boombox/scene"][0]
+    assert [e.id for e in scene.entities][:1] == ["bin"] and scene.entities[0].cubes
+    _, rgb = topics["/boombox/predicted/rgb"][0]
+    assert (rgb.encoding, rgb.width, rgb.height, len(rgb.data)) == ("rgb8", 128, 128, 128 * 128 * 3)
+
+
+def test_logged_features_and_predictions_match_the_python_side(service_run: dict) -> None:
+    import onnxruntime as ort
+
+    topics = _messages(service_run["log"])
+    session = boombox_rs.read_session(service_run["log"])
+    audio = session["audio"]
+    config = boombox_rs.FeatureConfig()
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = 1
+    nets = {
+        t: ort.InferenceSession(str(service_run["models"] / f"boombox_{t}.onnx"), options,
+                                providers=["CPUExecutionProvider"])
+        for t in ("rgb", "depth")
+    }
+    events = [e for _, e in topics["/boombox/events"]]
+    for k, event in enumerate(events):
+        e = event["event"]
+        window = np.ascontiguousarray(audio[:, e["start"] : e["start"] + e["len"]])
+        want = boombox_rs.log_mel(window, config)
+        _, image = topics["/boombox/features"][k]
+        got = np.frombuffer(image.data, dtype="<f4").reshape(want.shape)
+        assert np.array_equal(got, want), f"event {k}: features differ by {np.max(np.abs(got - want))}"
+        x = want[None].astype(np.float32)
+        (rgb,) = nets["rgb"].run(["image"], {"features": x})
+        (depth,) = nets["depth"].run(["image"], {"features": x})
+        _, logged_rgb = topics["/boombox/predicted/rgb"][k]
+        rgb8 = np.frombuffer(logged_rgb.data, dtype=np.uint8).reshape(128, 128, 3).astype(np.int16)
+        ort_rgb8 = np.clip(np.round(rgb[0].transpose(1, 2, 0) * 255), 0, 255).astype(np.int16)
+        # tract and onnxruntime agree to ~1e-7: a value on a rounding boundary may land one step apart.
+        assert np.max(np.abs(rgb8 - ort_rgb8)) <= 1
+        _, logged_depth = topics["/boombox/predicted/depth"][k]
+        depth_mm = np.frombuffer(logged_depth.data, dtype="<f4").reshape(128, 128)
+        assert np.max(np.abs(depth_mm / DEPTH_SCALE - depth[0, 0])) < 1e-4

@@ -84,11 +84,7 @@ pub fn open(spec: &str, sample_rate: u32, sim_drops: usize) -> Result<Box<dyn So
 
 /// Refuses a source whose rate is not the pipeline's.
 fn check_rate(what: &str, actual: u32, expected: u32) -> Result<()> {
-    if actual == expected {
-        Ok(())
-    } else {
-        Err(CaptureError::Rate { what: what.into(), expected, actual })
-    }
+    if actual == expected { Ok(()) } else { Err(CaptureError::Rate { what: what.into(), expected, actual }) }
 }
 
 #[cfg(test)]

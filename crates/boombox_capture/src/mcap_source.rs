@@ -34,13 +34,8 @@ impl McapSource {
     /// A source over the session bytes `reader` yields, named `describe` in logs. Reads ahead to
     /// the first audio block to learn the rate and channels.
     pub fn from_reader(reader: Box<dyn Read + Send>, describe: String) -> Result<Self> {
-        let mut source = Self {
-            describe,
-            stream: SessionStream::new(reader),
-            pending: Default::default(),
-            rate: 0,
-            channels: 0,
-        };
+        let mut source =
+            Self { describe, stream: SessionStream::new(reader), pending: Default::default(), rate: 0, channels: 0 };
         while source.rate == 0 {
             match source.read()? {
                 Some(item) => {

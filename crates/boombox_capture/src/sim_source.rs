@@ -67,7 +67,8 @@ impl SimSource {
             std::io::Cursor::new(Vec::new()),
             &mut |_, _| {},
         )?;
-        let describe = format!("sim:{}:{} ({} drops, {:.1} s)", options.seed, options.day, summary.drops, summary.duration_s);
+        let describe =
+            format!("sim:{}:{} ({} drops, {:.1} s)", options.seed, options.day, summary.drops, summary.duration_s);
         tracing::info!("simulated {describe}");
         let reader = std::io::Cursor::new(bytes.into_inner());
         Ok(Self { inner: McapSource::from_reader(Box::new(reader), describe.clone())?, describe })

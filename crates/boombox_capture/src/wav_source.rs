@@ -57,7 +57,7 @@ impl WavSource {
         } else {
             let r = StreamResampler::new(spec.sample_rate, sample_rate, WAV_CHANNELS, BLOCK_FRAMES)
                 .map_err(|e| wav_error(format!("cannot resample {} Hz to {sample_rate} Hz: {e}", spec.sample_rate)))?;
-            let out = vec![Vec::with_capacity(r.output_frames_max()); WAV_CHANNELS];
+            let out = (0..WAV_CHANNELS).map(|_| Vec::with_capacity(r.output_frames_max())).collect();
             Some((r, out))
         };
         if resampler.is_some() {
@@ -86,7 +86,9 @@ impl WavSource {
         let path = &self.path;
         let bad = |e: hound::Error| CaptureError::Wav { path: path.clone(), message: format!("reading samples: {e}") };
         let samples: Vec<i16> = match self.format {
-            (SampleFormat::Int, 16) => self.reader.samples::<i16>().take(want).collect::<Result<_, _>>().map_err(bad)?,
+            (SampleFormat::Int, 16) => {
+                self.reader.samples::<i16>().take(want).collect::<Result<_, _>>().map_err(bad)?
+            }
             (SampleFormat::Int, bits) => {
                 let shift = u32::from(bits) - 16;
                 self.reader
@@ -107,7 +109,10 @@ impl WavSource {
         if !samples.len().is_multiple_of(WAV_CHANNELS) {
             return Err(CaptureError::Wav {
                 path: self.path.clone(),
-                message: format!("the file ends inside a frame ({} samples of a 4-channel frame left)", samples.len() % 4),
+                message: format!(
+                    "the file ends inside a frame ({} samples of a 4-channel frame left)",
+                    samples.len() % 4
+                ),
             });
         }
         Ok(samples)
@@ -118,8 +123,9 @@ impl WavSource {
         let Some((resampler, out)) = self.resampler.as_mut() else {
             return Ok(samples.to_vec());
         };
-        let planar: Vec<Vec<f32>> =
-            (0..WAV_CHANNELS).map(|c| samples.iter().skip(c).step_by(WAV_CHANNELS).map(|&s| f32::from(s)).collect()).collect();
+        let planar: Vec<Vec<f32>> = (0..WAV_CHANNELS)
+            .map(|c| samples.iter().skip(c).step_by(WAV_CHANNELS).map(|&s| f32::from(s)).collect())
+            .collect();
         let views: Vec<&[f32]> = planar.iter().map(Vec::as_slice).collect();
         let n = if end { resampler.flush(out)? } else { resampler.process(&views, out)? };
         let mut interleaved = Vec::with_capacity(n * WAV_CHANNELS);

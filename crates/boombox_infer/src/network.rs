@@ -39,15 +39,13 @@ impl Network {
     pub fn load(path: &Path, running: &FeatureConfig) -> Result<Self> {
         let onnx = tract_onnx::onnx().with_ignore_value_info(true);
         let proto = onnx.proto_model_for_path(path).map_err(|e| model_error(path, "reading", e))?;
-        let json = proto
-            .metadata_props
-            .iter()
-            .find(|p| p.key == BUNDLE_METADATA_KEY)
-            .map(|p| p.value.clone())
-            .ok_or_else(|| InferError::MissingMetadata {
-                path: path.to_path_buf(),
-                keys: proto.metadata_props.iter().map(|p| p.key.clone()).collect(),
-            })?;
+        let json =
+            proto.metadata_props.iter().find(|p| p.key == BUNDLE_METADATA_KEY).map(|p| p.value.clone()).ok_or_else(
+                || InferError::MissingMetadata {
+                    path: path.to_path_buf(),
+                    keys: proto.metadata_props.iter().map(|p| p.key.clone()).collect(),
+                },
+            )?;
         let metadata = BundleMetadata::from_json(&json)?;
         metadata.check_features(running)?;
         let [batch, channels, mels, frames] = metadata.input_shape;
@@ -59,10 +57,8 @@ impl Network {
             ));
         }
         let model = onnx.model_for_proto_model(&proto).map_err(|e| model_error(path, "parsing", e))?;
-        let graph_input = model
-            .input_fact(0)
-            .map(|f| format!("{f:?}"))
-            .map_err(|e| model_error(path, "reading the input of", e))?;
+        let graph_input =
+            model.input_fact(0).map(|f| format!("{f:?}")).map_err(|e| model_error(path, "reading the input of", e))?;
         let model = model
             .with_input_fact(0, f32::fact(metadata.input_shape).into())
             .and_then(|m| m.into_optimized())
@@ -71,7 +67,10 @@ impl Network {
                 InferError::Model { path, action, reason } => InferError::Model {
                     path,
                     action,
-                    reason: format!("{reason} (the graph's input is {graph_input}; the bundle says {:?})", metadata.input_shape),
+                    reason: format!(
+                        "{reason} (the graph's input is {graph_input}; the bundle says {:?})",
+                        metadata.input_shape
+                    ),
                 },
                 other => other,
             })?;

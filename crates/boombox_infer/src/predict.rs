@@ -141,10 +141,7 @@ impl Predictor {
         };
         let (rgb, depth) = (load(RGB_FILE)?, load(DEPTH_FILE)?);
         if rgb.is_none() && depth.is_none() {
-            return Err(InferError::Bundle(format!(
-                "{} holds neither {RGB_FILE} nor {DEPTH_FILE}",
-                dir.display()
-            )));
+            return Err(InferError::Bundle(format!("{} holds neither {RGB_FILE} nor {DEPTH_FILE}", dir.display())));
         }
         Self::new(rgb, depth)
     }
@@ -170,7 +167,7 @@ impl Predictor {
     /// Runs the networks on one event's features (`[channels, n_mels, frames]`) and reads the pose.
     pub fn predict(&self, features: &[f32]) -> Result<Prediction> {
         let mut timings = Timings::default();
-        let camera = self.camera().clone();
+        let camera = *self.camera();
         let pixels = camera.width as usize * camera.height_px as usize;
         let mut rgb = None;
         let mut rgb_mask = None;
@@ -197,9 +194,10 @@ impl Predictor {
             timings.post_ms += t.elapsed().as_secs_f64() * 1e3;
         }
         let t = Instant::now();
-        let mask = rgb_mask.as_ref().or(depth_mask.as_ref()).ok_or_else(|| {
-            InferError::Bundle("a predictor needs the RGB or the depth network, got neither".into())
-        })?;
+        let mask = rgb_mask
+            .as_ref()
+            .or(depth_mask.as_ref())
+            .ok_or_else(|| InferError::Bundle("a predictor needs the RGB or the depth network, got neither".into()))?;
         let pose = pose_from_mask(mask, &camera, DEFAULT_UNPROJECT_HEIGHT)?;
         let shape = pose.and_then(|p| guess_shape(p.length, p.width));
         let mask_agreement = match (&rgb_mask, &depth_mask) {
@@ -211,7 +209,19 @@ impl Predictor {
             None => 0.0,
         };
         timings.post_ms += t.elapsed().as_secs_f64() * 1e3;
-        Ok(Prediction { width: camera.width, height: camera.height_px, rgb, depth_mm, rgb_mask, depth_mask, pose, shape, mask_agreement, confidence, timings })
+        Ok(Prediction {
+            width: camera.width,
+            height: camera.height_px,
+            rgb,
+            depth_mm,
+            rgb_mask,
+            depth_mask,
+            pose,
+            shape,
+            mask_agreement,
+            confidence,
+            timings,
+        })
     }
 }
 

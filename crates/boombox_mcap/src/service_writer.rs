@@ -60,8 +60,16 @@ impl<W: Write + Seek> SessionWriter<W> {
 
     /// Writes an event's log-mel features on [`topics::FEATURES`] as a `32FC1` image of
     /// `channels * n_mels` rows (the channels stacked, mel band 0 first) of `frames` columns.
-    pub fn write_features(&mut self, time_ns: u64, channels: usize, n_mels: usize, frames: usize, features: &[f32]) -> Result<()> {
-        let (width, height) = (u32::try_from(frames).unwrap_or(u32::MAX), u32::try_from(channels * n_mels).unwrap_or(u32::MAX));
+    pub fn write_features(
+        &mut self,
+        time_ns: u64,
+        channels: usize,
+        n_mels: usize,
+        frames: usize,
+        features: &[f32],
+    ) -> Result<()> {
+        let (width, height) =
+            (u32::try_from(frames).unwrap_or(u32::MAX), u32::try_from(channels * n_mels).unwrap_or(u32::MAX));
         let step = Self::image_step("features", width, height, 1, 4, features.len())?;
         let msg = RawImage {
             timestamp: Some(timestamp("features time", time_ns)?),
@@ -120,7 +128,12 @@ impl<W: Write + Seek> SessionWriter<W> {
         truth: Option<&SceneBlock>,
     ) -> Result<()> {
         let t = timestamp("scene time", time_ns)?;
-        let bin = SceneBlock { centre: [0.0, 0.0, -0.001], yaw: 0.0, size: [floor[0], floor[1], 0.002], color: [0.8, 0.8, 0.8, 1.0] };
+        let bin = SceneBlock {
+            centre: [0.0, 0.0, -0.001],
+            yaw: 0.0,
+            size: [floor[0], floor[1], 0.002],
+            color: [0.8, 0.8, 0.8, 1.0],
+        };
         let mut entities = vec![cube("bin", &bin)];
         entities.extend(predicted.map(|b| cube("predicted", b)));
         entities.extend(truth.map(|b| cube("truth", b)));

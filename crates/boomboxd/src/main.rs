@@ -95,7 +95,8 @@ fn load_config(path: Option<&PathBuf>) -> anyhow::Result<ServiceConfig> {
 fn main() -> std::process::ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
         )
         .with_writer(std::io::stderr)
         .init();
@@ -153,7 +154,8 @@ fn serve(config: &ServiceConfig, table: bool) -> anyhow::Result<()> {
     let predictor = match &config.model.dir {
         Some(dir) => {
             let t = Instant::now();
-            let p = Predictor::load_dir(dir, features).with_context(|| format!("loading the model in {}", dir.display()))?;
+            let p = Predictor::load_dir(dir, features)
+                .with_context(|| format!("loading the model in {}", dir.display()))?;
             let nets: Vec<String> = p.networks().map(|n| n.path().display().to_string()).collect();
             tracing::info!("loaded {} in {:.2} s", nets.join(", "), t.elapsed().as_secs_f64());
             Some(p)
@@ -166,7 +168,12 @@ fn serve(config: &ServiceConfig, table: bool) -> anyhow::Result<()> {
     let mut source = boombox_capture::open(&config.capture.source, features.sample_rate, config.capture.sim_drops)?;
     tracing::info!("listening to {}", source.describe());
     if source.channels() != features.channels {
-        anyhow::bail!("{} has {} channels, the features take {}", source.describe(), source.channels(), features.channels);
+        anyhow::bail!(
+            "{} has {} channels, the features take {}",
+            source.describe(),
+            source.channels(),
+            features.channels
+        );
     }
     let box_config = BoxConfig::default();
     let mut scorer = match &predictor {
@@ -284,10 +291,26 @@ impl Table {
         if index == 0 {
             println!(
                 "{:>5} {:>9}  {:<14} {:>7} {:>7} {:>6}  {:<14} {:>7} {:>7} {:>6}  {:>5} {:>4} {:>7} {:>5} {:>8}",
-                "event", "onset s", "predicted", "x cm", "y cm", "yaw°", "true", "x cm", "y cm", "yaw°", "IoU", "loc", "err cm", "conf", "lat ms"
+                "event",
+                "onset s",
+                "predicted",
+                "x cm",
+                "y cm",
+                "yaw°",
+                "true",
+                "x cm",
+                "y cm",
+                "yaw°",
+                "IoU",
+                "loc",
+                "err cm",
+                "conf",
+                "lat ms"
             );
         }
-        let f = |v: Option<f64>, scale: f64, w: usize, p: usize| v.map_or(format!("{:>w$}", "-"), |v| format!("{:>w$.p$}", v * scale));
+        let f = |v: Option<f64>, scale: f64, w: usize, p: usize| {
+            v.map_or(format!("{:>w$}", "-"), |v| format!("{:>w$.p$}", v * scale))
+        };
         let p = line.predicted.as_ref();
         let t = line.truth.as_ref();
         println!(
@@ -322,6 +345,10 @@ impl Table {
         lat.sort_by(f64::total_cmp);
         let median = lat.get(lat.len() / 2).copied().unwrap_or(f64::NAN);
         let loc = self.localized.iter().filter(|&&l| l).count();
+        if self.ious.is_empty() {
+            println!("{} events, median latency {median:.1} ms (no model: nothing to score)", self.latency_ms.len());
+            return;
+        }
         println!(
             "{} events: mean IoU {:.3}, localized {}/{}, mean centre error {:.1} cm, median latency {:.1} ms",
             self.latency_ms.len(),

@@ -121,7 +121,7 @@ impl TruthScorer {
     /// A scorer for images of `camera` of the box `config`.
     pub fn new(camera: &CameraModel, config: &BoxConfig) -> anyhow::Result<Self> {
         let renderer = Renderer::new(camera, &config.geometry, &config.render).context("truth renderer")?;
-        Ok(Self { renderer, camera: camera.clone(), config: config.clone() })
+        Ok(Self { renderer, camera: *camera, config: config.clone() })
     }
 
     /// The truth line of `truth`, with the prediction's metrics when `pred_mask` is given.
@@ -235,11 +235,18 @@ impl McapLog {
 
     /// Logs one block of audio.
     pub fn audio(&mut self, block: &boombox_core::AudioBlock) -> anyhow::Result<()> {
-        self.writer.write_audio(block.capture_ns, &block.samples).with_context(|| format!("logging audio to {}", self.path.display()))
+        self.writer
+            .write_audio(block.capture_ns, &block.samples)
+            .with_context(|| format!("logging audio to {}", self.path.display()))
     }
 
     /// Logs one event and what came of it.
-    pub fn event(&mut self, out: &EventOutput, truth: Option<&PoseTruth>, truth_size: Option<[f64; 3]>) -> anyhow::Result<()> {
+    pub fn event(
+        &mut self,
+        out: &EventOutput,
+        truth: Option<&PoseTruth>,
+        truth_size: Option<[f64; 3]>,
+    ) -> anyhow::Result<()> {
         let t = out.onset_ns;
         let w = &mut self.writer;
         w.write_event(&EventMessage { onset_ns: t, sample_rate: self.sample_rate, event: out.event.clone() })?;

@@ -82,7 +82,11 @@ pub struct Pipeline {
 
 impl Pipeline {
     /// A pipeline for `features` and `detector`, running `predictor` on each event if given.
-    pub fn new(features: &FeatureConfig, detector: &DetectorConfig, predictor: Option<Predictor>) -> anyhow::Result<Self> {
+    pub fn new(
+        features: &FeatureConfig,
+        detector: &DetectorConfig,
+        predictor: Option<Predictor>,
+    ) -> anyhow::Result<Self> {
         let events = EventDetector::new(features, detector).context("event detector")?;
         let logmel = LogMel::new(features).context("log-mel features")?;
         let scratch = logmel.make_scratch();
@@ -134,7 +138,11 @@ impl Pipeline {
             self.ring.base = block.first_frame;
         }
         if block.first_frame < self.next_frame {
-            bail!("a block starting at frame {}, before the end of the previous one ({})", block.first_frame, self.next_frame);
+            bail!(
+                "a block starting at frame {}, before the end of the previous one ({})",
+                block.first_frame,
+                self.next_frame
+            );
         }
         if block.first_frame > self.next_frame {
             // Lost audio: silence in its place keeps the sample clock (as the session reader does).

@@ -46,7 +46,12 @@ fn messages(path: &Path, topic: &str) -> Vec<Vec<u8>> {
 }
 
 fn write_wav(path: &Path, audio: &[Vec<i16>], rate: u32) {
-    let spec = hound::WavSpec { channels: audio.len() as u16, sample_rate: rate, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let spec = hound::WavSpec {
+        channels: audio.len() as u16,
+        sample_rate: rate,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
     let mut w = hound::WavWriter::create(path, spec).unwrap();
     for i in 0..audio[0].len() {
         for c in audio {

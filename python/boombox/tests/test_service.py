@@ -87,8 +87,14 @@ def test_every_event_is_reported_with_its_prediction_and_truth(service_run: dict
 
 def test_the_log_decodes_with_foxglove_schemas(service_run: dict) -> None:
     topics = _messages(service_run["log"])
-    for topic in ("/boombox/audio", "/boombox/events", "/boombox/features", "/boombox/predicted/rgb",
-                  "/boombox/predicted/depth", "/boombox/scene"):
+    for topic in (
+        "/boombox/audio",
+        "/boombox/events",
+        "/boombox/features",
+        "/boombox/predicted/rgb",
+        "/boombox/predicted/depth",
+        "/boombox/scene",
+    ):
         assert topic in topics, sorted(topics)
     assert len(topics["/boombox/events"]) == 3
     _, scene = topics["/boombox/scene"][0]
@@ -107,8 +113,9 @@ def test_logged_features_and_predictions_match_the_python_side(service_run: dict
     options = ort.SessionOptions()
     options.intra_op_num_threads = 1
     nets = {
-        t: ort.InferenceSession(str(service_run["models"] / f"boombox_{t}.onnx"), options,
-                                providers=["CPUExecutionProvider"])
+        t: ort.InferenceSession(
+            str(service_run["models"] / f"boombox_{t}.onnx"), options, providers=["CPUExecutionProvider"]
+        )
         for t in ("rgb", "depth")
     }
     events = [e for _, e in topics["/boombox/events"]]

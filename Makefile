@@ -12,12 +12,21 @@ export CARGO_TERM_COLOR ?= never
 
 WHEEL_SRC := $(shell find python/boombox_rs/src python/boombox_rs/python crates -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name 'Cargo.toml' | grep -v '/tests/') Cargo.toml python/boombox_rs/pyproject.toml
 
-.PHONY: help demo venv wheel boombox test test-rust test-python bench lint fmt clean dataset sim-report detector-report models
+.PHONY: help demo system-deps venv wheel boombox test test-rust test-python bench lint fmt clean dataset sim-report detector-report models
 
 help: ## List the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
 
-demo: ## Build boomboxd and run the shipped models on ten simulated drops (table on stdout; PNGs and MCAP in out/demo)
+# Live capture (cpal on ALSA) builds against libasound2-dev; installed here when run as root.
+system-deps: ## Install the system packages the build needs (libasound2-dev, pkg-config; apt-get, as root)
+	@if ! pkg-config --exists alsa 2>/dev/null; then \
+		if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+			echo "installing libasound2-dev and pkg-config (live capture builds against ALSA)"; \
+			DEBIAN_FRONTEND=noninteractive apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libasound2-dev pkg-config >/dev/null; \
+		else echo "live capture needs ALSA's headers: install libasound2-dev and pkg-config (e.g. sudo apt-get install libasound2-dev pkg-config)"; exit 1; fi; \
+	fi
+
+demo: system-deps ## Build boomboxd and run the shipped models on ten simulated drops (table on stdout; PNGs and MCAP in out/demo)
 	@command -v cargo >/dev/null || { echo "cargo is needed (https://rustup.rs)"; exit 1; }
 	cargo build --release -q -p boomboxd
 	mkdir -p out/demo
@@ -54,7 +63,7 @@ $(VENV)/.boombox: $(VENV)/.wheel python/boombox/pyproject.toml
 
 boombox: $(VENV)/.boombox ## Install the training package `boombox` (and its command) into the venv
 
-test-rust: $(VENV)/.light ## cargo test for the whole workspace (needs no torch)
+test-rust: system-deps $(VENV)/.light ## cargo test for the whole workspace (needs no torch)
 	BOOMBOX_PYTHON=$(abspath $(PY)) cargo test --workspace --exclude boombox_rs
 
 test-python: boombox ## pytest: parity with librosa/torchaudio, bindings, the training package, examples
@@ -69,7 +78,7 @@ bench: wheel ## criterion benches and the Python feature benchmark (ratios vs li
 	cargo run --release -q -p boombox_sim_cli -- bench
 	$(PY) python/boombox/benches/bench_train.py --drops 1260
 
-lint: boombox ## rustfmt, clippy (warnings denied), ruff, mypy stubtest
+lint: system-deps boombox ## rustfmt, clippy (warnings denied), ruff, mypy stubtest
 	cargo fmt --all -- --check
 	cargo clippy --workspace --all-targets -- -D warnings
 	$(VENV)/bin/ruff check python tests examples crates

@@ -32,6 +32,14 @@ pub enum CaptureError {
         /// What is wrong, with the expected and the actual value.
         message: String,
     },
+    /// A sound card that cannot be found, opened or read.
+    #[error("input device {device}: {message}")]
+    Device {
+        /// The device (its spec or cpal id).
+        device: String,
+        /// What went wrong.
+        message: String,
+    },
     /// A session MCAP that cannot be read.
     #[error("{0}")]
     Mcap(#[from] boombox_mcap::McapError),

@@ -8,10 +8,13 @@
 //! | [`WavSource`] | `wav:PATH` | a 4-channel WAV (i16, i24/i32 or f32), resampled to the pipeline's rate when it differs |
 //! | [`McapSource`] | `mcap:PATH` | the `/boombox/audio` of a session MCAP (recorded or simulated), with its truth |
 //! | [`SimSource`] | `sim[:SEED[:DAY]]` | a day of the virtual box (feature `sim`), simulated in memory |
+//! | [`LiveSource`] | `alsa:NAME`, `cpal:HOST:NAME` | a sound card's input through cpal (feature `live`) |
 //!
 //! [`open`] turns a spec into a source.
 
 mod error;
+#[cfg(feature = "live")]
+mod live_source;
 mod mcap_source;
 #[cfg(feature = "sim")]
 mod sim_source;
@@ -21,6 +24,8 @@ use boombox_core::AudioBlock;
 pub use boombox_mcap::PoseTruth;
 
 pub use error::{CaptureError, Result};
+#[cfg(feature = "live")]
+pub use live_source::{DeviceInfo, LiveOptions, LiveSource, list_devices};
 pub use mcap_source::McapSource;
 #[cfg(feature = "sim")]
 pub use sim_source::{SimOptions, SimSource};
@@ -50,12 +55,29 @@ pub trait Source: Send {
     fn next_item(&mut self) -> Result<Option<SourceItem>>;
 }
 
-/// The source a spec names (`wav:PATH`, `mcap:PATH`, `sim[:SEED[:DAY]]`, the simulator with
-/// `sim_drops` drops), delivering audio at `sample_rate` (WAV files at another rate are
-/// resampled; an MCAP or the simulator at another rate is refused).
-pub fn open(spec: &str, sample_rate: u32, sim_drops: usize) -> Result<Box<dyn Source>> {
-    #[cfg(not(feature = "sim"))]
-    let _ = sim_drops;
+/// How [`open`] opens a source.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OpenOptions {
+    /// The pipeline's rate: WAV files at another rate are resampled, a live device is opened at
+    /// it, an MCAP or the simulator at another rate is refused.
+    pub sample_rate: u32,
+    /// Channels (4: one per wall).
+    pub channels: usize,
+    /// Drops the simulator simulates.
+    pub sim_drops: usize,
+    /// Seconds of audio between a live device's callback and the pipeline.
+    pub ring_seconds: f64,
+    /// Stop a live source after this many frames.
+    pub max_frames: Option<u64>,
+}
+
+/// The specs [`open`] takes.
+const SPECS: &str = "wav:PATH, mcap:PATH, sim[:SEED[:DAY]] (feature sim), alsa:NAME or cpal:HOST:NAME (feature live)";
+
+/// The source a spec names: `wav:PATH`, `mcap:PATH`, `sim[:SEED[:DAY]]`, `alsa:NAME` or
+/// `cpal:HOST:NAME`.
+pub fn open(spec: &str, options: &OpenOptions) -> Result<Box<dyn Source>> {
+    let sample_rate = options.sample_rate;
     let (kind, rest) = spec.split_once(':').unwrap_or((spec, ""));
     match kind {
         "wav" if !rest.is_empty() => Ok(Box::new(WavSource::open(std::path::Path::new(rest), sample_rate)?)),
@@ -66,19 +88,22 @@ pub fn open(spec: &str, sample_rate: u32, sim_drops: usize) -> Result<Box<dyn So
         }
         #[cfg(feature = "sim")]
         "sim" => {
-            let options = SimOptions { drops: sim_drops, ..SimOptions::parse(rest)? };
-            let source = SimSource::new(&options)?;
+            let sim = SimOptions { drops: options.sim_drops, ..SimOptions::parse(rest)? };
+            let source = SimSource::new(&sim)?;
             check_rate(&source.describe(), source.sample_rate(), sample_rate)?;
             Ok(Box::new(source))
         }
-        _ => Err(CaptureError::Spec {
-            spec: spec.into(),
-            expected: if cfg!(feature = "sim") {
-                "wav:PATH, mcap:PATH or sim[:SEED[:DAY]]"
-            } else {
-                "wav:PATH or mcap:PATH (this build has no simulator)"
-            },
-        }),
+        #[cfg(feature = "live")]
+        "alsa" | "cpal" if !rest.is_empty() => {
+            let live = LiveOptions {
+                channels: options.channels,
+                sample_rate,
+                ring_seconds: options.ring_seconds,
+                max_frames: options.max_frames,
+            };
+            Ok(Box::new(LiveSource::open(kind, rest, &live)?))
+        }
+        _ => Err(CaptureError::Spec { spec: spec.into(), expected: SPECS }),
     }
 }
 
@@ -93,9 +118,11 @@ mod tests {
 
     #[test]
     fn unknown_specs_say_what_is_expected() {
-        let err = open("alsa", 44_100, 1).err().map(|e| e.to_string()).unwrap_or_default();
+        let options =
+            OpenOptions { sample_rate: 44_100, channels: 4, sim_drops: 1, ring_seconds: 1.0, max_frames: None };
+        let err = open("alsa", &options).err().map(|e| e.to_string()).unwrap_or_default();
         assert!(err.contains("\"alsa\"") && err.contains("wav:PATH"), "{err}");
-        let err = open("wav:", 44_100, 1).err().map(|e| e.to_string()).unwrap_or_default();
+        let err = open("wav:", &options).err().map(|e| e.to_string()).unwrap_or_default();
         assert!(err.contains("wav:PATH"), "{err}");
     }
 }

@@ -10,18 +10,22 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CaptureConfig {
-    /// The source: `wav:PATH`, `mcap:PATH` or `sim[:SEED[:DAY]]`.
+    /// The source: `wav:PATH`, `mcap:PATH`, `sim[:SEED[:DAY]]`, `alsa:NAME` or `cpal:HOST:NAME`.
     pub source: String,
     /// Drops the simulator source simulates.
     pub sim_drops: usize,
     /// Pace file and simulator sources at real time (as a live box would deliver them) instead of
     /// as fast as they read.
     pub realtime: bool,
+    /// Seconds of audio the ring between a live device's callback and the pipeline holds.
+    pub ring_seconds: f64,
+    /// Stop a live source after this many frames (none: run until stopped).
+    pub max_frames: Option<u64>,
 }
 
 impl Default for CaptureConfig {
     fn default() -> Self {
-        Self { source: "sim:0".into(), sim_drops: 10, realtime: false }
+        Self { source: "sim:0".into(), sim_drops: 10, realtime: false, ring_seconds: 2.0, max_frames: None }
     }
 }
 
@@ -75,6 +79,10 @@ impl ServiceConfig {
         self.detector.validate_with(&self.features).map_err(|e| anyhow::anyhow!("[detector]: {e}"))?;
         if self.capture.sim_drops == 0 {
             anyhow::bail!("[capture] sim_drops must be at least 1, got 0");
+        }
+        let ring = self.capture.ring_seconds;
+        if !(ring.is_finite() && (0.05..=600.0).contains(&ring)) {
+            anyhow::bail!("[capture] ring_seconds must lie in 0.05 ..= 600 s, got {ring}");
         }
         Ok(())
     }

@@ -27,7 +27,8 @@ struct Cli {
 
 #[derive(clap::Args, Clone)]
 struct RunArgs {
-    /// The audio source: wav:PATH, mcap:PATH or sim[:SEED[:DAY]] (default: the config's, sim:0).
+    /// The audio source: wav:PATH, mcap:PATH, sim[:SEED[:DAY]], alsa:NAME or cpal:HOST:NAME
+    /// (default: the config's, sim:0).
     #[arg(long)]
     source: Option<String>,
     /// Directory of the model bundle (boombox_rgb.onnx and/or boombox_depth.onnx).
@@ -48,6 +49,9 @@ struct RunArgs {
     /// Pace file and simulator sources at real time.
     #[arg(long)]
     realtime: bool,
+    /// Stop a live source after this many frames.
+    #[arg(long)]
+    frames: Option<u64>,
     /// Print a table for people (predicted against true pose, IoU, latency, and a summary)
     /// instead of the JSON lines.
     #[arg(long)]
@@ -72,6 +76,8 @@ enum Command {
         #[arg(long)]
         config: Option<PathBuf>,
     },
+    /// List the input devices (specs, channels, rates, sample formats).
+    Devices,
     /// Print the JSON schema of the per-event JSON lines.
     Schema,
     /// Print the effective configuration (defaults, or the file given) as TOML.
@@ -120,6 +126,7 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
                 config.capture.sim_drops = d;
             }
             config.capture.realtime |= args.realtime;
+            config.capture.max_frames = args.frames.or(config.capture.max_frames);
             config.model.dir = args.model.or(config.model.dir);
             config.output.mcap = args.log.or(config.output.mcap);
             config.output.png = args.png.or(config.output.png);
@@ -132,6 +139,19 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             config.model.dir = model.or(config.model.dir);
             config.output.mcap = log.or(config.output.mcap);
             serve(&config, false)
+        }
+        Command::Devices => {
+            let devices = boombox_capture::list_devices();
+            if devices.is_empty() {
+                println!("no input devices found");
+            }
+            for d in devices {
+                println!("{}  {}", d.spec, d.description);
+                for (channels, min, max, format) in d.configs {
+                    println!("    {channels} ch, {min}..{max} Hz, {format}");
+                }
+            }
+            Ok(())
         }
         Command::Schema => {
             println!("{}", event_line_schema());
@@ -165,7 +185,14 @@ fn serve(config: &ServiceConfig, table: bool) -> anyhow::Result<()> {
             None
         }
     };
-    let mut source = boombox_capture::open(&config.capture.source, features.sample_rate, config.capture.sim_drops)?;
+    let open = boombox_capture::OpenOptions {
+        sample_rate: features.sample_rate,
+        channels: features.channels,
+        sim_drops: config.capture.sim_drops,
+        ring_seconds: config.capture.ring_seconds,
+        max_frames: config.capture.max_frames,
+    };
+    let mut source = boombox_capture::open(&config.capture.source, &open)?;
     tracing::info!("listening to {}", source.describe());
     if source.channels() != features.channels {
         anyhow::bail!(

@@ -78,6 +78,23 @@ enum Command {
     },
     /// List the input devices (specs, channels, rates, sample formats).
     Devices,
+    /// Time the model: the networks on fixed features, and the pipeline's latency from a window
+    /// closing to its prediction over simulated drops (one JSON object on stdout).
+    Bench {
+        /// Directory of the model bundle.
+        #[arg(long)]
+        model: PathBuf,
+        /// Predictions to time.
+        #[arg(long, default_value_t = 200)]
+        iterations: usize,
+        /// Simulated drops for the pipeline latency.
+        #[arg(long, default_value_t = 20)]
+        drops: usize,
+        /// Write the fixed features (f32 little-endian, [channels, n_mels, frames]) here, for a
+        /// reference runtime to time on the same input.
+        #[arg(long)]
+        features_out: Option<PathBuf>,
+    },
     /// Print the JSON schema of the per-event JSON lines.
     Schema,
     /// Print the effective configuration (defaults, or the file given) as TOML.
@@ -152,6 +169,9 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
                 }
             }
             Ok(())
+        }
+        Command::Bench { model, iterations, drops, features_out } => {
+            bench(&model, iterations, drops, features_out.as_deref())
         }
         Command::Schema => {
             println!("{}", event_line_schema());
@@ -473,4 +493,67 @@ impl Reporter {
         self.count += 1;
         Ok(())
     }
+}
+
+/// Median and 99th percentile of `v`, ms.
+fn percentiles(mut v: Vec<f64>) -> serde_json::Value {
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v.get(((v.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
+    serde_json::json!({"median_ms": at(0.5), "p99_ms": at(0.99), "n": v.len()})
+}
+
+fn bench(
+    model: &std::path::Path,
+    iterations: usize,
+    drops: usize,
+    features_out: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
+    let config = ServiceConfig::default();
+    let features = &config.features;
+    let predictor = Predictor::load_dir(model, features)?;
+    // Fixed features: the first event of a simulated drop.
+    let open = boombox_capture::OpenOptions {
+        sample_rate: features.sample_rate,
+        channels: features.channels,
+        sim_drops: drops.max(1),
+        ring_seconds: 2.0,
+        max_frames: None,
+    };
+    let mut pipeline = Pipeline::new(features, &config.detector, Some(predictor))?;
+    let mut source = boombox_capture::open("sim:0:0", &open)?;
+    let mut latencies = Vec::new();
+    let mut fixed = None;
+    while let Some(item) = source.next_item()? {
+        if let SourceItem::Audio(block) = item {
+            for out in pipeline.push(&block)? {
+                latencies.push(out.latency_ms);
+                fixed.get_or_insert(out.features);
+            }
+        }
+    }
+    let fixed = fixed.context("the simulated drops gave no event")?;
+    if let Some(path) = features_out {
+        let bytes: Vec<u8> = fixed.iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))?;
+    }
+    let predictor = pipeline.predictor().context("the pipeline has its model")?;
+    let (mut rgb, mut depth, mut post, mut total) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..3 {
+        predictor.predict(&fixed)?;
+    }
+    for _ in 0..iterations {
+        let t = Instant::now();
+        let p = predictor.predict(&fixed)?;
+        total.push(t.elapsed().as_secs_f64() * 1e3);
+        rgb.push(p.timings.rgb_ms);
+        depth.push(p.timings.depth_ms);
+        post.push(p.timings.post_ms);
+    }
+    let report = serde_json::json!({
+        "model": model.display().to_string(),
+        "predict": {"rgb": percentiles(rgb), "depth": percentiles(depth), "post": percentiles(post), "total": percentiles(total)},
+        "pipeline_latency": percentiles(latencies),
+    });
+    println!("{}", serde_json::to_string_pretty(&report)?);
+    Ok(())
 }

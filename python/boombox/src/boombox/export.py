@@ -122,8 +122,6 @@ def export_run(
 ) -> dict[str, Any]:
     """Exports a run's best network to ``out`` (one .onnx file); {"path", "exporter", "max_abs_diff",
     "input_shape", "output_shape", "checkpoint"}."""
-    import onnx
-
     from boombox.train import best_checkpoint, check_data, load_module, read_run
 
     run = read_run(run_dir)
@@ -145,6 +143,29 @@ def export_run(
     if produced != output_shape:
         raise ExportError(f"the network makes images of shape {produced}, the bundle needs {output_shape}")
     document = bundle_document(run, data.manifest, input_shape, output_shape)
+    exporter, diff = write_bundle(net, features, document, out, tolerance=tolerance)
+    return {
+        "path": str(out),
+        "exporter": exporter,
+        "opset": OPSET,
+        "max_abs_diff": diff,
+        "input_shape": input_shape,
+        "output_shape": output_shape,
+        "checkpoint": str(checkpoint),
+    }
+
+
+def write_bundle(
+    net: torch.nn.Module,
+    features: np.ndarray,
+    document: str,
+    out: str | os.PathLike[str],
+    *,
+    tolerance: float = 1e-4,
+) -> tuple[str, float]:
+    """Exports ``net`` to ``out`` as one ONNX file carrying ``document`` (the ``boombox.bundle`` JSON),
+    checked against PyTorch on ``features`` [N, C, M, F]; (the exporter used, the max abs difference)."""
+    import onnx
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -169,12 +190,4 @@ def export_run(
         staged.write_bytes(buffer.getvalue())
         diff = check_onnx(staged, net, features, tolerance=tolerance)
         staged.replace(out)
-    return {
-        "path": str(out),
-        "exporter": exporter,
-        "opset": OPSET,
-        "max_abs_diff": diff,
-        "input_shape": input_shape,
-        "output_shape": output_shape,
-        "checkpoint": str(checkpoint),
-    }
+    return exporter, diff

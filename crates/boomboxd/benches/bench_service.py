@@ -3,8 +3,8 @@ same bundles and the same features, one thread each, and the pipeline's latency 
 to its prediction. Prints a table and the ratios.
 
 The bundles are the paper's networks with untrained weights (the time does not depend on the
-weights) and the bundle metadata of the default features, camera and box, exported with
-``boombox.export.write_bundle``, or the bundles in ``--model``.
+weights) and the bundle metadata of the default features, camera and box
+(``boombox.export.export_untrained``), or the bundles in ``--model``.
 
     .venv/bin/python crates/boomboxd/benches/bench_service.py [--model models] [--iterations 200]
 """
@@ -23,44 +23,11 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
-import torch  # noqa: E402
 
 import boombox_rs  # noqa: E402
-from boombox.export import write_bundle  # noqa: E402
-from boombox.model import EncoderDecoder  # noqa: E402
+from boombox.export import export_untrained  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[3]
-
-
-def untrained_bundles(out: Path) -> None:
-    """boombox_rgb.onnx and boombox_depth.onnx of untrained networks with the default metadata."""
-    features = boombox_rs.FeatureConfig()
-    camera = boombox_rs.CameraModel()
-    background = boombox_rs.background(camera=camera)
-    rgb = np.asarray(background["rgb"], dtype=np.float64).reshape(-1, 3).mean(axis=0)
-    depth = float(np.median(np.asarray(background["depth"])))
-    shape = [1, features.channels, features.n_mels, features.frames]
-    x = np.random.default_rng(0).random((2, *shape[1:]), dtype=np.float32)
-    for target, k in (("rgb", 3), ("depth", 1)):
-        torch.manual_seed(0)
-        net = EncoderDecoder(in_channels=features.channels, target=target).eval()
-        document = boombox_rs.bundle_metadata(
-            {
-                "output": target,
-                "feature_config": features.to_dict(),
-                "feature_fingerprint": features.fingerprint(),
-                "detector_config": boombox_rs.DetectorConfig().to_dict(),
-                "camera": camera.to_dict(),
-                "geometry": boombox_rs.BoxGeometry().to_dict(),
-                "background": {"rgb": [float(c) for c in rgb], "depth_mm": depth},
-                "mask_thresholds": {"rgb": 60.0, "depth_mm": 12.0},
-                "depth_scale": 430.0,
-                "input_shape": shape,
-                "output_shape": [1, k, camera.height_px, camera.width],
-                "training": {"data_fingerprint": "untrained", "epochs": 0, "train_samples": 0, "metrics": {}},
-            }
-        )
-        write_bundle(net, x, document, out / f"boombox_{target}.onnx")
 
 
 def main() -> None:
@@ -76,7 +43,7 @@ def main() -> None:
         model = args.model
         if model is None:
             model = Path(tmp) / "models"
-            untrained_bundles(model)
+            export_untrained(model)
         features_path = Path(tmp) / "features.bin"
         done = subprocess.run(
             [

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,10 +23,14 @@ ROOT = Path(__file__).resolve().parents[3]
 
 
 def _boomboxd() -> Path:
-    """The boomboxd binary of this tree (built here if `cargo test` has not built it)."""
-    path = Path(os.environ.get("BOOMBOXD", ROOT / "target" / "debug" / "boomboxd"))
-    if "BOOMBOXD" not in os.environ:
-        subprocess.run(["cargo", "build", "-q", "-p", "boomboxd"], cwd=ROOT, check=True)
+    """The boomboxd binary of this tree, as `make test-rust` builds it (the same cargo command, so that
+    nothing is built again when it has run)."""
+    if "BOOMBOXD" in os.environ:
+        return Path(os.environ["BOOMBOXD"])
+    cmd = ["cargo", "test", "--workspace", "--exclude", "boombox_rs", "--no-run", "-q"]
+    built = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    assert built.returncode == 0, built.stderr
+    path = ROOT / "target" / "debug" / "boomboxd"
     assert path.exists(), f"no boomboxd binary at {path}"
     return path
 
@@ -35,7 +40,7 @@ def service_run(tmp_path_factory: pytest.TempPathFactory) -> dict:
     base = tmp_path_factory.getbasetemp()
     out = tmp_path_factory.mktemp("service")
     models = out / "models"
-    for target in ("rgb", "depth"):
+    for target in ("rgb", "depth"):  # briefly trained networks, exported as `boombox export` does
         export_run(shared_run(base, target), models / f"boombox_{target}.onnx", check_samples=2)
     session = out / "session.mcap"
     boombox_rs.simulate_session(session, seed=0, session_id=7, drops=3)
@@ -137,3 +142,65 @@ def test_logged_features_and_predictions_match_the_python_side(service_run: dict
         _, logged_depth = topics["/boombox/predicted/depth"][k]
         depth_mm = np.frombuffer(logged_depth.data, dtype="<f4").reshape(128, 128)
         assert np.max(np.abs(depth_mm / DEPTH_SCALE - depth[0, 0])) < 1e-4
+
+
+def _example(name: str) -> Path:
+    _boomboxd()  # the same build puts the examples in target/debug/examples
+    return ROOT / "target" / "debug" / "examples" / name
+
+
+def test_run_bundle_example_finds_the_service_events(service_run: dict, tmp_path: Path) -> None:
+    import soundfile
+
+    session = boombox_rs.read_session(service_run["session"])
+    wav = tmp_path / "session.wav"
+    soundfile.write(wav, session["audio"].T, session["sample_rate"], subtype="PCM_16")
+    done = subprocess.run(
+        [str(_example("run_bundle")), str(service_run["models"]), str(wav)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    lines = [json.loads(line) for line in done.stdout.splitlines()]
+    rate = session["sample_rate"]
+    assert [round(x["onset_s"] * rate) for x in lines] == [x["event"]["onset"] for x in service_run["lines"]]
+    for x, service in zip(lines, service_run["lines"], strict=True):
+        if service["predicted"] is not None:  # the same pose as the service's, from the same code
+            assert x["pose"]["x"] == pytest.approx(service["predicted"]["x"], abs=1e-9)
+
+
+def test_read_log_example_plots_an_event(service_run: dict, tmp_path: Path) -> None:
+    out = tmp_path / "event.png"
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "python" / "read_log.py"), str(service_run["log"]), str(out), "1"],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "event 1 of 3" in done.stdout and out.stat().st_size > 10_000
+
+
+def test_capture_wav_example_records_what_alsa_delivers(tmp_path: Path) -> None:
+    import soundfile
+
+    # ALSA's file plugin as a 4-channel capture device (shared/design/capture-testing.md).
+    rng = np.random.default_rng(3)
+    frames = 44_100
+    audio = rng.integers(-20_000, 20_000, size=(frames, 4), dtype=np.int16)
+    raw = tmp_path / "in.raw"
+    audio.astype("<i2").tofile(raw)
+    conf = tmp_path / "asound.conf"
+    conf.write_text(
+        'pcm.boombox_test {\n  type file\n  slave.pcm { type null }\n  file "/dev/null"\n'
+        f'  infile "{raw}"\n  format "raw"\n  hint {{ show on description "Boombox test capture" }}\n}}\n'
+        "defaults.pcm.minperiodtime 5000\n"
+    )
+    out = tmp_path / "out.wav"
+    done = subprocess.run(
+        [str(_example("capture_wav")), "alsa:boombox_test", str(out), "0.5"],
+        capture_output=True,
+        text=True,
+        env=os.environ | {"ALSA_CONFIG_PATH": str(conf), "RUST_LOG": "warn"},
+    )
+    assert done.returncode == 0, done.stderr
+    got, rate = soundfile.read(out, dtype="int16", always_2d=True)
+    assert rate == 44_100 and got.shape == (22_050, 4)
+    assert np.array_equal(got, audio[:22_050])

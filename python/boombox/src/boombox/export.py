@@ -24,7 +24,7 @@ import torch
 
 import boombox_rs
 from boombox.data import BoomboxData
-from boombox.evaluate import DEPTH_SCALE
+from boombox.evaluate import DEFAULT_DEPTH_THRESHOLD_MM, DEFAULT_RGB_THRESHOLD, DEPTH_SCALE
 
 log = logging.getLogger(__name__)
 
@@ -191,3 +191,40 @@ def write_bundle(
         diff = check_onnx(staged, net, features, tolerance=tolerance)
         staged.replace(out)
     return exporter, diff
+
+
+def export_untrained(out: str | os.PathLike[str], *, seed: int = 0) -> list[Path]:
+    """``out``/boombox_rgb.onnx and boombox_depth.onnx: the paper's networks with untrained (seeded)
+    weights and the bundle metadata of the default features, detector, camera and box — for testing
+    and timing a deployment before a model is trained. Their predictions mean nothing."""
+    from boombox.model import EncoderDecoder
+
+    out = Path(out)
+    features = boombox_rs.FeatureConfig()
+    camera = boombox_rs.CameraModel()
+    background = boombox_rs.background(camera=camera)
+    rgb = np.asarray(background["rgb"], dtype=np.float64).reshape(-1, 3).mean(axis=0)
+    depth = float(np.median(np.asarray(background["depth"])))
+    shape = [1, features.channels, features.n_mels, features.frames]
+    x = np.random.default_rng(seed).random((2, *shape[1:]), dtype=np.float32)
+    for target, k in (("rgb", 3), ("depth", 1)):
+        torch.manual_seed(seed)
+        net = EncoderDecoder(in_channels=features.channels, target=target).eval()
+        document = boombox_rs.bundle_metadata(
+            {
+                "output": target,
+                "feature_config": features.to_dict(),
+                "feature_fingerprint": features.fingerprint(),
+                "detector_config": boombox_rs.DetectorConfig().to_dict(),
+                "camera": camera.to_dict(),
+                "geometry": boombox_rs.BoxGeometry().to_dict(),
+                "background": {"rgb": [float(c) for c in rgb], "depth_mm": depth},
+                "mask_thresholds": {"rgb": DEFAULT_RGB_THRESHOLD, "depth_mm": DEFAULT_DEPTH_THRESHOLD_MM},
+                "depth_scale": DEPTH_SCALE,
+                "input_shape": shape,
+                "output_shape": [1, k, camera.height_px, camera.width],
+                "training": {"data_fingerprint": "untrained", "epochs": 0, "train_samples": 0, "metrics": {}},
+            }
+        )
+        write_bundle(net, x, document, out / f"boombox_{target}.onnx")
+    return [out / "boombox_rgb.onnx", out / "boombox_depth.onnx"]

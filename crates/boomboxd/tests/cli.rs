@@ -86,6 +86,23 @@ fn simulator_mcap_and_wav_sources_agree_bit_for_bit() {
     assert_eq!(events(&wav_lines), events(&lines));
     assert_eq!(messages(&wav_log, topics::FEATURES), messages(&sim_log, topics::FEATURES));
 
+    // The same drops recorded at 48 kHz: resampled to the features' rate, the same three drops.
+    let planar: Vec<Vec<f32>> = session.audio.iter().map(|c| c.iter().map(|&v| f32::from(v)).collect()).collect();
+    let views: Vec<&[f32]> = planar.iter().map(Vec::as_slice).collect();
+    let at_48k: Vec<Vec<i16>> = boombox_dsp::resample(&views, session.sample_rate, 48_000)
+        .unwrap()
+        .iter()
+        .map(|c| c.iter().map(|v| v.round().clamp(-32768.0, 32767.0) as i16).collect())
+        .collect();
+    let wav48 = tmp("sim48k.wav");
+    write_wav(&wav48, &at_48k, 48_000);
+    let resampled = run_ok(&["run", "--source", &format!("wav:{}", wav48.display())]);
+    assert_eq!(resampled.len(), 3);
+    for (a, b) in resampled.iter().zip(&lines) {
+        let (a, b) = (a["event"]["onset"].as_i64().unwrap(), b["event"]["onset"].as_i64().unwrap());
+        assert!((a - b).abs() < 50, "onsets {a} and {b} samples");
+    }
+
     // Replaying the log is a third way to the same events.
     let replay_log = tmp("replay.mcap");
     let replay = run_ok(&["replay", sim_log.to_str().unwrap(), "--log", replay_log.to_str().unwrap()]);
@@ -152,6 +169,11 @@ fn bad_input_says_what_is_wrong() {
     let err = run_err(&["run", "--source", &format!("wav:{}", stereo.display())]);
     assert!(err.contains("2 channels, expected 4"), "{err}");
 
+    let slow = tmp("slow.wav");
+    write_wav(&slow, &[vec![0i16; 500], vec![0i16; 500], vec![0i16; 500], vec![0i16; 500]], 500);
+    let err = run_err(&["run", "--source", &format!("wav:{}", slow.display())]);
+    assert!(err.contains("unusable sample rate") && err.contains("500"), "{err}");
+
     let config = tmp("bad.toml");
     std::fs::write(&config, "[capture]\nsorce = \"sim\"\n").unwrap();
     let err = run_err(&["run", "--config", config.to_str().unwrap()]);
@@ -180,4 +202,23 @@ fn bad_input_says_what_is_wrong() {
     let out = boomboxd().args(["replay", cut.to_str().unwrap()]).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("cut.mcap"), "{err}");
+}
+
+#[test]
+fn a_full_disk_stops_the_log_not_the_predictions() {
+    // A file-size limit (SIGXFSZ ignored, so writes fail with EFBIG) stands in for a disk that fills
+    // up while logging: the log stops with an error, every event is still reported.
+    let log = tmp("full.mcap");
+    let _ = std::fs::remove_file(&log);
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 1000; exec {} run --source sim:0 --drops 4 --log {}",
+        env!("CARGO_BIN_EXE_boomboxd"),
+        log.display()
+    );
+    let out = Command::new("bash").args(["-c", &script]).env("RUST_LOG", "warn").output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "a log that stopped early is an error at the end");
+    assert!(stderr.contains("MCAP logging stopped") && stderr.contains("File too large"), "{stderr}");
+    assert!(stderr.contains("the predictions went on"), "{stderr}");
+    assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 4, "every event is still reported");
 }

@@ -204,3 +204,36 @@ def test_capture_wav_example_records_what_alsa_delivers(tmp_path: Path) -> None:
     got, rate = soundfile.read(out, dtype="int16", always_2d=True)
     assert rate == 44_100 and got.shape == (22_050, 4)
     assert np.array_equal(got, audio[:22_050])
+
+
+def test_bundles_that_do_not_fit_are_refused(service_run: dict, tmp_path: Path) -> None:
+    import onnx
+
+    def refused(models: Path) -> str:
+        done = subprocess.run(
+            [str(_boomboxd()), "run", "--source", "sim:0", "--drops", "1", "--model", str(models)],
+            capture_output=True,
+            text=True,
+        )
+        assert done.returncode != 0
+        return done.stderr
+
+    # Without the bundle metadata: not a Boombox bundle.
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    model = onnx.load(str(service_run["models"] / "boombox_rgb.onnx"))
+    del model.metadata_props[:]
+    onnx.save(model, str(bare / "boombox_rgb.onnx"))
+    assert 'no "boombox.bundle" in the ONNX metadata_props' in refused(bare)
+
+    # Trained on other features (a 30 ms pre-roll): the fingerprints differ.
+    other = tmp_path / "other"
+    other.mkdir()
+    model = onnx.load(str(service_run["models"] / "boombox_rgb.onnx"))
+    meta = json.loads(model.metadata_props[0].value)
+    features = boombox_rs.FeatureConfig.from_dict(meta["feature_config"] | {"pre_roll_ms": 30.0})
+    meta["feature_config"], meta["feature_fingerprint"] = features.to_dict(), features.fingerprint()
+    model.metadata_props[0].value = boombox_rs.bundle_metadata(meta)
+    onnx.save(model, str(other / "boombox_rgb.onnx"))
+    err = refused(other)
+    assert "feature_fingerprint" in err and features.fingerprint() in err, err

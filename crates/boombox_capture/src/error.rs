@@ -40,6 +40,14 @@ pub enum CaptureError {
         /// What went wrong.
         message: String,
     },
+    /// A source option out of range.
+    #[error("{what}: {message}")]
+    Config {
+        /// The option.
+        what: &'static str,
+        /// The expected and the actual value.
+        message: String,
+    },
     /// A session MCAP that cannot be read.
     #[error("{0}")]
     Mcap(#[from] boombox_mcap::McapError),

@@ -10,12 +10,13 @@
 //! | [`SimSource`] | `sim[:SEED[:DAY]]` | a day of the virtual box (feature `sim`), simulated in memory |
 //! | [`LiveSource`] | `alsa:NAME`, `cpal:HOST:NAME` | a sound card's input through cpal (feature `live`) |
 //!
-//! [`open`] turns a spec into a source.
+//! [`open`] turns a spec into a source; [`Repeat`] plays a finite one several times as one stream.
 
 mod error;
 #[cfg(feature = "live")]
 mod live_source;
 mod mcap_source;
+mod repeat;
 #[cfg(feature = "sim")]
 mod sim_source;
 mod wav_source;
@@ -27,6 +28,7 @@ pub use error::{CaptureError, Result};
 #[cfg(feature = "live")]
 pub use live_source::{DeviceInfo, LiveOptions, LiveSource, list_devices};
 pub use mcap_source::McapSource;
+pub use repeat::Repeat;
 #[cfg(feature = "sim")]
 pub use sim_source::{SimOptions, SimSource};
 pub use wav_source::WavSource;
@@ -69,6 +71,26 @@ pub struct OpenOptions {
     pub ring_seconds: f64,
     /// Stop a live source after this many frames.
     pub max_frames: Option<u64>,
+    /// Seconds without audio after which a live device counts as lost and is reopened.
+    pub stall_s: f64,
+    /// Seconds a lost live device is tried again before the source fails.
+    pub reopen_s: f64,
+}
+
+impl OpenOptions {
+    /// `channels` at `sample_rate`, 10 simulated drops, a 2 s ring, no frame limit, a live device
+    /// silent for 5 s counts as lost and is tried again for 5 minutes.
+    pub fn new(sample_rate: u32, channels: usize) -> Self {
+        Self {
+            sample_rate,
+            channels,
+            sim_drops: 10,
+            ring_seconds: 2.0,
+            max_frames: None,
+            stall_s: 5.0,
+            reopen_s: 300.0,
+        }
+    }
 }
 
 /// The specs [`open`] takes.
@@ -100,6 +122,8 @@ pub fn open(spec: &str, options: &OpenOptions) -> Result<Box<dyn Source>> {
                 sample_rate,
                 ring_seconds: options.ring_seconds,
                 max_frames: options.max_frames,
+                stall_s: options.stall_s,
+                reopen_s: options.reopen_s,
             };
             Ok(Box::new(LiveSource::open(kind, rest, &live)?))
         }
@@ -118,8 +142,7 @@ mod tests {
 
     #[test]
     fn unknown_specs_say_what_is_expected() {
-        let options =
-            OpenOptions { sample_rate: 44_100, channels: 4, sim_drops: 1, ring_seconds: 1.0, max_frames: None };
+        let options = OpenOptions { sim_drops: 1, ring_seconds: 1.0, ..OpenOptions::new(44_100, 4) };
         let err = open("alsa", &options).err().map(|e| e.to_string()).unwrap_or_default();
         assert!(err.contains("\"alsa\"") && err.contains("wav:PATH"), "{err}");
         let err = open("wav:", &options).err().map(|e| e.to_string()).unwrap_or_default();

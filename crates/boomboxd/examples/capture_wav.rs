@@ -17,8 +17,7 @@ fn main() -> anyhow::Result<()> {
     let seconds: f64 = seconds.parse().with_context(|| format!("SECONDS must be a number, got {seconds:?}"))?;
     let rate = 44_100;
     let frames = (seconds * f64::from(rate)).round() as u64;
-    let options =
-        OpenOptions { sample_rate: rate, channels: 4, sim_drops: 1, ring_seconds: 2.0, max_frames: Some(frames) };
+    let options = OpenOptions { sim_drops: 1, max_frames: Some(frames), ..OpenOptions::new(rate, 4) };
     let mut source = boombox_capture::open(spec, &options)?;
     let spec =
         hound::WavSpec { channels: 4, sample_rate: rate, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };

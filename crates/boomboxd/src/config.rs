@@ -6,6 +6,8 @@ use std::path::PathBuf;
 use boombox_dsp::{DetectorConfig, FeatureConfig};
 use serde::{Deserialize, Serialize};
 
+use crate::tdoa::TdoaConfig;
+
 /// Where the audio comes from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -21,11 +23,26 @@ pub struct CaptureConfig {
     pub ring_seconds: f64,
     /// Stop a live source after this many frames (none: run until stopped).
     pub max_frames: Option<u64>,
+    /// Play a file or simulator source this many times back to back as one stream (soak runs).
+    pub repeat: usize,
+    /// Seconds without audio after which a live device counts as lost and is reopened.
+    pub stall_s: f64,
+    /// Seconds a lost live device is tried again (backoff 0.1 s to 5 s) before the run fails.
+    pub reopen_s: f64,
 }
 
 impl Default for CaptureConfig {
     fn default() -> Self {
-        Self { source: "sim:0".into(), sim_drops: 10, realtime: false, ring_seconds: 2.0, max_frames: None }
+        Self {
+            source: "sim:0".into(),
+            sim_drops: 10,
+            realtime: false,
+            ring_seconds: 2.0,
+            max_frames: None,
+            repeat: 1,
+            stall_s: 5.0,
+            reopen_s: 300.0,
+        }
     }
 }
 
@@ -60,6 +77,8 @@ pub struct ServiceConfig {
     pub capture: CaptureConfig,
     /// The model bundle.
     pub model: ModelConfig,
+    /// The TDoA locator of each event's first impact (works without a model).
+    pub tdoa: TdoaConfig,
     /// Outputs.
     pub output: OutputConfig,
 }
@@ -77,14 +96,36 @@ impl ServiceConfig {
         use boombox_core::Config;
         self.features.validate().map_err(|e| anyhow::anyhow!("[features]: {e}"))?;
         self.detector.validate_with(&self.features).map_err(|e| anyhow::anyhow!("[detector]: {e}"))?;
+        if self.capture.repeat == 0 {
+            anyhow::bail!("[capture] repeat must be at least 1, got 0");
+        }
         if self.capture.sim_drops == 0 {
             anyhow::bail!("[capture] sim_drops must be at least 1, got 0");
+        }
+        for (field, v) in [("stall_s", self.capture.stall_s), ("reopen_s", self.capture.reopen_s)] {
+            if !(v.is_finite() && v > 0.0) {
+                anyhow::bail!("[capture] {field} must be a positive number of seconds, got {v}");
+            }
         }
         let ring = self.capture.ring_seconds;
         if !(ring.is_finite() && (0.05..=600.0).contains(&ring)) {
             anyhow::bail!("[capture] ring_seconds must lie in 0.05 ..= 600 s, got {ring}");
         }
         Ok(())
+    }
+
+    /// How the capture section opens its source (at the features' rate and channels).
+    pub fn open_options(&self) -> boombox_capture::OpenOptions {
+        let c = &self.capture;
+        boombox_capture::OpenOptions {
+            sample_rate: self.features.sample_rate,
+            channels: self.features.channels,
+            sim_drops: c.sim_drops,
+            ring_seconds: c.ring_seconds,
+            max_frames: c.max_frames,
+            stall_s: c.stall_s,
+            reopen_s: c.reopen_s,
+        }
     }
 
     /// The config as TOML (what the MCAP log's metadata holds).

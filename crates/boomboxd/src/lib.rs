@@ -1,7 +1,8 @@
 //! The Boombox service's parts, as a library for its binary, tests and benchmarks: the config
 //! ([`config`]), the pipeline from audio blocks to predictions ([`pipeline`]) and the outputs
-//! ([`output`]: JSON lines, MCAP log, PNGs).
+//! ([`output`]: JSON lines, MCAP log, PNGs), and the TDoA-only locator ([`tdoa`]).
 
 pub mod config;
 pub mod output;
 pub mod pipeline;
+pub mod tdoa;

@@ -4,19 +4,20 @@
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use boombox_capture::SourceItem;
 use boombox_infer::Predictor;
-use boombox_mcap::PoseTruth;
+use boombox_mcap::{PoseTruth, SessionInfo, SessionWriter};
 use boombox_sim::BoxConfig;
 use clap::{Parser, Subcommand};
 
 use boomboxd::config::ServiceConfig;
 use boomboxd::output::{McapLog, TruthScorer, event_line, event_line_schema, write_pngs};
 use boomboxd::pipeline::{EventOutput, Pipeline};
+use boomboxd::tdoa::Tdoa;
 
 #[derive(Parser)]
 #[command(name = "boomboxd", version, about = "The Boombox service: from a drop's sound to the block's pose")]
@@ -52,6 +53,9 @@ struct RunArgs {
     /// Stop a live source after this many frames.
     #[arg(long)]
     frames: Option<u64>,
+    /// Play a file or simulator source this many times back to back (soak runs).
+    #[arg(long)]
+    repeat: Option<usize>,
     /// Print a table for people (predicted against true pose, IoU, latency, and a summary)
     /// instead of the JSON lines.
     #[arg(long)]
@@ -62,16 +66,47 @@ struct RunArgs {
 enum Command {
     /// Listen to a source and report every drop.
     Run(RunArgs),
-    /// Process a recorded session MCAP with the current pipeline.
+    /// Process recorded session MCAPs with the current pipeline: one on stdout (as `run`), or
+    /// several in parallel into `--out-dir` (`NAME.jsonl` and `NAME.mcap` each, a summary line per
+    /// session on stdout as each one ends).
     Replay {
-        /// The session to process.
-        input: PathBuf,
-        /// Write the MCAP log here.
+        /// The sessions to process.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Write the MCAP log here (one input).
         #[arg(long)]
         log: Option<PathBuf>,
+        /// Write each session's JSON lines and MCAP log into this directory (any number of inputs).
+        #[arg(long)]
+        out_dir: Option<PathBuf>,
+        /// Sessions processed at once (default: the cores available).
+        #[arg(long)]
+        jobs: Option<usize>,
         /// Directory of the model bundle.
         #[arg(long)]
         model: Option<PathBuf>,
+        /// The service config (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Record a source's audio to a session MCAP (`/boombox/audio`, replayable with `replay` and
+    /// readable by the training side), until it ends, `--seconds` have passed, or SIGINT/SIGTERM.
+    Record {
+        /// The audio source, as for `run` (default: the config's).
+        #[arg(long)]
+        source: Option<String>,
+        /// The session MCAP to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Stop after this many seconds of audio.
+        #[arg(long)]
+        seconds: Option<f64>,
+        /// Drops the simulator source simulates.
+        #[arg(long)]
+        drops: Option<usize>,
+        /// Pace file and simulator sources at real time.
+        #[arg(long)]
+        realtime: bool,
         /// The service config (TOML).
         #[arg(long)]
         config: Option<PathBuf>,
@@ -132,6 +167,15 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// A flag SIGINT and SIGTERM raise: the loops stop and the logs are finished.
+fn stop_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&stop)).context("installing the signal handler")?;
+    }
+    Ok(stop)
+}
+
 fn run_cli(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run(args) => {
@@ -144,18 +188,54 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             }
             config.capture.realtime |= args.realtime;
             config.capture.max_frames = args.frames.or(config.capture.max_frames);
+            config.capture.repeat = args.repeat.unwrap_or(config.capture.repeat);
             config.model.dir = args.model.or(config.model.dir);
             config.output.mcap = args.log.or(config.output.mcap);
             config.output.png = args.png.or(config.output.png);
             config.validate()?;
-            serve(&config, args.table)
+            let stop = stop_flag()?;
+            serve(&config, args.table, &stop, &mut std::io::stdout().lock()).map(|_| ())
         }
-        Command::Replay { input, log, model, config } => {
+        Command::Replay { inputs, log, out_dir, jobs, model, config } => {
             let mut config = load_config(config.as_ref())?;
-            config.capture.source = format!("mcap:{}", input.display());
             config.model.dir = model.or(config.model.dir);
-            config.output.mcap = log.or(config.output.mcap);
-            serve(&config, false)
+            let stop = stop_flag()?;
+            match (out_dir, inputs.as_slice()) {
+                (Some(dir), _) => {
+                    if log.is_some() {
+                        anyhow::bail!("--log names one log; with --out-dir each session's log is DIR/NAME.mcap");
+                    }
+                    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+                    replay_many(&inputs, &dir, jobs.max(1), &config, &stop)
+                }
+                (None, [input]) => {
+                    config.capture.source = format!("mcap:{}", input.display());
+                    config.output.mcap = log.or(config.output.mcap);
+                    serve(&config, false, &stop, &mut std::io::stdout().lock()).map(|_| ())
+                }
+                (None, _) => anyhow::bail!(
+                    "{} sessions given: several are replayed into --out-dir DIR (NAME.jsonl and NAME.mcap each)",
+                    inputs.len()
+                ),
+            }
+        }
+        Command::Record { source, out, seconds, drops, realtime, config } => {
+            let mut config = load_config(config.as_ref())?;
+            if let Some(s) = source {
+                config.capture.source = s;
+            }
+            if let Some(d) = drops {
+                config.capture.sim_drops = d;
+            }
+            config.capture.realtime |= realtime;
+            config.validate()?;
+            if let Some(s) = seconds
+                && !(s.is_finite() && s > 0.0)
+            {
+                anyhow::bail!("--seconds {s}: expected a positive number of seconds");
+            }
+            let stop = stop_flag()?;
+            record(&config, &out, seconds, &stop)
         }
         Command::Devices => {
             let devices = boombox_capture::list_devices();
@@ -184,12 +264,40 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-/// Runs the pipeline over the config's source until it ends or SIGINT/SIGTERM, then finalises the log.
-fn serve(config: &ServiceConfig, table: bool) -> anyhow::Result<()> {
-    let stop = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&stop)).context("installing the signal handler")?;
+/// Waits so that audio leaves a file or simulator source at the pace it was captured.
+struct Pacer {
+    started: Instant,
+    first_ns: Option<u64>,
+}
+
+impl Pacer {
+    fn new() -> Self {
+        Self { started: Instant::now(), first_ns: None }
     }
+
+    fn wait_for(&mut self, capture_ns: u64) {
+        let first = *self.first_ns.get_or_insert(capture_ns);
+        let due = Duration::from_nanos(capture_ns.saturating_sub(first));
+        if let Some(wait) = due.checked_sub(self.started.elapsed()) {
+            std::thread::sleep(wait);
+        }
+    }
+}
+
+/// What one run of [`serve`] did.
+struct ServeSummary {
+    events: usize,
+    audio_s: f64,
+}
+
+/// Runs the pipeline over the config's source until it ends or `stop` is raised, writing the JSON
+/// lines to `lines` (or the table to stdout), then finalises the log.
+fn serve(
+    config: &ServiceConfig,
+    table: bool,
+    stop: &AtomicBool,
+    lines: &mut dyn Write,
+) -> anyhow::Result<ServeSummary> {
     let features = &config.features;
     let predictor = match &config.model.dir {
         Some(dir) => {
@@ -205,14 +313,10 @@ fn serve(config: &ServiceConfig, table: bool) -> anyhow::Result<()> {
             None
         }
     };
-    let open = boombox_capture::OpenOptions {
-        sample_rate: features.sample_rate,
-        channels: features.channels,
-        sim_drops: config.capture.sim_drops,
-        ring_seconds: config.capture.ring_seconds,
-        max_frames: config.capture.max_frames,
-    };
-    let mut source = boombox_capture::open(&config.capture.source, &open)?;
+    let mut source = boombox_capture::open(&config.capture.source, &config.open_options())?;
+    if config.capture.repeat > 1 {
+        source = Box::new(boombox_capture::Repeat::new(source, config.capture.repeat)?);
+    }
     tracing::info!("listening to {}", source.describe());
     if source.channels() != features.channels {
         anyhow::bail!(
@@ -223,6 +327,11 @@ fn serve(config: &ServiceConfig, table: bool) -> anyhow::Result<()> {
         );
     }
     let box_config = BoxConfig::default();
+    let tdoa = if config.tdoa.enabled {
+        Some(Tdoa::new(&config.tdoa, &box_config.mics, &box_config.geometry, features.sample_rate)?)
+    } else {
+        None
+    };
     let mut scorer = match &predictor {
         Some(p) => Some(TruthScorer::new(p.camera(), &box_config)?),
         None => None,
@@ -232,8 +341,9 @@ fn serve(config: &ServiceConfig, table: bool) -> anyhow::Result<()> {
         Some(path) => Some(McapLog::create(path, features, &config.to_toml()?, predictor.as_ref(), floor)?),
         None => None,
     };
-    let mut pipeline = Pipeline::new(features, &config.detector, predictor)?;
+    let mut pipeline = Pipeline::new(features, &config.detector, predictor, tdoa)?;
     let mut reporter = Reporter {
+        lines,
         png: config.output.png.clone(),
         count: 0,
         waiting: Vec::new(),
@@ -241,7 +351,7 @@ fn serve(config: &ServiceConfig, table: bool) -> anyhow::Result<()> {
         table: table.then(Table::default),
     };
     let started = Instant::now();
-    let mut first_ns = None;
+    let mut pacer = Pacer::new();
     let mut log_failed = false;
     let mut source_error = None;
     let mut frames = 0u64;
@@ -258,11 +368,7 @@ fn serve(config: &ServiceConfig, table: bool) -> anyhow::Result<()> {
         match item {
             SourceItem::Audio(block) => {
                 if config.capture.realtime {
-                    let first = *first_ns.get_or_insert(block.capture_ns);
-                    let due = Duration::from_nanos(block.capture_ns.saturating_sub(first));
-                    if let Some(wait) = due.checked_sub(started.elapsed()) {
-                        std::thread::sleep(wait);
-                    }
+                    pacer.wait_for(block.capture_ns);
                 }
                 if let Some(l) = log.as_mut()
                     && let Err(e) = l.audio(&block)
@@ -311,12 +417,156 @@ fn serve(config: &ServiceConfig, table: bool) -> anyhow::Result<()> {
     if log_failed {
         anyhow::bail!("the MCAP log stopped early (see the error above); the predictions went on");
     }
+    Ok(ServeSummary { events: reporter.count, audio_s: frames as f64 / f64::from(features.sample_rate) })
+}
+
+/// Replays `inputs` on `jobs` threads into `dir`: `NAME.jsonl` and `NAME.mcap` per session, and a
+/// JSON summary line per session on stdout as each one ends.
+fn replay_many(
+    inputs: &[PathBuf],
+    dir: &std::path::Path,
+    jobs: usize,
+    base: &ServiceConfig,
+    stop: &AtomicBool,
+) -> anyhow::Result<()> {
+    let names: Vec<String> = inputs
+        .iter()
+        .map(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "session".into()))
+        .collect();
+    for (i, name) in names.iter().enumerate() {
+        if let Some(j) = names[..i].iter().position(|n| n == name) {
+            anyhow::bail!(
+                "{} and {} would both be written as {name}.jsonl and {name}.mcap: give sessions distinct file names",
+                inputs[j].display(),
+                inputs[i].display()
+            );
+        }
+    }
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let next = AtomicUsize::new(0);
+    let failed = AtomicUsize::new(0);
+    let started = Instant::now();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.min(inputs.len()) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= inputs.len() || stop.load(Ordering::Relaxed) {
+                        break;
+                    }
+                    let mut config = base.clone();
+                    config.capture.source = format!("mcap:{}", inputs[i].display());
+                    let mcap = dir.join(format!("{}.mcap", names[i]));
+                    let jsonl = dir.join(format!("{}.jsonl", names[i]));
+                    config.output.mcap = Some(mcap.clone());
+                    let t = Instant::now();
+                    let result = std::fs::File::create(&jsonl)
+                        .with_context(|| format!("creating {}", jsonl.display()))
+                        .and_then(|file| {
+                            let mut writer = std::io::BufWriter::new(file);
+                            let summary = serve(&config, false, stop, &mut writer)?;
+                            writer.flush().with_context(|| format!("writing {}", jsonl.display()))?;
+                            Ok(summary)
+                        });
+                    let (events, audio_s, error) = match &result {
+                        Ok(s) => (Some(s.events), Some(s.audio_s), None),
+                        Err(e) => {
+                            failed.fetch_add(1, Ordering::Relaxed);
+                            (None, None, Some(format!("{e:#}")))
+                        }
+                    };
+                    let line = serde_json::json!({
+                        "input": inputs[i].display().to_string(),
+                        "events": events,
+                        "audio_s": audio_s,
+                        "seconds": t.elapsed().as_secs_f64(),
+                        "jsonl": jsonl.display().to_string(),
+                        "mcap": mcap.display().to_string(),
+                        "error": error,
+                    });
+                    println!("{line}");
+                }
+            });
+        }
+    });
+    let failed = failed.into_inner();
+    tracing::info!(
+        "{} sessions replayed on {} threads in {:.1} s",
+        inputs.len(),
+        jobs.min(inputs.len()),
+        started.elapsed().as_secs_f64()
+    );
+    if failed > 0 {
+        anyhow::bail!("{failed} of {} sessions failed (their lines say why)", inputs.len());
+    }
+    if stop.load(Ordering::Relaxed) {
+        anyhow::bail!("stopped by a signal before every session was replayed");
+    }
+    Ok(())
+}
+
+/// Records the config's source to the session MCAP `out` (audio only) until it ends, `seconds` of
+/// audio have been written, or `stop` is raised.
+fn record(
+    config: &ServiceConfig,
+    out: &std::path::Path,
+    seconds: Option<f64>,
+    stop: &AtomicBool,
+) -> anyhow::Result<()> {
+    let mut source = boombox_capture::open(&config.capture.source, &config.open_options())?;
+    let (rate, channels) = (source.sample_rate(), source.channels());
+    let mut info = SessionInfo::new(rate);
+    info.channels = channels;
+    info.metadata.insert("producer".into(), format!("boomboxd {} record", env!("CARGO_PKG_VERSION")));
+    info.metadata.insert("recorded_from".into(), source.describe());
+    let mut writer = SessionWriter::create(out, &info).with_context(|| format!("creating {}", out.display()))?;
+    tracing::info!("recording {} ({channels} ch, {rate} Hz) to {}", source.describe(), out.display());
+    let limit = seconds.map(|s| (s * f64::from(rate)).round() as u64);
+    let (mut frames, mut truths) = (0u64, 0usize);
+    let mut pacer = Pacer::new();
+    let mut source_error = None;
+    while !stop.load(Ordering::Relaxed) && limit.is_none_or(|l| frames < l) {
+        let block = match source.next_item() {
+            Ok(Some(SourceItem::Audio(block))) => block,
+            Ok(Some(SourceItem::Truth(_))) => {
+                truths += 1;
+                continue;
+            }
+            Ok(None) => break,
+            Err(e) => {
+                source_error = Some(e);
+                break;
+            }
+        };
+        if config.capture.realtime {
+            pacer.wait_for(block.capture_ns);
+        }
+        let take = limit.map_or(block.frames(), |l| block.frames().min((l - frames) as usize));
+        writer
+            .write_audio(block.capture_ns, &block.samples[..take * channels])
+            .with_context(|| format!("writing {}", out.display()))?;
+        frames += take as u64;
+    }
+    writer.finish().with_context(|| format!("finishing {}", out.display()))?;
+    tracing::info!("recorded {:.2} s of audio to {}", frames as f64 / f64::from(rate), out.display());
+    if truths > 0 {
+        tracing::info!("{truths} drops' true poses were not recorded: record writes the audio only");
+    }
+    if let Some(e) = source_error {
+        anyhow::bail!(
+            "reading {} failed after {:.2} s of audio (those are in {}): {e}",
+            source.describe(),
+            frames as f64 / f64::from(rate),
+            out.display()
+        );
+    }
     Ok(())
 }
 
 /// Prints, logs and saves each event, holding it back until its drop's truth has arrived when the
 /// source has truth (a simulated drop's truth comes once it has settled).
-struct Reporter {
+struct Reporter<'a> {
+    lines: &'a mut dyn Write,
     png: Option<PathBuf>,
     count: usize,
     waiting: Vec<EventOutput>,
@@ -360,13 +610,15 @@ impl Table {
         };
         let p = line.predicted.as_ref();
         let t = line.truth.as_ref();
+        let located = line.located.filter(|_| p.is_none());
         println!(
             "{:>5} {:>9.3}  {:<14} {} {} {}  {:<14} {} {} {}  {} {:>4} {} {} {:>8.1}",
             index,
             line.onset_ns as f64 * 1e-9,
-            p.map_or("(none)", |p| p.shape.name()),
-            f(p.map(|p| p.x), 100.0, 7, 1),
-            f(p.map(|p| p.y), 100.0, 7, 1),
+            // Without a model the TDoA point of the first impact stands in the predicted columns.
+            p.map_or(if located.is_some() { "impact (tdoa)" } else { "(none)" }, |p| p.shape.name()),
+            f(p.map(|p| p.x).or(located.map(|l| l.x)), 100.0, 7, 1),
+            f(p.map(|p| p.y).or(located.map(|l| l.y)), 100.0, 7, 1),
             f(p.map(|p| p.yaw), 180.0 / std::f64::consts::PI, 6, 0),
             t.map_or("-", |t| t.shape.name()),
             f(t.map(|t| t.x), 100.0, 7, 1),
@@ -408,7 +660,7 @@ impl Table {
     }
 }
 
-impl Reporter {
+impl Reporter<'_> {
     fn handle(
         &mut self,
         outputs: Vec<EventOutput>,
@@ -475,10 +727,9 @@ impl Reporter {
         if let Some(table) = self.table.as_mut() {
             table.row(self.count, &line);
         } else {
-            let mut stdout = std::io::stdout().lock();
-            serde_json::to_writer(&mut stdout, &line)?;
-            writeln!(stdout)?;
-            stdout.flush()?;
+            serde_json::to_writer(&mut *self.lines, &line)?;
+            writeln!(self.lines)?;
+            self.lines.flush()?;
         }
         if let Some(l) = log.as_mut()
             && let Err(e) = l.event(out, truth, truth.map(|t| box_config.block_size(t.shape)))
@@ -513,13 +764,10 @@ fn bench(
     let predictor = Predictor::load_dir(model, features)?;
     // Fixed features: the first event of a simulated drop.
     let open = boombox_capture::OpenOptions {
-        sample_rate: features.sample_rate,
-        channels: features.channels,
         sim_drops: drops.max(1),
-        ring_seconds: 2.0,
-        max_frames: None,
+        ..boombox_capture::OpenOptions::new(features.sample_rate, features.channels)
     };
-    let mut pipeline = Pipeline::new(features, &config.detector, Some(predictor))?;
+    let mut pipeline = Pipeline::new(features, &config.detector, Some(predictor), None)?;
     let mut source = boombox_capture::open("sim:0:0", &open)?;
     let mut latencies = Vec::new();
     let mut fixed = None;

@@ -15,6 +15,7 @@ use schemars::JsonSchema;
 use serde::Serialize;
 
 use crate::pipeline::EventOutput;
+use crate::tdoa::Located;
 
 /// Version of the JSON line schema; bumped when a field changes meaning or disappears.
 pub const EVENT_LINE_VERSION: u32 = 1;
@@ -90,6 +91,9 @@ pub struct EventLine {
     pub event: Event,
     /// The prediction (with a model; `null` when no block was found in its images).
     pub predicted: Option<PredictedLine>,
+    /// The first impact's floor point from the arrival-time differences (the TDoA mode, on by
+    /// default; needs no model; centimetres off, and where the block struck, not where it rests).
+    pub located: Option<Located>,
     /// The truth, when the source knows it.
     pub truth: Option<TruthLine>,
     /// Time spent.
@@ -185,6 +189,7 @@ pub fn event_line(out: &EventOutput, truth: Option<TruthLine>) -> EventLine {
         onset_ns: out.onset_ns,
         event: out.event.clone(),
         predicted,
+        located: out.located,
         truth,
         latency: LatencyLine {
             total_ms: out.latency_ms,

@@ -8,6 +8,8 @@ use boombox_core::{AudioBlock, SampleClock};
 use boombox_dsp::{DetectorConfig, Event, EventDetector, FeatureConfig, LogMel, LogMelScratch};
 use boombox_infer::{Prediction, Predictor};
 
+use crate::tdoa::{Located, Tdoa};
+
 /// What the pipeline made of one event.
 #[derive(Debug, Clone)]
 pub struct EventOutput {
@@ -21,6 +23,8 @@ pub struct EventOutput {
     pub features: Vec<f32>,
     /// The bundle's prediction, when a model is loaded.
     pub prediction: Option<Prediction>,
+    /// The first impact located from the arrival-time differences, when the TDoA mode is on.
+    pub located: Option<Located>,
     /// From the arrival of the block that completed the event to the prediction, ms.
     pub latency_ms: f64,
 }
@@ -72,6 +76,7 @@ pub struct Pipeline {
     logmel: LogMel,
     scratch: LogMelScratch,
     predictor: Option<Predictor>,
+    tdoa: Option<Tdoa>,
     ring: Ring,
     next_frame: u64,
     clock: Option<SampleClock>,
@@ -81,11 +86,13 @@ pub struct Pipeline {
 }
 
 impl Pipeline {
-    /// A pipeline for `features` and `detector`, running `predictor` on each event if given.
+    /// A pipeline for `features` and `detector`, running `predictor` on each event if given, and
+    /// locating its first impact with `tdoa` if given.
     pub fn new(
         features: &FeatureConfig,
         detector: &DetectorConfig,
         predictor: Option<Predictor>,
+        tdoa: Option<Tdoa>,
     ) -> anyhow::Result<Self> {
         let events = EventDetector::new(features, detector).context("event detector")?;
         let logmel = LogMel::new(features).context("log-mel features")?;
@@ -98,6 +105,7 @@ impl Pipeline {
             logmel,
             scratch,
             predictor,
+            tdoa,
             ring: Ring { base: 0, channels: vec![Vec::new(); features.channels], keep },
             next_frame: 0,
             clock: None,
@@ -197,6 +205,10 @@ impl Pipeline {
                 Some(p) => Some(p.predict(&features).context("prediction")?),
                 None => None,
             };
+            let located = match self.tdoa.as_mut() {
+                Some(t) => Some(t.locate(&window, event.start, event.onset)?),
+                None => None,
+            };
             let clock = self.clock.unwrap_or_else(|| SampleClock::new(self.features.sample_rate, 0));
             out.push(EventOutput {
                 onset_ns: clock.frame_to_ns(event.onset),
@@ -204,6 +216,7 @@ impl Pipeline {
                 window,
                 features,
                 prediction,
+                located,
                 latency_ms: arrived.elapsed().as_secs_f64() * 1e3,
             });
         }

@@ -1,7 +1,8 @@
 //! Real capture without a sound card (see shared/design/capture-testing.md): ALSA's user-space
 //! `file` plugin feeds a 4-channel recording of simulated drops into cpal's ALSA capture path, and
 //! `boomboxd run --source alsa:...` gives the same events and bit-identical features as
-//! `--source wav:` on the same recording.
+//! `--source wav:` on the same recording; a device that stops delivering is reopened and the gap
+//! recorded.
 #![allow(clippy::unwrap_used)]
 
 use std::io::Write;
@@ -109,4 +110,81 @@ fn alsa_capture_gives_what_the_wav_gives() {
     assert_eq!(feature_messages(&alsa_log), feature_messages(&wav_log));
     // The captured audio is the recording, sample for sample.
     assert_eq!(read_session(&alsa_log).unwrap().audio, session.audio);
+}
+
+/// v(n, c) = (n mod 8192) * 4 + c: values and channel order both checkable.
+fn pattern(from: u64, frames: u64) -> Vec<u8> {
+    (from..from + frames).flat_map(|n| (0..4).flat_map(move |c| (((n % 8192) * 4 + c) as i16).to_le_bytes())).collect()
+}
+
+#[test]
+fn a_device_that_stops_delivering_is_reopened_and_the_gap_recorded() {
+    // The file plugin reads a FIFO: while the writer pauses, the device delivers nothing, as a
+    // sound card that has gone away. 1 s of audio, 4 s of nothing, then more audio.
+    let fifo = tmp("stall.fifo");
+    let _ = std::fs::remove_file(&fifo);
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let conf = tmp("stall.conf");
+    std::fs::write(
+        &conf,
+        format!(
+            "pcm.boombox_stall {{\n  type file\n  slave.pcm {{ type null }}\n  file \"/dev/null\"\n  infile \"{}\"\n  \
+             format \"raw\"\n  hint {{ show on description \"Boombox stalling capture\" }}\n}}\n\
+             defaults.pcm.minperiodtime 5000\n",
+            fifo.display()
+        ),
+    )
+    .unwrap();
+    let config = tmp("stall.toml");
+    std::fs::write(&config, "[capture]\nstall_s = 1.0\nreopen_s = 30.0\n").unwrap();
+    let writer = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || {
+            let mut f = std::fs::OpenOptions::new().write(true).open(&fifo).unwrap();
+            // Whole seconds at once: the plugin repeats a period whenever the FIFO runs empty.
+            f.write_all(&pattern(0, 44_100)).unwrap();
+            std::thread::sleep(std::time::Duration::from_secs(4));
+            // A reader that goes away mid-write (the stream being reopened) is expected.
+            let _ = f.write_all(&pattern(44_100, 44_100));
+        })
+    };
+    let out = tmp("stall.mcap");
+    let done = Command::new(env!("CARGO_BIN_EXE_boomboxd"))
+        .args(["record", "--source", "alsa:boombox_stall", "--seconds", "1.5", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .env("ALSA_CONFIG_PATH", &conf)
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    writer.join().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert!(done.status.success(), "{stderr}");
+    assert!(stderr.contains("no audio for 1.0 s") && stderr.contains("reopened after"), "{stderr}");
+
+    let session = read_session(&out).unwrap();
+    assert_eq!(session.gaps.len(), 1, "one gap, where the device was away: {:?}", session.gaps);
+    let gap = &session.gaps[0];
+    let away = gap.frames as f64 / 44_100.0;
+    assert!((1.0..15.0).contains(&away), "the gap is the time without the device: {away:.2} s");
+    // The plugin repeats a period whenever the FIFO runs empty, so the audio around the gap is the
+    // pattern with a few repeated periods: channels in order everywhere, and frame after frame
+    // nearly everywhere.
+    let audio = &session.audio;
+    let (start, end) = (gap.frame as usize, (gap.frame + gap.frames) as usize);
+    assert!(start >= 44_100, "all of the first second came through before the gap, got {start} frames");
+    assert_eq!(audio[0].len() - (end - start), 66_150, "--seconds counts the audio, not the gap");
+    let kept: Vec<usize> = (0..start).chain(end..audio[0].len()).collect();
+    for &i in &kept {
+        for c in 0..4 {
+            assert_eq!(i32::from(audio[c][i]) - i32::from(audio[0][i]), c as i32, "frame {i}");
+        }
+    }
+    let steps = kept.windows(2).filter(|w| w[1] == w[0] + 1).count();
+    let in_order = kept
+        .windows(2)
+        .filter(|w| w[1] == w[0] + 1 && (i32::from(audio[0][w[0]]) + 4) % 32_768 == i32::from(audio[0][w[1]]))
+        .count();
+    assert!(in_order * 100 >= steps * 99, "{in_order} of {steps} frames follow the one before");
 }

@@ -1,5 +1,6 @@
 //! boomboxd end to end, without a model: the simulator, MCAP and WAV sources give the same events
-//! and bit-identical features; SIGTERM finalises the log and SIGKILL leaves it readable up to its
+//! and bit-identical features; a recording replays to the same events, several in parallel; the
+//! TDoA mode locates impacts; SIGTERM finalises the log and SIGKILL leaves it readable up to its
 //! last chunk; bad input gets a message that says what is wrong.
 #![allow(clippy::unwrap_used)]
 
@@ -70,6 +71,7 @@ fn simulator_mcap_and_wav_sources_agree_bit_for_bit() {
         assert_eq!(line["version"], 1);
         assert!(line["predicted"].is_null(), "no model: no prediction");
         assert!(line["truth"]["shape"].is_string(), "the simulator knows the truth: {line}");
+        assert!(line["located"]["x"].is_number(), "the TDoA mode is on by default: {line}");
     }
     // The log holds the audio, the events and the features, and closes with a summary.
     let session = read_session(&sim_log).unwrap();
@@ -221,4 +223,122 @@ fn a_full_disk_stops_the_log_not_the_predictions() {
     assert!(stderr.contains("MCAP logging stopped") && stderr.contains("File too large"), "{stderr}");
     assert!(stderr.contains("the predictions went on"), "{stderr}");
     assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 4, "every event is still reported");
+}
+
+#[test]
+fn record_writes_a_session_that_replays_to_the_same_events() {
+    let direct = run_ok(&["run", "--source", "sim:0:5", "--drops", "2"]);
+    assert_eq!(direct.len(), 2, "{direct:?}");
+    let events = |ls: &[serde_json::Value]| ls.iter().map(|l| l["event"].clone()).collect::<Vec<_>>();
+
+    let rec = tmp("rec.mcap");
+    let out = boomboxd()
+        .args(["record", "--source", "sim:0:5", "--drops", "2", "--out", rec.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let session = read_session(&rec).unwrap();
+    assert_eq!((session.channels, session.sample_rate), (4, 44_100));
+    assert!(session.session_record().unwrap()["recorded_from"].contains("sim"), "{:?}", session.session_record());
+    assert_eq!(
+        run_ok(&["replay", rec.to_str().unwrap()]).iter().map(|l| l["event"].clone()).collect::<Vec<_>>(),
+        events(&direct)
+    );
+
+    // --repeat plays the session again and again as one stream: the same events, a pass later each.
+    let repeated = run_ok(&["run", "--source", "sim:0:5", "--drops", "2", "--repeat", "3"]);
+    assert_eq!(repeated.len(), 6, "{repeated:?}");
+    let onset = |i: usize| repeated[i]["event"]["onset"].as_u64().unwrap();
+    let pass = onset(2) - onset(0);
+    assert!(pass > 0 && (0..4).all(|i| onset(i + 2) - onset(i) == pass), "{repeated:?}");
+    let ids: std::collections::BTreeSet<u64> =
+        repeated.iter().map(|l| l["truth"]["drop_id"].as_u64().unwrap()).collect();
+    assert_eq!(ids.len(), 6, "each pass's drops keep ids of their own: {ids:?}");
+
+    // --seconds stops the recording after that much audio.
+    let short = tmp("short.mcap");
+    let args = ["record", "--source", "sim:0:5", "--drops", "2", "--seconds", "1.5", "--out", short.to_str().unwrap()];
+    assert!(boomboxd().args(args).status().unwrap().success());
+    assert_eq!(read_session(&short).unwrap().frames(), 66_150);
+
+    // Several sessions replayed in parallel into a directory, a summary line each.
+    let other = tmp("other.mcap");
+    let args = ["record", "--source", "sim:0:6", "--drops", "1", "--out", other.to_str().unwrap()];
+    assert!(boomboxd().args(args).status().unwrap().success());
+    let dir = tmp("replays");
+    let _ = std::fs::remove_dir_all(&dir);
+    let summaries = run_ok(&[
+        "replay",
+        rec.to_str().unwrap(),
+        other.to_str().unwrap(),
+        "--out-dir",
+        dir.to_str().unwrap(),
+        "--jobs",
+        "2",
+    ]);
+    assert_eq!(summaries.len(), 2, "{summaries:?}");
+    let by_input: BTreeMap<String, &serde_json::Value> =
+        summaries.iter().map(|s| (s["input"].as_str().unwrap().to_string(), s)).collect();
+    assert_eq!(by_input[rec.to_str().unwrap()]["events"], 2);
+    assert_eq!(by_input[other.to_str().unwrap()]["events"], 1);
+    assert!(summaries.iter().all(|s| s["error"].is_null()), "{summaries:?}");
+    let jsonl: Vec<serde_json::Value> = std::fs::read_to_string(dir.join("rec.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(events(&jsonl), events(&direct));
+    assert_eq!(read_session(&dir.join("other.mcap")).unwrap().other_topics.get(topics::FEATURES), Some(&1));
+
+    // What replay refuses.
+    let err = run_err(&["replay", rec.to_str().unwrap(), other.to_str().unwrap()]);
+    assert!(err.contains("--out-dir"), "{err}");
+    let twin_dir = tmp("twin");
+    std::fs::create_dir_all(&twin_dir).unwrap();
+    std::fs::copy(&rec, twin_dir.join("rec.mcap")).unwrap();
+    let twin = twin_dir.join("rec.mcap");
+    let err = run_err(&["replay", rec.to_str().unwrap(), twin.to_str().unwrap(), "--out-dir", dir.to_str().unwrap()]);
+    assert!(err.contains("distinct file names"), "{err}");
+    let err = run_err(&["record", "--source", "sim:0", "--seconds", "0", "--out", short.to_str().unwrap()]);
+    assert!(err.contains("--seconds 0"), "{err}");
+}
+
+#[test]
+fn without_a_model_the_tdoa_mode_locates_the_first_impact() {
+    // Two impacts whose sound reaches each mic after its distance over the default [tdoa] speed
+    // (delays rounded to whole samples), over a faint noise floor.
+    let config = boombox_sim::BoxConfig::default();
+    let mics = config.mics.unfolded(&config.geometry);
+    let (fs, speed) = (44_100usize, 180.0);
+    let points = [[0.06, -0.03], [-0.08, 0.045]];
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut noise = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let len = 4 * fs;
+    let mut audio: Vec<Vec<f64>> = (0..4).map(|_| (0..len).map(|_| 10.0 * noise()).collect()).collect();
+    for (k, p) in points.iter().enumerate() {
+        let burst: Vec<f64> = (0..2000).map(|n| 12_000.0 * (-(n as f64) / 400.0).exp() * noise()).collect();
+        let onset = fs * 8 / 10 + k * fs * 3 / 2;
+        for (channel, m) in audio.iter_mut().zip(&mics) {
+            let delay = ((p[0] - m[0]).hypot(p[1] - m[1]) / speed * fs as f64).round() as usize;
+            for (n, b) in burst.iter().enumerate() {
+                channel[onset + delay + n] += b;
+            }
+        }
+    }
+    let audio: Vec<Vec<i16>> =
+        audio.iter().map(|c| c.iter().map(|v| v.round().clamp(-32768.0, 32767.0) as i16).collect()).collect();
+    let wav = tmp("tdoa.wav");
+    write_wav(&wav, &audio, fs as u32);
+    let lines = run_ok(&["run", "--source", &format!("wav:{}", wav.display())]);
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    for (line, p) in lines.iter().zip(&points) {
+        let (x, y) = (line["located"]["x"].as_f64().unwrap(), line["located"]["y"].as_f64().unwrap());
+        let error = (x - p[0]).hypot(y - p[1]);
+        assert!(error < 0.01, "located ({x:.3}, {y:.3}) m, the impact was at {p:?}: {error:.3} m off");
+    }
 }

@@ -581,6 +581,8 @@ struct Table {
     localized: Vec<bool>,
     centre_cm: Vec<f64>,
     latency_ms: Vec<f64>,
+    /// Without a model: (TDoA point to the resting centre, bin centre to the resting centre), cm.
+    located_cm: Vec<(f64, f64)>,
 }
 
 impl Table {
@@ -634,6 +636,9 @@ impl Table {
             self.ious.extend(t.iou);
             self.localized.extend(t.localized);
             self.centre_cm.extend(t.centre_error_cm);
+            if let Some(l) = located {
+                self.located_cm.push((100.0 * (l.x - t.x).hypot(l.y - t.y), 100.0 * t.x.hypot(t.y)));
+            }
         }
         self.latency_ms.push(line.latency.total_ms);
     }
@@ -646,6 +651,18 @@ impl Table {
         let loc = self.localized.iter().filter(|&&l| l).count();
         if self.ious.is_empty() {
             println!("{} events, median latency {median:.1} ms (no model: nothing to score)", self.latency_ms.len());
+            if !self.located_cm.is_empty() {
+                let middle = |mut v: Vec<f64>| {
+                    v.sort_by(f64::total_cmp);
+                    v[v.len() / 2]
+                };
+                println!(
+                    "the TDoA point of the first impact lies a median {:.1} cm from the resting centre \
+                     (the bin's centre: {:.1} cm)",
+                    middle(self.located_cm.iter().map(|d| d.0).collect()),
+                    middle(self.located_cm.iter().map(|d| d.1).collect())
+                );
+            }
             return;
         }
         println!(

@@ -327,7 +327,7 @@ fn serve(
         );
     }
     let box_config = BoxConfig::default();
-    let tdoa = if config.tdoa.enabled {
+    let tdoa = if config.tdoa.mode.locates(predictor.is_some()) {
         Some(Tdoa::new(&config.tdoa, &box_config.mics, &box_config.geometry, features.sample_rate)?)
     } else {
         None

@@ -91,8 +91,9 @@ pub struct EventLine {
     pub event: Event,
     /// The prediction (with a model; `null` when no block was found in its images).
     pub predicted: Option<PredictedLine>,
-    /// The first impact's floor point from the arrival-time differences (the TDoA mode, on by
-    /// default; needs no model; centimetres off, and where the block struck, not where it rests).
+    /// The first impact's floor point from the arrival-time differences (the TDoA mode: by
+    /// default only without a model; centimetres off, and where the block struck, not where it
+    /// rests).
     pub located: Option<Located>,
     /// The truth, when the source knows it.
     pub truth: Option<TruthLine>,

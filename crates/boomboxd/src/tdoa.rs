@@ -11,12 +11,37 @@ use boombox_dsp::{GccConfig, GccPhat, PairDelay, TdoaLocator};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+/// When the first impact is located.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TdoaMode {
+    /// Only without a model (the TDoA-only mode): with one it would add about 0.7 ms to every
+    /// event's latency for a point centimetres off.
+    Auto,
+    /// Every event, with or without a model.
+    Always,
+    /// Never.
+    Off,
+}
+
+impl TdoaMode {
+    /// Whether to locate, with or without a model.
+    pub fn locates(self, with_model: bool) -> bool {
+        match self {
+            Self::Auto => !with_model,
+            Self::Always => true,
+            Self::Off => false,
+        }
+    }
+}
+
 /// Settings of the TDoA locator (`[tdoa]` in the config).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TdoaConfig {
-    /// Locate every event's first impact (reported as `located` in the JSON line).
-    pub enabled: bool,
+    /// When each event's first impact is located (reported as `located` in the JSON line):
+    /// `auto` (without a model), `always` or `off`.
+    pub mode: TdoaMode,
     /// Effective wave speed of the floor, m/s (the default box's tap calibration fits 150-205).
     pub speed_m_s: f64,
     /// Band of the cross-spectrum used, Hz (below it the hum, above it little but noise).
@@ -32,7 +57,7 @@ pub struct TdoaConfig {
 impl Default for TdoaConfig {
     fn default() -> Self {
         Self {
-            enabled: true,
+            mode: TdoaMode::Auto,
             speed_m_s: 180.0,
             band_hz: (300.0, 12_000.0),
             window_samples: 4096,

@@ -71,7 +71,7 @@ fn simulator_mcap_and_wav_sources_agree_bit_for_bit() {
         assert_eq!(line["version"], 1);
         assert!(line["predicted"].is_null(), "no model: no prediction");
         assert!(line["truth"]["shape"].is_string(), "the simulator knows the truth: {line}");
-        assert!(line["located"]["x"].is_number(), "the TDoA mode is on by default: {line}");
+        assert!(line["located"]["x"].is_number(), "without a model the TDoA mode is on: {line}");
     }
     // The log holds the audio, the events and the features, and closes with a summary.
     let session = read_session(&sim_log).unwrap();

@@ -82,6 +82,7 @@ def test_every_event_is_reported_with_its_prediction_and_truth(service_run: dict
     for line in lines:
         assert line["version"] == 1 and line["event"]["len"] == 65024
         assert line["latency"]["rgb_ms"] > 0 and line["latency"]["depth_ms"] > 0
+        assert line["located"] is None, "with a model the TDoA point is left out by default"
         truth = line["truth"]
         assert truth["shape"] in ("cube", "small_cuboid", "large_cuboid")
         assert 0.0 <= truth["iou"] <= 1.0

@@ -120,7 +120,7 @@ fn pattern(from: u64, frames: u64) -> Vec<u8> {
 #[test]
 fn a_device_that_stops_delivering_is_reopened_and_the_gap_recorded() {
     // The file plugin reads a FIFO: while the writer pauses, the device delivers nothing, as a
-    // sound card that has gone away. 1 s of audio, 4 s of nothing, then more audio.
+    // sound card that has gone away. 1 s of audio, 5 s of nothing, then more audio.
     let fifo = tmp("stall.fifo");
     let _ = std::fs::remove_file(&fifo);
     assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
@@ -136,16 +136,37 @@ fn a_device_that_stops_delivering_is_reopened_and_the_gap_recorded() {
     )
     .unwrap();
     let config = tmp("stall.toml");
-    std::fs::write(&config, "[capture]\nstall_s = 1.0\nreopen_s = 30.0\n").unwrap();
+    std::fs::write(&config, "[capture]\nstall_s = 1.5\nreopen_s = 30.0\n").unwrap();
+    // The writer keeps the FIFO open until the reopened stream has read the second second: the
+    // reopened device opens it again, and opening a FIFO waits for a writer.
+    let done_recording = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let writer = {
         let fifo = fifo.clone();
+        let done_recording = std::sync::Arc::clone(&done_recording);
         std::thread::spawn(move || {
+            let done = || done_recording.load(std::sync::atomic::Ordering::Relaxed);
+            let give_up = std::time::Instant::now() + std::time::Duration::from_secs(60);
             let mut f = std::fs::OpenOptions::new().write(true).open(&fifo).unwrap();
-            // Whole seconds at once: the plugin repeats a period whenever the FIFO runs empty.
-            f.write_all(&pattern(0, 44_100)).unwrap();
-            std::thread::sleep(std::time::Duration::from_secs(4));
-            // A reader that goes away mid-write (the stream being reopened) is expected.
-            let _ = f.write_all(&pattern(44_100, 44_100));
+            // Whole seconds at once (the plugin repeats a period whenever the FIFO runs empty);
+            // while the stream is being reopened there is no reader: try again until there is.
+            let mut write = |bytes: &[u8]| {
+                let mut written = 0;
+                while written < bytes.len() && !done() {
+                    match f.write(&bytes[written..]) {
+                        Ok(n) => written += n,
+                        Err(_) if std::time::Instant::now() < give_up => {
+                            std::thread::sleep(std::time::Duration::from_millis(20));
+                        }
+                        Err(e) => panic!("writing the FIFO: {e}"),
+                    }
+                }
+            };
+            write(&pattern(0, 44_100));
+            std::thread::sleep(std::time::Duration::from_secs(5));
+            // Far more than a pipe holds: once written, the reopened stream has read most of it.
+            // Then the FIFO closes, and the plugin repeats its last period (a reader blocked on an
+            // empty FIFO could not be stopped).
+            write(&pattern(44_100, 44_100));
         })
     };
     let out = tmp("stall.mcap");
@@ -158,10 +179,11 @@ fn a_device_that_stops_delivering_is_reopened_and_the_gap_recorded() {
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();
+    done_recording.store(true, std::sync::atomic::Ordering::Relaxed);
     writer.join().unwrap();
     let stderr = String::from_utf8_lossy(&done.stderr);
     assert!(done.status.success(), "{stderr}");
-    assert!(stderr.contains("no audio for 1.0 s") && stderr.contains("reopened after"), "{stderr}");
+    assert!(stderr.contains("no audio for 1.5 s") && stderr.contains("reopened after"), "{stderr}");
 
     let session = read_session(&out).unwrap();
     assert_eq!(session.gaps.len(), 1, "one gap, where the device was away: {:?}", session.gaps);

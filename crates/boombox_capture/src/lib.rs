@@ -9,9 +9,11 @@
 //! | [`McapSource`] | `mcap:PATH` | the `/boombox/audio` of a session MCAP (recorded or simulated), with its truth |
 //! | [`SimSource`] | `sim[:SEED[:DAY]]` | a day of the virtual box (feature `sim`), simulated in memory |
 //! | [`LiveSource`] | `alsa:NAME`, `cpal:HOST:NAME` | a sound card's input through cpal (feature `live`) |
+//! | [`Combine`] | `combine:SPEC=MAP;SPEC=MAP;...` | several sources (one per USB dongle, say) mapped onto the box's channels, aligned at every drop |
 //!
 //! [`open`] turns a spec into a source; [`Repeat`] plays a finite one several times as one stream.
 
+mod combine;
 mod error;
 #[cfg(feature = "live")]
 mod live_source;
@@ -24,6 +26,7 @@ mod wav_source;
 use boombox_core::AudioBlock;
 pub use boombox_mcap::PoseTruth;
 
+pub use combine::{Alignment, Combine, CombineOptions, FIT_DROPS};
 pub use error::{CaptureError, Result};
 #[cfg(feature = "live")]
 pub use live_source::{DeviceInfo, LiveOptions, LiveSource, list_devices};
@@ -31,7 +34,7 @@ pub use mcap_source::McapSource;
 pub use repeat::Repeat;
 #[cfg(feature = "sim")]
 pub use sim_source::{SimOptions, SimSource};
-pub use wav_source::WavSource;
+pub use wav_source::{WAV_CHANNELS, WavSource};
 
 /// Frames per block the file sources deliver (the MCAP audio block size).
 pub const BLOCK_FRAMES: usize = boombox_mcap::topics::AUDIO_BLOCK_FRAMES;
@@ -55,6 +58,11 @@ pub trait Source: Send {
     fn describe(&self) -> String;
     /// The next item; `Ok(None)` at the end of the stream.
     fn next_item(&mut self) -> Result<Option<SourceItem>>;
+    /// Host time (ns since the UNIX epoch) of the stream's frame 0, where the source knows it (a
+    /// live device, once it has delivered audio); what [`Combine`] first aligns devices by.
+    fn start_time_ns(&self) -> Option<u64> {
+        None
+    }
 }
 
 /// How [`open`] opens a source.
@@ -75,11 +83,14 @@ pub struct OpenOptions {
     pub stall_s: f64,
     /// Seconds a lost live device is tried again before the source fails.
     pub reopen_s: f64,
+    /// How a `combine:` source aligns its parts.
+    pub combine: CombineOptions,
 }
 
 impl OpenOptions {
     /// `channels` at `sample_rate`, 10 simulated drops, a 2 s ring, no frame limit, a live device
-    /// silent for 5 s counts as lost and is tried again for 5 minutes.
+    /// silent for 5 s counts as lost and is tried again for 5 minutes, combined parts may start
+    /// 0.1 s apart.
     pub fn new(sample_rate: u32, channels: usize) -> Self {
         Self {
             sample_rate,
@@ -89,20 +100,29 @@ impl OpenOptions {
             max_frames: None,
             stall_s: 5.0,
             reopen_s: 300.0,
+            combine: CombineOptions::default(),
         }
     }
 }
 
 /// The specs [`open`] takes.
-const SPECS: &str = "wav:PATH, mcap:PATH, sim[:SEED[:DAY]] (feature sim), alsa:NAME or cpal:HOST:NAME (feature live)";
+const SPECS: &str = "wav:PATH, mcap:PATH, sim[:SEED[:DAY]] (feature sim), alsa:NAME or cpal:HOST:NAME (feature live), \
+                     combine:SPEC=MAP;SPEC=MAP;... (MAP: the box channel of each of the part's channels, or -)";
 
-/// The source a spec names: `wav:PATH`, `mcap:PATH`, `sim[:SEED[:DAY]]`, `alsa:NAME` or
-/// `cpal:HOST:NAME`.
+/// The source a spec names: `wav:PATH`, `mcap:PATH`, `sim[:SEED[:DAY]]`, `alsa:NAME`,
+/// `cpal:HOST:NAME`, or `combine:` of several of them (each opened with the channels its map
+/// gives).
 pub fn open(spec: &str, options: &OpenOptions) -> Result<Box<dyn Source>> {
     let sample_rate = options.sample_rate;
     let (kind, rest) = spec.split_once(':').unwrap_or((spec, ""));
     match kind {
-        "wav" if !rest.is_empty() => Ok(Box::new(WavSource::open(std::path::Path::new(rest), sample_rate)?)),
+        "wav" if !rest.is_empty() => {
+            Ok(Box::new(WavSource::open(std::path::Path::new(rest), sample_rate, options.channels)?))
+        }
+        "combine" if !rest.is_empty() => {
+            let part = |spec: &str, channels: usize| open(spec, &OpenOptions { channels, ..options.clone() });
+            Ok(Box::new(Combine::open(rest, options.channels, sample_rate, &options.combine, part)?))
+        }
         "mcap" if !rest.is_empty() => {
             let source = McapSource::open(std::path::Path::new(rest))?;
             check_rate(&source.describe(), source.sample_rate(), sample_rate)?;

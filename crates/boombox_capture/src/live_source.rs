@@ -56,6 +56,9 @@ struct Shared {
     errors: AtomicU64,
     /// Set by the error callback: the device is gone or the stream must be rebuilt.
     lost: AtomicBool,
+    /// Host time of the first callback with audio (ns since the UNIX epoch; 0: none yet) and the
+    /// frames it brought.
+    first_callback: (AtomicU64, AtomicU64),
 }
 
 /// A running cpal stream and the pipeline's ends of its rings.
@@ -79,11 +82,12 @@ pub struct LiveSource {
     /// When audio last arrived.
     last_audio: Instant,
     next_frame: u64,
-    reported_overruns: u64,
     reported_xruns: u64,
     reported_errors: u64,
     reopened: u64,
     lost_frames: u64,
+    /// Host time of frame 0 (from the first callback), ns since the UNIX epoch.
+    start_ns: Option<u64>,
 }
 
 /// The error of a source whose device was lost and could not be reopened.
@@ -128,9 +132,17 @@ fn start_capture(device: &cpal::Device, describe: &str, options: &LiveOptions) -
         xruns: AtomicU64::new(0),
         errors: AtomicU64::new(0),
         lost: AtomicBool::new(false),
+        first_callback: (AtomicU64::new(0), AtomicU64::new(0)),
     });
+    let mut first = true;
     let (cb_shared, err_shared) = (Arc::clone(&shared), Arc::clone(&shared));
     let data = move |samples: &[i16], _: &cpal::InputCallbackInfo| {
+        if first && !samples.is_empty() {
+            first = false;
+            let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
+            cb_shared.first_callback.1.store((samples.len() / channels) as u64, Ordering::Relaxed);
+            cb_shared.first_callback.0.store(now.max(1), Ordering::Release);
+        }
         // Whole frames only, so that the channels never slip.
         let fit = (producer.slots() / channels).min(samples.len() / channels);
         if let Ok(chunk) = producer.write_chunk_uninit(fit * channels) {
@@ -187,11 +199,11 @@ impl LiveSource {
             capture: Some(capture),
             last_audio: Instant::now(),
             next_frame: 0,
-            reported_overruns: 0,
             reported_xruns: 0,
             reported_errors: 0,
             reopened: 0,
             lost_frames: 0,
+            start_ns: None,
         })
     }
 
@@ -246,7 +258,7 @@ impl LiveSource {
         self.lost_frames += lost;
         self.reopened += 1;
         self.last_audio = Instant::now();
-        (self.reported_overruns, self.reported_xruns, self.reported_errors) = (0, 0, 0);
+        (self.reported_xruns, self.reported_errors) = (0, 0);
         tracing::warn!(
             "{}: reopened after {tries} tries; {lost} frames ({:.2} s) lost, the clock goes on at frame {}",
             self.describe,
@@ -289,10 +301,14 @@ impl Source for LiveSource {
         self.describe.clone()
     }
 
+    fn start_time_ns(&self) -> Option<u64> {
+        self.start_ns
+    }
+
     fn next_item(&mut self) -> Result<Option<SourceItem>> {
         self.report_counts();
-        let describe = self.describe.clone();
-        let Some(capture) = self.capture.as_mut() else { return Err(no_stream(&describe)) };
+        let describe = &self.describe;
+        let Some(capture) = self.capture.as_mut() else { return Err(no_stream(describe)) };
         // Frames dropped at this point of the ring: a jump of the stream's clock.
         while let Ok(&(at, lost)) = capture.gaps.peek() {
             if at > capture.consumed {
@@ -301,7 +317,6 @@ impl Source for LiveSource {
             let _ = capture.gaps.pop();
             tracing::warn!("{describe}: {lost} frames lost at frame {} (the pipeline fell behind)", self.next_frame);
             self.next_frame += lost;
-            self.reported_overruns += lost;
         }
         let mut frames = BLOCK_FRAMES as u64;
         if let Ok(&(at, _)) = capture.gaps.peek() {
@@ -365,6 +380,14 @@ impl LiveSource {
         chunk.commit_all();
         capture.consumed += frames as u64;
         let rate = self.options.sample_rate;
+        if self.start_ns.is_none() {
+            let at = capture.shared.first_callback.0.load(Ordering::Acquire);
+            let first_frames = capture.shared.first_callback.1.load(Ordering::Relaxed);
+            if at > 0 {
+                // The first callback came once its frames had been captured.
+                self.start_ns = Some(at.saturating_sub(SampleClock::new(rate, 0).frame_to_ns(first_frames)));
+            }
+        }
         let block = AudioBlock::new(
             self.next_frame,
             SampleClock::new(rate, 0).frame_to_ns(self.next_frame),

@@ -12,16 +12,17 @@ use hound::{SampleFormat, WavReader};
 use crate::error::{CaptureError, Result};
 use crate::{BLOCK_FRAMES, Source, SourceItem};
 
-/// Channels a WAV must have: one per wall.
+/// Channels a box's WAV has: one per wall.
 pub const WAV_CHANNELS: usize = 4;
 
-/// A 4-channel WAV read block by block. Integer samples of 16 to 32 bits are taken to i16 (the
+/// A WAV of the pipeline's channels (4, or a combined part's) read block by block. Integer samples of 16 to 32 bits are taken to i16 (the
 /// top 16 bits), float samples are scaled by 32768 and clipped; a file at another rate than the
 /// pipeline's is resampled with [`StreamResampler`].
 pub struct WavSource {
     path: PathBuf,
     reader: WavReader<BufReader<File>>,
     format: (SampleFormat, u16),
+    channels: usize,
     file_rate: u32,
     rate: u32,
     resampler: Option<(StreamResampler, Vec<Vec<f32>>)>,
@@ -30,17 +31,15 @@ pub struct WavSource {
 }
 
 impl WavSource {
-    /// Opens `path` for a pipeline at `sample_rate`; refuses a file without four channels or in a
-    /// sample format the box does not record.
-    pub fn open(path: &Path, sample_rate: u32) -> Result<Self> {
+    /// Opens `path` for a pipeline at `sample_rate`; refuses a file without `channels` channels
+    /// ([`WAV_CHANNELS`] for a whole box) or in a sample format the box does not record.
+    pub fn open(path: &Path, sample_rate: u32, channels: usize) -> Result<Self> {
         let wav_error = |message: String| CaptureError::Wav { path: path.to_path_buf(), message };
         let reader = WavReader::open(path).map_err(|e| wav_error(format!("not a readable WAV file: {e}")))?;
         let spec = reader.spec();
-        if usize::from(spec.channels) != WAV_CHANNELS {
-            return Err(wav_error(format!(
-                "{} channels, expected {WAV_CHANNELS} (one per wall, in channel order 0..3)",
-                spec.channels
-            )));
+        if usize::from(spec.channels) != channels {
+            let what = if channels == WAV_CHANNELS { " (one per wall, in channel order 0..3)" } else { "" };
+            return Err(wav_error(format!("{} channels, expected {channels}{what}", spec.channels)));
         }
         match (spec.sample_format, spec.bits_per_sample) {
             (SampleFormat::Int, 16..=32) | (SampleFormat::Float, 32) => {}
@@ -55,9 +54,9 @@ impl WavSource {
         let resampler = if spec.sample_rate == sample_rate {
             None
         } else {
-            let r = StreamResampler::new(spec.sample_rate, sample_rate, WAV_CHANNELS, BLOCK_FRAMES)
+            let r = StreamResampler::new(spec.sample_rate, sample_rate, channels, BLOCK_FRAMES)
                 .map_err(|e| wav_error(format!("cannot resample {} Hz to {sample_rate} Hz: {e}", spec.sample_rate)))?;
-            let out = (0..WAV_CHANNELS).map(|_| Vec::with_capacity(r.output_frames_max())).collect();
+            let out = (0..channels).map(|_| Vec::with_capacity(r.output_frames_max())).collect();
             Some((r, out))
         };
         if resampler.is_some() {
@@ -67,6 +66,7 @@ impl WavSource {
             path: path.to_path_buf(),
             reader,
             format: (spec.sample_format, spec.bits_per_sample),
+            channels,
             file_rate: spec.sample_rate,
             rate: sample_rate,
             resampler,
@@ -82,7 +82,8 @@ impl WavSource {
 
     /// Up to [`BLOCK_FRAMES`] frames of the file, interleaved i16.
     fn read_block(&mut self) -> Result<Vec<i16>> {
-        let want = BLOCK_FRAMES * WAV_CHANNELS;
+        let channels = self.channels;
+        let want = BLOCK_FRAMES * channels;
         let path = &self.path;
         let bad = |e: hound::Error| CaptureError::Wav { path: path.clone(), message: format!("reading samples: {e}") };
         let samples: Vec<i16> = match self.format {
@@ -106,12 +107,12 @@ impl WavSource {
                 .collect::<Result<_, _>>()
                 .map_err(bad)?,
         };
-        if !samples.len().is_multiple_of(WAV_CHANNELS) {
+        if !samples.len().is_multiple_of(channels) {
             return Err(CaptureError::Wav {
                 path: self.path.clone(),
                 message: format!(
-                    "the file ends inside a frame ({} samples of a 4-channel frame left)",
-                    samples.len() % 4
+                    "the file ends inside a frame ({} samples of a {channels}-channel frame left)",
+                    samples.len() % channels
                 ),
             });
         }
@@ -123,12 +124,13 @@ impl WavSource {
         let Some((resampler, out)) = self.resampler.as_mut() else {
             return Ok(samples.to_vec());
         };
-        let planar: Vec<Vec<f32>> = (0..WAV_CHANNELS)
-            .map(|c| samples.iter().skip(c).step_by(WAV_CHANNELS).map(|&s| f32::from(s)).collect())
+        let channels = self.channels;
+        let planar: Vec<Vec<f32>> = (0..channels)
+            .map(|c| samples.iter().skip(c).step_by(channels).map(|&s| f32::from(s)).collect())
             .collect();
         let views: Vec<&[f32]> = planar.iter().map(Vec::as_slice).collect();
         let n = if end { resampler.flush(out)? } else { resampler.process(&views, out)? };
-        let mut interleaved = Vec::with_capacity(n * WAV_CHANNELS);
+        let mut interleaved = Vec::with_capacity(n * channels);
         for i in 0..n {
             interleaved.extend(out.iter().map(|c| c[i].round().clamp(-32768.0, 32767.0) as i16));
         }
@@ -142,7 +144,7 @@ impl Source for WavSource {
     }
 
     fn channels(&self) -> usize {
-        WAV_CHANNELS
+        self.channels
     }
 
     fn describe(&self) -> String {
@@ -159,7 +161,7 @@ impl Source for WavSource {
                 continue;
             }
             let capture_ns = SampleClock::new(self.rate, 0).frame_to_ns(self.next_frame);
-            let block = AudioBlock::new(self.next_frame, capture_ns, self.rate, WAV_CHANNELS as u16, samples)?;
+            let block = AudioBlock::new(self.next_frame, capture_ns, self.rate, self.channels as u16, samples)?;
             self.next_frame += block.frames() as u64;
             return Ok(Some(SourceItem::Audio(block)));
         }

@@ -12,7 +12,9 @@ use crate::tdoa::TdoaConfig;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CaptureConfig {
-    /// The source: `wav:PATH`, `mcap:PATH`, `sim[:SEED[:DAY]]`, `alsa:NAME` or `cpal:HOST:NAME`.
+    /// The source: `wav:PATH`, `mcap:PATH`, `sim[:SEED[:DAY]]`, `alsa:NAME`, `cpal:HOST:NAME`,
+    /// or several devices combined: `combine:SPEC=MAP;SPEC=MAP;...` (MAP: the box channel of each
+    /// of the part's channels, `-` for one not used; e.g. `combine:alsa:hw:1=0;alsa:hw:2=1;...`).
     pub source: String,
     /// Drops the simulator source simulates.
     pub sim_drops: usize,
@@ -29,6 +31,9 @@ pub struct CaptureConfig {
     pub stall_s: f64,
     /// Seconds a lost live device is tried again (backoff 0.1 s to 5 s) before the run fails.
     pub reopen_s: f64,
+    /// Largest misalignment of a combined part against the first after their host timestamps, s:
+    /// a drop's onsets further apart are not matched.
+    pub combine_max_skew_s: f64,
 }
 
 impl Default for CaptureConfig {
@@ -42,6 +47,7 @@ impl Default for CaptureConfig {
             repeat: 1,
             stall_s: 5.0,
             reopen_s: 300.0,
+            combine_max_skew_s: 0.1,
         }
     }
 }
@@ -102,7 +108,8 @@ impl ServiceConfig {
         if self.capture.sim_drops == 0 {
             anyhow::bail!("[capture] sim_drops must be at least 1, got 0");
         }
-        for (field, v) in [("stall_s", self.capture.stall_s), ("reopen_s", self.capture.reopen_s)] {
+        let c = &self.capture;
+        for (field, v) in [("stall_s", c.stall_s), ("reopen_s", c.reopen_s), ("combine_max_skew_s", c.combine_max_skew_s)] {
             if !(v.is_finite() && v > 0.0) {
                 anyhow::bail!("[capture] {field} must be a positive number of seconds, got {v}");
             }
@@ -125,6 +132,7 @@ impl ServiceConfig {
             max_frames: c.max_frames,
             stall_s: c.stall_s,
             reopen_s: c.reopen_s,
+            combine: boombox_capture::CombineOptions { max_skew_s: c.combine_max_skew_s },
         }
     }
 

@@ -1,0 +1,809 @@
+//! [`Combine`]: several sources (four one-channel USB dongles, two stereo cards, ...) combined into
+//! the box's channels by a channel map, each on its own clock.
+//!
+//! The first part is the reference: the combined stream runs on its frame clock. Every other part
+//! is read at `reference frame + shift`, where the shift starts from the parts' host timestamps
+//! (live devices; 0 for files) and is then measured at every drop:
+//!
+//! 1. An onset detector on each part (energy of the first difference of its channels, which
+//!    mains hum hardly reaches, in 1 ms hops, against a running floor) finds each drop's first
+//!    impact.
+//! 2. A reference onset is matched with the part's onset nearest to where the current shift puts
+//!    it (within `max_skew_s`); GCC-PHAT between the two parts' loudest channels around the two
+//!    onsets refines the offset to a fraction of a frame.
+//! 3. The offsets of the drops seen (the last [`FIT_DROPS`]) are fitted with a straight line:
+//!    its value is the offset, its slope the drift of the part's clock against the reference's
+//!    (parts per million). Each fit is logged.
+//!
+//! A measured offset includes the physical time difference between the walls the two parts
+//! listen on (up to a few ms: the sound crosses the floor), which changes with where the block
+//! lands; the line through many drops averages it out, while aligning each drop on its own offset
+//! would erase exactly the delays the TDoA locator reads. The first drop has only its own.
+//!
+//! The combined stream never runs past a reference onset whose offset is still being measured,
+//! so the shift found at a drop already applies to that drop: the combined audio waits up to
+//! `max_skew_s` plus 50 ms behind the slowest part at a drop. The shift changes by whole frames at
+//! block boundaries (a slip: a part's frame skipped or repeated), placed just before an impact,
+//! where the box is quiet.
+
+use std::collections::VecDeque;
+
+use boombox_core::{AudioBlock, SampleClock};
+use boombox_dsp::{GccConfig, GccPhat};
+
+use crate::error::{CaptureError, Result};
+use crate::{BLOCK_FRAMES, PoseTruth, Source, SourceItem};
+
+/// Drops the offset line is fitted through (the latest ones: a clock's drift changes slowly with
+/// temperature).
+pub const FIT_DROPS: usize = 64;
+
+/// Onset threshold above the running floor, dB.
+const ONSET_DB: f64 = 20.0;
+/// Time after an onset during which a part does not report another (one drop's bounces), s.
+const REFRACTORY_S: f64 = 0.5;
+/// Length of the GCC-PHAT windows that refine an offset, frames (46 ms at 44.1 kHz).
+const GCC_FRAMES: usize = 2048;
+/// Frames of a GCC window before the onset; also how far before an impact a slip lands.
+const PRE_FRAMES: u64 = 256;
+/// Largest refinement of an onset match, s: the onsets agree to a hop, GCC finds the rest.
+const REFINE_S: f64 = 0.003;
+/// A drop whose offset lies further than this from the line through at least three others is an
+/// outlier (a knock one part heard alone), s.
+const OUTLIER_S: f64 = 0.005;
+
+/// How [`Combine`] aligns its parts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CombineOptions {
+    /// Largest misalignment of a part against the reference after the timestamps, s: a drop's
+    /// onsets further apart than this are not matched.
+    pub max_skew_s: f64,
+}
+
+impl Default for CombineOptions {
+    /// 0.1 s (USB audio devices started one after the other).
+    fn default() -> Self {
+        Self { max_skew_s: 0.1 }
+    }
+}
+
+/// The offset line of a part against the reference: `shift(t) = offset + drift * (t - t0)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alignment {
+    /// Offset at the latest drop, frames of the part minus frames of the reference.
+    pub offset_frames: f64,
+    /// The part's clock against the reference's, parts per million (positive: the part runs fast).
+    pub drift_ppm: f64,
+    /// Drops the line is fitted through.
+    pub drops: usize,
+    /// Reference frame of the latest drop.
+    pub at_frame: u64,
+}
+
+/// Finds first impacts in a part: hop energy of the first difference of its channels against a
+/// running floor.
+struct OnsetDetector {
+    hop: usize,
+    /// Previous sample of each channel (for the first difference).
+    last: Vec<f32>,
+    /// Energy of the hop so far and the frame of its first sample.
+    acc: f64,
+    acc_len: usize,
+    /// Per-frame energies of the current hop (to place the onset within it).
+    frame_energy: Vec<f64>,
+    floor: Option<f64>,
+    floor_min: f64,
+    refractory: u64,
+    /// Frames until onsets are looked for again.
+    quiet_until: u64,
+    /// Frames fed so far.
+    fed: u64,
+}
+
+impl OnsetDetector {
+    fn new(channels: usize, sample_rate: u32) -> Self {
+        let hop = (sample_rate as usize / 1000).max(1);
+        // A floor at least that of the first difference of -80 dBFS noise: digital silence does
+        // not make every click an onset.
+        let floor_min = channels as f64 * hop as f64 * (32768.0 * 1e-4f64).powi(2);
+        Self {
+            hop,
+            last: vec![0.0; channels],
+            acc: 0.0,
+            acc_len: 0,
+            frame_energy: Vec::with_capacity(hop),
+            floor: None,
+            floor_min,
+            refractory: (REFRACTORY_S * f64::from(sample_rate)) as u64,
+            quiet_until: 0,
+            fed: 0,
+        }
+    }
+
+    /// Frames whose hop has been decided.
+    fn decided(&self) -> u64 {
+        self.fed - self.acc_len as u64
+    }
+
+    /// Feeds planar frames starting at frame `self.fed`; appends onset frames.
+    fn feed(&mut self, planar: &[Vec<i16>], onsets: &mut VecDeque<u64>) {
+        let n = planar.first().map_or(0, Vec::len);
+        for i in 0..n {
+            let mut e = 0.0f64;
+            for (c, channel) in planar.iter().enumerate() {
+                let x = f32::from(channel[i]);
+                let d = f64::from(x - self.last[c]);
+                self.last[c] = x;
+                e += d * d;
+            }
+            self.frame_energy.push(e);
+            self.acc += e;
+            self.acc_len += 1;
+            self.fed += 1;
+            if self.acc_len == self.hop {
+                self.end_hop(onsets);
+            }
+        }
+    }
+
+    fn end_hop(&mut self, onsets: &mut VecDeque<u64>) {
+        let start = self.fed - self.hop as u64;
+        let energy = self.acc;
+        let floor = self.floor.unwrap_or(energy).max(self.floor_min);
+        let gain = 10f64.powf(ONSET_DB / 10.0);
+        if start >= self.quiet_until && self.floor.is_some() && energy > floor * gain {
+            let per_frame = floor * gain / self.hop as f64;
+            let within = self.frame_energy.iter().position(|&e| e > per_frame).unwrap_or(0);
+            onsets.push_back(start + within as u64);
+            self.quiet_until = start + self.refractory;
+        } else if start >= self.quiet_until {
+            // The floor follows the quiet hops (a 100 ms time constant).
+            self.floor = Some(match self.floor {
+                None => energy,
+                Some(f) => f + 0.01 * (energy - f),
+            });
+        }
+        self.acc = 0.0;
+        self.acc_len = 0;
+        self.frame_energy.clear();
+    }
+}
+
+/// Least-squares line through a part's offsets.
+#[derive(Debug, Default)]
+struct OffsetFit {
+    /// (reference frame, offset in frames) of the latest drops.
+    points: VecDeque<(f64, f64)>,
+    /// The offset from the host timestamps (before any drop), frames.
+    initial: f64,
+}
+
+impl OffsetFit {
+    /// `(offset at t0, slope, t0)`.
+    fn line(&self) -> (f64, f64, f64) {
+        let n = self.points.len();
+        if n == 0 {
+            return (self.initial, 0.0, 0.0);
+        }
+        let nf = n as f64;
+        let mt = self.points.iter().map(|p| p.0).sum::<f64>() / nf;
+        let mo = self.points.iter().map(|p| p.1).sum::<f64>() / nf;
+        let stt: f64 = self.points.iter().map(|p| (p.0 - mt).powi(2)).sum();
+        let sto: f64 = self.points.iter().map(|p| (p.0 - mt) * (p.1 - mo)).sum();
+        // Drops less than a second apart in all say nothing about a slope.
+        let spread = self.points.back().map_or(0.0, |b| b.0) - self.points.front().map_or(0.0, |f| f.0);
+        let slope = if n >= 2 && stt > 0.0 && spread > 0.0 { sto / stt } else { 0.0 };
+        (mo, slope, mt)
+    }
+
+    fn at(&self, t: f64) -> f64 {
+        let (o, s, t0) = self.line();
+        o + s * (t - t0)
+    }
+}
+
+/// One source of the combination and its place in the box's channels.
+struct Part {
+    source: Box<dyn Source>,
+    spec: String,
+    /// Box channel of each of the part's channels (`None`: not used).
+    map: Vec<Option<usize>>,
+    /// Planar samples from frame `buf_start` on.
+    buf: Vec<VecDeque<i16>>,
+    buf_start: u64,
+    ended: bool,
+    /// Whether a block has been read.
+    started: bool,
+    /// Whether the shift has been set from the host timestamps (or they are known to be absent).
+    timed: bool,
+    onsets: OnsetDetector,
+    /// Onset frames (part clock) not yet matched or let go.
+    found: VecDeque<u64>,
+    fit: OffsetFit,
+    /// Frames of the part read for reference frame t: t + shift (for the reference, 0).
+    shift: i64,
+    /// Reference frames of the drops measured.
+    alignment: Option<Alignment>,
+}
+
+impl Part {
+    /// One past the last frame buffered.
+    fn end(&self) -> u64 {
+        self.buf_start + self.buf.first().map_or(0, VecDeque::len) as u64
+    }
+
+    /// The sample of channel `c` at part frame `f` (0 outside what was captured).
+    fn sample(&self, c: usize, f: i64) -> i16 {
+        if f < self.buf_start as i64 {
+            return 0;
+        }
+        self.buf[c].get((f - self.buf_start as i64) as usize).copied().unwrap_or(0)
+    }
+
+    /// `len` frames of the part's loudest channel from part frame `from`, as f32.
+    fn loudest(&self, from: i64, len: usize) -> Vec<f32> {
+        let peak = |c: usize| (0..len as i64).map(|i| i32::from(self.sample(c, from + i)).abs()).max().unwrap_or(0);
+        let c = (0..self.buf.len()).max_by_key(|&c| peak(c)).unwrap_or(0);
+        (0..len as i64).map(|i| f32::from(self.sample(c, from + i))).collect()
+    }
+}
+
+/// Several sources combined into one stream of the box's channels; see the module docs.
+pub struct Combine {
+    parts: Vec<Part>,
+    channels: usize,
+    rate: u32,
+    options: CombineOptions,
+    describe: String,
+    /// Next frame of the combined stream (the reference's clock).
+    next_frame: u64,
+    /// Capture time of the reference's frame 0.
+    base_ns: Option<u64>,
+    /// Reference onsets whose offsets are still to be measured.
+    pending: VecDeque<u64>,
+    truths: VecDeque<PoseTruth>,
+    gcc: GccPhat,
+}
+
+/// Parses one part `SPEC=MAP` of a combine spec: the map gives, for each of the part's channels
+/// in order, its box channel or `-` (not used).
+fn parse_part(part: &str, channels: usize) -> Result<(String, Vec<Option<usize>>)> {
+    let bad = |message: String| CaptureError::Config { what: "combine", message };
+    let (spec, map) = part
+        .rsplit_once('=')
+        .ok_or_else(|| bad(format!("part {part:?}: expected SPEC=MAP, e.g. alsa:hw:1=0 or wav:pair.wav=2,3")))?;
+    let map = map
+        .split(',')
+        .map(|m| match m.trim() {
+            "-" => Ok(None),
+            m => match m.parse::<usize>() {
+                Ok(c) if c < channels => Ok(Some(c)),
+                _ => Err(bad(format!("part {part:?}: channel {m:?}, expected 0..{} or -", channels - 1))),
+            },
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok((spec.to_string(), map))
+}
+
+impl Combine {
+    /// The parts of `combine:SPEC=MAP;SPEC=MAP;...` (`rest` is what follows `combine:`), each
+    /// opened by `open_part(spec, its channel count)`; together the maps must name each of the
+    /// box's `channels` exactly once.
+    pub fn open(
+        rest: &str,
+        channels: usize,
+        sample_rate: u32,
+        options: &CombineOptions,
+        mut open_part: impl FnMut(&str, usize) -> Result<Box<dyn Source>>,
+    ) -> Result<Self> {
+        let bad = |message: String| CaptureError::Config { what: "combine", message };
+        if !(options.max_skew_s.is_finite() && options.max_skew_s > 0.0 && options.max_skew_s <= 10.0) {
+            return Err(bad(format!("max_skew_s {} s, expected 0 < max_skew_s <= 10", options.max_skew_s)));
+        }
+        let parsed = rest.split(';').filter(|p| !p.trim().is_empty()).map(|p| parse_part(p, channels));
+        let parsed = parsed.collect::<Result<Vec<_>>>()?;
+        let mut owner: Vec<Vec<usize>> = vec![Vec::new(); channels];
+        for (i, (_, map)) in parsed.iter().enumerate() {
+            for c in map.iter().flatten() {
+                owner[*c].push(i);
+            }
+        }
+        if let Some((c, o)) = owner.iter().enumerate().find(|(_, o)| o.len() != 1) {
+            return Err(bad(format!(
+                "box channel {c} is given by {} parts, expected exactly one (each of 0..{} once)",
+                o.len(),
+                channels - 1
+            )));
+        }
+        let mut parts = Vec::new();
+        for (spec, map) in parsed {
+            let source = open_part(&spec, map.len())?;
+            if source.channels() != map.len() {
+                return Err(bad(format!(
+                    "{}: {} channels, the map {spec}=... gives {}",
+                    source.describe(),
+                    source.channels(),
+                    map.len()
+                )));
+            }
+            if source.sample_rate() != sample_rate {
+                return Err(CaptureError::Rate { what: source.describe(), expected: sample_rate, actual: source.sample_rate() });
+            }
+            parts.push(Part {
+                buf: vec![VecDeque::new(); map.len()],
+                onsets: OnsetDetector::new(map.len(), sample_rate),
+                source,
+                spec,
+                map,
+                buf_start: 0,
+                ended: false,
+                started: false,
+                timed: false,
+                found: VecDeque::new(),
+                fit: OffsetFit::default(),
+                shift: 0,
+                alignment: None,
+            });
+        }
+        let refine = (REFINE_S * f64::from(sample_rate)).ceil();
+        let gcc = GccPhat::new(GCC_FRAMES, sample_rate, &GccConfig { max_lag: Some(refine), ..GccConfig::default() })?;
+        let describe = format!("combine:{}", parts.iter().map(|p| p.source.describe()).collect::<Vec<_>>().join("+"));
+        Ok(Self {
+            parts,
+            channels,
+            rate: sample_rate,
+            options: options.clone(),
+            describe,
+            next_frame: 0,
+            base_ns: None,
+            pending: VecDeque::new(),
+            truths: VecDeque::new(),
+            gcc,
+        })
+    }
+
+    /// The latest offset line of part `part` (1.. ; the reference has none), once a drop was measured.
+    pub fn alignment(&self, part: usize) -> Option<Alignment> {
+        self.parts.get(part).and_then(|p| p.alignment)
+    }
+
+    fn max_skew(&self) -> u64 {
+        (self.options.max_skew_s * f64::from(self.rate)).ceil() as u64
+    }
+
+    /// Reads one item of part `k` into its buffer.
+    fn pull(&mut self, k: usize) -> Result<()> {
+        let part = &mut self.parts[k];
+        match part.source.next_item()? {
+            None => part.ended = true,
+            Some(SourceItem::Truth(truth)) => {
+                if k == 0 {
+                    self.truths.push_back(truth);
+                }
+            }
+            Some(SourceItem::Audio(block)) => self.take_block(k, block)?,
+        }
+        Ok(())
+    }
+
+    fn take_block(&mut self, k: usize, block: AudioBlock) -> Result<()> {
+        let part = &mut self.parts[k];
+        if !part.started {
+            // A stream may start at any frame of its clock.
+            part.started = true;
+            part.buf_start = block.first_frame;
+            part.onsets.fed = block.first_frame;
+            if k == 0 {
+                self.next_frame = block.first_frame;
+                self.base_ns = Some(
+                    block.capture_ns.saturating_sub(SampleClock::new(self.rate, 0).frame_to_ns(block.first_frame)),
+                );
+            }
+        }
+        let end = part.end();
+        if block.first_frame < end {
+            return Err(CaptureError::Config {
+                what: "combine",
+                message: format!("{}: block at frame {} overlaps frames up to {end}", part.spec, block.first_frame),
+            });
+        }
+        let ch = part.map.len();
+        let gap = (block.first_frame - end) as usize;
+        if gap > 0 {
+            tracing::warn!("{}: {gap} frames lost at frame {end}; silence in their place", part.spec);
+        }
+        let mut planar: Vec<Vec<i16>> = vec![vec![0; gap]; ch];
+        for frame in block.samples.chunks_exact(ch) {
+            for (c, &s) in frame.iter().enumerate() {
+                planar[c].push(s);
+            }
+        }
+        part.onsets.feed(&planar, &mut part.found);
+        for (buf, p) in part.buf.iter_mut().zip(planar) {
+            buf.extend(p);
+        }
+        if k == 0 {
+            let found = std::mem::take(&mut self.parts[0].found);
+            self.pending.extend(found);
+        }
+        self.initial_shifts();
+        Ok(())
+    }
+
+    /// Sets each part's first shift from the host timestamps of the reference and the part.
+    fn initial_shifts(&mut self) {
+        if !self.parts[0].started {
+            return;
+        }
+        let reference = self.parts[0].source.start_time_ns();
+        let rate = f64::from(self.rate);
+        for part in self.parts.iter_mut().skip(1) {
+            if part.timed || !part.started {
+                continue;
+            }
+            part.timed = true;
+            if let (Some(r), Some(start)) = (reference, part.source.start_time_ns())
+                && part.fit.points.is_empty()
+            {
+                let frames = (r as f64 - start as f64) * 1e-9 * rate;
+                part.fit.initial = frames;
+                part.shift = frames.round() as i64;
+                tracing::info!("{}: {} frames from the reference by the host clock", part.spec, part.shift);
+            }
+        }
+    }
+
+    /// Frames part `k` must have looked at before the reference onset `onset` can be measured.
+    fn needed(&self, k: usize, onset: u64) -> u64 {
+        let p = &self.parts[k];
+        let skew = if k == 0 { 0 } else { self.max_skew() };
+        (onset as i64 + p.shift + (skew + GCC_FRAMES as u64) as i64).max(0) as u64
+    }
+
+    /// Measures the offsets of the oldest pending reference onset once every part has the audio
+    /// to do so; returns whether it did.
+    fn measure(&mut self) -> Result<bool> {
+        let Some(&onset) = self.pending.front() else { return Ok(false) };
+        let skew = self.max_skew();
+        if (0..self.parts.len()).any(|k| !self.parts[k].ended && self.parts[k].onsets.decided() < self.needed(k, onset)) {
+            return Ok(false);
+        }
+        self.pending.pop_front();
+        let reference = self.parts[0].loudest(onset as i64 - PRE_FRAMES as i64, GCC_FRAMES);
+        for k in 1..self.parts.len() {
+            let part = &mut self.parts[k];
+            let expected = onset as i64 + part.shift;
+            // Onsets well before this drop's can no longer be matched.
+            while part.found.front().is_some_and(|&f| (f as i64) < expected - skew as i64) {
+                part.found.pop_front();
+            }
+            let nearest = part.found.iter().copied().min_by_key(|&f| (f as i64 - expected).abs());
+            let Some(found) = nearest.filter(|&f| (f as i64 - expected).unsigned_abs() <= skew) else {
+                tracing::debug!("{}: no onset within {skew} frames of reference frame {onset}", part.spec);
+                continue;
+            };
+            part.found.retain(|&f| f > found);
+            let other = part.loudest(found as i64 - PRE_FRAMES as i64, GCC_FRAMES);
+            let (delay, peak) = self.gcc.delay(&reference, &other)?;
+            let measured = found as f64 - onset as f64 + delay;
+            let t = onset as f64;
+            if part.fit.points.len() >= 3 {
+                let off = (measured - part.fit.at(t)).abs();
+                if off > OUTLIER_S * f64::from(self.rate) {
+                    tracing::info!(
+                        "{}: drop at reference frame {onset} measured {measured:.1} frames, {off:.0} from the line: left out",
+                        part.spec
+                    );
+                    continue;
+                }
+            }
+            part.fit.points.push_back((t, measured));
+            if part.fit.points.len() > FIT_DROPS {
+                part.fit.points.pop_front();
+            }
+            let (_, slope, _) = part.fit.line();
+            let now = part.fit.at(t);
+            let alignment = Alignment { offset_frames: now, drift_ppm: slope * 1e6, drops: part.fit.points.len(), at_frame: onset };
+            part.alignment = Some(alignment);
+            tracing::info!(
+                "{}: offset {:.1} frames ({:.2} ms) at reference frame {onset} (this drop {measured:.1}, GCC peak {peak:.2}); \
+                 drift {:+.1} ppm over {} drops",
+                part.spec,
+                now,
+                now * 1e3 / f64::from(self.rate),
+                alignment.drift_ppm,
+                alignment.drops
+            );
+        }
+        Ok(true)
+    }
+
+    /// Frames of the combined stream that can be given out now (up to where each part has audio,
+    /// the reference's onsets have been looked for, and no onset waits for its measurement).
+    fn ready_until(&self) -> Option<u64> {
+        let reference = &self.parts[0];
+        // Held a little behind what the onset detector has seen, so that a slip lands before an impact.
+        let mut limit = if reference.ended { reference.end() } else { reference.onsets.decided().saturating_sub(PRE_FRAMES) };
+        if let Some(&onset) = self.pending.front() {
+            limit = limit.min(onset.saturating_sub(PRE_FRAMES));
+        }
+        for part in self.parts.iter().skip(1) {
+            if !part.ended {
+                limit = limit.min((part.end() as i64 - part.shift).max(0) as u64);
+            }
+        }
+        (limit > self.next_frame).then_some(limit)
+    }
+
+    /// The part to read from next (the one that holds the stream back); none once all have ended.
+    fn blocking(&self) -> Option<usize> {
+        let live = |k: usize| !self.parts[k].ended;
+        let n = self.parts.len();
+        if let Some(&onset) = self.pending.front()
+            && let Some(k) = (0..n).find(|&k| live(k) && self.parts[k].onsets.decided() < self.needed(k, onset))
+        {
+            return Some(k);
+        }
+        if let Some(k) = (1..n).find(|&k| live(k) && self.parts[k].end() as i64 - self.parts[k].shift <= self.next_frame as i64) {
+            return Some(k);
+        }
+        (0..n).find(|&k| live(k))
+    }
+
+    /// Gives out frames `next_frame..until` (at most a block) and lets go of what no part needs.
+    fn emit(&mut self, until: u64) -> Result<AudioBlock> {
+        let t0 = self.next_frame;
+        let n = (until - t0).min(BLOCK_FRAMES as u64) as usize;
+        // Slip to the line at block boundaries.
+        for part in self.parts.iter_mut().skip(1) {
+            if !part.fit.points.is_empty() {
+                part.shift = part.fit.at(t0 as f64).round() as i64;
+            }
+        }
+        let mut samples = vec![0i16; n * self.channels];
+        for part in &self.parts {
+            for (c, box_channel) in part.map.iter().enumerate() {
+                let Some(b) = *box_channel else { continue };
+                for i in 0..n {
+                    samples[i * self.channels + b] = part.sample(c, (t0 + i as u64) as i64 + part.shift);
+                }
+            }
+        }
+        self.next_frame += n as u64;
+        // Keep what a drop's measurement may still look back at.
+        let keep = (self.max_skew() + PRE_FRAMES + 2 * GCC_FRAMES as u64) as i64;
+        for part in &mut self.parts {
+            let first = (self.next_frame as i64 + part.shift - keep).max(0) as u64;
+            while part.found.front().is_some_and(|&f| f < first) {
+                part.found.pop_front();
+            }
+            let drop = first.saturating_sub(part.buf_start).min(part.end() - part.buf_start) as usize;
+            for buf in &mut part.buf {
+                buf.drain(..drop);
+            }
+            part.buf_start += drop as u64;
+        }
+        let base = self.base_ns.unwrap_or(0);
+        Ok(AudioBlock::new(t0, SampleClock::new(self.rate, base).frame_to_ns(t0), self.rate, self.channels as u16, samples)?)
+    }
+}
+
+impl Source for Combine {
+    fn sample_rate(&self) -> u32 {
+        self.rate
+    }
+
+    fn channels(&self) -> usize {
+        self.channels
+    }
+
+    fn describe(&self) -> String {
+        self.describe.clone()
+    }
+
+    fn start_time_ns(&self) -> Option<u64> {
+        self.parts[0].source.start_time_ns()
+    }
+
+    fn next_item(&mut self) -> Result<Option<SourceItem>> {
+        loop {
+            if let Some(truth) = self.truths.pop_front() {
+                return Ok(Some(SourceItem::Truth(truth)));
+            }
+            while self.measure()? {}
+            if let Some(until) = self.ready_until() {
+                return Ok(Some(SourceItem::Audio(self.emit(until)?)));
+            }
+            match self.blocking() {
+                Some(k) => self.pull(k)?,
+                None => {
+                    // Every part has ended: what is left of the reference goes out, then the end.
+                    self.pending.clear();
+                    let end = self.parts[0].end();
+                    if end > self.next_frame {
+                        return Ok(Some(SourceItem::Audio(self.emit(end)?)));
+                    }
+                    return Ok(None);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    const RATE: u32 = 44_100;
+
+    /// A source of prepared blocks.
+    struct Blocks {
+        channels: usize,
+        blocks: VecDeque<AudioBlock>,
+        start_ns: Option<u64>,
+    }
+
+    impl Source for Blocks {
+        fn sample_rate(&self) -> u32 {
+            RATE
+        }
+        fn channels(&self) -> usize {
+            self.channels
+        }
+        fn describe(&self) -> String {
+            format!("{} test channels", self.channels)
+        }
+        fn start_time_ns(&self) -> Option<u64> {
+            self.start_ns
+        }
+        fn next_item(&mut self) -> Result<Option<SourceItem>> {
+            Ok(self.blocks.pop_front().map(SourceItem::Audio))
+        }
+    }
+
+    /// Drop times of the scene, s on the reference clock.
+    fn drops() -> Vec<f64> {
+        (0..14).map(|k| 1.0 + 1.3 * k as f64).collect()
+    }
+
+    /// The box's channel `c` at time `t` s: 50 Hz hum at -50 dBFS and, at each drop, a ringing
+    /// impact and a bounce 150 ms later.
+    fn scene(c: usize, t: f64) -> f64 {
+        let mut x = 100.0 * (2.0 * std::f64::consts::PI * 50.0 * t + c as f64).sin();
+        for (k, &d) in drops().iter().enumerate() {
+            for (at, level) in [(d, 8000.0), (d + 0.15, 2000.0)] {
+                let tau = t - at;
+                if (0.0..0.05).contains(&tau) {
+                    let f = 2500.0 + 300.0 * ((k + c) % 4) as f64;
+                    x += level * (-tau / 0.004).exp() * (2.0 * std::f64::consts::PI * f * tau).sin();
+                }
+            }
+        }
+        x
+    }
+
+    /// `seconds` of `channels` of the scene heard on a clock whose frame f is reference frame
+    /// `(f - offset) / (1 + drift)`, with a little noise.
+    fn part(channels: &[usize], seconds: f64, offset: f64, drift: f64, start_ns: Option<u64>) -> Blocks {
+        let frames = (seconds * f64::from(RATE)) as usize;
+        let mut seed = 12345u64;
+        let mut samples = Vec::with_capacity(frames * channels.len());
+        for f in 0..frames {
+            let t = (f as f64 - offset) / (1.0 + drift) / f64::from(RATE);
+            for &c in channels {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let noise = ((seed >> 33) as f64 / f64::from(1u32 << 31) - 0.5) * 20.0;
+                samples.push((scene(c, t) + noise).round().clamp(-32768.0, 32767.0) as i16);
+            }
+        }
+        let blocks = samples
+            .chunks(BLOCK_FRAMES * channels.len())
+            .enumerate()
+            .map(|(i, s)| {
+                let first = (i * BLOCK_FRAMES) as u64;
+                AudioBlock::new(first, SampleClock::new(RATE, 0).frame_to_ns(first), RATE, channels.len() as u16, s.to_vec())
+                    .unwrap()
+            })
+            .collect();
+        Blocks { channels: channels.len(), blocks, start_ns }
+    }
+
+    /// Reads a whole source into planar channels.
+    fn read_all(source: &mut dyn Source) -> Vec<Vec<i16>> {
+        let mut out = vec![Vec::new(); source.channels()];
+        let mut next = None;
+        while let Some(item) = source.next_item().unwrap() {
+            if let SourceItem::Audio(block) = item {
+                assert_eq!(block.first_frame, *next.get_or_insert(block.first_frame), "the combined clock has no gaps");
+                next = Some(block.first_frame + block.frames() as u64);
+                for frame in block.samples.chunks_exact(block.channels as usize) {
+                    for (c, &s) in frame.iter().enumerate() {
+                        out[c].push(s);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Frame of the largest sample of `x` within 20 ms of `t` s.
+    fn peak_near(x: &[i16], t: f64) -> i64 {
+        let from = (t * f64::from(RATE)) as usize;
+        let to = (from + 882).min(x.len());
+        (from..to).max_by_key(|&i| i32::from(x[i]).abs()).unwrap() as i64
+    }
+
+    fn combine(parts: Vec<(&'static str, Blocks)>) -> Result<Combine> {
+        let spec: Vec<&str> = parts.iter().map(|(s, _)| *s).collect();
+        let mut sources: VecDeque<Blocks> = parts.into_iter().map(|(_, b)| b).collect();
+        Combine::open(&spec.join(";"), 4, RATE, &CombineOptions::default(), |_, _| {
+            Ok(Box::new(sources.pop_front().unwrap()) as Box<dyn Source>)
+        })
+    }
+
+    #[test]
+    fn parts_on_their_own_clocks_are_aligned_from_the_first_drop_on() {
+        // The second part started 34 ms later than the first and runs 150 ppm fast.
+        let (offset, drift) = (1500.0, 150e-6);
+        let seconds = 19.5;
+        let a = part(&[0, 1], seconds, 0.0, 0.0, None);
+        let b = part(&[2, 3], seconds, offset, drift, None);
+        let mut combined = combine(vec![("a=0,1", a), ("b=2,3", b)]).unwrap();
+        let out = read_all(&mut combined);
+        assert!(out[0].len() >= (seconds * f64::from(RATE)) as usize - 1, "{} frames", out[0].len());
+        // Every drop, the first included, lands at the same frame on both parts' channels.
+        for &t in &drops() {
+            let (p0, p2) = (peak_near(&out[0], t), peak_near(&out[2], t));
+            assert!((p0 - p2).abs() <= 2, "drop at {t} s: channel 0 peaks at {p0}, channel 2 at {p2}");
+        }
+        let fit = combined.alignment(1).unwrap();
+        assert_eq!(fit.drops, drops().len());
+        let truth = offset + drift * fit.at_frame as f64;
+        assert!((fit.offset_frames - truth).abs() < 1.0, "offset {fit:?}, expected {truth}");
+        assert!((fit.drift_ppm - 150.0).abs() < 2.0, "drift {fit:?}, expected 150 ppm");
+        assert!(combined.alignment(0).is_none(), "the reference has no offset");
+    }
+
+    #[test]
+    fn host_timestamps_give_the_first_shift() {
+        // The second part started 10 ms after the first by the host clock: its frame 0 is the
+        // reference's frame 441, and no drop is needed to know it.
+        let a = part(&[0, 1, 2], 0.5, 0.0, 0.0, Some(1_000_000_000));
+        let b = part(&[3], 0.5, -441.0, 0.0, Some(1_010_000_000));
+        let mut combined = combine(vec![("a=0,1,2", a), ("b=3", b)]).unwrap();
+        let out = read_all(&mut combined);
+        // The hum of channel 3 (phase 3 rad) is where the scene has it.
+        for f in [5_000usize, 12_345, 20_000] {
+            let t = f as f64 / f64::from(RATE);
+            assert!((f64::from(out[3][f]) - scene(3, t)).abs() < 15.0, "frame {f}: {} vs {}", out[3][f], scene(3, t));
+        }
+        assert_eq!(combined.start_time_ns(), Some(1_000_000_000));
+    }
+
+    #[test]
+    fn maps_must_name_each_box_channel_once() {
+        let open = |spec: &str, channels: usize| {
+            let mut parts = Vec::new();
+            let result = Combine::open(spec, 4, RATE, &CombineOptions::default(), |_, n| {
+                parts.push(n);
+                Ok(Box::new(Blocks { channels: channels.min(n), blocks: VecDeque::new(), start_ns: None }) as Box<dyn Source>)
+            });
+            result.err().map(|e| e.to_string()).unwrap_or_default()
+        };
+        let err = open("a=0,1;b=1,2,3", 4);
+        assert!(err.contains("box channel 1 is given by 2 parts"), "{err}");
+        let err = open("a=0,1;b=2", 4);
+        assert!(err.contains("box channel 3 is given by 0 parts"), "{err}");
+        let err = open("a=0,1;b=2,x", 4);
+        assert!(err.contains("channel \"x\""), "{err}");
+        let err = open("a=0,1;b=2,4", 4);
+        assert!(err.contains("expected 0..3 or -"), "{err}");
+        let err = open("a;b=2,3", 4);
+        assert!(err.contains("expected SPEC=MAP"), "{err}");
+        // A part that opens with fewer channels than its map names.
+        let err = open("a=0,1,-;b=2,3", 2);
+        assert!(err.contains("2 channels, the map a=... gives 3"), "{err}");
+        assert_eq!(open("a=0,1,-;b=2,3", 4), "");
+    }
+}

@@ -20,11 +20,15 @@
 //! lands; the line through many drops averages it out, while aligning each drop on its own offset
 //! would erase exactly the delays the TDoA locator reads. The first drop has only its own.
 //!
-//! The combined stream never runs past a reference onset whose offset is still being measured,
-//! so the shift found at a drop already applies to that drop: the combined audio waits up to
-//! `max_skew_s` plus 50 ms behind the slowest part at a drop. The shift changes by whole frames at
-//! block boundaries (a slip: a part's frame skipped or repeated), placed just before an impact,
-//! where the box is quiet.
+//! The combined stream never runs past an onset (of any part) whose drop is still being measured,
+//! so a first measurement already applies to its own drop: the combined audio waits up to
+//! `max_skew_s` plus 50 ms at a drop. A change of shift of more than 2 ms (the first measurement,
+//! mostly) is a jump: made 1.5 ms before the drop (before it as the part heard it, where the part's
+//! clock runs ahead) and crossfaded over 0.7 ms. A jump steps the phase of the mains hum on the
+//! part's channels, and the event detector hears the step: the drop's event starts up to 1.5 ms
+//! early, or as early as the part heard it ahead of the reference. Smaller changes (the drift, and
+//! each drop's update of the line) are slewed: one frame skipped or repeated every 256 frames,
+//! too little for the hum to step.
 
 use std::collections::VecDeque;
 
@@ -39,13 +43,26 @@ use crate::{BLOCK_FRAMES, PoseTruth, Source, SourceItem};
 pub const FIT_DROPS: usize = 64;
 
 /// Onset threshold above the running floor, dB.
-const ONSET_DB: f64 = 20.0;
+const ONSET_DB: f64 = 12.0;
 /// Time after an onset during which a part does not report another (one drop's bounces), s.
 const REFRACTORY_S: f64 = 0.5;
 /// Length of the GCC-PHAT windows that refine an offset, frames (46 ms at 44.1 kHz).
 const GCC_FRAMES: usize = 2048;
-/// Frames of a GCC window before the onset; also how far before an impact a slip lands.
+/// Frames of a GCC window before the onset.
 const PRE_FRAMES: u64 = 256;
+/// A change of shift larger than this is a jump, made at once just before the drop; smaller ones
+/// are slewed, s.
+const JUMP_S: f64 = 0.002;
+/// Frames over which a jump crossfades from the old read position to the new one (0.7 ms).
+const CROSSFADE_FRAMES: usize = 32;
+/// How far before an onset a jump lands, frames (1.5 ms): its crossfade is over before the impact.
+/// A jump steps the phase of the mains hum on the part's channels, which the event detector
+/// hears: close before the impact, the step merges with the drop's onset instead of making an
+/// event of its own.
+const JUMP_LEAD_FRAMES: u64 = 2 * CROSSFADE_FRAMES as u64;
+/// A slew moves the read position by one frame every this many frames (0.4 %): each step turns
+/// the hum's phase by under half a degree, which no detector hears.
+const SLEW_FRAMES: u64 = 256;
 /// Largest refinement of an onset match, s: the onsets agree to a hop, GCC finds the rest.
 const REFINE_S: f64 = 0.003;
 /// A drop whose offset lies further than this from the line through at least three others is an
@@ -222,6 +239,9 @@ struct Part {
     fit: OffsetFit,
     /// Frames of the part read for reference frame t: t + shift (for the reference, 0).
     shift: i64,
+    /// The reference frame at which a jump to a new measurement's shift is made (just before its
+    /// drop).
+    switch_at: Option<u64>,
     /// Reference frames of the drops measured.
     alignment: Option<Alignment>,
 }
@@ -327,7 +347,11 @@ impl Combine {
                 )));
             }
             if source.sample_rate() != sample_rate {
-                return Err(CaptureError::Rate { what: source.describe(), expected: sample_rate, actual: source.sample_rate() });
+                return Err(CaptureError::Rate {
+                    what: source.describe(),
+                    expected: sample_rate,
+                    actual: source.sample_rate(),
+                });
             }
             parts.push(Part {
                 buf: vec![VecDeque::new(); map.len()],
@@ -342,6 +366,7 @@ impl Combine {
                 found: VecDeque::new(),
                 fit: OffsetFit::default(),
                 shift: 0,
+                switch_at: None,
                 alignment: None,
             });
         }
@@ -369,6 +394,10 @@ impl Combine {
 
     fn max_skew(&self) -> u64 {
         (self.options.max_skew_s * f64::from(self.rate)).ceil() as u64
+    }
+
+    fn slip_lead(&self) -> u64 {
+        JUMP_LEAD_FRAMES
     }
 
     /// Reads one item of part `k` into its buffer.
@@ -465,10 +494,12 @@ impl Combine {
     fn measure(&mut self) -> Result<bool> {
         let Some(&onset) = self.pending.front() else { return Ok(false) };
         let skew = self.max_skew();
-        if (0..self.parts.len()).any(|k| !self.parts[k].ended && self.parts[k].onsets.decided() < self.needed(k, onset)) {
+        if (0..self.parts.len()).any(|k| !self.parts[k].ended && self.parts[k].onsets.decided() < self.needed(k, onset))
+        {
             return Ok(false);
         }
         self.pending.pop_front();
+        let lead = self.slip_lead() as i64;
         let reference = self.parts[0].loudest(onset as i64 - PRE_FRAMES as i64, GCC_FRAMES);
         for k in 1..self.parts.len() {
             let part = &mut self.parts[k];
@@ -498,12 +529,17 @@ impl Combine {
                 }
             }
             part.fit.points.push_back((t, measured));
+            // A jump lands just before the drop, as the part heard it or the reference did.
+            if (part.fit.at(t) - part.shift as f64).abs() > JUMP_S * f64::from(self.rate) {
+                part.switch_at = Some((onset as i64).min(found as i64 - part.shift).saturating_sub(lead).max(0) as u64);
+            }
             if part.fit.points.len() > FIT_DROPS {
                 part.fit.points.pop_front();
             }
             let (_, slope, _) = part.fit.line();
             let now = part.fit.at(t);
-            let alignment = Alignment { offset_frames: now, drift_ppm: slope * 1e6, drops: part.fit.points.len(), at_frame: onset };
+            let alignment =
+                Alignment { offset_frames: now, drift_ppm: slope * 1e6, drops: part.fit.points.len(), at_frame: onset };
             part.alignment = Some(alignment);
             tracing::info!(
                 "{}: offset {:.1} frames ({:.2} ms) at reference frame {onset} (this drop {measured:.1}, GCC peak {peak:.2}); \
@@ -523,13 +559,24 @@ impl Combine {
     fn ready_until(&self) -> Option<u64> {
         let reference = &self.parts[0];
         // Held a little behind what the onset detector has seen, so that a slip lands before an impact.
-        let mut limit = if reference.ended { reference.end() } else { reference.onsets.decided().saturating_sub(PRE_FRAMES) };
+        let lead = self.slip_lead();
+        let mut limit = if reference.ended { reference.end() } else { reference.onsets.decided().saturating_sub(lead) };
         if let Some(&onset) = self.pending.front() {
-            limit = limit.min(onset.saturating_sub(PRE_FRAMES));
+            limit = limit.min(onset.saturating_sub(lead));
         }
+        let skew = self.max_skew() as i64;
+        let decided = if reference.ended { i64::MAX } else { reference.onsets.decided() as i64 };
         for part in self.parts.iter().skip(1) {
             if !part.ended {
                 limit = limit.min((part.end() as i64 - part.shift).max(0) as u64);
+            }
+            // A part whose clock runs ahead hears a drop before the reference does: its onset holds
+            // the stream until the reference has had the time to hear the drop too.
+            // It holds until it is matched, or until the reference has gone past it without an
+            // onset of its own.
+            let holds = |m: i64| m + skew >= decided || self.pending.iter().any(|&p| (p as i64 - m).abs() <= skew);
+            if let Some(m) = part.found.iter().map(|&f| f as i64 - part.shift).find(|&m| holds(m)) {
+                limit = limit.min((m - lead as i64).max(0) as u64);
             }
         }
         (limit > self.next_frame).then_some(limit)
@@ -544,7 +591,9 @@ impl Combine {
         {
             return Some(k);
         }
-        if let Some(k) = (1..n).find(|&k| live(k) && self.parts[k].end() as i64 - self.parts[k].shift <= self.next_frame as i64) {
+        if let Some(k) =
+            (1..n).find(|&k| live(k) && self.parts[k].end() as i64 - self.parts[k].shift <= self.next_frame as i64)
+        {
             return Some(k);
         }
         (0..n).find(|&k| live(k))
@@ -553,25 +602,44 @@ impl Combine {
     /// Gives out frames `next_frame..until` (at most a block) and lets go of what no part needs.
     fn emit(&mut self, until: u64) -> Result<AudioBlock> {
         let t0 = self.next_frame;
-        let n = (until - t0).min(BLOCK_FRAMES as u64) as usize;
-        // Slip to the line at block boundaries.
-        for part in self.parts.iter_mut().skip(1) {
-            if !part.fit.points.is_empty() {
-                part.shift = part.fit.at(t0 as f64).round() as i64;
+        let mut n = (until - t0).min(BLOCK_FRAMES as u64) as usize;
+        // A block ends where a jump is to be made.
+        for part in &self.parts {
+            if let Some(at) = part.switch_at.filter(|&at| at > t0) {
+                n = n.min((at - t0) as usize);
             }
         }
         let mut samples = vec![0i16; n * self.channels];
-        for part in &self.parts {
-            for (c, box_channel) in part.map.iter().enumerate() {
-                let Some(b) = *box_channel else { continue };
-                for i in 0..n {
-                    samples[i * self.channels + b] = part.sample(c, (t0 + i as u64) as i64 + part.shift);
+        let jump = (JUMP_S * f64::from(self.rate)).round() as i64;
+        for part in self.parts.iter_mut() {
+            let old = part.shift;
+            let target = if part.fit.points.is_empty() { old } else { part.fit.at(t0 as f64).round() as i64 };
+            let jumping = part.switch_at.is_some_and(|at| at <= t0) || (target - old).abs() > jump;
+            if part.switch_at.is_none_or(|at| at <= t0) {
+                part.switch_at = None;
+            }
+            if jumping && part.switch_at.is_none() {
+                part.shift = target;
+            }
+            for i in 0..n {
+                let t = (t0 + i as u64) as i64;
+                if !jumping && part.shift != target && (t as u64).is_multiple_of(SLEW_FRAMES) {
+                    part.shift += (target - part.shift).signum();
+                }
+                for (c, box_channel) in part.map.iter().enumerate() {
+                    let Some(b) = *box_channel else { continue };
+                    let mut v = part.sample(c, t + part.shift);
+                    if jumping && old != part.shift && i < CROSSFADE_FRAMES {
+                        let w = 0.5 - 0.5 * (std::f64::consts::PI * (i as f64 + 0.5) / CROSSFADE_FRAMES as f64).cos();
+                        v = ((1.0 - w) * f64::from(part.sample(c, t + old)) + w * f64::from(v)).round() as i16;
+                    }
+                    samples[i * self.channels + b] = v;
                 }
             }
         }
         self.next_frame += n as u64;
         // Keep what a drop's measurement may still look back at.
-        let keep = (self.max_skew() + PRE_FRAMES + 2 * GCC_FRAMES as u64) as i64;
+        let keep = (self.max_skew() + self.slip_lead() + PRE_FRAMES + 2 * GCC_FRAMES as u64) as i64;
         for part in &mut self.parts {
             let first = (self.next_frame as i64 + part.shift - keep).max(0) as u64;
             while part.found.front().is_some_and(|&f| f < first) {
@@ -584,7 +652,13 @@ impl Combine {
             part.buf_start += drop as u64;
         }
         let base = self.base_ns.unwrap_or(0);
-        Ok(AudioBlock::new(t0, SampleClock::new(self.rate, base).frame_to_ns(t0), self.rate, self.channels as u16, samples)?)
+        Ok(AudioBlock::new(
+            t0,
+            SampleClock::new(self.rate, base).frame_to_ns(t0),
+            self.rate,
+            self.channels as u16,
+            samples,
+        )?)
     }
 }
 
@@ -611,10 +685,14 @@ impl Source for Combine {
                 return Ok(Some(SourceItem::Truth(truth)));
             }
             while self.measure()? {}
-            if let Some(until) = self.ready_until() {
+            let next = self.blocking();
+            // Whole blocks while the parts deliver.
+            if let Some(until) = self.ready_until()
+                && (until - self.next_frame >= BLOCK_FRAMES as u64 || next.is_none())
+            {
                 return Ok(Some(SourceItem::Audio(self.emit(until)?)));
             }
-            match self.blocking() {
+            match next {
                 Some(k) => self.pull(k)?,
                 None => {
                     // Every part has ended: what is left of the reference goes out, then the end.
@@ -702,8 +780,14 @@ mod tests {
             .enumerate()
             .map(|(i, s)| {
                 let first = (i * BLOCK_FRAMES) as u64;
-                AudioBlock::new(first, SampleClock::new(RATE, 0).frame_to_ns(first), RATE, channels.len() as u16, s.to_vec())
-                    .unwrap()
+                AudioBlock::new(
+                    first,
+                    SampleClock::new(RATE, 0).frame_to_ns(first),
+                    RATE,
+                    channels.len() as u16,
+                    s.to_vec(),
+                )
+                .unwrap()
             })
             .collect();
         Blocks { channels: channels.len(), blocks, start_ns }
@@ -744,24 +828,39 @@ mod tests {
 
     #[test]
     fn parts_on_their_own_clocks_are_aligned_from_the_first_drop_on() {
-        // The second part started 34 ms later than the first and runs 150 ppm fast.
-        let (offset, drift) = (1500.0, 150e-6);
+        // The second part started 34 ms before the first and runs 150 ppm fast.
+        aligned_from_the_first_drop_on(1500.0, 150e-6);
+        // It started 34 ms after the first (its drops come early on the reference's frame count)
+        // and runs 200 ppm slow.
+        aligned_from_the_first_drop_on(-1500.0, -200e-6);
+    }
+
+    fn aligned_from_the_first_drop_on(offset: f64, drift: f64) {
         let seconds = 19.5;
         let a = part(&[0, 1], seconds, 0.0, 0.0, None);
         let b = part(&[2, 3], seconds, offset, drift, None);
         let mut combined = combine(vec![("a=0,1", a), ("b=2,3", b)]).unwrap();
         let out = read_all(&mut combined);
         assert!(out[0].len() >= (seconds * f64::from(RATE)) as usize - 1, "{} frames", out[0].len());
-        // Every drop, the first included, lands at the same frame on both parts' channels.
-        for &t in &drops() {
+        // Every drop lands at the same frame on both parts' channels: the first by its jump, the
+        // others by the line through those before (the second still without a drift: it is off by
+        // the drift over 1.3 s, 2 to 3 frames, and slewed in), and none is heard early on either
+        // (a jump that came after the impact would play it twice).
+        for (k, &t) in drops().iter().enumerate() {
             let (p0, p2) = (peak_near(&out[0], t), peak_near(&out[2], t));
-            assert!((p0 - p2).abs() <= 2, "drop at {t} s: channel 0 peaks at {p0}, channel 2 at {p2}");
+            let tolerance = if k == 1 { 4 } else { 2 };
+            assert!((p0 - p2).abs() <= tolerance, "drop at {t} s: channel 0 peaks at {p0}, channel 2 at {p2}");
+            let before = ((t - 0.1) * f64::from(RATE)) as usize..((t - 0.002) * f64::from(RATE)) as usize;
+            for c in 0..4 {
+                let loudest = out[c][before.clone()].iter().map(|&v| i32::from(v).abs()).max().unwrap();
+                assert!(loudest < 500, "drop at {t} s: channel {c} peaks at {loudest} in the 100 ms before it");
+            }
         }
         let fit = combined.alignment(1).unwrap();
         assert_eq!(fit.drops, drops().len());
         let truth = offset + drift * fit.at_frame as f64;
         assert!((fit.offset_frames - truth).abs() < 1.0, "offset {fit:?}, expected {truth}");
-        assert!((fit.drift_ppm - 150.0).abs() < 2.0, "drift {fit:?}, expected 150 ppm");
+        assert!((fit.drift_ppm - drift * 1e6).abs() < 2.0, "drift {fit:?}, expected {} ppm", drift * 1e6);
         assert!(combined.alignment(0).is_none(), "the reference has no offset");
     }
 
@@ -787,7 +886,8 @@ mod tests {
             let mut parts = Vec::new();
             let result = Combine::open(spec, 4, RATE, &CombineOptions::default(), |_, n| {
                 parts.push(n);
-                Ok(Box::new(Blocks { channels: channels.min(n), blocks: VecDeque::new(), start_ns: None }) as Box<dyn Source>)
+                Ok(Box::new(Blocks { channels: channels.min(n), blocks: VecDeque::new(), start_ns: None })
+                    as Box<dyn Source>)
             });
             result.err().map(|e| e.to_string()).unwrap_or_default()
         };

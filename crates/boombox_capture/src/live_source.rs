@@ -139,7 +139,8 @@ fn start_capture(device: &cpal::Device, describe: &str, options: &LiveOptions) -
     let data = move |samples: &[i16], _: &cpal::InputCallbackInfo| {
         if first && !samples.is_empty() {
             first = false;
-            let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
+            let now =
+                std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64);
             cb_shared.first_callback.1.store((samples.len() / channels) as u64, Ordering::Relaxed);
             cb_shared.first_callback.0.store(now.max(1), Ordering::Release);
         }

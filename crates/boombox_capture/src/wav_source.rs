@@ -125,9 +125,8 @@ impl WavSource {
             return Ok(samples.to_vec());
         };
         let channels = self.channels;
-        let planar: Vec<Vec<f32>> = (0..channels)
-            .map(|c| samples.iter().skip(c).step_by(channels).map(|&s| f32::from(s)).collect())
-            .collect();
+        let planar: Vec<Vec<f32>> =
+            (0..channels).map(|c| samples.iter().skip(c).step_by(channels).map(|&s| f32::from(s)).collect()).collect();
         let views: Vec<&[f32]> = planar.iter().map(Vec::as_slice).collect();
         let n = if end { resampler.flush(out)? } else { resampler.process(&views, out)? };
         let mut interleaved = Vec::with_capacity(n * channels);

@@ -13,7 +13,7 @@
 //! | [`topics::PREDICTED_RGB`] `/boombox/predicted/rgb` | `foxglove.RawImage` (protobuf) | service: predicted `rgb8` image per event |
 //! | [`topics::PREDICTED_DEPTH`] `/boombox/predicted/depth` | `foxglove.RawImage` (protobuf) | service: predicted `32FC1` depth (mm) per event |
 //! | [`topics::PREDICTED_POSE`] `/boombox/predicted/pose` | `boombox.PredictedPose` (JSON, [`PoseMessage`]) | service: predicted pick pose per event |
-//! | [`topics::SCENE`] `/boombox/scene` | `foxglove.SceneUpdate` (protobuf) | service: the bin and the predicted block in 3-D |
+//! | [`topics::SCENE`] `/boombox/scene` | `foxglove.SceneUpdate` (protobuf) | service: the bin, the predicted block, the true block (simulated) and the TDoA point in 3-D |
 //!
 //! Metadata records: [`topics::SESSION_RECORD`] (sample rate, channels, format, block size and the
 //! caller's key-values) and [`topics::BOX_CONFIG_RECORD`] (the box configuration TOML).

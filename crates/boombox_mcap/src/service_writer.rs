@@ -118,15 +118,10 @@ impl<W: Write + Seek> SessionWriter<W> {
         self.write_message(topics::PREDICTED_POSE, pose.onset_ns, pose)
     }
 
-    /// Writes the 3-D scene on [`topics::SCENE`]: the bin's floor (`floor`: length, width), the
-    /// predicted block and, when known, the true one, replacing the previous event's.
-    pub fn write_scene(
-        &mut self,
-        time_ns: u64,
-        floor: [f64; 2],
-        predicted: Option<&SceneBlock>,
-        truth: Option<&SceneBlock>,
-    ) -> Result<()> {
+    /// Writes the 3-D scene on [`topics::SCENE`]: the bin's floor (`floor`: length, width) and
+    /// `blocks` as entities of those ids (the service's: `predicted`, `truth` when simulated,
+    /// `located` for the TDoA point), replacing the previous event's.
+    pub fn write_scene(&mut self, time_ns: u64, floor: [f64; 2], blocks: &[(&str, SceneBlock)]) -> Result<()> {
         let t = timestamp("scene time", time_ns)?;
         let bin = SceneBlock {
             centre: [0.0, 0.0, -0.001],
@@ -135,8 +130,7 @@ impl<W: Write + Seek> SessionWriter<W> {
             color: [0.8, 0.8, 0.8, 1.0],
         };
         let mut entities = vec![cube("bin", &bin)];
-        entities.extend(predicted.map(|b| cube("predicted", b)));
-        entities.extend(truth.map(|b| cube("truth", b)));
+        entities.extend(blocks.iter().map(|(id, b)| cube(id, b)));
         for e in &mut entities {
             e.timestamp = Some(t);
         }

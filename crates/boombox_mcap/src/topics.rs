@@ -39,8 +39,8 @@ pub const PREDICTED_DEPTH: &str = "/boombox/predicted/depth";
 /// The pick pose predicted for each event (service): JSON, schema [`POSE_SCHEMA`]
 /// ([`crate::PoseMessage`]).
 pub const PREDICTED_POSE: &str = "/boombox/predicted/pose";
-/// The bin and the predicted block as 3-D entities (service): `foxglove.SceneUpdate`, in the box
-/// frame [`BOX_FRAME_ID`].
+/// The bin, the predicted block, the true block (simulated) and the TDoA point as 3-D entities
+/// (service): `foxglove.SceneUpdate`, in the box frame [`BOX_FRAME_ID`].
 pub const SCENE: &str = "/boombox/scene";
 
 /// Frames per audio block. Every block has this many frames except the last one of the session and

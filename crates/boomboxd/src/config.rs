@@ -109,7 +109,9 @@ impl ServiceConfig {
             anyhow::bail!("[capture] sim_drops must be at least 1, got 0");
         }
         let c = &self.capture;
-        for (field, v) in [("stall_s", c.stall_s), ("reopen_s", c.reopen_s), ("combine_max_skew_s", c.combine_max_skew_s)] {
+        for (field, v) in
+            [("stall_s", c.stall_s), ("reopen_s", c.reopen_s), ("combine_max_skew_s", c.combine_max_skew_s)]
+        {
             if !(v.is_finite() && v > 0.0) {
                 anyhow::bail!("[capture] {field} must be a positive number of seconds, got {v}");
             }

@@ -258,7 +258,7 @@ impl McapLog {
         w.write_event(&EventMessage { onset_ns: t, sample_rate: self.sample_rate, event: out.event.clone() })?;
         let [channels, n_mels, frames] = self.feature_shape;
         w.write_features(t, channels, n_mels, frames, &out.features)?;
-        let mut predicted = None;
+        let mut scene = Vec::new();
         if let Some(p) = &out.prediction {
             let (width, height) = (p.width, p.height);
             if let Some(rgb) = &p.rgb {
@@ -270,21 +270,30 @@ impl McapLog {
             if let (Some(pose), Some(shape)) = (p.pose, p.shape) {
                 w.write_pose(&PoseMessage { onset_ns: t, shape: shape.shape, x: pose.x, y: pose.y, yaw: pose.yaw })?;
                 let size = shape.shape.default_size();
-                predicted = Some(SceneBlock {
+                let block = SceneBlock {
                     centre: [pose.x, pose.y, size[2] / 2.0],
                     yaw: pose.yaw,
                     size,
                     color: [0.9, 0.5, 0.1, 0.8],
-                });
+                };
+                scene.push(("predicted", block));
             }
         }
-        let truth_block = truth.zip(truth_size).map(|(t, size)| SceneBlock {
-            centre: [t.position.x, t.position.y, t.position.z],
-            yaw: t.yaw,
-            size,
-            color: [0.1, 0.7, 0.2, 0.4],
-        });
-        w.write_scene(t, self.floor, predicted.as_ref(), truth_block.as_ref())?;
+        if let Some((t, size)) = truth.zip(truth_size) {
+            let centre = [t.position.x, t.position.y, t.position.z];
+            scene.push(("truth", SceneBlock { centre, yaw: t.yaw, size, color: [0.1, 0.7, 0.2, 0.4] }));
+        }
+        if let Some(l) = &out.located {
+            // The first impact's point: a thin red marker on the floor.
+            let marker = SceneBlock {
+                centre: [l.x, l.y, 0.001],
+                yaw: 0.0,
+                size: [0.02, 0.02, 0.002],
+                color: [0.9, 0.1, 0.1, 0.9],
+            };
+            scene.push(("located", marker));
+        }
+        w.write_scene(t, self.floor, &scene)?;
         Ok(())
     }
 

@@ -1,8 +1,8 @@
 //! Real capture without a sound card (see shared/design/capture-testing.md): ALSA's user-space
 //! `file` plugin feeds a 4-channel recording of simulated drops into cpal's ALSA capture path, and
 //! `boomboxd run --source alsa:...` gives the same events and bit-identical features as
-//! `--source wav:` on the same recording; a device that stops delivering is reopened and the gap
-//! recorded.
+//! `--source wav:` on the same recording; two devices combine into the box's channels; a device
+//! that stops delivering is reopened and the gap recorded.
 #![allow(clippy::unwrap_used)]
 
 use std::io::Write;
@@ -110,6 +110,54 @@ fn alsa_capture_gives_what_the_wav_gives() {
     assert_eq!(feature_messages(&alsa_log), feature_messages(&wav_log));
     // The captured audio is the recording, sample for sample.
     assert_eq!(read_session(&alsa_log).unwrap().audio, session.audio);
+}
+
+#[test]
+fn two_alsa_devices_combine_into_the_box() {
+    // The recording of three drops split over two stereo devices, walls 0-1 and walls 2-3.
+    let sim_log = tmp("pair_sim.mcap");
+    let from_sim = run(&["run", "--source", "sim:0:4", "--drops", "3", "--log", sim_log.to_str().unwrap()], &[]);
+    let session = read_session(&sim_log).unwrap();
+    let frames = session.audio[0].len();
+    let mut conf = String::new();
+    for (name, channels) in [("boombox_a", 0..2), ("boombox_b", 2..4)] {
+        let raw = tmp(&format!("{name}.raw"));
+        let bytes: Vec<u8> = (0..frames)
+            .flat_map(|i| session.audio[channels.clone()].iter().flat_map(move |c| c[i].to_le_bytes()))
+            .collect();
+        std::fs::write(&raw, bytes).unwrap();
+        conf += &format!(
+            "pcm.{name} {{\n  type file\n  slave.pcm {{ type null }}\n  file \"/dev/null\"\n  infile \"{}\"\n  format \"raw\"\n  hint {{ show on description \"{name}\" }}\n}}\n",
+            raw.display()
+        );
+    }
+    conf += "defaults.pcm.minperiodtime 5000\n";
+    let conf_path = tmp("pair.conf");
+    std::fs::write(&conf_path, conf).unwrap();
+    let config = tmp("pair.toml");
+    std::fs::write(&config, "[capture]\nring_seconds = 60.0\n").unwrap();
+    // The devices start a few ms apart by the host clock, which is what the combination starts
+    // from; the first drop then measures the offset.
+    let combined = run(
+        &[
+            "run",
+            "--source",
+            "combine:alsa:boombox_a=0,1;alsa:boombox_b=2,3",
+            "--frames",
+            &frames.to_string(),
+            "--config",
+            config.to_str().unwrap(),
+        ],
+        &[("ALSA_CONFIG_PATH", conf_path.as_path())],
+    );
+    assert_eq!(combined.len(), from_sim.len(), "{combined:?}");
+    for (i, (a, b)) in combined.iter().zip(&from_sim).enumerate() {
+        let (a, b) = (a["event"]["onset"].as_i64().unwrap(), b["event"]["onset"].as_i64().unwrap());
+        // The first drop's jump (from the host clock's offset to the measured one) is heard: up to
+        // the devices' start difference early.
+        let tolerance = if i == 0 { 300 } else { 90 };
+        assert!((a - b).abs() <= tolerance, "drop {i}: onsets {a} and {b}");
+    }
 }
 
 /// v(n, c) = (n mod 8192) * 4 + c: values and channel order both checkable.

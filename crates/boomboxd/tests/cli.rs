@@ -78,6 +78,15 @@ fn simulator_mcap_and_wav_sources_agree_bit_for_bit() {
     assert_eq!(session.channels, 4);
     assert_eq!(session.other_topics.get(topics::FEATURES), Some(&3), "{:?}", session.other_topics);
     assert!(session.metadata["boomboxd"]["config_toml"].contains("[features]"));
+    // Each event's scene: the bin, the true block and the TDoA point where the JSON line puts it.
+    for (message, line) in messages(&sim_log, topics::SCENE).iter().zip(&lines) {
+        use prost::Message;
+        let scene = boombox_mcap::foxglove::messages::SceneUpdate::decode(message.as_slice()).unwrap();
+        let ids: Vec<&str> = scene.entities.iter().map(|e| e.id.as_str()).collect();
+        assert_eq!(ids, ["bin", "truth", "located"]);
+        let at = scene.entities[2].cubes[0].pose.unwrap().position.unwrap();
+        assert_eq!((at.x, at.y), (line["located"]["x"].as_f64().unwrap(), line["located"]["y"].as_f64().unwrap()));
+    }
 
     // The same audio from a WAV file: the same events, the same feature bytes.
     let wav = tmp("sim.wav");
@@ -341,4 +350,57 @@ fn without_a_model_the_tdoa_mode_locates_the_first_impact() {
         let error = (x - p[0]).hypot(y - p[1]);
         assert!(error < 0.01, "located ({x:.3}, {y:.3}) m, the impact was at {p:?}: {error:.3} m off");
     }
+}
+
+#[test]
+fn devices_on_their_own_clocks_combine_into_the_box_channels() {
+    // A session heard by two stereo devices: the second started 1500 frames (34 ms) after the
+    // first and its clock runs 200 ppm slow (it misses one frame in 5000).
+    let sim_log = tmp("combine_sim.mcap");
+    let direct = run_ok(&["run", "--source", "sim:0:7", "--drops", "8", "--log", sim_log.to_str().unwrap()]);
+    assert_eq!(direct.len(), 8, "{direct:?}");
+    let session = read_session(&sim_log).unwrap();
+    let first = tmp("combine_first.wav");
+    write_wav(&first, &session.audio[..2], session.sample_rate);
+    let late: Vec<Vec<i16>> = session.audio[2..]
+        .iter()
+        .map(|c| c.iter().enumerate().skip(1500).filter(|(i, _)| i % 5000 != 0).map(|(_, &s)| s).collect())
+        .collect();
+    let second = tmp("combine_second.wav");
+    write_wav(&second, &late, session.sample_rate);
+
+    let spec = format!("combine:wav:{}=0,1;wav:{}=2,3", first.display(), second.display());
+    let out = boomboxd().env("RUST_LOG", "boombox_capture=info").args(["run", "--source", &spec]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let lines: Vec<serde_json::Value> =
+        String::from_utf8(out.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    // The same drops, each where the single device heard it, to within the walls' time differences
+    // (which the alignment cannot tell from the clocks'). The first drop's event starts where the
+    // second device heard it before the alignment, 34 ms early: the jump that aligns it is made
+    // there, and steps the hum.
+    assert_eq!(lines.len(), direct.len(), "{lines:?}\n{stderr}");
+    for (i, (a, b)) in lines.iter().zip(&direct).enumerate() {
+        let (a, b) = (a["event"]["onset"].as_i64().unwrap(), b["event"]["onset"].as_i64().unwrap());
+        let tolerance = if i == 0 { 1600 } else { 90 };
+        assert!((a - b).abs() <= tolerance, "drop {i}: onsets {a} and {b}\n{stderr}");
+    }
+    // The offset and drift of the second device are logged at every drop.
+    let fits: Vec<(f64, f64)> = stderr
+        .lines()
+        .filter(|l| l.contains("drift"))
+        .map(|l| {
+            let number_after = |key: &str| -> f64 {
+                let rest = &l[l.find(key).unwrap() + key.len()..];
+                rest.split_whitespace().next().unwrap().trim_start_matches('+').parse().unwrap()
+            };
+            (number_after("offset "), number_after("drift "))
+        })
+        .collect();
+    assert_eq!(fits.len(), direct.len(), "{stderr}");
+    let (offset, drift) = fits[fits.len() - 1];
+    let at = direct[direct.len() - 1]["event"]["onset"].as_f64().unwrap();
+    let expected = -1500.0 - at / 5000.0;
+    assert!((offset - expected).abs() < 60.0, "offset {offset} frames, expected {expected}\n{stderr}");
+    assert!((drift + 200.0).abs() < 60.0, "drift {drift} ppm, expected -200\n{stderr}");
 }

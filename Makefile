@@ -12,7 +12,7 @@ export CARGO_TERM_COLOR ?= never
 
 WHEEL_SRC := $(shell find python/boombox_rs/src python/boombox_rs/python crates -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name 'Cargo.toml' | grep -v '/tests/') Cargo.toml python/boombox_rs/pyproject.toml
 
-.PHONY: help demo system-deps venv wheel boombox test test-rust test-python bench lint fmt clean dataset sim-report detector-report models
+.PHONY: help demo system-deps venv wheel boombox test test-rust test-python bench lint fmt clean dataset sim-report detector-report probe models
 
 help: ## List the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -94,6 +94,9 @@ dataset: ## Simulate the default data set (5 sessions x 315 drops) into out/data
 
 sim-report: wheel ## Figures and numbers of the simulator's realism report (crates/boombox_sim/docs)
 	$(PY) crates/boombox_sim/docs/make_report.py
+
+probe: boombox ## Learnability probe: ridge and a small CNN on 4 simulated days, scored on a 5th (pose, localization, yaw, shape)
+	$(PY) python/boombox/benches/probe.py --json out/probe/probe.json
 
 detector-report: wheel ## How well the event detector finds simulated drops in hum and silence (crates/boombox_dsp/docs)
 	$(PY) crates/boombox_dsp/docs/eval_detector.py

@@ -207,8 +207,60 @@ def main() -> None:
     fig.savefig(args.out / "gcc_phat_errors.png", dpi=110)
     plt.close(fig)
 
+    # 6. How the blocks slid and rolled while touching the bin (silent in this simulator: only normal
+    #    approaches make sound), before and after each drop's last impact.
+    def motion(span: str, key: str) -> np.ndarray:
+        return np.array([d["contact_motion"][span][key] for d in drops])
+
+    def sliding(span: str) -> np.ndarray:
+        return motion(span, "floor_sliding_s") + motion(span, "wall_sliding_s")
+
+    def slip(span: str) -> np.ndarray:
+        return motion(span, "floor_slip_m") + motion(span, "wall_slip_m")
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    for ax, (title, values, unit) in zip(
+        axes,
+        [
+            ("time sliding (slip > 5 mm/s)", [sliding("before_last_impact"), sliding("after_last_impact")], "s"),
+            ("distance slipped", [100 * slip("before_last_impact"), 100 * slip("after_last_impact")], "cm"),
+            (
+                "time rolling or rocking",
+                [motion("before_last_impact", "rolling_s"), motion("after_last_impact", "rolling_s")],
+                "s",
+            ),
+        ],
+        strict=True,
+    ):
+        ax.hist(values, bins=20, label=["before the last impact", "after it"], color=["tab:blue", "tab:orange"])
+        ax.set_title(title)
+        ax.set_xlabel(unit)
+    axes[0].set_ylabel("drops")
+    axes[0].legend()
+    fig.suptitle("contact motion per drop (the simulator hears none of it)")
+    fig.tight_layout()
+    fig.savefig(args.out / "contact_motion.png", dpi=110)
+    plt.close(fig)
+
     summary = {
         "drops": len(drops),
+        "sliding_before_last_impact_median_s": float(np.median(sliding("before_last_impact"))),
+        "sliding_after_last_impact_median_s": float(np.median(sliding("after_last_impact"))),
+        "sliding_after_last_impact_p90_s": float(np.quantile(sliding("after_last_impact"), 0.9)),
+        "slip_before_last_impact_median_cm": float(100 * np.median(slip("before_last_impact"))),
+        "slip_after_last_impact_median_cm": float(100 * np.median(slip("after_last_impact"))),
+        "slip_after_last_impact_p90_cm": float(100 * np.quantile(slip("after_last_impact"), 0.9)),
+        "wall_slip_share": float(
+            (motion("before_last_impact", "wall_slip_m") + motion("after_last_impact", "wall_slip_m")).sum()
+            / max((slip("before_last_impact") + slip("after_last_impact")).sum(), 1e-12)
+        ),
+        "rolling_median_s": float(
+            np.median(motion("before_last_impact", "rolling_s") + motion("after_last_impact", "rolling_s"))
+        ),
+        "drops_sliding_after_last_impact": float(np.mean(sliding("after_last_impact") > 0)),
+        "contact_median_s": float(
+            np.median(motion("before_last_impact", "contact_s") + motion("after_last_impact", "contact_s"))
+        ),
         "bounces_median": float(np.median(bounces)),
         "bounces_in_2_6": float(np.mean((bounces >= 2) & (bounces <= 6))),
         "settle_median_s": float(np.median(settle)),

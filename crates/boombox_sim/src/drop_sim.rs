@@ -29,7 +29,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::box_config::BoxConfig;
 use crate::camera_noise::SimulatedCamera;
 use crate::days::{BoxDraw, DayDraw};
-use crate::dynamics::{DropDynamics, Materials, drop_rng, simulate_drop_dynamics};
+use crate::dynamics::{ContactMotion, DropDynamics, Materials, drop_rng, simulate_drop_dynamics};
 use crate::error::Result;
 use crate::random::uniform;
 use crate::synth::{SessionAcoustics, SynthScratch, Synthesizer};
@@ -124,6 +124,8 @@ pub struct SimulatedDrop {
     pub leaning: bool,
     /// Seconds after the release when the block came to rest.
     pub settle_time: f64,
+    /// How the block slid and rolled while it touched the bin.
+    pub contact_motion: ContactMotion,
     /// The camera's view of the settled scene: rgb, depth (mm), mask and coverage.
     pub image: Rendered,
 }
@@ -379,6 +381,7 @@ impl DropSimulator {
             face_up: pose.up_face(),
             leaning: dynamics.leaning,
             settle_time: dynamics.settle_time,
+            contact_motion: dynamics.contact_motion,
             image,
         })
     }

@@ -67,6 +67,84 @@ pub struct DropDynamics {
     pub mass: f64,
     /// Why the simulation ended.
     pub stop: StopReason,
+    /// How the block slid and rolled while it touched the bin.
+    pub contact_motion: ContactMotion,
+}
+
+/// A contact point slipping faster than this slides, m/s.
+pub const SLIP_SPEED: f64 = 0.005;
+/// A block in contact turning faster than this without sliding rolls or rocks, rad/s.
+pub const ROLL_RATE: f64 = 0.5;
+
+/// How a block moved while it touched the bin over part of a drop: steps with a contact, steps
+/// with a contact point slipping faster than [`SLIP_SPEED`] on the floor or on a wall, the
+/// distance the fastest such point slipped, and steps in contact without sliding but turning
+/// faster than [`ROLL_RATE`] (rolling, rocking, pivoting).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotionSpan {
+    /// Time in contact with the floor or a wall, s.
+    pub contact_s: f64,
+    /// Time sliding on the floor, s.
+    pub floor_sliding_s: f64,
+    /// Time sliding on a wall, s.
+    pub wall_sliding_s: f64,
+    /// Distance slipped on the floor, m.
+    pub floor_slip_m: f64,
+    /// Distance slipped on the walls, m.
+    pub wall_slip_m: f64,
+    /// Time rolling or rocking in contact without sliding, s.
+    pub rolling_s: f64,
+}
+
+/// [`MotionSpan`]s of one drop up to its last impact and after it (until the block rests).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactMotion {
+    /// From the release to the last impact.
+    pub before_last_impact: MotionSpan,
+    /// From the last impact until the block came to rest.
+    pub after_last_impact: MotionSpan,
+}
+
+/// One step's contact motion: its end time, the fastest slip on the floor and on a wall (none
+/// without a contact there), and the angular speed.
+#[derive(Debug, Clone, Copy)]
+struct StepMotion {
+    time: f64,
+    floor_slip: Option<f64>,
+    wall_slip: Option<f64>,
+    angular_speed: f64,
+}
+
+impl ContactMotion {
+    /// Sums the steps of `dt` before and after `last_impact`, up to `settle_time`.
+    fn from_steps(steps: &[StepMotion], dt: f64, last_impact: f64, settle_time: f64) -> Self {
+        let mut out = Self::default();
+        for s in steps.iter().filter(|s| s.time <= settle_time + 0.5 * dt) {
+            let span = if s.time <= last_impact { &mut out.before_last_impact } else { &mut out.after_last_impact };
+            let slips = [s.floor_slip, s.wall_slip];
+            if slips.iter().all(Option::is_none) {
+                continue;
+            }
+            span.contact_s += dt;
+            let mut sliding = false;
+            if let Some(v) = s.floor_slip.filter(|&v| v > SLIP_SPEED) {
+                span.floor_sliding_s += dt;
+                span.floor_slip_m += v * dt;
+                sliding = true;
+            }
+            if let Some(v) = s.wall_slip.filter(|&v| v > SLIP_SPEED) {
+                span.wall_sliding_s += dt;
+                span.wall_slip_m += v * dt;
+                sliding = true;
+            }
+            if !sliding && s.angular_speed > ROLL_RATE {
+                span.rolling_s += dt;
+            }
+        }
+        out
+    }
 }
 
 /// The block's state after one step (the first sample is the release state at t = 0).
@@ -278,6 +356,30 @@ impl DropWorld {
         self.surfaces.iter().find(|(h, _)| *h == collider).map(|(_, s)| *s)
     }
 
+    /// The surface of the pair (block, surface collider) and the fastest tangential slip of its
+    /// contact points that carried an impulse in the step, from the block's state `post` after it.
+    fn slip_of_pair(&self, pair: (ColliderHandle, ColliderHandle), post: &BodyState) -> Option<(Surface, f64)> {
+        let other = if pair.0 == self.block { pair.1 } else { pair.0 };
+        let surface = self.surface_of(other)?;
+        let contact_pair = self.world.narrow_phase.contact_pair(pair.0, pair.1)?;
+        let mut fastest: Option<f64> = None;
+        for manifold in contact_pair.solver_manifolds() {
+            let block_is_first = manifold.data.rigid_body1 == Some(self.body);
+            let normal = v3(manifold.data.normal);
+            for sc in &manifold.data.solver_contacts {
+                let Some(pt) = manifold.points.get(sc.contact_indices()[0] as usize) else { continue };
+                if pt.data.impulse <= 0.0 {
+                    continue;
+                }
+                let anchor = if block_is_first { sc.anchor1 } else { sc.anchor2 };
+                let v = post.point_velocity(quat_rotate(post.rotation, v3(anchor)));
+                let slip = norm(sub(v, scale(normal, dot(v, normal))));
+                fastest = Some(fastest.map_or(slip, |f| f.max(slip)));
+            }
+        }
+        fastest.map(|f| (surface, f))
+    }
+
     /// Reads the solver contacts of the pair (block, surface collider) after a step into `out`.
     fn read_pair(&self, pair: (ColliderHandle, ColliderHandle), step: &StepContext, out: &mut Vec<ContactRecord>) {
         let StepContext { pre, t0, dt, min_speed, mass, inertia } = *step;
@@ -399,6 +501,7 @@ pub fn simulate_drop_from(
         trace.push(sample(0.0, &state));
     }
 
+    let mut motion = Vec::with_capacity(max_steps.min(4096) as usize);
     let mut rest_since: Option<f64> = None;
     let mut stop = StopReason::TimeCap;
     let mut settle_time = config.max_time;
@@ -416,9 +519,17 @@ pub fn simulate_drop_from(
         }
         records.clear();
         let context = StepContext { pre, t0, dt, min_speed: config.min_normal_speed, mass, inertia };
+        let mut step_motion =
+            StepMotion { time: t1, floor_slip: None, wall_slip: None, angular_speed: norm(state.angvel) };
         for &pair in &pairs {
             world.read_pair(pair, &context, &mut records);
+            if let Some((surface, slip)) = world.slip_of_pair(pair, &state) {
+                let slot =
+                    if surface == Surface::Floor { &mut step_motion.floor_slip } else { &mut step_motion.wall_slip };
+                *slot = Some(slot.map_or(slip, |s| s.max(slip)));
+            }
         }
+        motion.push(step_motion);
         for record in &records {
             merger.push(record);
         }
@@ -447,8 +558,11 @@ pub fn simulate_drop_from(
     }
 
     let leaning = is_leaning(size, &state, geometry);
+    let impacts = merger.finish();
+    let last_impact = impacts.last().map_or(0.0, |i| i.time);
     Ok(DropDynamics {
-        impacts: merger.finish(),
+        contact_motion: ContactMotion::from_steps(&motion, dt, last_impact, settle_time),
+        impacts,
         final_position: state.position,
         final_rotation: state.rotation,
         settle_time,

@@ -453,3 +453,38 @@ fn config_round_trips_and_bad_values_are_named() {
     let err = simulate_drop_from(Shape::Cube, &config, &materials, &BoxGeometry::default(), &start, None).unwrap_err();
     assert!(err.to_string().contains("floor_restitution") && err.to_string().contains("1.5"), "{err}");
 }
+
+#[test]
+fn a_block_pushed_along_the_floor_slides_the_coulomb_distance() {
+    // A cuboid set down flat on the floor with 0.4 m/s along x: friction mu g stops it within
+    // v^2 / (2 mu g), sliding on the floor all the way, none of it on the walls.
+    let config = DynamicsConfig::default();
+    let geometry = BoxGeometry::default();
+    let materials = Materials { floor_restitution: 0.3, wall_restitution: 0.15, friction: 0.4 };
+    let half = config.sizes.get(Shape::LargeCuboid)[2] / 2.0;
+    let v = 0.4;
+    let start = DropStart {
+        position: [-0.05, 0.0, half],
+        rotation: [1.0, 0.0, 0.0, 0.0],
+        linvel: [v, 0.0, 0.0],
+        angvel: [0.0; 3],
+    };
+    let out = simulate_drop_from(Shape::LargeCuboid, &config, &materials, &geometry, &start, None).unwrap();
+    let m = &out.contact_motion;
+    let slip = m.before_last_impact.floor_slip_m + m.after_last_impact.floor_slip_m;
+    let expected = v * v / (2.0 * materials.friction * G);
+    assert!((slip - expected).abs() < 0.15 * expected, "slipped {slip} m, expected {expected} m: {m:?}");
+    let moved = out.final_position[0] - start.position[0];
+    assert!((slip - moved).abs() < 0.1 * expected, "slipped {slip} m, moved {moved} m");
+    let sliding = m.before_last_impact.floor_sliding_s + m.after_last_impact.floor_sliding_s;
+    let t = v / (materials.friction * G);
+    assert!((sliding - t).abs() < 0.2 * t, "slid {sliding} s, expected {t} s");
+    assert_eq!(m.before_last_impact.wall_slip_m + m.after_last_impact.wall_slip_m, 0.0, "{m:?}");
+
+    // Dropped flat from 5 cm without a push, it hardly slides: the contact solver lets its
+    // landing creep by a few millimetres (2.4 mm here), against the pushed block's 2 cm.
+    let start = DropStart { linvel: [0.0; 3], position: [0.0, 0.0, half + 0.05], ..start };
+    let out = simulate_drop_from(Shape::LargeCuboid, &config, &materials, &geometry, &start, None).unwrap();
+    let m = &out.contact_motion;
+    assert!(m.before_last_impact.floor_slip_m + m.after_last_impact.floor_slip_m < 0.25 * expected, "{m:?}");
+}

@@ -117,7 +117,9 @@ fn config_with(config: Option<&PyBoxConfig>, drops: Option<usize>) -> PyResult<B
 }
 
 /// The dict of one standalone drop: the recording (size, sample_rate, audio, release_sample,
-/// yaw_period and the images) and the truth in the layout of `read_session`'s truth entries
+/// yaw_period and the images), how the block slid and rolled (contact_motion: before_last_impact
+/// and after_last_impact, each {contact_s, floor_sliding_s, wall_sliding_s, floor_slip_m,
+/// wall_slip_m, rolling_s}) and the truth in the layout of `read_session`'s truth entries
 /// ([`set_truth`]), its times in ns from the first sample of `audio`.
 fn drop_dict<'py>(py: Python<'py>, d: SimulatedDrop) -> PyResult<Bound<'py, PyDict>> {
     let release_ns = SampleClock::new(d.sample_rate, 0).frame_to_ns(d.release_sample as u64);
@@ -132,6 +134,21 @@ fn drop_dict<'py>(py: Python<'py>, d: SimulatedDrop) -> PyResult<Bound<'py, PyDi
     out.set_item("audio", audio.into_pyarray(py))?;
     out.set_item("release_sample", d.release_sample)?;
     out.set_item("yaw_period", d.yaw_period)?;
+    let motion = PyDict::new(py);
+    for (name, span) in [
+        ("before_last_impact", &d.contact_motion.before_last_impact),
+        ("after_last_impact", &d.contact_motion.after_last_impact),
+    ] {
+        let m = PyDict::new(py);
+        m.set_item("contact_s", span.contact_s)?;
+        m.set_item("floor_sliding_s", span.floor_sliding_s)?;
+        m.set_item("wall_sliding_s", span.wall_sliding_s)?;
+        m.set_item("floor_slip_m", span.floor_slip_m)?;
+        m.set_item("wall_slip_m", span.wall_slip_m)?;
+        m.set_item("rolling_s", span.rolling_s)?;
+        motion.set_item(name, m)?;
+    }
+    out.set_item("contact_motion", motion)?;
     set_truth(py, &out, &truth)?;
     set_images(py, &out, d.image)?;
     Ok(out)

@@ -83,6 +83,13 @@ def test_simulate_drop_layout(drops: dict[str, dict], shape: str) -> None:
     # At rest on the floor (or leaning, a little higher): the centre is inside the bin and above the floor.
     assert abs(d["position"][0]) < 0.13 and abs(d["position"][1]) < 0.0775 and 0.0 < d["position"][2] < 0.1
     assert TRUTH_KEYS <= d.keys() and set(d["pose"]) == {"x", "y", "yaw"}
+    # How it slid and rolled while touching the bin: it touched it, and no part lasts longer than contact.
+    motion = d["contact_motion"]
+    assert set(motion) == {"before_last_impact", "after_last_impact"}
+    for span in motion.values():
+        assert span["contact_s"] >= max(span["floor_sliding_s"], span["wall_sliding_s"], span["rolling_s"]) >= 0.0
+        assert span["floor_slip_m"] >= 0.0 and span["wall_slip_m"] >= 0.0
+    assert motion["before_last_impact"]["contact_s"] > 0.0
     imp = d["impacts"]
     assert set(imp) == IMPACT_KEYS
     k = len(imp["time_ns"])

@@ -65,9 +65,18 @@ const JUMP_LEAD_FRAMES: u64 = 2 * CROSSFADE_FRAMES as u64;
 const SLEW_FRAMES: u64 = 256;
 /// Largest refinement of an onset match, s: the onsets agree to a hop, GCC finds the rest.
 const REFINE_S: f64 = 0.003;
-/// A drop whose offset lies further than this from the line through at least three others is an
-/// outlier (a knock one part heard alone), s.
+/// A drop whose offset lies further than this from a settled line (at least three drops over
+/// [`SETTLED_S`]) is an outlier (a knock one part heard alone), s.
 const OUTLIER_S: f64 = 0.005;
+/// A line is settled once its drops span this long, s.
+const SETTLED_S: f64 = 30.0;
+/// Outliers in a row after which the line starts again from them (a device reopened after a gap
+/// comes back at another offset), drops.
+const RESTART_AFTER: usize = 3;
+/// Largest drift a fitted line may have: ±1000 ppm, ten times a sound card's crystal tolerance.
+/// Two drops close together whose offsets differ by the walls' time difference would otherwise give
+/// a slope of thousands of ppm.
+const MAX_DRIFT: f64 = 1e-3;
 
 /// How [`Combine`] aligns its parts.
 #[derive(Debug, Clone, PartialEq)]
@@ -103,7 +112,7 @@ struct OnsetDetector {
     hop: usize,
     /// Previous sample of each channel (for the first difference).
     last: Vec<f32>,
-    /// Energy of the hop so far and the frame of its first sample.
+    /// Energy of the hop so far and the frames in it.
     acc: f64,
     acc_len: usize,
     /// Per-frame energies of the current hop (to place the onset within it).
@@ -193,6 +202,8 @@ struct OffsetFit {
     points: VecDeque<(f64, f64)>,
     /// The offset from the host timestamps (before any drop), frames.
     initial: f64,
+    /// Outliers in a row (offsets left out of a settled line).
+    outliers: Vec<(f64, f64)>,
 }
 
 impl OffsetFit {
@@ -207,10 +218,13 @@ impl OffsetFit {
         let mo = self.points.iter().map(|p| p.1).sum::<f64>() / nf;
         let stt: f64 = self.points.iter().map(|p| (p.0 - mt).powi(2)).sum();
         let sto: f64 = self.points.iter().map(|p| (p.0 - mt) * (p.1 - mo)).sum();
-        // Drops less than a second apart in all say nothing about a slope.
-        let spread = self.points.back().map_or(0.0, |b| b.0) - self.points.front().map_or(0.0, |f| f.0);
-        let slope = if n >= 2 && stt > 0.0 && spread > 0.0 { sto / stt } else { 0.0 };
+        let slope = if n >= 2 && stt > 0.0 { (sto / stt).clamp(-MAX_DRIFT, MAX_DRIFT) } else { 0.0 };
         (mo, slope, mt)
+    }
+
+    /// Reference frames between the first and the last drop of the line.
+    fn span(&self) -> f64 {
+        self.points.back().map_or(0.0, |b| b.0) - self.points.front().map_or(0.0, |f| f.0)
     }
 
     fn at(&self, t: f64) -> f64 {
@@ -242,7 +256,7 @@ struct Part {
     /// The reference frame at which a jump to a new measurement's shift is made (just before its
     /// drop).
     switch_at: Option<u64>,
-    /// Reference frames of the drops measured.
+    /// The line as last measured.
     alignment: Option<Alignment>,
 }
 
@@ -518,17 +532,29 @@ impl Combine {
             let (delay, peak) = self.gcc.delay(&reference, &other)?;
             let measured = found as f64 - onset as f64 + delay;
             let t = onset as f64;
-            if part.fit.points.len() >= 3 {
+            let rate = f64::from(self.rate);
+            if part.fit.points.len() >= 3 && part.fit.span() >= SETTLED_S * rate {
                 let off = (measured - part.fit.at(t)).abs();
-                if off > OUTLIER_S * f64::from(self.rate) {
-                    tracing::info!(
-                        "{}: drop at reference frame {onset} measured {measured:.1} frames, {off:.0} from the line: left out",
+                if off > OUTLIER_S * rate {
+                    part.fit.outliers.push((t, measured));
+                    if part.fit.outliers.len() < RESTART_AFTER {
+                        tracing::info!(
+                            "{}: drop at reference frame {onset} measured {measured:.1} frames, {off:.0} from the line: left out",
+                            part.spec
+                        );
+                        continue;
+                    }
+                    tracing::warn!(
+                        "{}: {RESTART_AFTER} drops in a row off the line (the last {off:.0} frames): the line starts again from them",
                         part.spec
                     );
-                    continue;
+                    part.fit.points = std::mem::take(&mut part.fit.outliers).into();
                 }
             }
-            part.fit.points.push_back((t, measured));
+            part.fit.outliers.clear();
+            if part.fit.points.back() != Some(&(t, measured)) {
+                part.fit.points.push_back((t, measured));
+            }
             // A jump lands just before the drop, as the part heard it or the reference did.
             if (part.fit.at(t) - part.shift as f64).abs() > JUMP_S * f64::from(self.rate) {
                 part.switch_at = Some((onset as i64).min(found as i64 - part.shift).saturating_sub(lead).max(0) as u64);
@@ -747,9 +773,9 @@ mod tests {
 
     /// The box's channel `c` at time `t` s: 50 Hz hum at -50 dBFS and, at each drop, a ringing
     /// impact and a bounce 150 ms later.
-    fn scene(c: usize, t: f64) -> f64 {
+    fn scene(c: usize, t: f64, drops: &[f64]) -> f64 {
         let mut x = 100.0 * (2.0 * std::f64::consts::PI * 50.0 * t + c as f64).sin();
-        for (k, &d) in drops().iter().enumerate() {
+        for (k, &d) in drops.iter().enumerate() {
             for (at, level) in [(d, 8000.0), (d + 0.15, 2000.0)] {
                 let tau = t - at;
                 if (0.0..0.05).contains(&tau) {
@@ -764,15 +790,27 @@ mod tests {
     /// `seconds` of `channels` of the scene heard on a clock whose frame f is reference frame
     /// `(f - offset) / (1 + drift)`, with a little noise.
     fn part(channels: &[usize], seconds: f64, offset: f64, drift: f64, start_ns: Option<u64>) -> Blocks {
+        part_on(channels, seconds, &drops(), |f| (f - offset) / (1.0 + drift), start_ns)
+    }
+
+    /// `seconds` of `channels` of a scene with `drops`, heard on a clock whose frame f is
+    /// reference frame `to_reference(f)`.
+    fn part_on(
+        channels: &[usize],
+        seconds: f64,
+        drops: &[f64],
+        to_reference: impl Fn(f64) -> f64,
+        start_ns: Option<u64>,
+    ) -> Blocks {
         let frames = (seconds * f64::from(RATE)) as usize;
         let mut seed = 12345u64;
         let mut samples = Vec::with_capacity(frames * channels.len());
         for f in 0..frames {
-            let t = (f as f64 - offset) / (1.0 + drift) / f64::from(RATE);
+            let t = to_reference(f as f64) / f64::from(RATE);
             for &c in channels {
                 seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                 let noise = ((seed >> 33) as f64 / f64::from(1u32 << 31) - 0.5) * 20.0;
-                samples.push((scene(c, t) + noise).round().clamp(-32768.0, 32767.0) as i16);
+                samples.push((scene(c, t, drops) + noise).round().clamp(-32768.0, 32767.0) as i16);
             }
         }
         let blocks = samples
@@ -865,6 +903,27 @@ mod tests {
     }
 
     #[test]
+    fn a_part_that_comes_back_at_another_offset_is_found_again() {
+        // Drops every 4 s for 64 s; the second part is 300 frames late until 38 s, then 1200 (it
+        // was reopened after a gap, say). Drops off a settled line are left out, three in a row
+        // start the line again, and the drops after them are aligned again.
+        let drops: Vec<f64> = (0..16).map(|k| 1.0 + 4.0 * k as f64).collect();
+        let seconds = 64.5;
+        let jump_at = 38.0 * f64::from(RATE);
+        let late = move |f: f64| if f < jump_at + 300.0 { f - 300.0 } else { f - 1200.0 };
+        let a = part_on(&[0, 1], seconds, &drops, |f| f, None);
+        let b = part_on(&[2, 3], seconds, &drops, late, None);
+        let mut combined = combine(vec![("a=0,1", a), ("b=2,3", b)]).unwrap();
+        let out = read_all(&mut combined);
+        for &t in drops.iter().filter(|&&t| t > 38.0 + 4.0 * 3.0) {
+            let (p0, p2) = (peak_near(&out[0], t), peak_near(&out[2], t));
+            assert!((p0 - p2).abs() <= 2, "drop at {t} s: channel 0 peaks at {p0}, channel 2 at {p2}");
+        }
+        let fit = combined.alignment(1).unwrap();
+        assert!((fit.offset_frames - 1200.0).abs() < 1.0 && fit.drops <= 7, "{fit:?}");
+    }
+
+    #[test]
     fn host_timestamps_give_the_first_shift() {
         // The second part started 10 ms after the first by the host clock: its frame 0 is the
         // reference's frame 441, and no drop is needed to know it.
@@ -875,7 +934,8 @@ mod tests {
         // The hum of channel 3 (phase 3 rad) is where the scene has it.
         for f in [5_000usize, 12_345, 20_000] {
             let t = f as f64 / f64::from(RATE);
-            assert!((f64::from(out[3][f]) - scene(3, t)).abs() < 15.0, "frame {f}: {} vs {}", out[3][f], scene(3, t));
+            let want = scene(3, t, &drops());
+            assert!((f64::from(out[3][f]) - want).abs() < 15.0, "frame {f}: {} vs {want}", out[3][f]);
         }
         assert_eq!(combined.start_time_ns(), Some(1_000_000_000));
     }

@@ -242,8 +242,40 @@ def main() -> None:
     fig.savefig(args.out / "contact_motion.png", dpi=110)
     plt.close(fig)
 
+    # 7. The contacts under the simulator's audibility cut (approach slower than min_normal_speed,
+    #    3 cm/s): how loud would they be? A contact's peak is estimated from the drop's loudest impact by
+    #    the ratio of their momenta (m_eff v: the low-frequency force spectrum is the impulse; a slower
+    #    Hertz contact lasts longer and has less high-frequency content, so this is an upper bound),
+    #    and compared with the noise of the quiet lead-in (RMS + 10 dB for its own peaks), both above
+    #    1 kHz, clear of the hum.
+    def highpassed(x: np.ndarray) -> np.ndarray:
+        spec = np.fft.rfft(x.astype(np.float64), axis=1)
+        spec[:, np.fft.rfftfreq(x.shape[1], 1 / sr) < 1000.0] = 0.0
+        return np.fft.irfft(spec, x.shape[1], axis=1)
+
+    quiet_rel_db, quiet_margin_db, quiet_counts = [], [], []
+    for d in drops:
+        q = d["quiet_contacts"]
+        quiet_counts.append(len(q["time_s"]))
+        loudest = float(np.max(d["impact_effective_mass"] * d["impacts"]["normal_speed"]))
+        hp = highpassed(d["audio"])
+        peak_db = 20 * np.log10(np.abs(hp[:, d["release_sample"] :]).max() / 32768.0)
+        noise_db = 20 * np.log10(np.sqrt(np.mean(hp[:, : d["release_sample"]] ** 2)) / 32768.0) + 10.0
+        for m, v in zip(q["effective_mass"], q["normal_speed"], strict=True):
+            rel = 20 * np.log10(m * v / loudest)
+            quiet_rel_db.append(rel)
+            quiet_margin_db.append(peak_db + rel - noise_db)
+    quiet_rel_db, quiet_margin_db = np.array(quiet_rel_db), np.array(quiet_margin_db)
+
     summary = {
         "drops": len(drops),
+        "quiet_contacts_per_drop_median": float(np.median(quiet_counts)),
+        "quiet_contacts": int(len(quiet_rel_db)),
+        "quiet_vs_loudest_impact_median_db": float(np.median(quiet_rel_db)) if len(quiet_rel_db) else None,
+        "quiet_vs_loudest_impact_max_db": float(np.max(quiet_rel_db)) if len(quiet_rel_db) else None,
+        "quiet_above_noise_fraction": float(np.mean(quiet_margin_db > 0)) if len(quiet_rel_db) else None,
+        "quiet_margin_to_noise_median_db": float(np.median(quiet_margin_db)) if len(quiet_rel_db) else None,
+        "quiet_margin_to_noise_max_db": float(np.max(quiet_margin_db)) if len(quiet_rel_db) else None,
         "sliding_before_last_impact_median_s": float(np.median(sliding("before_last_impact"))),
         "sliding_after_last_impact_median_s": float(np.median(sliding("after_last_impact"))),
         "sliding_after_last_impact_p90_s": float(np.quantile(sliding("after_last_impact"), 0.9)),

@@ -126,6 +126,9 @@ pub struct SimulatedDrop {
     pub settle_time: f64,
     /// How the block slid and rolled while it touched the bin.
     pub contact_motion: ContactMotion,
+    /// Contacts too slow to be heard here (see [`DropDynamics::quiet_contacts`]), times relative to
+    /// the release.
+    pub quiet_contacts: Vec<Impact>,
     /// The camera's view of the settled scene: rgb, depth (mm), mask and coverage.
     pub image: Rendered,
 }
@@ -382,6 +385,7 @@ impl DropSimulator {
             leaning: dynamics.leaning,
             settle_time: dynamics.settle_time,
             contact_motion: dynamics.contact_motion,
+            quiet_contacts: dynamics.quiet_contacts,
             image,
         })
     }

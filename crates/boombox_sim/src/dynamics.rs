@@ -69,7 +69,14 @@ pub struct DropDynamics {
     pub stop: StopReason,
     /// How the block slid and rolled while it touched the bin.
     pub contact_motion: ContactMotion,
+    /// The contacts that approached slower than `min_normal_speed` but faster than
+    /// [`QUIET_SPEED`] (rocking, settling): silent in this simulator, recorded to weigh what that
+    /// leaves out (their approach speed and effective mass against the impacts').
+    pub quiet_contacts: Vec<Impact>,
 }
+
+/// Contacts approaching slower than this are resting load, not even a quiet contact, m/s.
+pub const QUIET_SPEED: f64 = 0.002;
 
 /// A contact point slipping faster than this slides, m/s.
 pub const SLIP_SPEED: f64 = 0.005;
@@ -285,7 +292,8 @@ struct StepContext {
     t0: f64,
     /// Step length, seconds.
     dt: f64,
-    /// Slower approaches are resting load, m/s.
+    /// Slower approaches are resting load, m/s (the slowest of them, down to [`QUIET_SPEED`],
+    /// quiet contacts).
     min_speed: f64,
     /// Block mass, kg.
     mass: f64,
@@ -381,7 +389,14 @@ impl DropWorld {
     }
 
     /// Reads the solver contacts of the pair (block, surface collider) after a step into `out`.
-    fn read_pair(&self, pair: (ColliderHandle, ColliderHandle), step: &StepContext, out: &mut Vec<ContactRecord>) {
+    /// Contacts approaching slower than `min_speed` but at least [`QUIET_SPEED`] go to `quiet`.
+    fn read_pair(
+        &self,
+        pair: (ColliderHandle, ColliderHandle),
+        step: &StepContext,
+        out: &mut Vec<ContactRecord>,
+        quiet: &mut Vec<ContactRecord>,
+    ) {
         let StepContext { pre, t0, dt, min_speed, mass, inertia } = *step;
         let other = if pair.0 == self.block { pair.1 } else { pair.0 };
         let Some(surface) = self.surface_of(other) else { return };
@@ -391,8 +406,9 @@ impl DropWorld {
             // The manifold normal points from the first collider to the second.
             let n = v3(manifold.data.normal);
             let normal = if block_is_first { scale(n, -1.0) } else { n };
-            // One manifold is one contact patch: its approaching points make one record.
-            let (mut impulse, mut point, mut speed, mut time) = (0.0, [0.0; 3], 0.0, f64::INFINITY);
+            // One manifold is one contact patch: its approaching points make one record (and its
+            // slowly approaching ones a quiet record).
+            let mut sums = [(0.0, [0.0; 3], 0.0, f64::INFINITY); 2];
             for sc in &manifold.data.solver_contacts {
                 let Some(pt) = manifold.points.get(sc.contact_indices()[0] as usize) else { continue };
                 let j = f64::from(pt.data.impulse);
@@ -403,27 +419,34 @@ impl DropWorld {
                     if block_is_first { (sc.anchor1, sc.anchor2) } else { (sc.anchor2, sc.anchor1) };
                 let r = quat_rotate(pre.rotation, v3(block_anchor));
                 let normal_speed = -dot(pre.point_velocity(r), normal);
-                if normal_speed < min_speed {
+                let kind = if normal_speed >= min_speed {
+                    0
+                } else if normal_speed >= QUIET_SPEED {
+                    1
+                } else {
                     continue;
-                }
+                };
+                let (impulse, point, speed, time) = &mut sums[kind];
                 let gap = f64::from(pt.dist).max(0.0);
-                time = time.min(t0 + (gap / normal_speed).min(dt));
-                impulse += j;
-                point = add(point, scale(v3(surface_anchor), j));
-                speed += normal_speed * j;
+                *time = time.min(t0 + (gap / normal_speed).min(dt));
+                *impulse += j;
+                *point = add(*point, scale(v3(surface_anchor), j));
+                *speed += normal_speed * j;
             }
-            if impulse > 0.0 {
-                let point = scale(point, 1.0 / impulse);
-                let effective_mass = pre.effective_mass(mass, inertia, sub(point, pre.position), normal);
-                out.push(ContactRecord {
-                    time,
-                    point,
-                    surface,
-                    impulse,
-                    normal,
-                    normal_speed: speed / impulse,
-                    effective_mass,
-                });
+            for ((impulse, point, speed, time), records) in sums.into_iter().zip([&mut *out, &mut *quiet]) {
+                if impulse > 0.0 {
+                    let point = scale(point, 1.0 / impulse);
+                    let effective_mass = pre.effective_mass(mass, inertia, sub(point, pre.position), normal);
+                    records.push(ContactRecord {
+                        time,
+                        point,
+                        surface,
+                        impulse,
+                        normal,
+                        normal_speed: speed / impulse,
+                        effective_mass,
+                    });
+                }
             }
         }
     }
@@ -485,6 +508,8 @@ pub fn simulate_drop_from(
     let mut pairs = Vec::with_capacity(8);
     let mut records = Vec::with_capacity(16);
     let mut merger = ImpactMerger::new(config.merge_window, config.merge_distance);
+    let mut quiet_merger = ImpactMerger::new(config.merge_window, config.merge_distance);
+    let mut quiet_records = Vec::with_capacity(16);
 
     let dt = config.dt;
     let max_steps = (config.max_time / dt).ceil() as u64;
@@ -518,11 +543,12 @@ pub fn simulate_drop_from(
             pairs.extend(fired.drain(..));
         }
         records.clear();
+        quiet_records.clear();
         let context = StepContext { pre, t0, dt, min_speed: config.min_normal_speed, mass, inertia };
         let mut step_motion =
             StepMotion { time: t1, floor_slip: None, wall_slip: None, angular_speed: norm(state.angvel) };
         for &pair in &pairs {
-            world.read_pair(pair, &context, &mut records);
+            world.read_pair(pair, &context, &mut records, &mut quiet_records);
             if let Some((surface, slip)) = world.slip_of_pair(pair, &state) {
                 let slot =
                     if surface == Surface::Floor { &mut step_motion.floor_slip } else { &mut step_motion.wall_slip };
@@ -534,6 +560,10 @@ pub fn simulate_drop_from(
             merger.push(record);
         }
         merger.close_before(t1);
+        for record in &quiet_records {
+            quiet_merger.push(record);
+        }
+        quiet_merger.close_before(t1);
         if let Some(trace) = trace.as_deref_mut() {
             trace.push(sample(t1, &state));
         }
@@ -562,6 +592,7 @@ pub fn simulate_drop_from(
     let last_impact = impacts.last().map_or(0.0, |i| i.time);
     Ok(DropDynamics {
         contact_motion: ContactMotion::from_steps(&motion, dt, last_impact, settle_time),
+        quiet_contacts: quiet_merger.finish().into_iter().filter(|c| c.time <= settle_time).collect(),
         impacts,
         final_position: state.position,
         final_rotation: state.rotation,

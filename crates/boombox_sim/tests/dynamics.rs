@@ -488,3 +488,28 @@ fn a_block_pushed_along_the_floor_slides_the_coulomb_distance() {
     let m = &out.contact_motion;
     assert!(m.before_last_impact.floor_slip_m + m.after_last_impact.floor_slip_m < 0.25 * expected, "{m:?}");
 }
+
+#[test]
+fn a_block_set_down_gently_makes_a_quiet_contact_not_an_impact() {
+    // Set down flat at 2 cm/s from 5 µm above the floor, a cube lands at sqrt(u^2 + 2 g h) = 2.2 cm/s:
+    // below the 3 cm/s an impact needs, above the 2 mm/s of resting load. It is recorded as a quiet
+    // contact.
+    let config = DynamicsConfig::default();
+    let geometry = BoxGeometry::default();
+    let materials = Materials { floor_restitution: 0.3, wall_restitution: 0.15, friction: 0.4 };
+    let half = config.sizes.get(Shape::Cube)[2] / 2.0;
+    let (h, u) = (5e-6, 0.02);
+    let start = DropStart {
+        position: [0.0, 0.0, half + h],
+        rotation: [1.0, 0.0, 0.0, 0.0],
+        linvel: [0.0, 0.0, -u],
+        angvel: [0.0; 3],
+    };
+    let out = simulate_drop_from(Shape::Cube, &config, &materials, &geometry, &start, None).unwrap();
+    assert!(out.impacts.is_empty(), "{:?}", out.impacts);
+    let v = (u * u + 2.0 * G * h).sqrt();
+    let first = out.quiet_contacts.first().unwrap_or_else(|| panic!("no quiet contact: {out:?}"));
+    assert_eq!(first.surface, Surface::Floor);
+    assert!((first.normal_speed - v).abs() < 0.35 * v, "approach {} m/s, expected {v} m/s", first.normal_speed);
+    assert!(out.quiet_contacts.iter().all(|c| c.normal_speed < config.min_normal_speed));
+}

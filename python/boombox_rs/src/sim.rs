@@ -119,7 +119,9 @@ fn config_with(config: Option<&PyBoxConfig>, drops: Option<usize>) -> PyResult<B
 /// The dict of one standalone drop: the recording (size, sample_rate, audio, release_sample,
 /// yaw_period and the images), how the block slid and rolled (contact_motion: before_last_impact
 /// and after_last_impact, each {contact_s, floor_sliding_s, wall_sliding_s, floor_slip_m,
-/// wall_slip_m, rolling_s}) and the truth in the layout of `read_session`'s truth entries
+/// wall_slip_m, rolling_s}), the contacts too slow to be heard (quiet_contacts: time_s from the
+/// release, normal_speed, effective_mass, surface), the impacts' effective masses
+/// (impact_effective_mass) and the truth in the layout of `read_session`'s truth entries
 /// ([`set_truth`]), its times in ns from the first sample of `audio`.
 fn drop_dict<'py>(py: Python<'py>, d: SimulatedDrop) -> PyResult<Bound<'py, PyDict>> {
     let release_ns = SampleClock::new(d.sample_rate, 0).frame_to_ns(d.release_sample as u64);
@@ -149,6 +151,15 @@ fn drop_dict<'py>(py: Python<'py>, d: SimulatedDrop) -> PyResult<Bound<'py, PyDi
         motion.set_item(name, m)?;
     }
     out.set_item("contact_motion", motion)?;
+    let quiet = PyDict::new(py);
+    let q = &d.quiet_contacts;
+    quiet.set_item("time_s", q.iter().map(|c| c.time).collect::<Vec<_>>().into_pyarray(py))?;
+    quiet.set_item("normal_speed", q.iter().map(|c| c.normal_speed).collect::<Vec<_>>().into_pyarray(py))?;
+    quiet.set_item("effective_mass", q.iter().map(|c| c.effective_mass).collect::<Vec<_>>().into_pyarray(py))?;
+    quiet.set_item("surface", q.iter().map(|c| c.surface.name()).collect::<Vec<_>>())?;
+    out.set_item("quiet_contacts", quiet)?;
+    let masses = d.impacts.iter().map(|c| c.effective_mass).collect::<Vec<_>>();
+    out.set_item("impact_effective_mass", masses.into_pyarray(py))?;
     set_truth(py, &out, &truth)?;
     set_images(py, &out, d.image)?;
     Ok(out)

@@ -90,6 +90,10 @@ def test_simulate_drop_layout(drops: dict[str, dict], shape: str) -> None:
         assert span["contact_s"] >= max(span["floor_sliding_s"], span["wall_sliding_s"], span["rolling_s"]) >= 0.0
         assert span["floor_slip_m"] >= 0.0 and span["wall_slip_m"] >= 0.0
     assert motion["before_last_impact"]["contact_s"] > 0.0
+    quiet = d["quiet_contacts"]
+    assert set(quiet) == {"time_s", "normal_speed", "effective_mass", "surface"}
+    assert np.all((quiet["normal_speed"] >= 0.002) & (quiet["normal_speed"] < 0.03))
+    assert d["impact_effective_mass"].shape == d["impacts"]["normal_speed"].shape
     imp = d["impacts"]
     assert set(imp) == IMPACT_KEYS
     k = len(imp["time_ns"])

@@ -630,7 +630,9 @@ def simulate_drop(seed: int, shape: _ShapeName, config: BoxConfig | None = None,
     """One standalone drop: the recording (audio [C, N] int16, sample_rate, release_sample, rgb, depth, mask,
     coverage, size, yaw_period), how the block slid and rolled while touching the bin (contact_motion:
     before_last_impact and after_last_impact, each {contact_s, floor_sliding_s, wall_sliding_s,
-    floor_slip_m, wall_slip_m, rolling_s}) and its truth in the truth layout above, the same as a
+    floor_slip_m, wall_slip_m, rolling_s}), the contacts too slow to be heard (quiet_contacts: time_s from
+    the release, normal_speed, effective_mass, surface), the impacts' effective masses
+    (impact_effective_mass) and its truth in the truth layout above, the same as a
     read_session truth entry: drop_id, shape, pose {x, y, yaw}, position, rotation (w, x, y, z), face_up,
     leaning, settle_time_ns, impacts {time_ns, point [K, 3], surface, impulse, normal_speed}; times in ns
     from the first audio sample (the release is at ``release_sample``)."""

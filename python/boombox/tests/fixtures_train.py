@@ -7,6 +7,7 @@ The DDP test runs this file as a script (``_main``): Lightning relaunches it in 
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -76,7 +77,10 @@ def _main(argv: Sequence[str] | None = None) -> int:
             progress=False,
         )
     )
-    print("RESULT " + json.dumps(result))
+    # Under DDP every process runs this; one line from rank 0 only, written at once, so that the
+    # processes' outputs cannot interleave inside it.
+    if int(os.environ.get("LOCAL_RANK", "0")) == 0:
+        print("RESULT " + json.dumps(result), flush=True)
     return 0
 
 

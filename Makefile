@@ -9,6 +9,9 @@ export PYO3_PYTHON := $(abspath $(PY))
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 export CARGO_TERM_COLOR ?= never
+# Property tests draw their cases from a fixed seed, so that a run can be repeated; another seed
+# explores other cases: `make test-rust PROPTEST_RNG_SEED=$$RANDOM`.
+export PROPTEST_RNG_SEED ?= 20211108
 
 WHEEL_SRC := $(shell find python/boombox_rs/src python/boombox_rs/python crates -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name 'Cargo.toml' | grep -v '/tests/') Cargo.toml python/boombox_rs/pyproject.toml
 

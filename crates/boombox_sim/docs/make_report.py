@@ -41,13 +41,18 @@ def nominal_mics(config: dict) -> np.ndarray:
     return np.array(out)
 
 
-def audible_onsets(audio: np.ndarray, sr: int, rel_db: float = -25.0, gap_s: float = 0.010) -> list[float]:
-    """Onset times (s): 1 ms frame energy over all channels rising to rel_db of the loudest frame
-    after having been 6 dB below that, at least gap_s apart. High-passed at 1 kHz to drop the hum."""
+def highpassed(audio: np.ndarray, sr: int) -> np.ndarray:
+    """The channels with everything below 1 kHz removed (the hum), float64."""
     x = audio.astype(np.float64)
     spec = np.fft.rfft(x, axis=1)
     spec[:, np.fft.rfftfreq(x.shape[1], 1 / sr) < 1000.0] = 0.0
-    x = np.fft.irfft(spec, x.shape[1], axis=1)
+    return np.fft.irfft(spec, x.shape[1], axis=1)
+
+
+def audible_onsets(audio: np.ndarray, sr: int, rel_db: float = -25.0, gap_s: float = 0.010) -> list[float]:
+    """Onset times (s): 1 ms frame energy over all channels rising to rel_db of the loudest frame
+    after having been 6 dB below that, at least gap_s apart. High-passed at 1 kHz to drop the hum."""
+    x = highpassed(audio, sr)
     hop = sr // 1000
     frames = x[:, : x.shape[1] // hop * hop].reshape(x.shape[0], -1, hop)
     energy = (frames**2).sum(axis=(0, 2))
@@ -248,17 +253,12 @@ def main() -> None:
     #    Hertz contact lasts longer and has less high-frequency content, so this is an upper bound),
     #    and compared with the noise of the quiet lead-in (RMS + 10 dB for its own peaks), both above
     #    1 kHz, clear of the hum.
-    def highpassed(x: np.ndarray) -> np.ndarray:
-        spec = np.fft.rfft(x.astype(np.float64), axis=1)
-        spec[:, np.fft.rfftfreq(x.shape[1], 1 / sr) < 1000.0] = 0.0
-        return np.fft.irfft(spec, x.shape[1], axis=1)
-
     quiet_rel_db, quiet_margin_db, quiet_counts = [], [], []
     for d in drops:
         q = d["quiet_contacts"]
         quiet_counts.append(len(q["time_s"]))
         loudest = float(np.max(d["impact_effective_mass"] * d["impacts"]["normal_speed"]))
-        hp = highpassed(d["audio"])
+        hp = highpassed(d["audio"], sr)
         peak_db = 20 * np.log10(np.abs(hp[:, d["release_sample"] :]).max() / 32768.0)
         noise_db = 20 * np.log10(np.sqrt(np.mean(hp[:, : d["release_sample"]] ** 2)) / 32768.0) + 10.0
         for m, v in zip(q["effective_mass"], q["normal_speed"], strict=True):

@@ -17,7 +17,7 @@ fn drops(c: &mut Criterion) {
         group.bench_function(shape.name(), |b| {
             b.iter(|| {
                 drop_id += 1;
-                black_box(simulate_drop_dynamics(shape, &config, &materials, &geometry, 7, drop_id))
+                black_box(simulate_drop_dynamics(shape, &config, &materials, &geometry, &[], 7, drop_id))
             })
         });
     }

@@ -339,7 +339,15 @@ impl DropSimulator {
     /// The rigid-body simulation of drop `drop_id` (no audio, no image).
     pub fn dynamics(&self, shape: Shape, drop_id: u64) -> Result<DropDynamics> {
         let seed = stream_seed(self.seed, self.session_id, Stream::Dynamics);
-        simulate_drop_dynamics(shape, &self.config.dynamics, self.materials(), &self.config.geometry, seed, drop_id)
+        simulate_drop_dynamics(
+            shape,
+            &self.config.dynamics,
+            self.materials(),
+            &self.config.geometry,
+            &self.modes[shape.index()],
+            seed,
+            drop_id,
+        )
     }
 
     /// One standalone drop (deterministic in (seed, session_id, drop_id)): `lead_in_s` of recording

@@ -14,7 +14,7 @@ mod start;
 use std::sync::Mutex;
 
 use crate::Impact;
-use crate::block_modes::{MODE_SLOTS, mode_shapes};
+use crate::block_modes::{BlockMode, MODE_SLOTS, mode_shapes};
 use boombox_core::{BoxGeometry, Config, Shape, Surface, Wall};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -202,12 +202,15 @@ pub fn drop_rng(seed: u64, drop_id: u64) -> ChaCha8Rng {
 }
 
 /// Simulates one drop of `shape` into the bin: draws the start from the drop's RNG (see
-/// [`drop_rng`] and [`DropStart::draw`]), then runs [`simulate_drop_from`].
+/// [`drop_rng`] and [`DropStart::draw`]), then runs [`simulate_drop_from`]. `modes` are the
+/// block's own modes ([`crate::block_modes`]; `&[]` for a rigid block): each impact records
+/// their shapes at its contact points; the motion does not depend on them.
 pub fn simulate_drop_dynamics(
     shape: Shape,
     config: &DynamicsConfig,
     materials: &Materials,
     geometry: &BoxGeometry,
+    modes: &[BlockMode],
     seed: u64,
     drop_id: u64,
 ) -> Result<DropDynamics> {
@@ -216,7 +219,7 @@ pub fn simulate_drop_dynamics(
     check_fits(shape, config, geometry)?;
     let mut rng = drop_rng(seed, drop_id);
     let (start, _) = DropStart::draw(config.sizes.get(shape), config, geometry, &mut rng);
-    simulate_drop_from(shape, config, materials, geometry, &start, None)
+    simulate_drop_from(shape, config, materials, geometry, modes, &start, None)
 }
 
 /// The block must fit between the walls whatever its orientation and must start above the floor.
@@ -308,7 +311,7 @@ fn bin_colliders(geometry: &BoxGeometry, thickness: f64, materials: &Materials) 
 
 /// What reading one step's contacts needs besides the world.
 #[derive(Debug, Clone, Copy)]
-struct StepContext {
+struct StepContext<'a> {
     /// Block state before the step.
     pre: BodyState,
     /// Start time of the step, seconds.
@@ -324,6 +327,8 @@ struct StepContext {
     inertia: V3,
     /// Block extents, metres (for the shapes of its modes).
     size: V3,
+    /// The block's modes, whose shapes each contact records.
+    modes: &'a [BlockMode],
 }
 
 /// The rapier world of one drop.
@@ -445,7 +450,7 @@ impl DropWorld {
         out: &mut Vec<ContactRecord>,
         quiet: &mut Vec<ContactRecord>,
     ) {
-        let StepContext { pre, t0, dt, min_speed, mass, inertia, size } = *step;
+        let StepContext { pre, t0, dt, min_speed, mass, inertia, size, modes } = *step;
         let other = if pair.0 == self.block { pair.1 } else { pair.0 };
         let Some(surface) = self.surface_of(other) else { return };
         let Some(contact_pair) = self.world.narrow_phase.contact_pair(pair.0, pair.1) else { return };
@@ -482,7 +487,7 @@ impl DropWorld {
                 *impulse += j;
                 *point = add(*point, scale(v3(surface_anchor), j));
                 *speed += normal_speed * j;
-                for (acc, v) in shapes.iter_mut().zip(mode_shapes(size, v3(block_anchor), local_normal)) {
+                for (acc, v) in shapes.iter_mut().zip(mode_shapes(modes, size, v3(block_anchor), local_normal)) {
                     *acc += v * j;
                 }
             }
@@ -539,13 +544,15 @@ fn is_leaning(size: V3, state: &BodyState, geometry: &BoxGeometry) -> bool {
         .any(|c| c[0].abs() > hl - 2e-3 || c[1].abs() > hw - 2e-3)
 }
 
-/// Simulates one drop from a given start (no randomness). With `trace`, the block's state after every
+/// Simulates one drop from a given start (no randomness), its impacts recording the shapes of the
+/// block's `modes` (see [`simulate_drop_dynamics`]). With `trace`, the block's state after every
 /// step is appended to it (the first sample is the release state).
 pub fn simulate_drop_from(
     shape: Shape,
     config: &DynamicsConfig,
     materials: &Materials,
     geometry: &BoxGeometry,
+    modes: &[BlockMode],
     start: &DropStart,
     mut trace: Option<&mut Vec<TraceSample>>,
 ) -> Result<DropDynamics> {
@@ -599,7 +606,7 @@ pub fn simulate_drop_from(
         }
         records.clear();
         quiet_records.clear();
-        let context = StepContext { pre, t0, dt, min_speed: config.min_normal_speed, mass, inertia, size };
+        let context = StepContext { pre, t0, dt, min_speed: config.min_normal_speed, mass, inertia, size, modes };
         let mut step_motion =
             StepMotion { time: t1, floor_slip: None, wall_slip: None, angular_speed: norm(state.angvel) };
         for &pair in &pairs {

@@ -1,16 +1,16 @@
 //! The stick's own modes in its contact force: a blow on its end, integrated with the block's
-//! first bending mode, departs from the rigid block's pulse most near the beam formula's
+//! first bending mode, departs from the rigid block's pulse most near the Timoshenko beam's
 //! frequency; a blow on the bending node on the axis is the rigid pulse.
 
 #![allow(clippy::unwrap_used)] // tests unwrap like the tests do
 
 use boombox_core::Shape;
-use boombox_sim::block_modes::{ModeKind, mode_shapes};
+use boombox_sim::block_modes::{BETA_1, ModeKind, SHEAR_COEFFICIENT, mode_shapes, timoshenko_first_mode};
 use boombox_sim::hertz::{ContactMode, ContactPulse, effective_modulus, hertz_stiffness};
 use boombox_sim::{BoxConfig, DropSimulator, PlateConfig};
 
 #[test]
-fn a_blow_on_the_sticks_end_rings_its_bending_mode_at_the_beam_formulas_frequency() {
+fn a_blow_on_the_sticks_end_rings_its_bending_mode_at_the_timoshenko_beams_frequency() {
     let config = BoxConfig::default();
     let sim = DropSimulator::new(&config, 3, 0).unwrap();
     let modes = sim.block_modes(Shape::LargeCuboid);
@@ -18,15 +18,22 @@ fn a_blow_on_the_sticks_end_rings_its_bending_mode_at_the_beam_formulas_frequenc
     let size = config.block_size(Shape::LargeCuboid);
     let wood = sim.acoustics().wood;
     let (l, h, rho) = (size[0], size[2], config.dynamics.density);
-    let formula = 22.373 / (2.0 * std::f64::consts::PI * l * l) * h * (wood.grain_modulus / (12.0 * rho)).sqrt();
-    assert!((bending.frequency_hz / formula - 1.0).abs() < 1e-4, "{bending:?} against {formula}");
-    assert!((8_000.0..13_000.0).contains(&formula), "{formula}");
+    let euler_bernoulli =
+        BETA_1 * BETA_1 / (2.0 * std::f64::consts::PI * l * l) * h * (wood.grain_modulus / (12.0 * rho)).sqrt();
+    let r2 = h * h / (12.0 * l * l);
+    let (omega, _) =
+        timoshenko_first_mode(r2, wood.grain_modulus / (SHEAR_COEFFICIENT * wood.shear_modulus) * r2).unwrap();
+    let formula = euler_bernoulli * omega / (BETA_1 * BETA_1);
+    assert!((bending.frequency_hz / formula - 1.0).abs() < 1e-9, "{bending:?} against {formula}");
+    // Shear lowers the stick's bending by a third from Euler-Bernoulli's 8-13 kHz.
+    assert!((8_000.0..13_000.0).contains(&euler_bernoulli), "{euler_bernoulli}");
+    assert!((0.55..0.75).contains(&(formula / euler_bernoulli)), "{formula} against {euler_bernoulli}");
     assert_eq!(sim.block_modes(Shape::Cube), &[]);
 
     // A blow straight down on the end's bottom face, on the axis (no torsion).
     let mass = rho * size[0] * size[1] * size[2];
-    let shape = mode_shapes(size, [l / 2.0, 0.0, -h / 2.0], [0.0, 0.0, 1.0]);
-    assert!((shape[1] - 2.0).abs() < 1e-9 && shape[2].abs() < 1e-12, "{shape:?}");
+    let shape = mode_shapes(modes, size, [l / 2.0, 0.0, -h / 2.0], [0.0, 0.0, 1.0]);
+    assert!((1.55..1.8).contains(&shape[1]) && shape[2].abs() < 1e-12, "{shape:?}");
     let mode = [ContactMode {
         omega: std::f64::consts::TAU * bending.frequency_hz,
         eta: bending.loss_factor,
@@ -53,7 +60,7 @@ fn a_blow_on_the_sticks_end_rings_its_bending_mode_at_the_beam_formulas_frequenc
     }
     let (at, most) = departure.iter().enumerate().fold((0, 0.0), |b, (i, &d)| if d > b.1 { (i, d) } else { b });
     let f_most = freqs[at];
-    println!("largest departure {most:.1} dB at {f_most} Hz; beam formula {formula:.0} Hz");
+    println!("largest departure {most:.1} dB at {f_most} Hz; Timoshenko beam {formula:.0} Hz");
     assert!(
         (f_most / formula - 1.0).abs() < 0.1,
         "largest departure {most:.1} dB at {f_most} Hz, formula {formula:.0} Hz"
@@ -64,6 +71,8 @@ fn a_blow_on_the_sticks_end_rings_its_bending_mode_at_the_beam_formulas_frequenc
     assert!(low < 1.0, "{low} dB below 4 kHz");
 
     // On the node and on the axis the block does not ring: the pulse is the rigid one.
-    let node = mode_shapes(size, [l / 2.0 - 0.2242 * l, 0.0, -h / 2.0], [0.0, 0.0, 1.0]);
-    assert!(node[1].abs() < 2e-3 && node[2] == 0.0, "{node:?}");
+    let xi_node = (1..256).map(|i| f64::from(i) / 512.0).find(|&xi| bending.shape_at(xi) < 0.0).unwrap();
+    assert!((0.22..0.25).contains(&xi_node), "{xi_node}");
+    let node = mode_shapes(modes, size, [l / 2.0 - xi_node * l, 0.0, -h / 2.0], [0.0, 0.0, 1.0]);
+    assert!(node[1].abs() < 0.02 && node[2] == 0.0, "{node:?}");
 }

@@ -123,9 +123,11 @@ fn config_with(config: Option<&PyBoxConfig>, drops: Option<usize>) -> PyResult<B
 /// and after_last_impact, each {contact_s, floor_sliding_s, wall_sliding_s, floor_slip_m,
 /// wall_slip_m, rolling_s}), the contacts slower than the impacts (quiet_contacts: time_s from the
 /// release, normal_speed, effective_mass, surface), the impacts' effective masses
-/// (impact_effective_mass), the block's own modes (block_modes: one {kind, frequency_hz,
+/// (impact_effective_mass), the block's own modes (block_modes: one {kind, slot, frequency_hz,
 /// loss_factor} each; kind "bending_x", "bending_y", "bending_z" or "torsion"; empty for a rigid
-/// block) and the truth in the layout of `read_session`'s truth entries
+/// block), the impacts' mode shapes (impact_mode_shapes [K, 3]: per impact, the impulse-weighted
+/// shape of the mode in each slot at its contact points; zero in the slots of absent modes) and
+/// the truth in the layout of `read_session`'s truth entries
 /// ([`set_truth`]), its times in ns from the first sample of `audio`.
 fn drop_dict<'py>(py: Python<'py>, d: SimulatedDrop) -> PyResult<Bound<'py, PyDict>> {
     let release_ns = SampleClock::new(d.sample_rate, 0).frame_to_ns(d.release_sample as u64);
@@ -164,6 +166,12 @@ fn drop_dict<'py>(py: Python<'py>, d: SimulatedDrop) -> PyResult<Bound<'py, PyDi
     out.set_item("quiet_contacts", quiet)?;
     let masses = d.impacts.iter().map(|c| c.effective_mass).collect::<Vec<_>>();
     out.set_item("impact_effective_mass", masses.into_pyarray(py))?;
+    let shapes = Array2::from_shape_vec(
+        (d.impacts.len(), boombox_sim::block_modes::MODE_SLOTS),
+        d.impacts.iter().flat_map(|c| c.mode_shapes).collect(),
+    )
+    .map_err(|e| crate::errors::SimError::new_err(format!("impact mode shapes do not fill their array: {e}")))?;
+    out.set_item("impact_mode_shapes", shapes.into_pyarray(py))?;
     let modes = PyList::empty(py);
     for m in &d.block_modes {
         let entry = PyDict::new(py);
@@ -172,6 +180,7 @@ fn drop_dict<'py>(py: Python<'py>, d: SimulatedDrop) -> PyResult<Bound<'py, PyDi
             ModeKind::Torsion => "torsion".to_owned(),
         };
         entry.set_item("kind", kind)?;
+        entry.set_item("slot", m.slot)?;
         entry.set_item("frequency_hz", m.frequency_hz)?;
         entry.set_item("loss_factor", m.loss_factor)?;
         modes.append(entry)?;

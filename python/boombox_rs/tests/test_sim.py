@@ -94,13 +94,18 @@ def test_simulate_drop_layout(drops: dict[str, dict], shape: str) -> None:
     assert set(quiet) == {"time_s", "normal_speed", "effective_mass", "surface"}
     assert np.all((quiet["normal_speed"] >= 0.002) & (quiet["normal_speed"] < 0.03))
     assert d["impact_effective_mass"].shape == d["impacts"]["normal_speed"].shape
-    # The block's own modes: the cube is rigid, the stick bends (about 10 kHz) and twists (about 5 kHz).
+    # The block's own modes: the cube is rigid, the stick bends (about 6-7 kHz) and twists (about 4-5 kHz).
     kinds = {m["kind"] for m in d["block_modes"]}
+    shapes = d["impact_mode_shapes"]
+    assert shapes.shape == (len(d["impact_effective_mass"]), 3)
     if shape == "cube":
-        assert d["block_modes"] == []
+        assert d["block_modes"] == [] and not shapes.any()
     elif shape == "large_cuboid":
         assert {"torsion", "bending_y", "bending_z"} <= kinds or {"torsion", "bending_x", "bending_z"} <= kinds, kinds
         assert all(2_000.0 < m["frequency_hz"] < 21_000.0 and 0.0 < m["loss_factor"] < 0.1 for m in d["block_modes"])
+        assert sorted(m["slot"] for m in d["block_modes"]) == [0, 1, 2]
+        # A blow lands somewhere on the stick: its bending shape lies between the nodes' 0 and the ends' 1.7.
+        assert np.all(np.abs(shapes[:, :2]) < 1.8) and np.abs(shapes[:, :2]).max() > 0.1
     imp = d["impacts"]
     assert set(imp) == IMPACT_KEYS
     k = len(imp["time_ns"])

@@ -632,8 +632,10 @@ def simulate_drop(seed: int, shape: _ShapeName, config: BoxConfig | None = None,
     before_last_impact and after_last_impact, each {contact_s, floor_sliding_s, wall_sliding_s,
     floor_slip_m, wall_slip_m, rolling_s}), the contacts slower than the impacts (quiet_contacts: time_s from
     the release, normal_speed, effective_mass, surface), the impacts' effective masses
-    (impact_effective_mass), the block's own modes (block_modes: one {kind, frequency_hz, loss_factor} each,
-    kind "bending_x", "bending_y", "bending_z" or "torsion"; empty for a rigid block such as the cube) and
+    (impact_effective_mass), the block's own modes (block_modes: one {kind, slot, frequency_hz, loss_factor}
+    each, kind "bending_x", "bending_y", "bending_z" or "torsion"; empty for a rigid block such as the cube),
+    the impacts' mode shapes (impact_mode_shapes [K, 3]: per impact, the impulse-weighted shape of the mode
+    in each slot at its contact points; zero in the slots of absent modes) and
     its truth in the truth layout above, the same as a
     read_session truth entry: drop_id, shape, pose {x, y, yaw}, position, rotation (w, x, y, z), face_up,
     leaning, settle_time_ns, impacts {time_ns, point [K, 3], surface, impulse, normal_speed}; times in ns

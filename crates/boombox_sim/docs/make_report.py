@@ -350,39 +350,98 @@ def main() -> None:
         fig.savefig(args.out / "sliding.png", dpi=110)
         plt.close(fig)
 
-    # 9. The stick's own mode: the stick drops with the block modes off (the dynamics and every
-    #    random draw are the same), and where the two recordings' spectra part most, against the
-    #    beam formula's bending frequency the simulator reports for the box.
+    # 9. The stick's own modes: the stick drops with the block modes off (the dynamics and every
+    #    random draw are the same). (a) How the two whole recordings' spectra part (signed: a mode
+    #    in series with the contact makes a dip below its frequency and a peak above); (b) the blows
+    #    that strike a mode (|shape| at least half its end value: the stick's ends for bending, a
+    #    corner's lever for torsion), heard alone (no other impact within 15 ms) in 512-sample
+    #    windows: where their spectra part, against the mode frequencies the simulator reports
+    #    (Timoshenko bending, Saint-Venant torsion).
     rigid_box = boombox_rs.BoxConfig.from_dict(with_switch(with_switch(cfg, "friction", False), "block_modes", False))
     stick_ids = [k for k in range(args.drops) if SHAPES[k % 3] == "large_cuboid"]
     freqs = np.fft.rfftfreq(4096, 1.0 / sr)
     departure = np.zeros(len(freqs))
-    stick_modes: dict[str, float] = {}
+    blow_n = 512
+    blow_freqs = np.fft.rfftfreq(blow_n, 1.0 / sr)
+    blow_window = np.hanning(blow_n)
+    stick_modes: dict[str, dict] = {}
+    blows: dict[str, list[np.ndarray]] = {}
+    half_cross = 0.5 * max(sorted(cfg["dynamics"]["sizes"]["large_cuboid"])[:2])
     for k in stick_ids:
         flexible, rigid = silent[k], boombox_rs.simulate_drop(args.seed, "large_cuboid", rigid_box, drop_id=k)
-        stick_modes = {m["kind"]: m["frequency_hz"] for m in flexible["block_modes"]}
+        stick_modes = {m["kind"]: m for m in flexible["block_modes"]}
         a = welch(flexible["audio"][:, flexible["release_sample"] :])
         b = welch(rigid["audio"][:, rigid["release_sample"] :])
-        departure += np.abs(10 * np.log10(a / b)) / len(stick_ids)
-    # Per mode: the largest departure within 20 % of its frequency, and the median departure above 1 kHz.
+        departure += 10 * np.log10(a / b) / len(stick_ids)
+        times = flexible["impacts"]["time_ns"].astype(np.float64) / 1e9
+        for i, ti in enumerate(times):
+            others = np.delete(times, i)
+            start = int(round(ti * sr)) - 40
+            if (len(others) and np.min(np.abs(others - ti)) < 0.015) or start < 0:
+                continue
+            if start + blow_n > flexible["audio"].shape[1]:
+                continue
+            spectra = [
+                np.abs(np.fft.rfft(x["audio"][:, start : start + blow_n].astype(np.float64) * blow_window, axis=1)) ** 2
+                + 1e-9
+                for x in (flexible, rigid)
+            ]
+            apart = np.mean(np.abs(10 * np.log10(spectra[0] / spectra[1])), axis=0)
+            for kind, m in stick_modes.items():
+                full = 1.6 if kind != "torsion" else math.sqrt(2) * half_cross
+                if abs(flexible["impact_mode_shapes"][i, m["slot"]]) >= 0.5 * full:
+                    blows.setdefault(kind, []).append(apart)
+    # Per mode, within 20 % of its frequency: the whole recordings' dip, peak and the zero crossing
+    # between them, and the largest departure of its blows.
     mode_rows = {}
-    for kind, f in stick_modes.items():
+    blow_background = {}
+    for kind, m in stick_modes.items():
+        f = m["frequency_hz"]
         near = (freqs > 0.8 * f) & (freqs < 1.2 * f)
-        mode_rows[kind] = {
-            "formula_hz": float(f),
-            "departure_peak_hz": float(freqs[near][np.argmax(departure[near])]),
-            "departure_peak_db": float(np.max(departure[near])),
+        band, apart = freqs[near], departure[near]
+        dip, peak = int(np.argmin(apart)), int(np.argmax(apart))
+        between = slice(min(dip, peak), max(dip, peak) + 1)
+        crossings = band[between][:-1][np.diff(np.sign(apart[between])) != 0]
+        row = {
+            "model_hz": float(f),
+            "recording_dip_hz": float(band[dip]),
+            "recording_dip_db": float(apart[dip]),
+            "recording_peak_hz": float(band[peak]),
+            "recording_peak_db": float(apart[peak]),
+            "recording_crossing_hz": float(crossings[0]) if apart[dip] < 0 < apart[peak] and len(crossings) else None,
         }
-    background_db = float(np.median(departure[freqs > 1000]))
-    fig, ax = plt.subplots(figsize=(10, 3.5))
-    ax.plot(freqs / 1000, departure, lw=0.8, color="k")
-    for kind, f in stick_modes.items():
-        color = "tab:red" if kind == "torsion" else "tab:blue"
-        ax.axvline(f / 1000, color=color, lw=1, ls="--", label=f"beam formula: {kind} {f / 1000:.2f} kHz")
-    ax.set_xlabel("kHz")
-    ax.set_ylabel("|flexible / rigid| dB")
-    ax.set_title(f"the stick's recorded spectrum with its modes against without, {len(stick_ids)} drops")
-    ax.legend(loc="upper left")
+        if blows.get(kind):
+            apart = np.mean(blows[kind], axis=0)
+            near = (blow_freqs > 0.8 * f) & (blow_freqs < 1.2 * f)
+            row["blows"] = len(blows[kind])
+            row["blow_departure_peak_hz"] = float(blow_freqs[near][np.argmax(apart[near])])
+            row["blow_departure_peak_db"] = float(np.max(apart[near]))
+            row["blow_departure_above_8khz_median_db"] = float(np.median(apart[blow_freqs > 8000]))
+            blow_background[kind] = apart
+        mode_rows[kind] = row
+    background_db = float(np.median(np.abs(departure[freqs > 1000])))
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    axes[0].plot(freqs / 1000, departure, lw=0.8, color="k")
+    axes[0].axhline(0.0, color="0.6", lw=0.6)
+    axes[0].set_title(f"the stick's whole recordings with its modes against without, {len(stick_ids)} drops (mean)")
+    axes[0].set_ylabel("flexible / rigid, dB")
+    colors = {"torsion": "tab:red", "bending_x": "tab:blue", "bending_y": "tab:blue", "bending_z": "tab:cyan"}
+    for kind, apart in blow_background.items():
+        axes[1].plot(
+            blow_freqs / 1000, apart, lw=0.9, color=colors.get(kind, "k"), label=f"{len(blows[kind])} {kind} blows"
+        )
+    axes[1].set_title("the blows that strike a mode, each heard alone (512 samples from its onset)")
+    axes[1].set_ylabel("|flexible / rigid| dB")
+    for ax in axes:
+        for kind, m in stick_modes.items():
+            model = "Saint-Venant" if kind == "torsion" else "Timoshenko"
+            f = m["frequency_hz"]
+            ax.axvline(
+                f / 1000, color=colors.get(kind, "k"), lw=1, ls="--", label=f"{model}: {kind} {f / 1000:.2f} kHz"
+            )
+        ax.legend(loc="upper right", fontsize=8)
+    axes[1].set_xlabel("kHz")
+    axes[1].set_xlim(0, 16)
     fig.tight_layout()
     fig.savefig(args.out / "stick_modes.png", dpi=110)
     plt.close(fig)

@@ -11,9 +11,9 @@
 //!   `L / h = 4` shear lowers the first mode by 29-43 % below
 //!   `f_EB = 22.373 / (2 pi L^2) * h * sqrt(E_L / (12 rho))` (`(beta_1 L)^2 = 4.730^2`), the limit
 //!   it reaches as the beam grows slender. The shape `phi(xi)`, `xi = x / L`, is normalised so
-//!   that `int_0^1 (phi^2 + r^2 theta^2) = 1` (translation and rotary inertia: its modal mass is
-//!   the block's mass); Euler-Bernoulli's has `phi = 2` at the ends and nodes at `xi = 0.224` and
-//!   `0.776`, the stick's has `phi` about 1.6-1.7 at the ends and nodes near 0.235;
+//!   that `int_0^1 (phi^2 + r^2 psi^2) = 1` (`psi` the sections' rotation, `r^2 = I / (A L^2)`:
+//!   its modal mass is the block's mass); Euler-Bernoulli's has `phi = 2` at the ends and nodes at
+//!   `xi = 0.224` and `0.776`, the stick's has `phi` about 1.6-1.7 at the ends and nodes near 0.236;
 //! - torsion of a `b x c` section (`b >= c`): `f_t = 1 / (2 L) * sqrt(G K_t / (rho I_p))` with
 //!   `K_t = k b c^3`, `k = 1/3 - 0.21 (c/b) (1 - (c/b)^4 / 12)` (Roark's approximation) and
 //!   `I_p = b c (b^2 + c^2) / 12`; rotation shape `sqrt(2) cos(pi xi)`, modal inertia the block's

@@ -76,3 +76,78 @@ fn a_blow_on_the_sticks_end_rings_its_bending_mode_at_the_timoshenko_beams_frequ
     let node = mode_shapes(modes, size, [l / 2.0 - xi_node * l, 0.0, -h / 2.0], [0.0, 0.0, 1.0]);
     assert!(node[1].abs() < 0.02 && node[2] == 0.0, "{node:?}");
 }
+
+/// Mean power spectrum of `audio` from sample `from` on, over channels and Hann-windowed,
+/// half-overlapping frames of `n` (the report's Welch estimate).
+fn welch(audio: &[Vec<i16>], from: usize, n: usize) -> Vec<f64> {
+    let fft = realfft::RealFftPlanner::<f64>::new().plan_fft_forward(n);
+    let window: Vec<f64> =
+        (0..n).map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / (n - 1) as f64).cos()).collect();
+    let mut power = vec![0.0; n / 2 + 1];
+    let mut frames = 0.0;
+    let mut input = fft.make_input_vec();
+    let mut output = fft.make_output_vec();
+    for channel in audio {
+        let mut start = from;
+        while start + n <= channel.len() {
+            for ((x, &s), w) in input.iter_mut().zip(&channel[start..start + n]).zip(&window) {
+                *x = f64::from(s) * w;
+            }
+            fft.process(&mut input, &mut output).unwrap();
+            for (p, c) in power.iter_mut().zip(&output) {
+                *p += c.norm_sqr();
+            }
+            frames += 1.0;
+            start += n / 2;
+        }
+    }
+    power.iter().map(|p| p / frames + 1e-12).collect()
+}
+
+#[test]
+fn the_sticks_recordings_dip_below_its_bending_mode_and_rise_above_it() {
+    // The same sticks dropped with the block modes on and off (dynamics and every random draw the
+    // same; no friction sound, which is identical in both): a mode in series with the contact
+    // lowers the recorded spectrum just below its frequency and raises it just above, far above
+    // the recordings' difference elsewhere.
+    let mut config = BoxConfig::default();
+    config.acoustics.friction.enabled = false;
+    let mut rigid_config = config.clone();
+    rigid_config.acoustics.block_modes.enabled = false;
+    let (seed, drops, n) = (3, 12, 4096);
+    let mut flexible = DropSimulator::new(&config, seed, 0).unwrap();
+    let mut rigid = DropSimulator::new(&rigid_config, seed, 0).unwrap();
+    let f_mode = flexible
+        .block_modes(Shape::LargeCuboid)
+        .iter()
+        .find(|m| matches!(m.kind, ModeKind::Bending { .. }))
+        .unwrap()
+        .frequency_hz;
+    let mut apart = vec![0.0; n / 2 + 1];
+    for drop_id in 0..drops {
+        let a = flexible.simulate(Shape::LargeCuboid, drop_id).unwrap();
+        let b = rigid.simulate(Shape::LargeCuboid, drop_id).unwrap();
+        let (pa, pb) = (welch(&a.audio, a.release_sample, n), welch(&b.audio, b.release_sample, n));
+        for (d, (x, y)) in apart.iter_mut().zip(pa.iter().zip(&pb)) {
+            *d += 10.0 * (x / y).log10() / drops as f64;
+        }
+    }
+    let bin_hz = f64::from(config.sample_rate) / n as f64;
+    let band = |lo: f64, hi: f64| -> f64 {
+        let bins: Vec<f64> = apart
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| (lo * f_mode..hi * f_mode).contains(&(*i as f64 * bin_hz)))
+            .map(|(_, &d)| d)
+            .collect();
+        bins.iter().sum::<f64>() / bins.len() as f64
+    };
+    let mut far: Vec<f64> =
+        apart.iter().enumerate().filter(|(i, _)| *i as f64 * bin_hz > 12_000.0).map(|(_, d)| d.abs()).collect();
+    far.sort_by(f64::total_cmp);
+    let background = far[far.len() / 2];
+    let (below, above) = (band(0.85, 0.97), band(1.05, 1.2));
+    println!("bending {f_mode:.0} Hz: {below:.3} dB below, {above:+.3} dB above; {background:.4} dB above 12 kHz");
+    assert!(below < -0.1 && below < -10.0 * background, "{below} dB below the mode, background {background}");
+    assert!(above > 0.02 && above > 10.0 * background, "{above} dB above the mode, background {background}");
+}

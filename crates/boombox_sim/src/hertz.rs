@@ -105,6 +105,36 @@ pub struct ContactMode {
     /// The mode's shape at the contact squared over its modal mass, 1/kg: the contact point's
     /// modal acceleration per unit contact force.
     pub coupling: f64,
+    /// The contact point's displacement by the mode at first touch, m (towards the plate
+    /// positive; 0: the mode at rest, as a block that has not rung yet).
+    pub displacement: f64,
+    /// Its velocity at first touch, m/s.
+    pub velocity: f64,
+}
+
+impl ContactMode {
+    /// A mode at rest at first touch.
+    pub fn at_rest(omega: f64, eta: f64, coupling: f64) -> Self {
+        Self { omega, eta, coupling, displacement: 0.0, velocity: 0.0 }
+    }
+
+    /// The mode's displacement and velocity `t` seconds after `(displacement, velocity)` with
+    /// no force on it: the free decay of `u'' + eta w u' + w^2 u = 0`.
+    pub fn ring(&self, displacement: f64, velocity: f64, t: f64) -> (f64, f64) {
+        let zeta = 0.5 * self.eta;
+        let omega_d = self.omega * (1.0 - zeta * zeta).max(0.0).sqrt();
+        if t <= 0.0 || omega_d <= 0.0 {
+            return (displacement, velocity);
+        }
+        let decay = (-zeta * self.omega * t).exp();
+        let (sin, cos) = (omega_d * t).sin_cos();
+        (
+            decay * (displacement * cos + (velocity + zeta * self.omega * displacement) / omega_d * sin),
+            decay
+                * (velocity * cos
+                    - (self.omega * self.omega * displacement + zeta * self.omega * velocity) / omega_d * sin),
+        )
+    }
 }
 
 /// One integrated contact force pulse, kept as its cumulative impulse on a fine uniform grid
@@ -113,6 +143,8 @@ pub struct ContactMode {
 pub struct ContactPulse {
     dt: f64,
     cumulative: Vec<f64>,
+    /// Per mode of the last integration, the contact point's displacement and velocity at release.
+    released: Vec<(f64, f64)>,
 }
 
 impl ContactPulse {
@@ -125,10 +157,12 @@ impl ContactPulse {
 
     /// [`ContactPulse::integrate`] for a block that is not rigid: each of `modes` (at most
     /// [`MAX_MODES`]) moves the contact point by `u_i`, `u_i'' + eta_i w_i u_i' + w_i^2 u_i =
-    /// -c_i F`, and the contact's compression is `x + sum u_i - w`. The contact is over once it
-    /// has opened while the block's rigid motion leaves the plate; while a mode lifts the contact
-    /// point off a still approaching block, the force is zero and the integration goes on (the
-    /// block may touch again: chatter). With no modes the pulse is the rigid block's, bit for bit.
+    /// -c_i F`, from the mode's state at first touch (`displacement`, `velocity`: a block still
+    /// ringing from an earlier contact), and the contact's compression is `x + sum u_i - w`. The
+    /// contact is over once it has opened while the block's rigid motion leaves the plate; while a
+    /// mode lifts the contact point off a still approaching block, the force is zero and the
+    /// integration goes on (the block may touch again: chatter). The modes' states at release are
+    /// [`ContactPulse::released`]. With no modes the pulse is the rigid block's, bit for bit.
     #[allow(clippy::too_many_arguments)] // the contact's physical parameters, each a number
     pub fn integrate_flexible(
         &mut self,
@@ -141,13 +175,19 @@ impl ContactPulse {
         modes: &[ContactMode],
     ) {
         self.cumulative.clear();
+        self.released.clear();
         self.dt = 0.0;
         let ok = [mass, speed, stiffness, impedance].iter().all(|v| v.is_finite() && *v > 0.0)
             && compliance.is_finite()
             && compliance >= 0.0
             && steps > 0
             && modes.len() <= MAX_MODES
-            && modes.iter().all(|m| [m.omega, m.coupling].iter().all(|v| v.is_finite() && *v > 0.0) && m.eta >= 0.0);
+            && modes.iter().all(|m| {
+                [m.omega, m.coupling].iter().all(|v| v.is_finite() && *v > 0.0)
+                    && m.eta >= 0.0
+                    && m.displacement.is_finite()
+                    && m.velocity.is_finite()
+            });
         if !ok {
             return;
         }
@@ -186,7 +226,13 @@ impl ContactPulse {
             }
             (s.0 + h * k.0, s.1 + h * k.1, s.2 + h * k.2, q, v)
         };
-        let mut s: State = (0.0, speed, 0.0, [0.0; MAX_MODES], [0.0; MAX_MODES]);
+        let mut s: State = (
+            0.0,
+            speed,
+            0.0,
+            std::array::from_fn(|i| modes.get(i).map_or(0.0, |m| m.displacement)),
+            std::array::from_fn(|i| modes.get(i).map_or(0.0, |m| m.velocity)),
+        );
         let mut total = 0.0;
         let mut f_prev = 0.0;
         self.cumulative.push(0.0);
@@ -211,6 +257,13 @@ impl ContactPulse {
                 break;
             }
         }
+        self.released.extend((0..modes.len()).map(|i| (s.3[i], s.4[i])));
+    }
+
+    /// Per mode of the last [`ContactPulse::integrate_flexible`], the contact point's modal
+    /// displacement (m) and velocity (m/s) at release, before any scaling of the pulse.
+    pub fn released(&self) -> &[(f64, f64)] {
+        &self.released
     }
 
     /// Contact duration, seconds.
@@ -304,6 +357,72 @@ impl ContactPulse {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_free_mode_rings_down_as_its_equation_says() {
+        let mode = ContactMode::at_rest(std::f64::consts::TAU * 6_000.0, 0.01, 1.0);
+        // RK4 of u'' + eta w u' + w^2 u = 0 over 2 ms in steps of 1/200 of a period.
+        let (mut u, mut v) = (1e-6, 0.02);
+        let dt: f64 = 1.0 / 6_000.0 / 200.0;
+        let steps = (2e-3 / dt).round() as usize;
+        let f = |u: f64, v: f64| (v, -mode.eta * mode.omega * v - mode.omega * mode.omega * u);
+        for _ in 0..steps {
+            let k1 = f(u, v);
+            let k2 = f(u + 0.5 * dt * k1.0, v + 0.5 * dt * k1.1);
+            let k3 = f(u + 0.5 * dt * k2.0, v + 0.5 * dt * k2.1);
+            let k4 = f(u + dt * k3.0, v + dt * k3.1);
+            u += dt / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+            v += dt / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+        }
+        let (ru, rv) = mode.ring(1e-6, 0.02, steps as f64 * dt);
+        assert!((ru - u).abs() < 1e-11 && (rv - v).abs() < 1e-7, "{ru} {rv} against {u} {v}");
+        // Two rings in a row are one ring; no time, no change.
+        let (a, b) = mode.ring(1e-6, 0.02, 0.7e-3);
+        let (c, d) = mode.ring(a, b, 1.3e-3);
+        let (e, g) = mode.ring(1e-6, 0.02, 2e-3);
+        assert!((c - e).abs() < 1e-15 && (d - g).abs() < 1e-10, "{c} {d} against {e} {g}");
+        assert_eq!(mode.ring(1e-6, 0.02, 0.0), (1e-6, 0.02));
+    }
+
+    #[test]
+    fn a_block_still_ringing_strikes_with_its_ring_in_the_force() {
+        let k = hertz_stiffness(effective_modulus(5e9, 0.3, 1.5e9, 0.4), 2e-3);
+        let omega = std::f64::consts::TAU * 6_000.0;
+        let rest = ContactMode::at_rest(omega, 0.008, 2.8 / 0.04);
+        let mut quiet = ContactPulse::default();
+        quiet.integrate_flexible(0.01, 1.0, k, 0.1, 11.7, 1000, &[rest]);
+        // The blow leaves the mode ringing.
+        let &[(u, v)] = quiet.released() else { panic!("{:?}", quiet.released()) };
+        assert!(u != 0.0 && v != 0.0, "{u} {v}");
+        // The same blow on a block whose mode still rings (0.1 m/s at the contact: four times what
+        // this blow leaves) in any of 16 phases: the force carries the ring, adding power at the
+        // mode's frequency on average (the ring's phase decides whether it adds or takes away),
+        // while the impulse hardly changes.
+        let at_mode = quiet.spectrum_magnitude(6_000.0).powi(2);
+        let mut ringing_power = 0.0;
+        for i in 0..16 {
+            let phase = std::f64::consts::TAU * f64::from(i) / 16.0;
+            let ringing = ContactMode { displacement: 0.1 / omega * phase.sin(), velocity: 0.1 * phase.cos(), ..rest };
+            let mut loud = ContactPulse::default();
+            loud.integrate_flexible(0.01, 1.0, k, 0.1, 11.7, 1000, &[ringing]);
+            assert!((loud.impulse() / quiet.impulse() - 1.0).abs() < 0.02, "{} {}", loud.impulse(), quiet.impulse());
+            ringing_power += loud.spectrum_magnitude(6_000.0).powi(2) / 16.0;
+        }
+        println!("at the mode: {:.3e} ringing against {at_mode:.3e} at rest", ringing_power);
+        assert!(ringing_power > 1.5 * at_mode, "{ringing_power} against {at_mode}");
+        // At rest, the pulse is the one of a mode given no initial state at all.
+        let mut again = ContactPulse::default();
+        again.integrate_flexible(
+            0.01,
+            1.0,
+            k,
+            0.1,
+            11.7,
+            1000,
+            &[ContactMode { displacement: 0.0, velocity: 0.0, ..rest }],
+        );
+        assert_eq!(again.impulse(), quiet.impulse());
+    }
 
     #[test]
     fn rigid_limit_matches_the_closed_form_pulse() {

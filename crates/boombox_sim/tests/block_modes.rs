@@ -34,11 +34,11 @@ fn a_blow_on_the_sticks_end_rings_its_bending_mode_at_the_timoshenko_beams_frequ
     let mass = rho * size[0] * size[1] * size[2];
     let shape = mode_shapes(modes, size, [l / 2.0, 0.0, -h / 2.0], [0.0, 0.0, 1.0]);
     assert!((1.55..1.8).contains(&shape[1]) && shape[2].abs() < 1e-12, "{shape:?}");
-    let mode = [ContactMode {
-        omega: std::f64::consts::TAU * bending.frequency_hz,
-        eta: bending.loss_factor,
-        coupling: shape[1] * shape[1] / bending.modal_mass,
-    }];
+    let mode = [ContactMode::at_rest(
+        std::f64::consts::TAU * bending.frequency_hz,
+        bending.loss_factor,
+        shape[1] * shape[1] / bending.modal_mass,
+    )];
     let plate = PlateConfig::default();
     let h_cfg = &config.acoustics.hertz;
     let e_star = effective_modulus(5.0e9, h_cfg.wood_poisson, h_cfg.plate_modulus, h_cfg.plate_poisson);

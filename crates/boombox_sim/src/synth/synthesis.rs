@@ -26,34 +26,56 @@ pub fn loudest_impulse(impacts: &[Impact]) -> f64 {
     impacts.iter().filter(|i| valid(i)).map(|i| i.impulse).fold(0.0, f64::max)
 }
 
+/// How a block's modes ring between its contacts: per mode (by its place in the block's
+/// `&[BlockMode]`), its modal coordinate (the displacement per unit of mode shape) and velocity at
+/// `time`, seconds. At rest before the first contact.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Ring {
+    q: f64,
+    v: f64,
+    time: f64,
+}
+
+/// The rings of one block's modes (at most [`MAX_MODES`]).
+pub(crate) type Rings = [Ring; MAX_MODES];
+
+/// Which of the block's modes a contact carries: (place in the block's modes, shape at the contact).
+type Carried = [(usize, f64); MAX_MODES];
+
 impl Synthesizer {
     /// The contact force pulse of `impact` struck with a corner of `radius` on a plate of local
-    /// `compliance`, by a block with `modes` (none: rigid) (unscaled: its impulse is what the
-    /// contact model gives, not the impact's).
+    /// `compliance`, by a block with `modes` (none: rigid) at rest (unscaled: its impulse is what
+    /// the contact model gives, not the impact's).
     pub fn contact_pulse(&self, impact: &Impact, modes: &[BlockMode], radius: f64, compliance: f64) -> ContactPulse {
         let mut p = ContactPulse::default();
-        self.integrate_pulse(&mut p, impact, modes, radius, compliance);
+        self.integrate_pulse(&mut p, impact, modes, &Rings::default(), radius, compliance);
         p
     }
 
+    /// Integrates `impact`'s pulse into `p` with each of `modes` that it strikes starting from its
+    /// ring in `rings`; returns which modes the contact carried and their number.
     fn integrate_pulse(
         &self,
         p: &mut ContactPulse,
         impact: &Impact,
         modes: &[BlockMode],
+        rings: &Rings,
         radius: f64,
         compliance: f64,
-    ) {
+    ) -> (Carried, usize) {
         let k = hertz_stiffness(self.e_star, radius);
         let steps = self.session.acoustics.hertz.steps;
-        let mut contact = [ContactMode { omega: 0.0, eta: 0.0, coupling: 0.0 }; MAX_MODES];
+        let mut contact = [ContactMode::at_rest(0.0, 0.0, 0.0); MAX_MODES];
+        let mut carried = [(0, 0.0); MAX_MODES];
         let mut used = 0;
-        for m in modes {
+        for (index, (m, ring)) in modes.iter().zip(rings).enumerate() {
             let shape = impact.mode_shapes.get(m.slot).copied().unwrap_or(0.0);
             let coupling = shape * shape / m.modal_mass;
             if used < MAX_MODES && coupling.is_finite() && coupling > 0.0 {
-                contact[used] =
-                    ContactMode { omega: std::f64::consts::TAU * m.frequency_hz, eta: m.loss_factor, coupling };
+                let mode = ContactMode::at_rest(std::f64::consts::TAU * m.frequency_hz, m.loss_factor, coupling);
+                let (q, v) = mode.ring(ring.q, ring.v, impact.time - ring.time);
+                contact[used] = ContactMode { displacement: shape * q, velocity: shape * v, ..mode };
+                carried[used] = (index, shape);
                 used += 1;
             }
         }
@@ -66,6 +88,7 @@ impl Synthesizer {
             steps,
             &contact[..used],
         );
+        (carried, used)
     }
 
     /// Clean vibration at the sensors (f32, full scale arbitrary: plate velocity in m/s times the
@@ -106,9 +129,11 @@ impl Synthesizer {
         self.add_impacts(impacts, modes, threshold, out, scratch, rng);
     }
 
-    /// Adds the impacts of `impacts` whose impulse is at least `threshold` (N s) to `out` (one
-    /// vector per channel, t = 0 at its first sample), as [`Synthesizer::synthesize_into`] does;
-    /// impacts with non-finite or non-positive values are skipped (and draw nothing from `rng`).
+    /// Adds the impacts of `impacts` (in time order) whose impulse is at least `threshold` (N s)
+    /// to `out` (one vector per channel, t = 0 at its first sample), as
+    /// [`Synthesizer::synthesize_into`] does; impacts with non-finite or non-positive values are
+    /// skipped (and draw nothing from `rng`). The block's `modes` ring on from each impact into
+    /// the later ones of this call (freely decaying between them), not into another call's.
     pub fn add_impacts<R: Rng + ?Sized>(
         &self,
         impacts: &[Impact],
@@ -118,15 +143,19 @@ impl Synthesizer {
         scratch: &mut SynthScratch,
         rng: &mut R,
     ) {
+        // The block's modes ring on from one contact into the next ones.
+        let mut rings = Rings::default();
         for impact in impacts.iter().filter(|i| valid(i) && i.impulse >= threshold) {
-            self.add_impact(impact, modes, out, scratch, rng);
+            self.add_impact(impact, modes, &mut rings, out, scratch, rng);
         }
     }
 
+    #[allow(clippy::too_many_arguments)] // the impact, the block's modes and rings, and the buffers
     fn add_impact<R: Rng + ?Sized>(
         &self,
         impact: &Impact,
         modes: &[BlockMode],
+        rings: &mut Rings,
         out: &mut [Vec<f32>],
         sc: &mut SynthScratch,
         rng: &mut R,
@@ -147,10 +176,20 @@ impl Synthesizer {
         if start >= n_samples as i64 || start + (n as i64) <= 0 {
             return;
         }
-        self.integrate_pulse(&mut sc.pulse, impact, modes, radius, compliance);
+        let (carried, used) = self.integrate_pulse(&mut sc.pulse, impact, modes, rings, radius, compliance);
         let raw = sc.pulse.impulse();
         if raw <= 0.0 {
             return;
+        }
+        // The rings after the contact: the free ring from first touch plus the pulse's own
+        // response, scaled as the pulse is to the dynamics' impulse.
+        let scale = impact.impulse / raw;
+        let release = impact.time + sc.pulse.duration();
+        for (&(index, shape), &(u, v)) in carried[..used].iter().zip(sc.pulse.released()) {
+            let (Some(m), Some(ring)) = (modes.get(index), rings.get_mut(index)) else { continue };
+            let mode = ContactMode::at_rest(std::f64::consts::TAU * m.frequency_hz, m.loss_factor, 1.0);
+            let (q0, v0) = mode.ring(ring.q, ring.v, release - ring.time);
+            *ring = Ring { q: q0 + scale * (u / shape - q0), v: v0 + scale * (v / shape - v0), time: release };
         }
         sc.pulse_time.fill(0.0);
         let onset_buf = PRE_ROLL as f64 + frac;

@@ -42,8 +42,6 @@ use crate::error::{Result, SimError, check_in, check_range, invalid};
 
 /// `beta_1 L` of the Euler-Bernoulli beam's first free-free bending mode.
 pub const BETA_1: f64 = 4.730_040_745;
-/// `sigma = (cosh beta - cos beta) / (sinh beta - sin beta)` of that mode (checked in the tests).
-const SIGMA: f64 = 0.982_502_214_576_238;
 /// Timoshenko's shear coefficient of a rectangular section.
 pub const SHEAR_COEFFICIENT: f64 = 5.0 / 6.0;
 /// Samples of a mode's shape table along the block, both ends included (256 intervals).
@@ -164,13 +162,6 @@ impl BlockMode {
     }
 }
 
-/// The Euler-Bernoulli beam's first free-free bending shape at `xi` in [0, 1], normalised to
-/// `int phi^2 = 1`: the slender limit of [`timoshenko_first_mode`].
-pub fn bending_shape(xi: f64) -> f64 {
-    let b = BETA_1 * xi;
-    b.cosh() + b.cos() - SIGMA * (b.sinh() + b.sin())
-}
-
 /// The state of a beam section along `xi = x / L`: `(w / L, psi, M L / (E I), V L^2 / (E I))`,
 /// displacement, rotation, bending moment and shear force.
 type BeamState = [f64; 4];
@@ -192,8 +183,14 @@ fn beam_step(y: &BeamState, h: f64, omega2: f64, r2: f64, s2: f64) -> BeamState 
 }
 
 /// The two free starts at `xi = 0` (unit displacement, unit rotation; no moment, no shear)
-/// carried along the beam, each state passed to `visit` with its sample index.
-fn carry_free_starts(omega: f64, r2: f64, s2: f64, mut visit: impl FnMut(usize, &BeamState, &BeamState)) {
+/// carried along the beam, each state passed to `visit` with its sample index; returns both at
+/// `xi = 1`.
+fn carry_free_starts(
+    omega: f64,
+    r2: f64,
+    s2: f64,
+    mut visit: impl FnMut(usize, &BeamState, &BeamState),
+) -> (BeamState, BeamState) {
     let intervals = SHAPE_POINTS - 1;
     let h = 1.0 / intervals as f64;
     let omega2 = omega * omega;
@@ -204,18 +201,14 @@ fn carry_free_starts(omega: f64, r2: f64, s2: f64, mut visit: impl FnMut(usize, 
         b = beam_step(&b, h, omega2, r2, s2);
         visit(i, &a, &b);
     }
+    (a, b)
 }
 
 /// The determinant of the moment and shear at `xi = 1` over the two free starts: zero at a
 /// free-free mode.
 fn free_end_determinant(omega: f64, r2: f64, s2: f64) -> f64 {
-    let mut det = 0.0;
-    carry_free_starts(omega, r2, s2, |i, a, b| {
-        if i == SHAPE_POINTS - 1 {
-            det = a[2] * b[3] - b[2] * a[3];
-        }
-    });
-    det
+    let (a, b) = carry_free_starts(omega, r2, s2, |_, _, _| {});
+    a[2] * b[3] - b[2] * a[3]
 }
 
 /// The first free-free bending mode of a uniform Timoshenko beam from its dimensionless rotary
@@ -260,21 +253,13 @@ pub fn timoshenko_first_mode(r2: f64, s2: f64) -> Option<(f64, Vec<f64>)> {
         }
     }
     let omega = 0.5 * (lo + hi);
-    // The free start that leaves the far end free: the null vector of its moment-and-shear matrix.
-    let mut far = ([0.0; 4], [0.0; 4]);
-    carry_free_starts(omega, r2, s2, |i, a, b| {
-        if i == SHAPE_POINTS - 1 {
-            far = (*a, *b);
-        }
-    });
-    let (a, b) = far;
+    // Both starts along the beam; the mode is the combination that leaves the far end free (the
+    // null vector of their moment-and-shear matrix there).
+    let mut starts = Vec::with_capacity(SHAPE_POINTS);
+    let (a, b) = carry_free_starts(omega, r2, s2, |_, a, b| starts.push((*a, *b)));
     let c = if a[2].abs() + b[2].abs() >= a[3].abs() + b[3].abs() { [b[2], -a[2]] } else { [b[3], -a[3]] };
-    let mut w = vec![0.0; SHAPE_POINTS];
-    let mut psi = vec![0.0; SHAPE_POINTS];
-    carry_free_starts(omega, r2, s2, |i, a, b| {
-        w[i] = c[0] * a[0] + c[1] * b[0];
-        psi[i] = c[0] * a[1] + c[1] * b[1];
-    });
+    let w: Vec<f64> = starts.iter().map(|(a, b)| c[0] * a[0] + c[1] * b[0]).collect();
+    let psi: Vec<f64> = starts.iter().map(|(a, b)| c[0] * a[1] + c[1] * b[1]).collect();
     // Simpson's rule over the even number of intervals.
     let intervals = SHAPE_POINTS - 1;
     let norm: f64 = (0..SHAPE_POINTS)
@@ -389,6 +374,16 @@ pub fn mode_shapes(modes: &[BlockMode], size: [f64; 3], point: [f64; 3], normal:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `sigma = (cosh beta - cos beta) / (sinh beta - sin beta)` of the first mode.
+    const SIGMA: f64 = 0.982_502_214_576_238;
+
+    /// The Euler-Bernoulli beam's first free-free bending shape at `xi` in [0, 1], normalised to
+    /// `int phi^2 = 1`: the slender limit of [`timoshenko_first_mode`].
+    fn bending_shape(xi: f64) -> f64 {
+        let b = BETA_1 * xi;
+        b.cosh() + b.cos() - SIGMA * (b.sinh() + b.sin())
+    }
 
     fn pine() -> Wood {
         Wood { grain_modulus: 10.0e9, shear_modulus: 0.65e9, loss_factor: 0.01 }

@@ -4,6 +4,8 @@
 
 #![allow(clippy::unwrap_used)] // tests unwrap like the tests do
 
+mod common;
+
 use boombox_core::Shape;
 use boombox_sim::block_modes::{BETA_1, ModeKind, SHEAR_COEFFICIENT, mode_shapes, timoshenko_first_mode};
 use boombox_sim::hertz::{ContactMode, ContactPulse, effective_modulus, hertz_stiffness};
@@ -142,10 +144,9 @@ fn the_sticks_recordings_dip_below_its_bending_mode_and_rise_above_it() {
             .collect();
         bins.iter().sum::<f64>() / bins.len() as f64
     };
-    let mut far: Vec<f64> =
+    let far: Vec<f64> =
         apart.iter().enumerate().filter(|(i, _)| *i as f64 * bin_hz > 12_000.0).map(|(_, d)| d.abs()).collect();
-    far.sort_by(f64::total_cmp);
-    let background = far[far.len() / 2];
+    let background = common::quantile(&far, 0.5);
     let (below, above) = (band(0.85, 0.97), band(1.05, 1.2));
     println!("bending {f_mode:.0} Hz: {below:.3} dB below, {above:+.3} dB above; {background:.4} dB above 12 kHz");
     assert!(below < -0.1 && below < -10.0 * background, "{below} dB below the mode, background {background}");

@@ -30,17 +30,18 @@ pub fn loudest_impulse(impacts: &[Impact]) -> f64 {
 /// `&[BlockMode]`), its modal coordinate (the displacement per unit of mode shape) and velocity at
 /// `time`, seconds. At rest before the first contact.
 #[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct Ring {
+struct Ring {
     q: f64,
     v: f64,
     time: f64,
 }
 
 /// The rings of one block's modes (at most [`MAX_MODES`]).
-pub(crate) type Rings = [Ring; MAX_MODES];
+type Rings = [Ring; MAX_MODES];
 
-/// Which of the block's modes a contact carries: (place in the block's modes, shape at the contact).
-type Carried = [(usize, f64); MAX_MODES];
+/// Which of the block's modes a contact carries: (place in the block's modes, shape at the
+/// contact, the mode as the contact saw it).
+type Carried = [(usize, f64, ContactMode); MAX_MODES];
 
 impl Synthesizer {
     /// The contact force pulse of `impact` struck with a corner of `radius` on a plate of local
@@ -66,7 +67,7 @@ impl Synthesizer {
         let k = hertz_stiffness(self.e_star, radius);
         let steps = self.session.acoustics.hertz.steps;
         let mut contact = [ContactMode::at_rest(0.0, 0.0, 0.0); MAX_MODES];
-        let mut carried = [(0, 0.0); MAX_MODES];
+        let mut carried = [(0, 0.0, contact[0]); MAX_MODES];
         let mut used = 0;
         for (index, (m, ring)) in modes.iter().zip(rings).enumerate() {
             let shape = impact.mode_shapes.get(m.slot).copied().unwrap_or(0.0);
@@ -75,7 +76,7 @@ impl Synthesizer {
                 let mode = ContactMode::at_rest(std::f64::consts::TAU * m.frequency_hz, m.loss_factor, coupling);
                 let (q, v) = mode.ring(ring.q, ring.v, impact.time - ring.time);
                 contact[used] = ContactMode { displacement: shape * q, velocity: shape * v, ..mode };
-                carried[used] = (index, shape);
+                carried[used] = (index, shape, mode);
                 used += 1;
             }
         }
@@ -185,9 +186,8 @@ impl Synthesizer {
         // response, scaled as the pulse is to the dynamics' impulse.
         let scale = impact.impulse / raw;
         let release = impact.time + sc.pulse.duration();
-        for (&(index, shape), &(u, v)) in carried[..used].iter().zip(sc.pulse.released()) {
-            let (Some(m), Some(ring)) = (modes.get(index), rings.get_mut(index)) else { continue };
-            let mode = ContactMode::at_rest(std::f64::consts::TAU * m.frequency_hz, m.loss_factor, 1.0);
+        for (&(index, shape, mode), &(u, v)) in carried[..used].iter().zip(sc.pulse.released()) {
+            let Some(ring) = rings.get_mut(index) else { continue };
             let (q0, v0) = mode.ring(ring.q, ring.v, release - ring.time);
             *ring = Ring { q: q0 + scale * (u / shape - q0), v: v0 + scale * (v / shape - v0), time: release };
         }

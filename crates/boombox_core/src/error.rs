@@ -17,6 +17,15 @@ pub enum CoreError {
         /// The bound it broke, in words.
         expected: String,
     },
+    /// A field of a composed value (a [`crate::BoxDescription`]) is impossible.
+    #[error("{field}: {message}")]
+    InvalidField {
+        /// The field's path from the outermost value checked, e.g. `box.mics.along` or
+        /// `box.background.rgb[1]`.
+        field: String,
+        /// What is wrong with it: the value found and the value expected.
+        message: String,
+    },
     /// A shape name that is not one of the known shapes.
     #[error("unknown shape {0:?}: expected one of \"cube\", \"small_cuboid\", \"large_cuboid\"")]
     UnknownShape(String),

@@ -1,12 +1,13 @@
 //! The Boombox vocabulary shared by every crate: the bin's geometry, where the microphones sit,
-//! the top-down camera, block shapes and poses, audio blocks and their clock, and the config
-//! convention. Plain data with serde and no heavy dependencies.
+//! the top-down camera, the one description of a box that gathers them, block shapes and poses,
+//! audio blocks and their clock, and the config convention. Plain data with serde and no heavy dependencies.
 //!
 //! | module | what |
 //! |---|---|
 //! | [`geometry`] | [`BoxGeometry`], [`Wall`] (channel order), [`Surface`], [`Mic`], [`MicLayout`] |
 //! | [`camera`] | [`CameraModel`] |
-//! | [`pose`] | [`Shape`], [`Pose`], [`Face`], [`Quaternion`], [`BlockPose`], [`wrap_positive`] |
+//! | [`box_description`] | [`BoxDescription`]: geometry, mics, camera, [`Background`], [`BlockSizes`] |
+//! | [`pose`] | [`Shape`], [`Pose`], [`Face`], [`Quaternion`], [`BlockPose`], [`wrap_positive`], [`yaw_period`] |
 //! | [`audio`] | [`SAMPLE_RATE_RANGE_HZ`], [`SampleClock`], [`AudioBlock`], the [`AudioSource`] seam |
 //! | [`config`] | the [`Config`] convention and its [`TomlError`] |
 //!
@@ -18,6 +19,7 @@
 //! 3 the wall at y = -W/2.
 
 pub mod audio;
+pub mod box_description;
 pub mod camera;
 pub mod config;
 mod error;
@@ -25,11 +27,12 @@ pub mod geometry;
 pub mod pose;
 
 pub use audio::{AudioBlock, AudioSource, SAMPLE_RATE_RANGE_HZ, SampleClock, check_sample_rate};
+pub use box_description::{Background, BlockSizes, BoxDescription};
 pub use camera::CameraModel;
 pub use config::{Config, TomlError};
 pub use error::CoreError;
 pub use geometry::{BoxGeometry, Mic, MicLayout, Surface, Wall};
-pub use pose::{BlockPose, Face, Pose, Quaternion, Shape, wrap_positive};
+pub use pose::{BlockPose, Face, Pose, Quaternion, Shape, wrap_positive, yaw_period};
 
 #[cfg(test)]
 mod tests {
@@ -182,6 +185,24 @@ mod tests {
             let p = m.position(&g);
             assert!(g.contains(p[0], p[1]) && !g.contains(p[0] * 1.01, p[1] * 1.01), "{wall:?} {p:?}");
         }
+    }
+
+    #[test]
+    fn yaw_period_follows_the_face_up() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let stick = Shape::LargeCuboid.default_size();
+        for (up, period) in [(Face::PlusZ, PI), (Face::MinusY, PI), (Face::PlusX, FRAC_PI_2), (Face::MinusX, FRAC_PI_2)]
+        {
+            assert_eq!(yaw_period(stick, up), period, "{up}");
+        }
+        for up in Face::ALL {
+            assert_eq!(yaw_period(Shape::Cube.default_size(), up), FRAC_PI_2, "{up}");
+        }
+        // A flat slab: only the face with the two equal extents horizontal repeats every quarter turn.
+        assert_eq!(yaw_period([0.04, 0.04, 0.01], Face::PlusZ), FRAC_PI_2);
+        assert_eq!(yaw_period([0.04, 0.04, 0.01], Face::PlusY), PI);
+        let standing = BlockPose::standing(0.0, 0.0, 0.4, stick);
+        assert_eq!(standing.yaw_symmetry(stick), yaw_period(stick, standing.up_face()));
     }
 
     #[test]

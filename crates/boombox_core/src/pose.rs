@@ -296,6 +296,19 @@ impl Default for BlockPose {
     }
 }
 
+/// The yaw period of what the camera sees of a block of `size` (x, y, z extents in its own frame)
+/// resting with face `up` pointing up: pi/2 when its two horizontal extents are equal (to 1 part
+/// in a million: a cube, or a square cuboid standing on its end), else pi. The one definition of a
+/// block's yaw symmetry (ground truth, metrics, the service's scores).
+pub fn yaw_period(size: [f64; 3], up: Face) -> f64 {
+    let (a, b) = match up.axis() {
+        0 => (size[1], size[2]),
+        1 => (size[0], size[2]),
+        _ => (size[0], size[1]),
+    };
+    if (a - b).abs() <= 1e-6 * a.abs().max(b.abs()) { std::f64::consts::FRAC_PI_2 } else { std::f64::consts::PI }
+}
+
 /// Wraps an angle into [0, period): the one angle wrapping of Boombox (yaws mod pi or pi/2, yaw
 /// differences). `period` must be finite and > 0.
 pub fn wrap_positive(angle: f64, period: f64) -> f64 {
@@ -407,14 +420,9 @@ impl BlockPose {
 
     /// The yaw period of what the camera sees of a block of `size` in this pose: pi/2 when the
     /// two horizontal extents are equal (a cube, or a cuboid standing on its square end), else pi.
+    /// ([`yaw_period`] of `size` with [`BlockPose::up_face`] up).
     pub fn yaw_symmetry(&self, size: [f64; 3]) -> f64 {
-        let up = self.up_face().axis();
-        let (a, b) = match up {
-            0 => (size[1], size[2]),
-            1 => (size[0], size[2]),
-            _ => (size[0], size[1]),
-        };
-        if (a - b).abs() <= 1e-6 * a.abs().max(b.abs()) { std::f64::consts::FRAC_PI_2 } else { std::f64::consts::PI }
+        yaw_period(size, self.up_face())
     }
 
     /// The planar pick pose: centre x, y and [`BlockPose::yaw`].

@@ -23,4 +23,6 @@ pub use error::{InferError, Result};
 #[cfg(feature = "runtime")]
 pub use network::Network;
 #[cfg(feature = "runtime")]
-pub use predict::{DEPTH_FILE, Prediction, Predictor, RGB_FILE, ShapeGuess, Timings, guess_shape};
+pub use predict::{DEPTH_FILE, Prediction, Predictor, RGB_FILE, Timings};
+// The shape guess of a prediction's footprint is `boombox_scene`'s (against the box's blocks).
+pub use boombox_scene::{ShapeGuess, guess_shape};

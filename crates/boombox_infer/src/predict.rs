@@ -5,9 +5,9 @@
 use std::path::Path;
 use std::time::Instant;
 
-use boombox_core::{CameraModel, Shape};
+use boombox_core::{BlockSizes, CameraModel};
 use boombox_dsp::FeatureConfig;
-use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, MaskPose, iou, pose_from_mask};
+use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, MaskPose, ShapeGuess, guess_shape, iou, pose_from_mask};
 use serde::Serialize;
 
 use crate::bundle::{BundleMetadata, OutputKind};
@@ -28,16 +28,6 @@ pub struct Timings {
     pub depth_ms: f64,
     /// Masks, pose and shape.
     pub post_ms: f64,
-}
-
-/// The block's shape read from the size of its mask: the known block whose lying footprint is
-/// nearest (in log size) to the mask's rectangle.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct ShapeGuess {
-    /// The nearest known block.
-    pub shape: Shape,
-    /// How well the rectangle fits it: exp(-distance in log size), 1 for an exact fit.
-    pub fit: f64,
 }
 
 /// What the networks say about one event.
@@ -68,27 +58,6 @@ pub struct Prediction {
     pub confidence: f64,
     /// Time spent.
     pub timings: Timings,
-}
-
-/// The footprints (long side, short side) of `shape` lying on each of its faces, metres.
-fn footprints(shape: Shape) -> [[f64; 2]; 3] {
-    let [a, b, c] = shape.default_size();
-    let pair = |p: f64, q: f64| [p.max(q), p.min(q)];
-    [pair(a, b), pair(a, c), pair(b, c)]
-}
-
-/// The known block whose footprint lies nearest (log size) to a rectangle of `length` x `width` m.
-pub fn guess_shape(length: f64, width: f64) -> Option<ShapeGuess> {
-    if !(length > 0.0 && width > 0.0) {
-        return None;
-    }
-    let (long, short) = (length.max(width), length.min(width));
-    Shape::ALL
-        .into_iter()
-        .flat_map(|shape| footprints(shape).map(|f| (shape, f)))
-        .map(|(shape, [l, s])| (shape, (long / l).ln().hypot((short / s).ln())))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(shape, distance)| ShapeGuess { shape, fit: (-distance).exp() })
 }
 
 /// A bundle's networks, ready to run: RGB, depth or both, trained on the same features for the
@@ -199,7 +168,7 @@ impl Predictor {
             .or(depth_mask.as_ref())
             .ok_or_else(|| InferError::Bundle("a predictor needs the RGB or the depth network, got neither".into()))?;
         let pose = pose_from_mask(mask, &camera, DEFAULT_UNPROJECT_HEIGHT)?;
-        let shape = pose.and_then(|p| guess_shape(p.length, p.width));
+        let shape = pose.and_then(|p| guess_shape(p.length, p.width, &BlockSizes::default()));
         let mask_agreement = match (&rgb_mask, &depth_mask) {
             (Some(a), Some(b)) => Some(iou(a, b)?),
             _ => None,
@@ -239,19 +208,6 @@ fn interleave_rgb8(planar: &[f32], pixels: usize) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn shape_guess_picks_the_nearest_footprint() {
-        let guess = |l, w| guess_shape(l, w).map(|g| g.shape);
-        assert_eq!(guess(0.025, 0.025), Some(Shape::Cube));
-        assert_eq!(guess(0.048, 0.024), Some(Shape::SmallCuboid));
-        assert_eq!(guess(0.024, 0.095), Some(Shape::LargeCuboid));
-        let exact = guess_shape(0.10, 0.025).map(|g| g.fit);
-        assert!(exact.is_some_and(|f| (f - 1.0).abs() < 1e-12), "{exact:?}");
-        let far = guess_shape(0.20, 0.10).map(|g| g.fit);
-        assert!(far.is_some_and(|f| f < 0.3), "{far:?}");
-        assert_eq!(guess_shape(0.0, 0.02), None);
-    }
 
     #[test]
     fn rgb8_interleaves_the_planes() {

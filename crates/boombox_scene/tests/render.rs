@@ -4,8 +4,8 @@
 
 mod common;
 
-use boombox_core::{BlockPose, BoxGeometry, CameraModel, Quaternion, Shape};
-use boombox_scene::{GrainPhases, RenderConfig, Renderer, SceneError, background, moments, render};
+use boombox_core::{Background, BlockPose, BoxDescription, BoxGeometry, CameraModel, Quaternion, Shape};
+use boombox_scene::{GrainPhases, RenderConfig, Renderer, SceneError, background, empty_floor, moments, render};
 use common::*;
 use rand::RngExt;
 
@@ -311,6 +311,34 @@ fn background_is_the_empty_floor() {
     assert!(bg.depth_mm.iter().any(|&d| d < 419.0), "walls seen");
     assert!(bg.depth_mm.iter().all(|&d| d > 290.0 - 1e-3 && d <= 420.0), "no depth above the rim (0.13 m)");
     assert_eq!(bg.depth_mm[0], 420.0, "the table past the rim");
+}
+
+/// `boombox_core::Background::DEFAULT` is hard-coded in core (which renders nothing): it must be what
+/// the default render shows of the default box's empty floor.
+#[test]
+fn the_default_box_background_is_what_the_default_render_shows_of_the_empty_floor() {
+    let d = BoxDescription::default();
+    let cfg = RenderConfig::default();
+    let bg = background(&d.camera, &d.geometry, &cfg).unwrap();
+    let expected = d.background;
+    assert_eq!(expected, Background::DEFAULT);
+    assert!(bg.rgb.chunks(3).all(|p| p.iter().map(|&c| f64::from(c)).eq(expected.rgb)), "{:?}", &bg.rgb[..3]);
+    assert!(bg.depth_mm.iter().all(|&z| f64::from(z) == expected.depth_mm), "{}", bg.depth_mm[0]);
+    assert_eq!(empty_floor(&d.camera, &cfg).unwrap(), expected);
+    // Another camera height and floor colour: the floor pixels of a wide view (walls seen) agree too.
+    let cam = CameraModel { height: 0.5, fx: d.camera.fx / 1.5, fy: d.camera.fy / 1.5, ..d.camera };
+    let cfg = RenderConfig { floor_albedo: [120, 130, 140], ..cfg };
+    let floor = empty_floor(&cam, &cfg).unwrap();
+    assert_eq!(floor.depth_mm, 500.0);
+    assert_ne!(floor.rgb, expected.rgb);
+    let bg = background(&cam, &d.geometry, &cfg).unwrap();
+    let centre = 3 * (64 * 128 + 64);
+    assert!(
+        bg.rgb[centre..centre + 3].iter().map(|&c| f64::from(c)).eq(floor.rgb),
+        "{:?}",
+        &bg.rgb[centre..centre + 3]
+    );
+    assert!(empty_floor(&cam, &RenderConfig { supersampling: 0, ..cfg }).is_err());
 }
 
 #[test]

@@ -28,6 +28,16 @@ pub(crate) fn shade(albedo: [u8; 3], normal: [f64; 3], light: [f64; 3]) -> [f32;
     albedo.map(|a| f32::from(a) * k)
 }
 
+/// The shaded colour of the floor (linear 0-255 floats; its normal is +z).
+pub(crate) fn floor_rgb(config: &RenderConfig) -> [f32; 3] {
+    shade(config.floor_albedo, [0.0, 0.0, 1.0], unit_light(config))
+}
+
+/// The z-depth of the floor from `camera`, mm.
+pub(crate) fn floor_depth_mm(camera: &CameraModel) -> f32 {
+    (camera.height * 1000.0) as f32
+}
+
 /// The static part of the scene: the camera, the bin and their shading.
 #[derive(Debug, Clone)]
 pub(crate) struct Bin {
@@ -49,7 +59,7 @@ impl Bin {
             half_length: geometry.length / 2.0,
             half_width: geometry.width / 2.0,
             wall_height: geometry.height,
-            floor_rgb: shade(fa, [0.0, 0.0, 1.0], l),
+            floor_rgb: floor_rgb(config),
             wall_rgb: [
                 shade(fa, [1.0, 0.0, 0.0], l),
                 shade(fa, [-1.0, 0.0, 0.0], l),
@@ -115,7 +125,7 @@ impl Bin {
         let inv = 1.0 / (ss * ss) as f64;
         let mut bg_rgb = vec![0.0f32; w * h * 3];
         let mut bg_depth = vec![0.0f32; w * h];
-        let floor_depth = (self.camera.height * 1000.0) as f32;
+        let floor_depth = floor_depth_mm(&self.camera);
         for row in 0..h {
             for col in 0..w {
                 let i = row * w + col;

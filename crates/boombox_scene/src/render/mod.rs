@@ -43,7 +43,7 @@ pub mod config;
 pub mod grain;
 mod hull;
 
-use bin::{Bin, unit_light};
+use bin::{Bin, floor_depth_mm, floor_rgb, unit_light};
 use cast::{BoxCaster, check_visible};
 pub use config::RenderConfig;
 pub use grain::GrainPhases;
@@ -262,4 +262,17 @@ pub fn render(
 /// The empty bin's colour and depth (see [`Renderer::background`]).
 pub fn background(camera: &CameraModel, geometry: &BoxGeometry, config: &RenderConfig) -> Result<Background> {
     Ok(Renderer::new(camera, geometry, config)?.background())
+}
+
+/// The empty floor as `camera` sees it rendered with `config`: the colour of a pixel wholly on the
+/// floor (its bytes in the rendered image, 0..=255) and its depth, mm. It does not depend on the
+/// bin's size: the floor is flat and evenly lit. A box description's
+/// [`boombox_core::Background`] must be this for the images rendered of its box with `config`.
+pub fn empty_floor(camera: &CameraModel, config: &RenderConfig) -> Result<boombox_core::Background> {
+    camera.validate()?;
+    config.validate()?;
+    Ok(boombox_core::Background {
+        rgb: floor_rgb(config).map(|c| f64::from(quantize(c))),
+        depth_mm: f64::from(floor_depth_mm(camera)),
+    })
 }

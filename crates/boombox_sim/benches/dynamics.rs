@@ -2,13 +2,14 @@
 
 use std::hint::black_box;
 
-use boombox_core::{BoxGeometry, Shape};
+use boombox_core::{BlockSizes, BoxGeometry, Shape};
 use boombox_sim::{DynamicsConfig, Materials, simulate_drop_dynamics};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn drops(c: &mut Criterion) {
     let config = DynamicsConfig::default();
     let geometry = BoxGeometry::default();
+    let blocks = BlockSizes::default();
     let materials = Materials::default();
     let mut group = c.benchmark_group("drop_dynamics");
     for shape in Shape::ALL {
@@ -17,7 +18,7 @@ fn drops(c: &mut Criterion) {
         group.bench_function(shape.name(), |b| {
             b.iter(|| {
                 drop_id += 1;
-                black_box(simulate_drop_dynamics(shape, &config, &materials, &geometry, &[], 7, drop_id))
+                black_box(simulate_drop_dynamics(shape, &blocks, &config, &materials, &geometry, &[], 7, drop_id))
             })
         });
     }

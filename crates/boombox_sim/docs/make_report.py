@@ -29,9 +29,10 @@ WALL_NORMALS = {"minus_x": (-1.0, 0.0), "plus_y": (0.0, 1.0), "plus_x": (1.0, 0.
 
 def nominal_mics(config: dict) -> np.ndarray:
     """Unfolded floor-plane positions of the nominal mic layout (what a baseline knows)."""
-    length, width = config["geometry"]["length"], config["geometry"]["width"]
+    box = config["box"]
+    length, width = box["geometry"]["length"], box["geometry"]["width"]
     out = []
-    for mic in config["mics"]["mics"]:
+    for mic in box["mics"]["mics"]:
         nx, ny = WALL_NORMALS[mic["wall"]]
         if nx:
             p = (nx * length / 2, mic["along"])
@@ -366,7 +367,7 @@ def main() -> None:
     blow_window = np.hanning(blow_n)
     stick_modes: dict[str, dict] = {}
     blows: dict[str, list[np.ndarray]] = {}
-    half_cross = 0.5 * max(sorted(cfg["dynamics"]["sizes"]["large_cuboid"])[:2])
+    half_cross = 0.5 * max(sorted(cfg["box"]["blocks"]["large_cuboid"])[:2])
     for k in stick_ids:
         flexible, rigid = silent[k], boombox_rs.simulate_drop(args.seed, "large_cuboid", rigid_box, drop_id=k)
         stick_modes = {m["kind"]: m for m in flexible["block_modes"]}

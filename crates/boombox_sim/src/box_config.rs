@@ -2,18 +2,22 @@
 //! its recording sessions are laid out in time.
 //!
 //! A box config is what the simulator reads, what it stores with every session it writes (the
-//! `boombox.box_config` metadata record), and what fitting the model to a real box produces. Every
-//! field has a default (the paper's bin), so an empty file is a valid box; unknown fields are refused.
+//! `boombox.box_config` metadata record), and what fitting the model to a real box produces. The
+//! physical box itself — geometry, mics, camera, empty floor, block sizes — is its `[box]` table, a
+//! [`BoxDescription`] (`[box.geometry]`, `[[box.mics.mics]]`, `[box.camera]`, `[box.background]`,
+//! `[box.blocks]`), the same type and TOML the service reads; the rest is how the simulator makes
+//! it sound and look. Every field has a default (the paper's bin), so an empty file is a valid box;
+//! unknown fields are refused.
 //!
 //! ```
 //! use boombox_sim::{BoxConfig, Config};
-//! let config = BoxConfig::from_toml("[session]\ndrops = 30\n")?;
-//! assert_eq!(config.session.drops, 30);
+//! let config = BoxConfig::from_toml("[session]\ndrops = 30\n[box.geometry]\nlength = 0.3\n")?;
+//! assert_eq!((config.session.drops, config.description.geometry.length), (30, 0.3));
 //! assert_eq!(BoxConfig::from_toml(&config.to_toml()?)?, config);
 //! # Ok::<(), boombox_sim::SimError>(())
 //! ```
 
-use boombox_core::{BoxGeometry, CameraModel, Config, MicLayout, SAMPLE_RATE_RANGE_HZ, Shape};
+use boombox_core::{BoxDescription, Config, SAMPLE_RATE_RANGE_HZ, Shape};
 use boombox_scene::{RenderConfig, SceneError};
 use serde::{Deserialize, Serialize};
 
@@ -84,13 +88,12 @@ impl Config for SessionConfig {
 pub struct BoxConfig {
     /// Audio sample rate, Hz (44100).
     pub sample_rate: u32,
-    /// Inner size of the bin.
-    pub geometry: BoxGeometry,
-    /// The contact microphones in channel order (nominal positions; each box, i.e. seed, jitters them).
-    pub mics: MicLayout,
-    /// The top-down camera (intrinsics and crop).
-    pub camera: CameraModel,
-    /// Rigid-body drops: blocks, starts, materials, stepping.
+    /// The physical box: geometry, the contact microphones in channel order (nominal positions;
+    /// each box, i.e. seed, jitters them), the camera, the empty floor and the block sizes (the
+    /// `[box]` table).
+    #[serde(rename = "box")]
+    pub description: BoxDescription,
+    /// Rigid-body drops: starts, materials, stepping.
     pub dynamics: DynamicsConfig,
     /// Impact force, plate propagation, echoes and the late tail.
     pub acoustics: AcousticsConfig,
@@ -108,12 +111,9 @@ pub struct BoxConfig {
 
 impl Default for BoxConfig {
     fn default() -> Self {
-        let geometry = BoxGeometry::default();
         Self {
             sample_rate: 44_100,
-            geometry,
-            mics: MicLayout::default(),
-            camera: CameraModel::cropped_to_floor(&geometry, 0.42, 128),
+            description: BoxDescription::default(),
             dynamics: DynamicsConfig::default(),
             acoustics: AcousticsConfig::default(),
             sensor: SensorConfig::default(),
@@ -150,59 +150,29 @@ impl Config for BoxConfig {
                 format!("{} Hz is out of range: expected {lo} ..= {hi} Hz", self.sample_rate),
             ));
         }
-        self.geometry.validate()?;
-        self.validate_mics()?;
-        self.camera.validate()?;
+        self.description.validate()?;
         self.dynamics.validate().map_err(|e| e.within("dynamics"))?;
-        self.validate_fit()?;
+        self.validate_start_heights()?;
         self.acoustics.validate().map_err(|e| e.within("acoustics"))?;
         self.sensor.validate().map_err(|e| e.within("sensor"))?;
         self.clock.validate().map_err(|e| e.within("clock"))?;
         self.render.validate().map_err(scene_error)?;
+        self.validate_background()?;
         self.camera_noise.validate().map_err(|e| e.within("camera_noise"))?;
         self.session.validate().map_err(|e| e.within("session"))
     }
 }
 
-impl BoxConfig {
-    fn validate_mics(&self) -> Result<()> {
-        let n = self.mics.mics.len();
-        if !(1..=64).contains(&n) {
-            return Err(invalid("mics", format!("{n} microphones: expected 1 ..= 64 (4 for a Boombox)")));
-        }
-        let g = &self.geometry;
-        for (c, m) in self.mics.mics.iter().enumerate() {
-            let half = g.wall_half_length(m.wall);
-            if !(m.along.is_finite() && m.along.abs() <= half) {
-                return Err(invalid(
-                    "mics.along",
-                    format!("channel {c}: {} m is off its wall: expected |along| <= {half} m", m.along),
-                ));
-            }
-            if !(m.height.is_finite() && (0.0..=g.height).contains(&m.height)) {
-                return Err(invalid(
-                    "mics.height",
-                    format!("channel {c}: {} m is off its wall: expected 0 <= height <= {} m", m.height, g.height),
-                ));
-            }
-        }
-        Ok(())
-    }
+/// How far `box.background` may lie from the empty floor the render shows: colour units per
+/// channel, and mm.
+const BACKGROUND_TOLERANCE: (f64, f64) = (1.0, 0.5);
 
-    /// Every block must fit the bin in any orientation and start above the floor.
-    fn validate_fit(&self) -> Result<()> {
-        let half_span = self.geometry.length.min(self.geometry.width) / 2.0;
+impl BoxConfig {
+    /// Every block must start above the floor whatever its orientation (that it fits the bin is
+    /// the description's check).
+    fn validate_start_heights(&self) -> Result<()> {
         for shape in Shape::ALL {
-            let s = self.dynamics.sizes.get(shape);
-            let radius = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt() / 2.0;
-            if radius >= half_span {
-                return Err(SimError::BlockDoesNotFit {
-                    shape: shape.name(),
-                    message: format!(
-                        "half-diagonal {radius} m must be below half the smaller floor side {half_span} m"
-                    ),
-                });
-            }
+            let radius = self.description.blocks.half_diagonal(shape);
             if self.dynamics.start.height[0] <= radius {
                 return Err(SimError::BlockDoesNotFit {
                     shape: shape.name(),
@@ -216,9 +186,31 @@ impl BoxConfig {
         Ok(())
     }
 
-    /// Extents (x, y, z) of the block of `shape`, metres.
+    /// `box.background` must be the empty floor that the render config and the camera show (within
+    /// [`BACKGROUND_TOLERANCE`]): it is what the simulated images are compared against.
+    fn validate_background(&self) -> Result<()> {
+        let shown = boombox_scene::empty_floor(&self.description.camera, &self.render).map_err(scene_error)?;
+        let given = self.description.background;
+        let (rgb_tol, depth_tol) = BACKGROUND_TOLERANCE;
+        let agrees = given.rgb.iter().zip(shown.rgb).all(|(g, s)| (g - s).abs() <= rgb_tol)
+            && (given.depth_mm - shown.depth_mm).abs() <= depth_tol;
+        if agrees {
+            return Ok(());
+        }
+        Err(invalid(
+            "box.background",
+            format!(
+                "rgb {:?}, depth_mm {} is not the empty floor the render config and the camera show, rgb {:?}, \
+                 depth_mm {} (expected within {rgb_tol} per colour channel and {depth_tol} mm): set \
+                 [box.background] rgb = {:?} and depth_mm = {}",
+                given.rgb, given.depth_mm, shown.rgb, shown.depth_mm, shown.rgb, shown.depth_mm
+            ),
+        ))
+    }
+
+    /// Extents (x, y, z) of the block of `shape`, metres (from `box.blocks`).
     pub fn block_size(&self, shape: Shape) -> [f64; 3] {
-        self.dynamics.sizes.get(shape)
+        self.description.block_size(shape)
     }
 
     /// Audio samples of `seconds` at the configured rate, rounded to the nearest sample.
@@ -230,6 +222,7 @@ impl BoxConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use boombox_core::{BoxGeometry, CameraModel};
 
     #[test]
     fn default_validates_and_round_trips() {
@@ -250,32 +243,72 @@ mod tests {
         let err = BoxConfig::from_toml("[dynamics]\ndt = 1e-300\n").expect_err("too many steps").to_string();
         assert!(err.contains("dt") && err.contains("physics steps per drop"), "{err}");
         // An image too large to render.
-        let err = BoxConfig::from_toml("[camera]\nwidth = 2147483648\n").expect_err("huge image").to_string();
-        assert!(err.contains("image width") && err.contains("4096"), "{err}");
+        let err = BoxConfig::from_toml("[box.camera]\nwidth = 2147483648\n").expect_err("huge image").to_string();
+        assert!(err.contains("box.camera.width") && err.contains("image width") && err.contains("4096"), "{err}");
     }
 
     #[test]
     fn partial_tables_take_the_defaults_for_the_missing_fields() {
-        let d = BoxConfig::default();
+        let d = BoxConfig::default().description;
         // These were "missing field `width`" and the like, against the docs.
-        let c = BoxConfig::from_toml("[geometry]\nlength = 0.3\n").expect("partial geometry");
-        assert_eq!(c.geometry, BoxGeometry { length: 0.3, ..d.geometry });
-        let c = BoxConfig::from_toml("[camera]\nheight = 0.5\n").expect("partial camera");
-        assert_eq!(c.camera, CameraModel { height: 0.5, ..d.camera });
+        let c = BoxConfig::from_toml("[box.geometry]\nlength = 0.3\n").expect("partial geometry");
+        assert_eq!(c.description.geometry, BoxGeometry { length: 0.3, ..d.geometry });
+        let c = BoxConfig::from_toml("[box.camera]\ncx = 60.0\n").expect("partial camera");
+        assert_eq!(c.description.camera, CameraModel { cx: 60.0, ..d.camera });
         let c = BoxConfig::from_toml(
-            "[[mics.mics]]\nalong = 0.01\n[[mics.mics]]\n[[mics.mics]]\n[[mics.mics]]\nheight = 0.05\n",
+            "[[box.mics.mics]]\nalong = 0.01\n[[box.mics.mics]]\n[[box.mics.mics]]\n[[box.mics.mics]]\nheight = 0.05\n",
         )
         .expect("partial mics");
         let m = &d.mics.mics;
         assert_eq!(
-            c.mics.mics,
+            c.description.mics.mics,
             vec![boombox_core::Mic { along: 0.01, ..m[0] }, m[1], m[2], boombox_core::Mic { height: 0.05, ..m[3] }]
         );
-        assert_eq!(BoxConfig::from_toml("[mics]\n").expect("empty mics table").mics, d.mics);
-        // Unknown fields are still refused, at every level.
-        for bad in ["[geometry]\nlenght = 0.3\n", "[camera]\nfocal = 1.0\n", "[[mics.mics]]\nwal = \"plus_x\"\n"] {
+        assert_eq!(BoxConfig::from_toml("[box.mics]\n").expect("empty mics table").description.mics, d.mics);
+        let c = BoxConfig::from_toml("[box.blocks]\ncube = [0.03, 0.03, 0.03]\n").expect("partial blocks");
+        assert_eq!((c.block_size(Shape::Cube), c.block_size(Shape::LargeCuboid)), ([0.03; 3], [0.1, 0.025, 0.025]));
+        // Unknown fields are still refused, at every level, and the old top-level tables with them.
+        for bad in [
+            "[box.geometry]\nlenght = 0.3\n",
+            "[box.camera]\nfocal = 1.0\n",
+            "[[box.mics.mics]]\nwal = \"plus_x\"\n",
+            "[geometry]\nlength = 0.3\n",
+            "[dynamics.sizes]\ncube = [0.03, 0.03, 0.03]\n",
+        ] {
             let err = BoxConfig::from_toml(bad).expect_err(bad).to_string();
             assert!(err.contains("unknown field"), "{bad}: {err}");
         }
+    }
+
+    #[test]
+    fn the_box_is_checked_with_its_field_paths() {
+        let err = BoxConfig::from_toml("[[box.mics.mics]]\nalong = 0.2\n").expect_err("off the wall").to_string();
+        assert!(err.contains("box.mics.along") && err.contains("channel 0") && err.contains("0.0775"), "{err}");
+        let err = BoxConfig::from_toml("[box.blocks]\nlarge_cuboid = [0.2, 0.025, 0.025]\n").expect_err("too long");
+        assert!(err.to_string().contains("box.blocks.large_cuboid"), "{err}");
+        // A block that fits the bin but would start in the floor.
+        let err = BoxConfig::from_toml("[dynamics.start]\nheight = [0.05, 0.3]\n").expect_err("starts in the floor");
+        assert!(matches!(err, SimError::BlockDoesNotFit { shape: "large_cuboid", .. }), "{err}");
+    }
+
+    #[test]
+    fn the_background_must_be_what_the_render_shows() {
+        // A camera 8 cm higher sees the floor 80 mm further away: the background must say so.
+        let err = BoxConfig::from_toml("[box.camera]\nheight = 0.5\n").expect_err("floor depth").to_string();
+        assert!(
+            err.contains("box.background") && err.contains("depth_mm 420") && err.contains("depth_mm 500"),
+            "{err}"
+        );
+        assert!(err.contains("set [box.background] rgb = [192.0, 192.0, 188.0] and depth_mm = 500"), "{err}");
+        let c =
+            BoxConfig::from_toml("[box.camera]\nheight = 0.5\n[box.background]\ndepth_mm = 500.0\n").expect("agrees");
+        assert_eq!(c.description.camera.height, 0.5);
+        // Another floor colour must be the background's too; within a colour unit and half a mm is agreement.
+        let err = BoxConfig::from_toml("[render]\nfloor_albedo = [100, 100, 100]\n").expect_err("floor colour");
+        assert!(err.to_string().contains("rgb [93.0, 93.0, 93.0]"), "{err}");
+        let near = "[box.background]\nrgb = [191.2, 192.9, 187.0]\ndepth_mm = 420.4\n";
+        assert!(BoxConfig::from_toml(near).is_ok());
+        let off = "[box.background]\nrgb = [192.0, 190.9, 188.0]\n";
+        assert!(BoxConfig::from_toml(off).expect_err("1.1 units off").to_string().contains("box.background"));
     }
 }

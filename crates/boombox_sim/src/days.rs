@@ -52,8 +52,8 @@ impl BoxDraw {
             &config.acoustics,
             &config.sensor,
             &config.clock,
-            &config.geometry,
-            &config.mics,
+            &config.description.geometry,
+            &config.description.mics,
             &mut rng,
         );
         Self { box_seed, materials, acoustics }
@@ -65,7 +65,7 @@ impl BoxDraw {
             &config.acoustics,
             &config.sensor,
             &config.clock,
-            &config.geometry,
+            &config.description.geometry,
             config.sample_rate,
             &self.acoustics,
             &day.acoustics,
@@ -90,8 +90,13 @@ impl DayDraw {
     /// generator ([`DayAcoustics::draw`]).
     pub fn draw(config: &BoxConfig, box_seed: u64, session_id: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(box_seed, session_id, Stream::Day));
-        let acoustics =
-            DayAcoustics::draw(&config.acoustics, &config.sensor, &config.clock, config.mics.mics.len(), &mut rng);
+        let acoustics = DayAcoustics::draw(
+            &config.acoustics,
+            &config.sensor,
+            &config.clock,
+            config.description.mics.mics.len(),
+            &mut rng,
+        );
         Self { box_seed, session_id, acoustics }
     }
 }

@@ -253,7 +253,12 @@ impl DropSimulator {
         let day = DayDraw::draw(config, seed, session_id);
         let acoustics = box_draw.on_day(config, &day);
         let synth = Synthesizer::new(&acoustics)?;
-        let camera = SimulatedCamera::new(&config.camera, &config.geometry, &config.render, &config.camera_noise)?;
+        let camera = SimulatedCamera::new(
+            &config.description.camera,
+            &config.description.geometry,
+            &config.render,
+            &config.camera_noise,
+        )?;
         let modes = Shape::ALL.map(|shape| {
             block_modes(
                 config.block_size(shape),
@@ -341,9 +346,10 @@ impl DropSimulator {
         let seed = stream_seed(self.seed, self.session_id, Stream::Dynamics);
         simulate_drop_dynamics(
             shape,
+            &self.config.description.blocks,
             &self.config.dynamics,
             self.materials(),
-            &self.config.geometry,
+            &self.config.description.geometry,
             &self.modes[shape.index()],
             seed,
             drop_id,

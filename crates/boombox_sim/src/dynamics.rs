@@ -15,7 +15,7 @@ use std::sync::Mutex;
 
 use crate::Impact;
 use crate::block_modes::{BlockMode, MODE_SLOTS, mode_shapes};
-use boombox_core::{BoxGeometry, Config, Shape, Surface, Wall};
+use boombox_core::{BlockSizes, BoxGeometry, Config, Shape, Surface, Wall};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rapier3d::prelude::{
@@ -25,7 +25,7 @@ use rapier3d::prelude::{
 };
 use serde::{Deserialize, Serialize};
 
-pub use config::{BlockSizes, DynamicsConfig, MaterialRanges, Materials, StartRanges};
+pub use config::{DynamicsConfig, MaterialRanges, Materials, StartRanges};
 pub use start::DropStart;
 
 use contacts::{ContactRecord, ImpactMerger};
@@ -201,12 +201,14 @@ pub fn drop_rng(seed: u64, drop_id: u64) -> ChaCha8Rng {
     rng
 }
 
-/// Simulates one drop of `shape` into the bin: draws the start from the drop's RNG (see
-/// [`drop_rng`] and [`DropStart::draw`]), then runs [`simulate_drop_from`]. `modes` are the
-/// block's own modes ([`crate::block_modes`]; `&[]` for a rigid block): each impact records
-/// their shapes at its contact points; the motion does not depend on them.
+/// Simulates one drop of `shape` (its size from `blocks`) into the bin: draws the start from the
+/// drop's RNG (see [`drop_rng`] and [`DropStart::draw`]), then runs [`simulate_drop_from`].
+/// `modes` are the block's own modes ([`crate::block_modes`]; `&[]` for a rigid block): each
+/// impact records their shapes at its contact points; the motion does not depend on them.
+#[allow(clippy::too_many_arguments)]
 pub fn simulate_drop_dynamics(
     shape: Shape,
+    blocks: &BlockSizes,
     config: &DynamicsConfig,
     materials: &Materials,
     geometry: &BoxGeometry,
@@ -216,26 +218,18 @@ pub fn simulate_drop_dynamics(
 ) -> Result<DropDynamics> {
     config.validate()?;
     geometry.validate()?;
-    check_fits(shape, config, geometry)?;
+    check_fits(shape, blocks, config, geometry)?;
     let mut rng = drop_rng(seed, drop_id);
-    let (start, _) = DropStart::draw(config.sizes.get(shape), config, geometry, &mut rng);
-    simulate_drop_from(shape, config, materials, geometry, modes, &start, None)
+    let (start, _) = DropStart::draw(blocks.get(shape), config, geometry, &mut rng);
+    simulate_drop_from(shape, blocks, config, materials, geometry, modes, &start, None)
 }
 
-/// The block must fit between the walls whatever its orientation and must start above the floor.
-fn check_fits(shape: Shape, config: &DynamicsConfig, geometry: &BoxGeometry) -> Result<()> {
-    let size = config.sizes.get(shape);
-    let radius = norm(size) / 2.0;
-    let half_span = geometry.length.min(geometry.width) / 2.0;
-    if radius >= half_span {
-        return Err(SimError::BlockDoesNotFit {
-            shape: shape.name(),
-            message: format!(
-                "half-diagonal {radius} m must be below half the smaller floor side {half_span} m \
-                 (so any orientation fits above the floor centre)"
-            ),
-        });
-    }
+/// The block must have valid extents, fit between the walls whatever its orientation
+/// ([`BlockSizes::check_fit`]) and start above the floor.
+fn check_fits(shape: Shape, blocks: &BlockSizes, config: &DynamicsConfig, geometry: &BoxGeometry) -> Result<()> {
+    blocks.validate()?;
+    blocks.check_fit(shape, geometry)?;
+    let radius = blocks.half_diagonal(shape);
     if config.start.height[0] <= radius {
         return Err(SimError::BlockDoesNotFit {
             shape: shape.name(),
@@ -547,8 +541,10 @@ fn is_leaning(size: V3, state: &BodyState, geometry: &BoxGeometry) -> bool {
 /// Simulates one drop from a given start (no randomness), its impacts recording the shapes of the
 /// block's `modes` (see [`simulate_drop_dynamics`]). With `trace`, the block's state after every
 /// step is appended to it (the first sample is the release state).
+#[allow(clippy::too_many_arguments)]
 pub fn simulate_drop_from(
     shape: Shape,
+    blocks: &BlockSizes,
     config: &DynamicsConfig,
     materials: &Materials,
     geometry: &BoxGeometry,
@@ -559,8 +555,8 @@ pub fn simulate_drop_from(
     config.validate()?;
     materials.validate()?;
     geometry.validate()?;
-    check_fits(shape, config, geometry)?;
-    let size = config.sizes.get(shape);
+    check_fits(shape, blocks, config, geometry)?;
+    let size = blocks.get(shape);
     let mass = config.density * size[0] * size[1] * size[2];
     let inertia = cuboid_inertia(mass, size);
 

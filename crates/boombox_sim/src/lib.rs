@@ -76,9 +76,8 @@ pub use drop_sim::{
     DropScratch, DropSimulator, SimulatedDrop, Stream, box_stream_seed, simulate_drop, stream_rng, stream_seed,
 };
 pub use dynamics::{
-    BlockSizes, ContactMotion, DropDynamics, DropStart, DynamicsConfig, MaterialRanges, Materials, MotionSpan,
-    ROLL_RATE, SLIP_SPEED, Slide, StartRanges, StopReason, TraceSample, drop_rng, simulate_drop_dynamics,
-    simulate_drop_from,
+    ContactMotion, DropDynamics, DropStart, DynamicsConfig, MaterialRanges, Materials, MotionSpan, ROLL_RATE,
+    SLIP_SPEED, Slide, StartRanges, StopReason, TraceSample, drop_rng, simulate_drop_dynamics, simulate_drop_from,
 };
 pub use error::{FieldPath, Result, SessionFileError, SimError};
 pub use hertz::{ContactMode, ContactPulse, HertzConfig};

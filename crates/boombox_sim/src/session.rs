@@ -98,7 +98,7 @@ fn session_info(sim: &DropSimulator, drops: usize) -> Result<SessionInfo> {
     }
     Ok(SessionInfo {
         sample_rate: config.sample_rate,
-        channels: config.mics.mics.len(),
+        channels: config.description.mics.mics.len(),
         box_config: Some(config.to_toml()?),
         metadata,
     })

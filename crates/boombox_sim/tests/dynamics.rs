@@ -8,14 +8,19 @@ mod common;
 
 use std::sync::OnceLock;
 
-use boombox_core::{BoxGeometry, Shape, Surface};
+use boombox_core::{BlockSizes, BoxGeometry, CoreError, Shape, Surface};
 use boombox_sim::Impact;
 use boombox_sim::{
-    BoxConfig, Config, DropDynamics, DropSimulator, DropStart, DynamicsConfig, Materials, SimError, StopReason, Stream,
-    TraceSample, drop_rng, simulate_drop_dynamics, simulate_drop_from, stream_seed,
+    BoxConfig, Config, DropDynamics, DropSimulator, DropStart, DynamicsConfig, Materials, SimError, StartRanges,
+    StopReason, Stream, TraceSample, drop_rng, simulate_drop_dynamics, simulate_drop_from, stream_seed,
 };
 
 use common::quantile;
+
+/// The data set's blocks.
+fn blocks() -> BlockSizes {
+    BlockSizes::default()
+}
 
 const SEED: u64 = 20_211_108;
 const DROPS_PER_SHAPE: u64 = 200;
@@ -131,8 +136,8 @@ fn same_seed_gives_bit_identical_output() {
     let geometry = BoxGeometry::default();
     let materials = Materials::default();
     for (shape, id) in [(Shape::Cube, 3), (Shape::SmallCuboid, 17), (Shape::LargeCuboid, 4242)] {
-        let a = simulate_drop_dynamics(shape, &config, &materials, &geometry, &[], 99, id).unwrap();
-        let b = simulate_drop_dynamics(shape, &config, &materials, &geometry, &[], 99, id).unwrap();
+        let a = simulate_drop_dynamics(shape, &blocks(), &config, &materials, &geometry, &[], 99, id).unwrap();
+        let b = simulate_drop_dynamics(shape, &blocks(), &config, &materials, &geometry, &[], 99, id).unwrap();
         assert_eq!(serde_json::to_string(&a).unwrap(), serde_json::to_string(&b).unwrap());
         let bits = |d: &DropDynamics| -> Vec<u64> {
             d.impacts
@@ -144,9 +149,9 @@ fn same_seed_gives_bit_identical_output() {
                 .collect()
         };
         assert_eq!(bits(&a), bits(&b));
-        let c = simulate_drop_dynamics(shape, &config, &materials, &geometry, &[], 99, id + 1).unwrap();
+        let c = simulate_drop_dynamics(shape, &blocks(), &config, &materials, &geometry, &[], 99, id + 1).unwrap();
         assert_ne!(a.start, c.start, "another drop id must give another start");
-        let d = simulate_drop_dynamics(shape, &config, &materials, &geometry, &[], 100, id).unwrap();
+        let d = simulate_drop_dynamics(shape, &blocks(), &config, &materials, &geometry, &[], 100, id).unwrap();
         assert_ne!(a.start, d.start, "another seed must give another start");
     }
 }
@@ -204,9 +209,10 @@ fn impacts_dissipate_no_more_than_restitution_allows() {
         let sim = session_of(&config, id);
         let materials = *sim.materials();
         let mut rng = drop_rng(stream_seed(sim.seed(), sim.session_id(), Stream::Dynamics), id);
-        let (start, _) = DropStart::draw(config.sizes.get(shape), &config, &geometry, &mut rng);
+        let (start, _) = DropStart::draw(blocks().get(shape), &config, &geometry, &mut rng);
         let mut trace = Vec::new();
-        let out = simulate_drop_from(shape, &config, &materials, &geometry, &[], &start, Some(&mut trace)).unwrap();
+        let out = simulate_drop_from(shape, &blocks(), &config, &materials, &geometry, &[], &start, Some(&mut trace))
+            .unwrap();
         let j_max = out.impacts.iter().map(|i| i.impulse).fold(0.0, f64::max);
         // An impact's time lies within its step [t0, t0 + dt]: the sample one step before the last
         // step start <= time is surely from before the contact.
@@ -263,14 +269,14 @@ fn flat_landing_gives_one_impact_with_the_momentum_change() {
     for (shape, e) in [(Shape::Cube, 0.3), (Shape::SmallCuboid, 0.4), (Shape::LargeCuboid, 0.45)] {
         let materials = Materials { floor_restitution: e, wall_restitution: 0.15, friction: 0.4 };
         let h = 0.1; // fall height of the lowest face
-        let half = config.sizes.get(shape)[2] / 2.0;
+        let half = blocks().get(shape)[2] / 2.0;
         let start = DropStart {
             position: [0.01, -0.02, h + half],
             rotation: [1.0, 0.0, 0.0, 0.0],
             linvel: [0.0; 3],
             angvel: [0.0; 3],
         };
-        let out = simulate_drop_from(shape, &config, &materials, &geometry, &[], &start, None).unwrap();
+        let out = simulate_drop_from(shape, &blocks(), &config, &materials, &geometry, &[], &start, None).unwrap();
         let first = &out.impacts[0];
         let v = (2.0 * G * h).sqrt();
         let t = (2.0 * h / G).sqrt();
@@ -320,7 +326,7 @@ fn edge_landing_has_the_effective_mass_of_a_lever() {
     let edge = corners.iter().find(|c| (c[2] - low).abs() < 1e-9).unwrap();
     let ry = edge[1];
     let start = DropStart { position: [0.0, 0.0, 0.08 - low], rotation: q, linvel: [0.0; 3], angvel: [0.0; 3] };
-    let out = simulate_drop_from(Shape::Cube, &config, &materials, &geometry, &[], &start, None).unwrap();
+    let out = simulate_drop_from(Shape::Cube, &blocks(), &config, &materials, &geometry, &[], &start, None).unwrap();
     let first = &out.impacts[0];
     let m = out.mass;
     let expected = 1.0 / (1.0 / m + ry * ry / (m * a * a / 6.0));
@@ -338,13 +344,12 @@ fn edge_landing_has_the_effective_mass_of_a_lever() {
 
 #[test]
 fn blocks_end_inside_the_bin_resting_on_a_face_or_leaning() {
-    let config = DynamicsConfig::default();
     let geometry = BoxGeometry::default();
     let mut leaning = 0;
     for d in drops_1ms() {
         let [x, y, z] = d.out.final_position;
         assert!(geometry.contains(x, y) && z > 0.0 && z < geometry.height, "ended outside: {:?}", d.out.final_position);
-        let size = config.sizes.get(d.shape);
+        let size = blocks().get(d.shape);
         // On a face: one block axis vertical and the centre half that extent above the floor.
         let face = (0..3).find(|&i| {
             let mut axis = [0.0; 3];
@@ -405,7 +410,7 @@ fn materials_and_starts_follow_their_ranges() {
 
     // Accepted starts are clear of the bin and fall into it.
     for shape in Shape::ALL {
-        let size = config.sizes.get(shape);
+        let size = blocks().get(shape);
         let (mut tries, mut count) = (0, 0);
         for id in 0..300 {
             let (s, k) = DropStart::draw(size, &config, &geometry, &mut drop_rng(SEED, id));
@@ -437,22 +442,47 @@ fn config_round_trips_and_bad_values_are_named() {
     let err = bad.validate().unwrap_err().to_string();
     assert!(err.contains("materials.floor_restitution") && err.contains("0.5") && err.contains("0.4"), "{err}");
 
-    let mut bad = config;
-    bad.sizes.large_cuboid = [0.2, 0.025, 0.025];
-    let err =
-        simulate_drop_dynamics(Shape::LargeCuboid, &bad, &Materials::default(), &BoxGeometry::default(), &[], 1, 1)
-            .unwrap_err();
-    assert!(matches!(err, SimError::BlockDoesNotFit { .. }), "{err}");
+    let long = BlockSizes { large_cuboid: [0.2, 0.025, 0.025], ..blocks() };
+    let err = simulate_drop_dynamics(
+        Shape::LargeCuboid,
+        &long,
+        &config,
+        &Materials::default(),
+        &BoxGeometry::default(),
+        &[],
+        1,
+        1,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&err, SimError::Core(CoreError::InvalidField { field, .. }) if field == "box.blocks.large_cuboid"),
+        "{err}"
+    );
+    let low = DynamicsConfig { start: StartRanges { height: [0.05, 0.3], ..config.start }, ..config };
+    let err = simulate_drop_dynamics(
+        Shape::LargeCuboid,
+        &blocks(),
+        &low,
+        &Materials::default(),
+        &BoxGeometry::default(),
+        &[],
+        1,
+        1,
+    )
+    .unwrap_err();
+    assert!(matches!(err, SimError::BlockDoesNotFit { shape: "large_cuboid", .. }), "{err}");
 
     let geometry = BoxGeometry { length: -1.0, ..BoxGeometry::default() };
-    let err = simulate_drop_dynamics(Shape::Cube, &config, &Materials::default(), &geometry, &[], 1, 1).unwrap_err();
+    let err = simulate_drop_dynamics(Shape::Cube, &blocks(), &config, &Materials::default(), &geometry, &[], 1, 1)
+        .unwrap_err();
     assert!(err.to_string().contains("length") && err.to_string().contains("-1"), "{err}");
 
     let materials = Materials { floor_restitution: 1.5, ..Materials::default() };
     let start =
         DropStart { position: [0.0, 0.0, 0.1], rotation: [1.0, 0.0, 0.0, 0.0], linvel: [0.0; 3], angvel: [0.0; 3] };
     let err =
-        simulate_drop_from(Shape::Cube, &config, &materials, &BoxGeometry::default(), &[], &start, None).unwrap_err();
+        simulate_drop_from(Shape::Cube, &blocks(), &config, &materials, &BoxGeometry::default(), &[], &start, None)
+            .unwrap_err();
     assert!(err.to_string().contains("floor_restitution") && err.to_string().contains("1.5"), "{err}");
 }
 
@@ -463,7 +493,7 @@ fn a_block_pushed_along_the_floor_slides_the_coulomb_distance() {
     let config = DynamicsConfig::default();
     let geometry = BoxGeometry::default();
     let materials = Materials { floor_restitution: 0.3, wall_restitution: 0.15, friction: 0.4 };
-    let half = config.sizes.get(Shape::LargeCuboid)[2] / 2.0;
+    let half = blocks().get(Shape::LargeCuboid)[2] / 2.0;
     let v = 0.4;
     let start = DropStart {
         position: [-0.05, 0.0, half],
@@ -471,7 +501,8 @@ fn a_block_pushed_along_the_floor_slides_the_coulomb_distance() {
         linvel: [v, 0.0, 0.0],
         angvel: [0.0; 3],
     };
-    let out = simulate_drop_from(Shape::LargeCuboid, &config, &materials, &geometry, &[], &start, None).unwrap();
+    let out =
+        simulate_drop_from(Shape::LargeCuboid, &blocks(), &config, &materials, &geometry, &[], &start, None).unwrap();
     let m = &out.contact_motion;
     let slip = m.before_last_impact.floor_slip_m + m.after_last_impact.floor_slip_m;
     let expected = v * v / (2.0 * materials.friction * G);
@@ -486,7 +517,8 @@ fn a_block_pushed_along_the_floor_slides_the_coulomb_distance() {
     // Dropped flat from 5 cm without a push, it hardly slides: the contact solver lets its
     // landing creep by a few millimetres (2.4 mm here), against the pushed block's 2 cm.
     let start = DropStart { linvel: [0.0; 3], position: [0.0, 0.0, half + 0.05], ..start };
-    let out = simulate_drop_from(Shape::LargeCuboid, &config, &materials, &geometry, &[], &start, None).unwrap();
+    let out =
+        simulate_drop_from(Shape::LargeCuboid, &blocks(), &config, &materials, &geometry, &[], &start, None).unwrap();
     let m = &out.contact_motion;
     assert!(m.before_last_impact.floor_slip_m + m.after_last_impact.floor_slip_m < 0.25 * expected, "{m:?}");
 }
@@ -499,7 +531,7 @@ fn a_block_set_down_gently_makes_a_quiet_contact_not_an_impact() {
     let config = DynamicsConfig::default();
     let geometry = BoxGeometry::default();
     let materials = Materials { floor_restitution: 0.3, wall_restitution: 0.15, friction: 0.4 };
-    let half = config.sizes.get(Shape::Cube)[2] / 2.0;
+    let half = blocks().get(Shape::Cube)[2] / 2.0;
     let (h, u) = (5e-6, 0.02);
     let start = DropStart {
         position: [0.0, 0.0, half + h],
@@ -507,7 +539,7 @@ fn a_block_set_down_gently_makes_a_quiet_contact_not_an_impact() {
         linvel: [0.0, 0.0, -u],
         angvel: [0.0; 3],
     };
-    let out = simulate_drop_from(Shape::Cube, &config, &materials, &geometry, &[], &start, None).unwrap();
+    let out = simulate_drop_from(Shape::Cube, &blocks(), &config, &materials, &geometry, &[], &start, None).unwrap();
     assert!(out.impacts.is_empty(), "{:?}", out.impacts);
     let v = (u * u + 2.0 * G * h).sqrt();
     let first = out.quiet_contacts.first().unwrap_or_else(|| panic!("no quiet contact: {out:?}"));

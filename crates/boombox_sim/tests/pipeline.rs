@@ -41,7 +41,7 @@ fn box_config_toml_round_trip_with_changed_values() {
     config.sensor.mains_hz = vec![60.0];
     config.clock.enabled = true;
     config.render.supersampling = 2;
-    config.mics.mics[1].along = 0.02;
+    config.description.mics.mics[1].along = 0.02;
     let text = config.to_toml().expect("writes");
     let back = BoxConfig::from_toml(&text).expect("parses back");
     assert_eq!(back, config, "{text}");
@@ -76,8 +76,12 @@ fn box_config_errors_name_the_field() {
     assert!(matches!(err, SimError::Toml(_)) && err.to_string().contains("drops_per_session"), "{err}");
 
     let mut config = BoxConfig::default();
-    config.dynamics.sizes.large_cuboid = [0.2, 0.025, 0.025];
-    assert!(matches!(config.validate(), Err(SimError::BlockDoesNotFit { shape: "large_cuboid", .. })));
+    config.description.blocks.large_cuboid = [0.2, 0.025, 0.025];
+    let err = config.validate().expect_err("the stick does not fit");
+    assert!(
+        matches!(&err, SimError::Core(boombox_core::CoreError::InvalidField { field, .. }) if field == "box.blocks.large_cuboid"),
+        "{err}"
+    );
     assert!(DropSimulator::new(&config, 0, 0).is_err(), "the simulator refuses an invalid config");
 }
 
@@ -106,7 +110,7 @@ fn standalone_drop_is_deterministic_and_consistent() {
         let lead = (config.session.lead_in_s * fs).round() as usize;
         let after = (config.session.drop_s * fs).round() as usize;
         assert_eq!((drop.drop_id, drop.shape, drop.sample_rate), (drop_id, shape, config.sample_rate));
-        assert_eq!(drop.size, config.dynamics.sizes.get(shape));
+        assert_eq!(drop.size, config.block_size(shape));
         assert_eq!(drop.release_sample, lead);
         assert_eq!(drop.audio.len(), 4);
         assert!(drop.audio.iter().all(|c| c.len() == lead + after));
@@ -128,7 +132,7 @@ fn standalone_drop_is_deterministic_and_consistent() {
         assert!(loud > 2 * lead_peak, "impact peak {loud} vs lead-in peak {lead_peak}");
 
         // The resting pose lies inside the bin; the labels follow from it.
-        let g = &config.geometry;
+        let g = &config.description.geometry;
         let p = drop.pose.position;
         assert!(p[0].abs() < g.length / 2.0 && p[1].abs() < g.width / 2.0, "{p:?}");
         assert!(p[2] > 0.0 && p[2] < g.height, "{p:?}");
@@ -142,7 +146,7 @@ fn standalone_drop_is_deterministic_and_consistent() {
         assert!(drop.settle_time > first && drop.settle_time <= config.dynamics.max_time);
 
         // The image: a non-empty mask that contains the projection of the block's centre.
-        let cam = &config.camera;
+        let cam = &config.description.camera;
         assert_eq!((drop.image.width, drop.image.height), (cam.width, cam.height_px));
         assert_eq!(drop.image.rgb.len(), cam.pixel_count() * 3);
         let covered = drop.image.mask.iter().filter(|&&m| m != 0).count();

@@ -136,9 +136,9 @@ fn gcc_phat_locates_a_clean_impact_within_half_a_centimetre() {
     let config =
         BoxConfig { acoustics: AcousticsConfig::ideal(), sensor: SensorConfig::ideal(), ..BoxConfig::default() };
     let session = Session::new(&config, SEED, 7);
-    let (g, fs) = (config.geometry, config.sample_rate);
+    let (g, fs) = (config.description.geometry, config.sample_rate);
     let speed = config.acoustics.plate.nondispersive_speed;
-    let loc = TdoaLocator::new(&config.mics.unfolded(&g), &g, speed, fs, 0.001).expect("locator");
+    let loc = TdoaLocator::new(&config.description.mics.unfolded(&g), &g, speed, fs, 0.001).expect("locator");
     let mut plan = GccPhat::new(TAP_LEN, fs, &gcc_config(&loc)).expect("plan");
     let mut rng = test_rng(700);
     let mut errors = Vec::new();
@@ -166,8 +166,8 @@ fn gcc_phat_locates_a_clean_impact_within_half_a_centimetre() {
 #[test]
 fn gcc_phat_on_one_full_model_impact_is_centimetres_off() {
     let config = BoxConfig::default();
-    let (g, fs) = (config.geometry, config.sample_rate);
-    let mics = config.mics.unfolded(&g);
+    let (g, fs) = (config.description.geometry, config.sample_rate);
+    let mics = config.description.mics.unfolded(&g);
     let mut errors = Vec::new();
     let mut speeds = Vec::new();
     for s in 0..SESSIONS * scale() {
@@ -206,8 +206,8 @@ fn gcc_phat_over_a_whole_drop_is_no_better_than_the_bin_centre() {
     let set = full_set();
     let features = FeatureConfig::default();
     let detector = DetectorConfig::default();
-    let (g, fs) = (set.config.geometry, set.config.sample_rate);
-    let mics = set.config.mics.unfolded(&g);
+    let (g, fs) = (set.config.description.geometry, set.config.sample_rate);
+    let mics = set.config.description.mics.unfolded(&g);
     let locators: Vec<TdoaLocator> =
         set.speeds.iter().map(|&c| TdoaLocator::new(&mics, &g, c, fs, 0.001).expect("locator")).collect();
     let max_lag = locators.iter().map(TdoaLocator::max_lag_samples).fold(0.0, f64::max);

@@ -328,7 +328,7 @@ fn serve(
     }
     let box_config = BoxConfig::default();
     let tdoa = if config.tdoa.mode.locates(predictor.is_some()) {
-        Some(Tdoa::new(&config.tdoa, &box_config.mics, &box_config.geometry, features.sample_rate)?)
+        Some(Tdoa::new(&config.tdoa, &box_config.description.mics, &box_config.description.geometry, features.sample_rate)?)
     } else {
         None
     };
@@ -336,7 +336,7 @@ fn serve(
         Some(p) => Some(TruthScorer::new(p.camera(), &box_config)?),
         None => None,
     };
-    let floor = [box_config.geometry.length, box_config.geometry.width];
+    let floor = [box_config.description.geometry.length, box_config.description.geometry.width];
     let mut log = match &config.output.mcap {
         Some(path) => Some(McapLog::create(path, features, &config.to_toml()?, predictor.as_ref(), floor)?),
         None => None,

@@ -125,7 +125,7 @@ pub struct TruthScorer {
 impl TruthScorer {
     /// A scorer for images of `camera` of the box `config`.
     pub fn new(camera: &CameraModel, config: &BoxConfig) -> anyhow::Result<Self> {
-        let renderer = Renderer::new(camera, &config.geometry, &config.render).context("truth renderer")?;
+        let renderer = Renderer::new(camera, &config.description.geometry, &config.render).context("truth renderer")?;
         Ok(Self { renderer, camera: *camera, config: config.clone() })
     }
 

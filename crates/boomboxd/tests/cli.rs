@@ -320,7 +320,7 @@ fn without_a_model_the_tdoa_mode_locates_the_first_impact() {
     // Two impacts whose sound reaches each mic after its distance over the default [tdoa] speed
     // (delays rounded to whole samples), over a faint noise floor.
     let config = boombox_sim::BoxConfig::default();
-    let mics = config.mics.unfolded(&config.geometry);
+    let mics = config.description.mics.unfolded(&config.description.geometry);
     let (fs, speed) = (44_100usize, 180.0);
     let points = [[0.06, -0.03], [-0.08, 0.045]];
     let mut state = 0x2545_f491_4f6c_dd1du64;

@@ -88,19 +88,19 @@ impl PyBoxConfig {
     /// Inner size of the bin (what `render`, `background` and `tdoa_locate` take as `geometry`).
     #[getter]
     fn geometry(&self) -> crate::geometry::PyBoxGeometry {
-        crate::geometry::PyBoxGeometry { inner: self.inner.geometry }
+        crate::geometry::PyBoxGeometry { inner: self.inner.description.geometry }
     }
 
     /// The nominal microphones (what the location functions take as `mics`).
     #[getter]
     fn mics(&self) -> crate::geometry::PyMicLayout {
-        crate::geometry::PyMicLayout { inner: self.inner.mics.clone() }
+        crate::geometry::PyMicLayout { inner: self.inner.description.mics.clone() }
     }
 
     /// The top-down camera (what the scene functions take as `camera`).
     #[getter]
     fn camera(&self) -> crate::geometry::PyCameraModel {
-        crate::geometry::PyCameraModel { inner: self.inner.camera }
+        crate::geometry::PyCameraModel { inner: self.inner.description.camera }
     }
 
     fn __repr__(&self) -> PyResult<String> {

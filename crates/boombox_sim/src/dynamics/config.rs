@@ -1,44 +1,11 @@
 //! The dynamics configuration (one part of a box config) and the per-box materials.
 
-use boombox_core::{Config, Shape};
+use boombox_core::Config;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, SimError, invalid};
 use crate::random::uniform;
-
-/// Block sizes per shape: (x, y, z) extents in the block's own frame, metres.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct BlockSizes {
-    /// The cube (default 2.5 cm on each side).
-    pub cube: [f64; 3],
-    /// The small cuboid, the paper's "block" (default 5 x 2.5 x 2.5 cm).
-    pub small_cuboid: [f64; 3],
-    /// The large cuboid, the paper's "stick" (default 10 x 2.5 x 2.5 cm).
-    pub large_cuboid: [f64; 3],
-}
-
-impl Default for BlockSizes {
-    fn default() -> Self {
-        Self {
-            cube: Shape::Cube.default_size(),
-            small_cuboid: Shape::SmallCuboid.default_size(),
-            large_cuboid: Shape::LargeCuboid.default_size(),
-        }
-    }
-}
-
-impl BlockSizes {
-    /// The extents of `shape`.
-    pub fn get(&self, shape: Shape) -> [f64; 3] {
-        match shape {
-            Shape::Cube => self.cube,
-            Shape::SmallCuboid => self.small_cuboid,
-            Shape::LargeCuboid => self.large_cuboid,
-        }
-    }
-}
 
 /// Where and how a drop starts; every drop draws its start from these ranges.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -112,8 +79,6 @@ pub struct DynamicsConfig {
     pub ccd: bool,
     /// Density of the wood, kg/m^3.
     pub density: f64,
-    /// Block sizes per shape.
-    pub sizes: BlockSizes,
     /// Thickness of the fixed floor and wall colliders placed outside the inner faces, metres.
     pub wall_thickness: f64,
     /// Start ranges of a drop.
@@ -144,7 +109,6 @@ impl Default for DynamicsConfig {
             length_unit: 0.1,
             ccd: true,
             density: 650.0,
-            sizes: BlockSizes::default(),
             wall_thickness: 0.01,
             start: StartRanges::default(),
             materials: MaterialRanges::default(),
@@ -199,15 +163,6 @@ impl Config for DynamicsConfig {
         }
         in_range("length_unit", self.length_unit, 0.0, 10.0, true, "m")?;
         in_range("density", self.density, 0.0, 1e5, true, "kg/m^3")?;
-        for (field, size) in [
-            ("sizes.cube", self.sizes.cube),
-            ("sizes.small_cuboid", self.sizes.small_cuboid),
-            ("sizes.large_cuboid", self.sizes.large_cuboid),
-        ] {
-            for v in size {
-                in_range(field, v, 0.0, 1.0, true, "m")?;
-            }
-        }
         in_range("wall_thickness", self.wall_thickness, 0.0, 1.0, true, "m")?;
         let s = &self.start;
         range_pair("start.height", s.height, 0.0, 10.0, "m")?;

@@ -298,8 +298,8 @@ pub fn tap_delays(session: &Session, plan: &mut GccPhat, tap: &Impact, rng: &mut
 /// The section 7 calibration: a 5 x 3 grid of known floor points (5 cm apart in x, 5 cm in y),
 /// `taps` taps each; returns the wave speed fitted with `fit_wave_speed` against the nominal mics.
 pub fn calibrate_speed(session: &Session, taps: usize, rng: &mut impl Rng) -> f64 {
-    let (g, fs) = (&session.config().geometry, session.sample_rate());
-    let mics = session.config().mics.unfolded(g);
+    let (g, fs) = (&session.config().description.geometry, session.sample_rate());
+    let mics = session.config().description.mics.unfolded(g);
     // Any plausible speed works for the plan: only its max_lag depends on it (generous at 100 m/s).
     let probe = TdoaLocator::new(&mics, g, 100.0, fs, 0.005).expect("locator");
     let mut plan = GccPhat::new(TAP_LEN, fs, &gcc_config(&probe)).expect("plan");

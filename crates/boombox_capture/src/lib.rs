@@ -7,7 +7,7 @@
 //! |---|---|---|
 //! | [`WavSource`] | `wav:PATH` | a 4-channel WAV (i16, i24/i32 or f32), resampled to the pipeline's rate when it differs |
 //! | [`McapSource`] | `mcap:PATH` | the `/boombox/audio` of a session MCAP (recorded or simulated), with its truth |
-//! | [`SimSource`] | `sim[:SEED[:DAY]]` | a day of the virtual box (feature `sim`), simulated in memory |
+//! | [`SimSource`] | `sim[:SEED[:DAY]]` | a day of the virtual box (feature `sim`; the box `OpenOptions::sim_config` describes), simulated in memory |
 //! | [`LiveSource`] | `alsa:NAME`, `cpal:HOST:NAME` | a sound card's input through cpal (feature `live`) |
 //! | [`Combine`] | `combine:SPEC=MAP;SPEC=MAP;...` | several sources (one per USB dongle, say) mapped onto the box's channels, aligned at every drop |
 //!
@@ -75,6 +75,10 @@ pub struct OpenOptions {
     pub channels: usize,
     /// Drops the simulator simulates.
     pub sim_drops: usize,
+    /// The box the simulator simulates (feature `sim`): the paper's bin by default; a service
+    /// sets its own box's description here, so that a simulated source is the box it listens to.
+    #[cfg(feature = "sim")]
+    pub sim_config: boombox_sim::BoxConfig,
     /// Seconds of audio between a live device's callback and the pipeline.
     pub ring_seconds: f64,
     /// Stop a live source after this many frames.
@@ -88,14 +92,16 @@ pub struct OpenOptions {
 }
 
 impl OpenOptions {
-    /// `channels` at `sample_rate`, 10 simulated drops, a 2 s ring, no frame limit, a live device
-    /// silent for 5 s counts as lost and is tried again for 5 minutes, combined parts may start
-    /// 0.1 s apart.
+    /// `channels` at `sample_rate`, 10 simulated drops of the default box, a 2 s ring, no frame
+    /// limit, a live device silent for 5 s counts as lost and is tried again for 5 minutes,
+    /// combined parts may start 0.1 s apart.
     pub fn new(sample_rate: u32, channels: usize) -> Self {
         Self {
             sample_rate,
             channels,
             sim_drops: 10,
+            #[cfg(feature = "sim")]
+            sim_config: boombox_sim::BoxConfig::default(),
             ring_seconds: 2.0,
             max_frames: None,
             stall_s: 5.0,
@@ -130,7 +136,8 @@ pub fn open(spec: &str, options: &OpenOptions) -> Result<Box<dyn Source>> {
         }
         #[cfg(feature = "sim")]
         "sim" => {
-            let sim = SimOptions { drops: options.sim_drops, ..SimOptions::parse(rest)? };
+            let sim =
+                SimOptions { drops: options.sim_drops, config: options.sim_config.clone(), ..SimOptions::parse(rest)? };
             let source = SimSource::new(&sim)?;
             check_rate(&source.describe(), source.sample_rate(), sample_rate)?;
             Ok(Box::new(source))

@@ -1,8 +1,9 @@
-//! `boomboxd.toml`: one file composing the feature, detector, capture, model and output settings.
-//! Every field has a default; an unknown field is an error.
+//! `boomboxd.toml`: one file composing the box, feature, detector, capture, model and output
+//! settings. Every field has a default; an unknown field is an error.
 
 use std::path::PathBuf;
 
+use boombox_core::BoxDescription;
 use boombox_dsp::{DetectorConfig, FeatureConfig};
 use serde::{Deserialize, Serialize};
 
@@ -75,6 +76,11 @@ pub struct OutputConfig {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServiceConfig {
+    /// The box the service listens to (`[box]`: geometry, mics, camera, empty floor, block sizes):
+    /// what the TDoA locator, the truth scores and the log's scene use, and what a simulated
+    /// source simulates.
+    #[serde(rename = "box")]
+    pub description: BoxDescription,
     /// Log-mel features (must be the model's).
     pub features: FeatureConfig,
     /// The event detector.
@@ -100,6 +106,8 @@ impl ServiceConfig {
     /// Checks every part.
     pub fn validate(&self) -> anyhow::Result<()> {
         use boombox_core::Config;
+        // The description's errors name their field from `box.`.
+        self.description.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         self.features.validate().map_err(|e| anyhow::anyhow!("[features]: {e}"))?;
         self.detector.validate_with(&self.features).map_err(|e| anyhow::anyhow!("[detector]: {e}"))?;
         if self.capture.repeat == 0 {
@@ -123,19 +131,28 @@ impl ServiceConfig {
         Ok(())
     }
 
-    /// How the capture section opens its source (at the features' rate and channels).
+    /// How the capture section opens its source (at the features' rate and channels; a simulated
+    /// source simulates `[box]`, with the simulator's defaults for the rest).
     pub fn open_options(&self) -> boombox_capture::OpenOptions {
         let c = &self.capture;
-        boombox_capture::OpenOptions {
-            sample_rate: self.features.sample_rate,
-            channels: self.features.channels,
+        let options = boombox_capture::OpenOptions {
             sim_drops: c.sim_drops,
             ring_seconds: c.ring_seconds,
             max_frames: c.max_frames,
             stall_s: c.stall_s,
             reopen_s: c.reopen_s,
             combine: boombox_capture::CombineOptions { max_skew_s: c.combine_max_skew_s },
-        }
+            ..boombox_capture::OpenOptions::new(self.features.sample_rate, self.features.channels)
+        };
+        #[cfg(feature = "sim")]
+        let options = boombox_capture::OpenOptions {
+            sim_config: boombox_sim::BoxConfig {
+                description: self.description.clone(),
+                ..boombox_sim::BoxConfig::default()
+            },
+            ..options
+        };
+        options
     }
 
     /// The config as TOML (what the MCAP log's metadata holds).
@@ -157,6 +174,21 @@ mod tests {
         assert!(err.as_deref().is_some_and(|e| e.contains("sorce")), "{err:?}");
         let err = ServiceConfig::from_toml("[features]\nn_mels = 0\n").err().map(|e| e.to_string());
         assert!(err.as_deref().is_some_and(|e| e.contains("[features]")), "{err:?}");
+        Ok(())
+    }
+
+    #[test]
+    fn the_box_is_its_own_table() -> anyhow::Result<()> {
+        let text = ServiceConfig::default().to_toml()?;
+        for table in ["[box.geometry]", "[[box.mics.mics]]", "[box.camera]", "[box.background]", "[box.blocks]"] {
+            assert!(text.contains(table), "{table} in {text}");
+        }
+        let config = ServiceConfig::from_toml("[box.geometry]\nlength = 0.3\n")?;
+        assert_eq!(config.description.geometry.length, 0.3);
+        let err = ServiceConfig::from_toml("[box.background]\nrgb = [0.0, -1.0, 0.0]\n").err().map(|e| e.to_string());
+        assert!(err.as_deref().is_some_and(|e| e.starts_with("box.background.rgb[1]: -1")), "{err:?}");
+        let err = ServiceConfig::from_toml("[box.geometry]\nlenght = 0.3\n").err().map(|e| e.to_string());
+        assert!(err.as_deref().is_some_and(|e| e.contains("lenght")), "{err:?}");
         Ok(())
     }
 }

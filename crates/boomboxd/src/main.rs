@@ -1,6 +1,7 @@
 //! `boomboxd`: listens to the box, detects each drop, runs the model bundle and reports what lies
 //! in the bin and where — one JSON line per event on stdout, an MCAP log, PNG images.
 
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -9,9 +10,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use boombox_capture::SourceItem;
+use boombox_core::{BoxDescription, Config as _};
 use boombox_infer::Predictor;
 use boombox_mcap::{PoseTruth, SessionInfo, SessionWriter};
-use boombox_sim::BoxConfig;
 use clap::{Parser, Subcommand};
 
 use boomboxd::config::ServiceConfig;
@@ -44,6 +45,10 @@ struct RunArgs {
     /// The service config (TOML; every field has a default).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The box (a box description TOML: geometry, mics, camera, background, blocks), instead of
+    /// the config's `[box]`.
+    #[arg(long = "box", value_name = "BOX.toml")]
+    box_file: Option<PathBuf>,
     /// Drops the simulator source simulates.
     #[arg(long)]
     drops: Option<usize>,
@@ -88,6 +93,9 @@ enum Command {
         /// The service config (TOML).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The box (a box description TOML), instead of the config's `[box]`.
+        #[arg(long = "box", value_name = "BOX.toml")]
+        box_file: Option<PathBuf>,
     },
     /// Record a source's audio to a session MCAP (`/boombox/audio`, replayable with `replay` and
     /// readable by the training side), until it ends, `--seconds` have passed, or SIGINT/SIGTERM.
@@ -110,6 +118,10 @@ enum Command {
         /// The service config (TOML).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The box (a box description TOML), instead of the config's `[box]`; recorded in the
+        /// session's metadata.
+        #[arg(long = "box", value_name = "BOX.toml")]
+        box_file: Option<PathBuf>,
     },
     /// List the input devices (specs, channels, rates, sample formats).
     Devices,
@@ -140,14 +152,20 @@ enum Command {
     },
 }
 
-fn load_config(path: Option<&PathBuf>) -> anyhow::Result<ServiceConfig> {
-    match path {
+/// The config file at `path` (or the defaults), its `[box]` replaced by the box file `box_file`.
+fn load_config(path: Option<&PathBuf>, box_file: Option<&PathBuf>) -> anyhow::Result<ServiceConfig> {
+    let mut config = match path {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            ServiceConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))
+            ServiceConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))?
         }
-        None => Ok(ServiceConfig::default()),
+        None => ServiceConfig::default(),
+    };
+    if let Some(p) = box_file {
+        let text = std::fs::read_to_string(p).with_context(|| format!("reading the box {}", p.display()))?;
+        config.description = BoxDescription::from_toml(&text).with_context(|| format!("in the box {}", p.display()))?;
     }
+    Ok(config)
 }
 
 fn main() -> std::process::ExitCode {
@@ -179,7 +197,7 @@ fn stop_flag() -> anyhow::Result<Arc<AtomicBool>> {
 fn run_cli(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run(args) => {
-            let mut config = load_config(args.config.as_ref())?;
+            let mut config = load_config(args.config.as_ref(), args.box_file.as_ref())?;
             if let Some(s) = args.source {
                 config.capture.source = s;
             }
@@ -196,8 +214,8 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             let stop = stop_flag()?;
             serve(&config, args.table, &stop, &mut std::io::stdout().lock()).map(|_| ())
         }
-        Command::Replay { inputs, log, out_dir, jobs, model, config } => {
-            let mut config = load_config(config.as_ref())?;
+        Command::Replay { inputs, log, out_dir, jobs, model, config, box_file } => {
+            let mut config = load_config(config.as_ref(), box_file.as_ref())?;
             config.model.dir = model.or(config.model.dir);
             let stop = stop_flag()?;
             match (out_dir, inputs.as_slice()) {
@@ -219,8 +237,8 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
                 ),
             }
         }
-        Command::Record { source, out, seconds, drops, realtime, config } => {
-            let mut config = load_config(config.as_ref())?;
+        Command::Record { source, out, seconds, drops, realtime, config, box_file } => {
+            let mut config = load_config(config.as_ref(), box_file.as_ref())?;
             if let Some(s) = source {
                 config.capture.source = s;
             }
@@ -237,6 +255,9 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             let stop = stop_flag()?;
             record(&config, &out, seconds, &stop)
         }
+        #[cfg(not(feature = "live"))]
+        Command::Devices => anyhow::bail!("this boomboxd was built without live capture (cargo feature `live`)"),
+        #[cfg(feature = "live")]
         Command::Devices => {
             let devices = boombox_capture::list_devices();
             if devices.is_empty() {
@@ -258,7 +279,7 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Config { config } => {
-            print!("{}", load_config(config.as_ref())?.to_toml()?);
+            print!("{}", load_config(config.as_ref(), None)?.to_toml()?);
             Ok(())
         }
     }
@@ -326,19 +347,18 @@ fn serve(
             features.channels
         );
     }
-    let box_config = BoxConfig::default();
+    let the_box = &config.description;
     let tdoa = if config.tdoa.mode.locates(predictor.is_some()) {
-        Some(Tdoa::new(&config.tdoa, &box_config.description.mics, &box_config.description.geometry, features.sample_rate)?)
+        Some(Tdoa::new(&config.tdoa, &the_box.mics, &the_box.geometry, features.sample_rate)?)
     } else {
         None
     };
     let mut scorer = match &predictor {
-        Some(p) => Some(TruthScorer::new(p.camera(), &box_config)?),
+        Some(p) => Some(TruthScorer::new(p.camera(), the_box)?),
         None => None,
     };
-    let floor = [box_config.description.geometry.length, box_config.description.geometry.width];
     let mut log = match &config.output.mcap {
-        Some(path) => Some(McapLog::create(path, features, &config.to_toml()?, predictor.as_ref(), floor)?),
+        Some(path) => Some(McapLog::create(path, features, &config.to_toml()?, predictor.as_ref(), the_box)?),
         None => None,
     };
     let mut pipeline = Pipeline::new(features, &config.detector, predictor, tdoa)?;
@@ -380,17 +400,17 @@ fn serve(
                 }
                 frames += block.frames() as u64;
                 let outputs = pipeline.push(&block)?;
-                reporter.handle(outputs, &mut log, &mut scorer, &box_config, &mut log_failed)?;
+                reporter.handle(outputs, &mut log, &mut scorer, &mut log_failed)?;
             }
             SourceItem::Truth(truth) => {
                 reporter.truths.push(truth);
-                reporter.flush(false, &mut log, &mut scorer, &box_config, &mut log_failed)?;
+                reporter.flush(false, &mut log, &mut scorer, &mut log_failed)?;
             }
         }
     }
     let outputs = pipeline.finish()?;
-    reporter.handle(outputs, &mut log, &mut scorer, &box_config, &mut log_failed)?;
-    reporter.flush(true, &mut log, &mut scorer, &box_config, &mut log_failed)?;
+    reporter.handle(outputs, &mut log, &mut scorer, &mut log_failed)?;
+    reporter.flush(true, &mut log, &mut scorer, &mut log_failed)?;
     if let Some(l) = log {
         l.finish()?;
     }
@@ -505,8 +525,12 @@ fn replay_many(
     Ok(())
 }
 
-/// Records the config's source to the session MCAP `out` (audio only) until it ends, `seconds` of
-/// audio have been written, or `stop` is raised.
+/// The metadata record of a recorded session that holds its box description (`toml`).
+const BOX_RECORD: &str = "boombox.box";
+
+/// Records the config's source to the session MCAP `out` (audio only, and the box description in
+/// the [`BOX_RECORD`] metadata record) until it ends, `seconds` of audio have been written, or
+/// `stop` is raised.
 fn record(
     config: &ServiceConfig,
     out: &std::path::Path,
@@ -520,6 +544,8 @@ fn record(
     info.metadata.insert("producer".into(), format!("boomboxd {} record", env!("CARGO_PKG_VERSION")));
     info.metadata.insert("recorded_from".into(), source.describe());
     let mut writer = SessionWriter::create(out, &info).with_context(|| format!("creating {}", out.display()))?;
+    let the_box = BTreeMap::from([("toml".to_string(), config.description.to_toml()?)]);
+    writer.write_metadata(BOX_RECORD, the_box).with_context(|| format!("writing {}", out.display()))?;
     tracing::info!("recording {} ({channels} ch, {rate} Hz) to {}", source.describe(), out.display());
     let limit = seconds.map(|s| (s * f64::from(rate)).round() as u64);
     let (mut frames, mut truths) = (0u64, 0usize);
@@ -683,11 +709,10 @@ impl Reporter<'_> {
         outputs: Vec<EventOutput>,
         log: &mut Option<McapLog>,
         scorer: &mut Option<TruthScorer>,
-        box_config: &BoxConfig,
         log_failed: &mut bool,
     ) -> anyhow::Result<()> {
         self.waiting.extend(outputs);
-        self.flush(false, log, scorer, box_config, log_failed)
+        self.flush(false, log, scorer, log_failed)
     }
 
     /// Reports the waiting events whose truth is known (or, with `all`, every one). An event's
@@ -698,7 +723,6 @@ impl Reporter<'_> {
         all: bool,
         log: &mut Option<McapLog>,
         scorer: &mut Option<TruthScorer>,
-        box_config: &BoxConfig,
         log_failed: &mut bool,
     ) -> anyhow::Result<()> {
         while let Some(out) = self.waiting.first() {
@@ -710,7 +734,7 @@ impl Reporter<'_> {
             let out = self.waiting.remove(0);
             let truth = truth_at.map(|i| self.truths.remove(i));
             self.truths.retain(|t| t.settle_time_ns >= out.onset_ns);
-            self.report(&out, truth.as_ref(), log, scorer, box_config, log_failed)?;
+            self.report(&out, truth.as_ref(), log, scorer, log_failed)?;
         }
         Ok(())
     }
@@ -721,7 +745,6 @@ impl Reporter<'_> {
         truth: Option<&PoseTruth>,
         log: &mut Option<McapLog>,
         scorer: &mut Option<TruthScorer>,
-        box_config: &BoxConfig,
         log_failed: &mut bool,
     ) -> anyhow::Result<()> {
         let mask = out.prediction.as_ref().and_then(|p| p.rgb_mask.as_deref().or(p.depth_mask.as_deref()));
@@ -749,7 +772,7 @@ impl Reporter<'_> {
             self.lines.flush()?;
         }
         if let Some(l) = log.as_mut()
-            && let Err(e) = l.event(out, truth, truth.map(|t| box_config.block_size(t.shape)))
+            && let Err(e) = l.event(out, truth)
         {
             tracing::error!("MCAP logging stopped: {e:#}");
             *log = None;

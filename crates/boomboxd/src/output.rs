@@ -5,12 +5,11 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use boombox_core::{BlockPose, CameraModel, Shape};
+use boombox_core::{BlockPose, BlockSizes, BoxDescription, CameraModel, Shape};
 use boombox_dsp::Event;
 use boombox_infer::Predictor;
 use boombox_mcap::{EventMessage, PoseMessage, PoseTruth, SceneBlock, SessionInfo, SessionWriter};
-use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, GrainPhases, Metrics, Renderer};
-use boombox_sim::BoxConfig;
+use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, GrainPhases, Metrics, RenderConfig, Renderer};
 use schemars::JsonSchema;
 use serde::Serialize;
 
@@ -106,27 +105,20 @@ pub fn event_line_schema() -> String {
     serde_json::to_string_pretty(&schemars::schema_for!(EventLine)).unwrap_or_default()
 }
 
-/// The yaw symmetry of a block seen from above: a cube repeats every quarter turn, a cuboid
-/// every half turn.
-fn yaw_period(shape: Shape) -> f64 {
-    match shape {
-        Shape::Cube => std::f64::consts::FRAC_PI_2,
-        _ => std::f64::consts::PI,
-    }
-}
-
 /// Renders true masks for the camera of the model (simulated sources).
 pub struct TruthScorer {
     renderer: Renderer,
     camera: CameraModel,
-    config: BoxConfig,
+    blocks: BlockSizes,
 }
 
 impl TruthScorer {
-    /// A scorer for images of `camera` of the box `config`.
-    pub fn new(camera: &CameraModel, config: &BoxConfig) -> anyhow::Result<Self> {
-        let renderer = Renderer::new(camera, &config.description.geometry, &config.render).context("truth renderer")?;
-        Ok(Self { renderer, camera: *camera, config: config.clone() })
+    /// A scorer for images of `camera` of the box `description`, rendered clean with the default
+    /// render config (what the simulator renders).
+    pub fn new(camera: &CameraModel, description: &BoxDescription) -> anyhow::Result<Self> {
+        let renderer =
+            Renderer::new(camera, &description.geometry, &RenderConfig::default()).context("truth renderer")?;
+        Ok(Self { renderer, camera: *camera, blocks: description.blocks })
     }
 
     /// The truth line of `truth`, with the prediction's metrics when `pred_mask` is given.
@@ -147,13 +139,13 @@ impl TruthScorer {
                 position: [truth.position.x, truth.position.y, truth.position.z],
                 rotation: truth.orientation,
             };
-            let size = self.config.block_size(truth.shape);
+            let size = self.blocks.get(truth.shape);
             let rendered = self.renderer.render(&pose, size, &GrainPhases::default()).context("truth mask")?;
             let m: Metrics = boombox_scene::evaluate(
                 mask,
                 &rendered.mask,
                 &truth.planar(),
-                yaw_period(truth.shape),
+                pose.yaw_symmetry(size),
                 &self.camera,
                 DEFAULT_UNPROJECT_HEIGHT,
             )
@@ -208,16 +200,18 @@ pub struct McapLog {
     sample_rate: u32,
     feature_shape: [usize; 3],
     floor: [f64; 2],
+    blocks: BlockSizes,
 }
 
 impl McapLog {
-    /// Creates the log at `path` with the config and the model fingerprints as metadata.
+    /// Creates the log at `path` with the config and the model fingerprints as metadata; its
+    /// scenes show the floor and the blocks of `description`.
     pub fn create(
         path: &Path,
         features: &boombox_dsp::FeatureConfig,
         config_toml: &str,
         predictor: Option<&Predictor>,
-        floor: [f64; 2],
+        description: &BoxDescription,
     ) -> anyhow::Result<Self> {
         let sample_rate = features.sample_rate;
         let mut info = SessionInfo::new(sample_rate);
@@ -236,7 +230,8 @@ impl McapLog {
         }
         writer.write_metadata("boomboxd", service)?;
         let feature_shape = [features.channels, features.n_mels, features.frames];
-        Ok(Self { writer, path: path.to_path_buf(), sample_rate, feature_shape, floor })
+        let floor = [description.geometry.length, description.geometry.width];
+        Ok(Self { writer, path: path.to_path_buf(), sample_rate, feature_shape, floor, blocks: description.blocks })
     }
 
     /// Logs one block of audio.
@@ -246,13 +241,8 @@ impl McapLog {
             .with_context(|| format!("logging audio to {}", self.path.display()))
     }
 
-    /// Logs one event and what came of it.
-    pub fn event(
-        &mut self,
-        out: &EventOutput,
-        truth: Option<&PoseTruth>,
-        truth_size: Option<[f64; 3]>,
-    ) -> anyhow::Result<()> {
+    /// Logs one event and what came of it (with the true block when the source knows it).
+    pub fn event(&mut self, out: &EventOutput, truth: Option<&PoseTruth>) -> anyhow::Result<()> {
         let t = out.onset_ns;
         let w = &mut self.writer;
         w.write_event(&EventMessage { onset_ns: t, sample_rate: self.sample_rate, event: out.event.clone() })?;
@@ -269,7 +259,7 @@ impl McapLog {
             }
             if let (Some(pose), Some(shape)) = (p.pose, p.shape) {
                 w.write_pose(&PoseMessage { onset_ns: t, shape: shape.shape, x: pose.x, y: pose.y, yaw: pose.yaw })?;
-                let size = shape.shape.default_size();
+                let size = self.blocks.get(shape.shape);
                 let block = SceneBlock {
                     centre: [pose.x, pose.y, size[2] / 2.0],
                     yaw: pose.yaw,
@@ -279,7 +269,8 @@ impl McapLog {
                 scene.push(("predicted", block));
             }
         }
-        if let Some((t, size)) = truth.zip(truth_size) {
+        if let Some(t) = truth {
+            let size = self.blocks.get(t.shape);
             let centre = [t.position.x, t.position.y, t.position.z];
             scene.push(("truth", SceneBlock { centre, yaw: t.yaw, size, color: [0.1, 0.7, 0.2, 0.4] }));
         }

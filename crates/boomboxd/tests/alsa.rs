@@ -2,7 +2,9 @@
 //! `file` plugin feeds a 4-channel recording of simulated drops into cpal's ALSA capture path, and
 //! `boomboxd run --source alsa:...` gives the same events and bit-identical features as
 //! `--source wav:` on the same recording; two devices combine into the box's channels; a device
-//! that stops delivering is reopened and the gap recorded.
+//! that stops delivering is reopened and the gap recorded. The recordings are simulated: the
+//! tests need the `sim` and `live` features.
+#![cfg(all(feature = "sim", feature = "live"))]
 #![allow(clippy::unwrap_used)]
 
 use std::io::Write;

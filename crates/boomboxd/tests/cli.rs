@@ -1,7 +1,9 @@
 //! boomboxd end to end, without a model: the simulator, MCAP and WAV sources give the same events
 //! and bit-identical features; a recording replays to the same events, several in parallel; the
 //! TDoA mode locates impacts; SIGTERM finalises the log and SIGKILL leaves it readable up to its
-//! last chunk; bad input gets a message that says what is wrong.
+//! last chunk; bad input gets a message that says what is wrong; the box (`[box]`, `--box`) reaches
+//! the TDoA locator and the log. Most tests listen to the simulator: they need the `sim` feature.
+#![cfg(feature = "sim")]
 #![allow(clippy::unwrap_used)]
 
 use std::collections::BTreeMap;
@@ -9,6 +11,7 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
+use boombox_core::{BoxDescription, Config};
 use boombox_mcap::{SessionItem, SessionStream, read_session, topics};
 
 fn boomboxd() -> Command {
@@ -315,14 +318,11 @@ fn record_writes_a_session_that_replays_to_the_same_events() {
     assert!(err.contains("--seconds 0"), "{err}");
 }
 
-#[test]
-fn without_a_model_the_tdoa_mode_locates_the_first_impact() {
-    // Two impacts whose sound reaches each mic after its distance over the default [tdoa] speed
-    // (delays rounded to whole samples), over a faint noise floor.
-    let config = boombox_sim::BoxConfig::default();
-    let mics = config.description.mics.unfolded(&config.description.geometry);
-    let (fs, speed) = (44_100usize, 180.0);
-    let points = [[0.06, -0.03], [-0.08, 0.045]];
+/// Two impacts at `points` whose sound reaches each mic of `the_box` after its distance over the
+/// default [tdoa] speed (delays rounded to whole samples), over a faint noise floor, as a WAV.
+fn impacts_wav(name: &str, the_box: &BoxDescription, points: &[[f64; 2]]) -> PathBuf {
+    let mics = the_box.mics.unfolded(&the_box.geometry);
+    let (fs, speed) = (44_100usize, 180.0f64);
     let mut state = 0x2545_f491_4f6c_dd1du64;
     let mut noise = move || {
         state ^= state << 13;
@@ -344,15 +344,112 @@ fn without_a_model_the_tdoa_mode_locates_the_first_impact() {
     }
     let audio: Vec<Vec<i16>> =
         audio.iter().map(|c| c.iter().map(|v| v.round().clamp(-32768.0, 32767.0) as i16).collect()).collect();
-    let wav = tmp("tdoa.wav");
+    let wav = tmp(name);
     write_wav(&wav, &audio, fs as u32);
+    wav
+}
+
+/// The `located` points of JSON lines, metres.
+fn located(lines: &[serde_json::Value]) -> Vec<[f64; 2]> {
+    lines.iter().map(|l| [l["located"]["x"].as_f64().unwrap(), l["located"]["y"].as_f64().unwrap()]).collect()
+}
+
+const IMPACTS: [[f64; 2]; 2] = [[0.06, -0.03], [-0.08, 0.045]];
+
+#[test]
+fn without_a_model_the_tdoa_mode_locates_the_first_impact() {
+    let wav = impacts_wav("tdoa.wav", &BoxDescription::default(), &IMPACTS);
     let lines = run_ok(&["run", "--source", &format!("wav:{}", wav.display())]);
     assert_eq!(lines.len(), 2, "{lines:?}");
-    for (line, p) in lines.iter().zip(&points) {
-        let (x, y) = (line["located"]["x"].as_f64().unwrap(), line["located"]["y"].as_f64().unwrap());
+    for ([x, y], p) in located(&lines).into_iter().zip(&IMPACTS) {
         let error = (x - p[0]).hypot(y - p[1]);
         assert!(error < 0.01, "located ({x:.3}, {y:.3}) m, the impact was at {p:?}: {error:.3} m off");
     }
+}
+
+#[test]
+fn the_box_reaches_the_locator_the_log_and_the_recording() {
+    // A bigger bin than the paper's, its mics off the walls' centres and higher up.
+    let mics: String = [0.05, 0.09, -0.05, -0.09]
+        .iter()
+        .map(|along| format!("[[mics.mics]]\nalong = {along}\nheight = 0.07\n"))
+        .collect();
+    let text = format!("[geometry]\nlength = 0.32\nwidth = 0.2\n{mics}");
+    let the_box = BoxDescription::from_toml(&text).unwrap();
+    let box_file = tmp("big_box.toml");
+    std::fs::write(&box_file, &text).unwrap();
+    let box_arg = box_file.to_str().unwrap();
+
+    // The TDoA locator hears the impacts where they were in that box, and elsewhere in the default one.
+    let wav = impacts_wav("big_box.wav", &the_box, &IMPACTS);
+    let source = format!("wav:{}", wav.display());
+    let in_the_box = located(&run_ok(&["run", "--source", &source, "--box", box_arg]));
+    let in_the_default = located(&run_ok(&["run", "--source", &source]));
+    for ((a, b), p) in in_the_box.iter().zip(&in_the_default).zip(&IMPACTS) {
+        let (error, default_error) = ((a[0] - p[0]).hypot(a[1] - p[1]), (b[0] - p[0]).hypot(b[1] - p[1]));
+        assert!(error < 0.01, "located {a:?} m with the box, the impact was at {p:?}");
+        assert!(default_error > error + 0.01, "located {b:?} m in the default box, {a:?} m in this one");
+    }
+    // The same box as the config's [box] table.
+    let config = tmp("big_box_config.toml");
+    let table = text.replace("[geometry]", "[box.geometry]").replace("[[mics.mics]]", "[[box.mics.mics]]");
+    std::fs::write(&config, table).unwrap();
+    assert_eq!(located(&run_ok(&["run", "--source", &source, "--config", config.to_str().unwrap()])), in_the_box);
+
+    // The simulated source is that box, and the log's scene shows its floor.
+    let log = tmp("big_box.mcap");
+    let lines =
+        run_ok(&["run", "--source", "sim:0:3", "--drops", "1", "--box", box_arg, "--log", log.to_str().unwrap()]);
+    assert_eq!(lines.len(), 1, "{lines:?}");
+    assert!(lines[0]["truth"]["shape"].is_string(), "{lines:?}");
+    let scenes = messages(&log, topics::SCENE);
+    assert_eq!(scenes.len(), 1);
+    use prost::Message;
+    let scene = boombox_mcap::foxglove::messages::SceneUpdate::decode(scenes[0].as_slice()).unwrap();
+    assert_eq!(scene.entities[0].id, "bin");
+    let floor = scene.entities[0].cubes[0].size.unwrap();
+    assert_eq!((floor.x, floor.y), (0.32, 0.2));
+    let logged = read_session(&log).unwrap().metadata["boomboxd"]["config_toml"].clone();
+    assert_eq!(boomboxd::config::ServiceConfig::from_toml(&logged).unwrap().description, the_box);
+
+    // A recording keeps its box.
+    let rec = tmp("big_box_rec.mcap");
+    let args = ["record", "--source", &source, "--seconds", "1", "--box", box_arg, "--out", rec.to_str().unwrap()];
+    assert!(boomboxd().args(args).status().unwrap().success());
+    let recorded = read_session(&rec).unwrap().metadata["boombox.box"]["toml"].clone();
+    assert_eq!(BoxDescription::from_toml(&recorded).unwrap(), the_box);
+
+    // `config` prints the box with the rest.
+    let out = boomboxd().arg("config").output().unwrap();
+    let printed = String::from_utf8(out.stdout).unwrap();
+    assert!(printed.contains("[box.geometry]") && printed.contains("[box.background]"), "{printed}");
+    let parsed = boomboxd::config::ServiceConfig::from_toml(&printed).unwrap();
+    assert_eq!(parsed.description, BoxDescription::default());
+}
+
+#[test]
+fn a_bad_box_file_names_the_field() {
+    let bad = tmp("bad_box.toml");
+    std::fs::write(&bad, "[[mics.mics]]\nalong = 0.5\n").unwrap();
+    for command in ["run", "record"] {
+        let mut args = vec![command, "--source", "sim:0", "--drops", "1", "--box", bad.to_str().unwrap()];
+        if command == "record" {
+            args.extend(["--out", "never.mcap"]);
+        }
+        let err = run_err(&args);
+        assert!(err.contains("bad_box.toml") && err.contains("box.mics.along: channel 0: 0.5 m"), "{err}");
+        assert!(err.contains("expected |along| <= 0.0775 m"), "{err}");
+    }
+    std::fs::write(&bad, "[geometry]\nlenght = 0.3\n").unwrap();
+    let err = run_err(&["replay", "none.mcap", "--box", bad.to_str().unwrap()]);
+    assert!(err.contains("bad_box.toml") && err.contains("lenght"), "{err}");
+    std::fs::write(&bad, "[background]\nrgb = [192.0, 300.0, 188.0]\n").unwrap();
+    let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--box", bad.to_str().unwrap()]);
+    assert!(err.contains("box.background.rgb[1]: 300") && err.contains("0 ..= 255"), "{err}");
+    // A box the simulator cannot render as described: the simulated source says what to set.
+    std::fs::write(&bad, "[camera]\nheight = 0.5\n").unwrap();
+    let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--box", bad.to_str().unwrap()]);
+    assert!(err.contains("box.background") && err.contains("depth_mm = 500"), "{err}");
 }
 
 #[test]

@@ -63,6 +63,9 @@ pub enum InferError {
     /// The two networks of a predictor do not fit together or are missing.
     #[error("model bundle: {0}")]
     Bundle(String),
+    /// A pose network's output or its layout does not fit.
+    #[error("pose output: {0}")]
+    PoseOutput(String),
     /// Post-processing (mask to pose) failed.
     #[error("post-processing: {0}")]
     Scene(#[from] boombox_scene::SceneError),

@@ -13,6 +13,7 @@ mod bundle;
 mod error;
 #[cfg(feature = "runtime")]
 mod network;
+mod pose;
 #[cfg(feature = "runtime")]
 mod predict;
 
@@ -22,6 +23,7 @@ pub use bundle::{
 pub use error::{InferError, Result};
 #[cfg(feature = "runtime")]
 pub use network::Network;
+pub use pose::{POSE_ENTRIES, PoseLayout, PosePrediction, decode_pose, render_pose};
 #[cfg(feature = "runtime")]
 pub use predict::{DEPTH_FILE, Prediction, Predictor, RGB_FILE, Timings};
 // The shape guess of a prediction's footprint is `boombox_scene`'s (against the box's blocks).

@@ -240,6 +240,38 @@ impl MicLayout {
     pub fn unfolded(&self, geometry: &BoxGeometry) -> Vec<[f64; 2]> {
         self.mics.iter().map(|m| m.unfolded(geometry)).collect()
     }
+
+    /// How the box's mirror image in `axis` (0: x -> -x, 1: y -> -y) would be heard: entry `c` is the
+    /// channel whose mic sits where channel `c`'s mic lands in the mirror (within
+    /// [`MicLayout::MIRROR_TOLERANCE_M`]), so channel `c` of the mirrored box hears what that channel
+    /// heard. `None` when the layout is not symmetric in `axis` (a mic without a partner) or `axis` is
+    /// not 0 or 1. For the default layout: x swaps channels 0 and 2, y swaps 1 and 3.
+    pub fn mirror_channels(&self, geometry: &BoxGeometry, axis: usize) -> Option<Vec<usize>> {
+        if axis > 1 {
+            return None;
+        }
+        let positions: Vec<[f64; 3]> = self.mics.iter().map(|m| m.position(geometry)).collect();
+        let mut channels = Vec::with_capacity(positions.len());
+        for p in &positions {
+            let mut q = *p;
+            q[axis] = -q[axis];
+            let partner = positions
+                .iter()
+                .position(|r| (r[0] - q[0]).hypot(r[1] - q[1]).hypot(r[2] - q[2]) <= Self::MIRROR_TOLERANCE_M)?;
+            channels.push(partner);
+        }
+        let mut seen = vec![false; channels.len()];
+        for &c in &channels {
+            if std::mem::replace(&mut seen[c], true) {
+                return None;
+            }
+        }
+        Some(channels)
+    }
+
+    /// How far a mic may lie from its mirror partner's mirrored position, metres (5 mm: mics glued by
+    /// hand at the nominal places of a symmetric layout count as symmetric).
+    pub const MIRROR_TOLERANCE_M: f64 = 0.005;
 }
 
 /// The surface of the bin a block struck.

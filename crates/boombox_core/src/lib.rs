@@ -62,6 +62,22 @@ mod tests {
     }
 
     #[test]
+    fn mirrors_swap_the_opposite_mics() {
+        let g = BoxGeometry::default();
+        let layout = MicLayout::default();
+        assert_eq!(layout.mirror_channels(&g, 0), Some(vec![2, 1, 0, 3]));
+        assert_eq!(layout.mirror_channels(&g, 1), Some(vec![0, 3, 2, 1]));
+        assert_eq!(layout.mirror_channels(&g, 2), None);
+        // A mic 1 cm off its wall's centre has no partner in either mirror; 2 mm off (4 mm from
+        // its mirrored place) is within the tolerance.
+        let mut off = layout.clone();
+        off.mics[1].along = 0.01;
+        assert_eq!((off.mirror_channels(&g, 0), off.mirror_channels(&g, 1)), (None, None));
+        off.mics[1].along = 0.002;
+        assert_eq!(off.mirror_channels(&g, 0), Some(vec![2, 1, 0, 3]));
+    }
+
+    #[test]
     fn shapes_round_trip_by_name() {
         for s in Shape::ALL {
             assert_eq!(s.name().parse::<Shape>().unwrap(), s);

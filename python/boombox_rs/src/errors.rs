@@ -182,8 +182,8 @@ fn io_source<'a>(e: &'a (dyn std::error::Error + 'static)) -> Option<&'a std::io
     None
 }
 
-/// Maps a simulator error: configuration problems (a bad value, TOML or dict that cannot be
-/// read) to `ConfigError`, file problems (an I/O error in its source chain, or a session file the
+/// Maps a simulator error: configuration problems (a bad value — of the box description too —,
+/// TOML or dict that cannot be read) to `ConfigError`, file problems (an I/O error in its source chain, or a session file the
 /// writer failed on) to `FileError`, everything else to `SimError`; the message is the Rust one.
 pub fn sim_err(e: RustSimError) -> PyErr {
     let message = e.to_string();
@@ -191,9 +191,10 @@ pub fn sim_err(e: RustSimError) -> PyErr {
         return file_err(Some(io), message);
     }
     match e {
-        RustSimError::InvalidConfig { .. } | RustSimError::Toml(_) | RustSimError::Parse { .. } => {
-            ConfigError::new_err(message)
-        }
+        RustSimError::InvalidConfig { .. }
+        | RustSimError::Toml(_)
+        | RustSimError::Parse { .. }
+        | RustSimError::Core(boombox_core::CoreError::InvalidField { .. }) => ConfigError::new_err(message),
         // Creating or writing a session file failed: a file problem, whatever layer reported it.
         RustSimError::Io { .. } | RustSimError::Mcap(_) => file_err(None, message),
         _ => SimError::new_err(message),

@@ -1,8 +1,12 @@
 //! The box a computation is for, as Python classes: `BoxGeometry`, `MicLayout` and `CameraModel`
 //! wrap the `boombox_core` types (frozen, read-only attributes, dict and TOML in and out), and the
-//! scene and location functions take them as keyword arguments (default: the paper's bin).
+//! scene and location functions take them as keyword arguments (default: the paper's bin);
+//! `BoxDescription` gathers them with the empty floor and the block sizes: the one description of
+//! a box that the service reads and the simulator's box config contains.
 
-use boombox_core::{BoxGeometry, CameraModel, CoreError, MicLayout, TomlError};
+use boombox_core::{
+    Background, BlockSizes, BoxDescription, BoxGeometry, CameraModel, Config, CoreError, MicLayout, Shape, TomlError,
+};
 use ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2};
 use pyo3::prelude::*;
@@ -358,6 +362,129 @@ impl PyCameraModel {
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         repr_of(py, "CameraModel", &self.inner)
     }
+}
+
+/// The one description of a physical box: `geometry`, `mics`, `camera`, `background` (the empty
+/// floor as the camera sees it) and `blocks` (the block sizes); `BoxDescription()` is the paper's
+/// bin. TOML as in `[box]` of `boomboxd.toml` and of a simulator box config.
+#[pyclass(frozen, eq, name = "BoxDescription", module = "boombox_rs")]
+#[derive(Clone, PartialEq)]
+pub struct PyBoxDescription {
+    /// The core description.
+    pub inner: BoxDescription,
+}
+
+impl PyBoxDescription {
+    /// Validates `inner` (the error names the field path, e.g. `box.mics.along`).
+    pub fn checked(inner: BoxDescription) -> PyResult<Self> {
+        inner.validate().map_err(|e| core_err("BoxDescription", e))?;
+        Ok(Self { inner })
+    }
+}
+
+#[pymethods]
+impl PyBoxDescription {
+    /// A box from its parts; each one not given is the paper's bin's (the default camera is cropped
+    /// to the default floor). `background` is a dict `{"rgb": [r, g, b], "depth_mm": d}` and
+    /// `blocks` a dict of shape name -> (x, y, z) extents in metres; partial dicts take the
+    /// defaults for the rest.
+    #[new]
+    #[pyo3(signature = (*, geometry=None, mics=None, camera=None, background=None, blocks=None))]
+    fn new(
+        geometry: Option<&PyBoxGeometry>,
+        mics: Option<&PyMicLayout>,
+        camera: Option<&PyCameraModel>,
+        background: Option<&Bound<'_, PyDict>>,
+        blocks: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let d = BoxDescription::default();
+        Self::checked(BoxDescription {
+            geometry: geometry.map_or(d.geometry, |g| g.inner),
+            mics: mics.map_or(d.mics, |m| m.inner.clone()),
+            camera: camera.map_or(d.camera, |c| c.inner),
+            background: background
+                .map(|b| parse_dict::<Background>("background", b))
+                .transpose()?
+                .unwrap_or(d.background),
+            blocks: blocks_or_default(blocks)?,
+        })
+    }
+
+    /// Parses TOML (`[geometry]`, `[[mics.mics]]`, `[camera]`, `[background]`, `[blocks]`; missing
+    /// fields take the defaults, unknown fields are an error).
+    #[classmethod]
+    fn from_toml(_cls: &Bound<'_, PyType>, text: &str) -> PyResult<Self> {
+        Self::checked(parse_toml("BoxDescription", text)?)
+    }
+
+    /// The description as a TOML document (what `boomboxd --box` reads).
+    fn to_toml(&self) -> PyResult<String> {
+        write_toml("BoxDescription", &self.inner)
+    }
+
+    /// Builds a description from a (possibly partial, nested) dict, as `to_dict` returns.
+    #[classmethod]
+    fn from_dict(_cls: &Bound<'_, PyType>, values: &Bound<'_, PyDict>) -> PyResult<Self> {
+        Self::checked(parse_dict("BoxDescription", values)?)
+    }
+
+    /// Every field as nested plain dicts.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_dict(py, "BoxDescription", &self.inner)
+    }
+
+    /// Inner size of the bin.
+    #[getter]
+    fn geometry(&self) -> PyBoxGeometry {
+        PyBoxGeometry { inner: self.inner.geometry }
+    }
+
+    /// The contact microphones in channel order.
+    #[getter]
+    fn mics(&self) -> PyMicLayout {
+        PyMicLayout { inner: self.inner.mics.clone() }
+    }
+
+    /// The top-down camera.
+    #[getter]
+    fn camera(&self) -> PyCameraModel {
+        PyCameraModel { inner: self.inner.camera }
+    }
+
+    /// The empty floor as the camera sees it: `{"rgb": [r, g, b] (0..255), "depth_mm": d}`.
+    #[getter]
+    fn background<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        to_py_dict(py, "BoxDescription", &self.inner.background)
+    }
+
+    /// The block sizes: shape name -> (x, y, z) extents, metres.
+    #[getter]
+    fn blocks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        blocks_dict(py, &self.inner.blocks)
+    }
+
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        Ok(format!("BoxDescription.from_dict({})", self.to_dict(py)?.repr()?))
+    }
+}
+
+/// Block sizes from a (possibly partial) dict of shape name -> (x, y, z), checked; the data set's
+/// blocks for `None`.
+pub fn blocks_or_default(blocks: Option<&Bound<'_, PyDict>>) -> PyResult<BlockSizes> {
+    let Some(blocks) = blocks else { return Ok(BlockSizes::default()) };
+    let sizes: BlockSizes = parse_dict("blocks", blocks)?;
+    sizes.validate().map_err(|e| core_err("blocks", e))?;
+    Ok(sizes)
+}
+
+/// Block sizes as a dict of shape name -> (x, y, z) tuples.
+fn blocks_dict<'py>(py: Python<'py>, blocks: &BlockSizes) -> PyResult<Bound<'py, PyDict>> {
+    let out = PyDict::new(py);
+    for shape in Shape::ALL {
+        let [x, y, z] = blocks.get(shape);
+        out.set_item(shape.name(), (x, y, z))?;
+    }
+    Ok(out)
 }
 
 /// The geometry given, or the paper's bin.

@@ -32,6 +32,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<geometry::PyBoxGeometry>()?;
     m.add_class::<geometry::PyMicLayout>()?;
     m.add_class::<geometry::PyCameraModel>()?;
+    m.add_class::<geometry::PyBoxDescription>()?;
     m.add_class::<config::PyFeatureConfig>()?;
     m.add_class::<events::PyDetectorConfig>()?;
     m.add_class::<events::PyEvent>()?;
@@ -52,6 +53,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scene::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(scene::rgb_mask, m)?)?;
     m.add_function(wrap_pyfunction!(scene::depth_mask, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::yaw_period, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::guess_shape, m)?)?;
     m.add_function(wrap_pyfunction!(session::read_session, m)?)?;
     m.add_class::<stream::PySessionReader>()?;
     m.add_class::<sim::PyBoxConfig>()?;

@@ -2,7 +2,7 @@
 //! camera (and the bin, where it draws one) it computes for as keyword arguments; the default is
 //! the paper's bin and its camera (`CameraModel::default()`: 128 x 128, 0.42 m above the floor).
 
-use boombox_core::{BlockPose, CameraModel, Pose, Shape};
+use boombox_core::{BlockPose, CameraModel, Face, Pose, Shape};
 use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, MaskPose, RenderConfig, Rendered};
 use boombox_sim::CameraNoiseConfig;
 use ndarray::{Array2, Array3};
@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyMapping};
 
 use crate::errors::{BoomboxError, SceneError, scene_err, sim_err};
-use crate::geometry::{PyBoxGeometry, PyCameraModel, camera_or_default, geometry_or_default};
+use crate::geometry::{PyBoxGeometry, PyCameraModel, blocks_or_default, camera_or_default, geometry_or_default};
 
 // The Python defaults are written out as literals (so that the signature Python shows has the
 // numbers); these checks keep them equal to the Rust constants.
@@ -335,4 +335,39 @@ pub fn depth_mask<'py>(
     let mask = py.detach(|| rule.mask_depth_mm(&data));
     let array = ndarray::ArrayD::from_shape_vec(shape, mask).map_err(|e| SceneError::new_err(e.to_string()))?;
     Ok(array.into_pyarray(py))
+}
+
+/// The yaw period (radians) of what the camera sees of the block `shape` resting with face
+/// `face_up` ("+x", "-x", "+y", "-y", "+z", "-z") pointing up: pi/2 when its two horizontal
+/// extents are equal (a cube, a square cuboid standing on its end), else pi. The sizes are
+/// `blocks` (shape name -> (x, y, z) m; a partial dict takes the data set's for the rest), the
+/// data set's blocks by default.
+#[pyfunction]
+#[pyo3(signature = (shape, face_up, blocks=None))]
+pub fn yaw_period(shape: &str, face_up: &str, blocks: Option<&Bound<'_, PyDict>>) -> PyResult<f64> {
+    let shape = parse_shape(shape)?;
+    let face: Face = face_up.parse().map_err(|e: boombox_core::CoreError| BoomboxError::new_err(e.to_string()))?;
+    Ok(boombox_core::yaw_period(blocks_or_default(blocks)?.get(shape), face))
+}
+
+/// The block whose footprint (on any of its faces) lies nearest, in log size, to a rectangle of
+/// `length` x `width` m (a mask's, as `pose_from_mask` measures it): `{"shape": name, "fit":
+/// exp(-distance)}` (fit 1 for an exact match), or None unless both sides are > 0. The blocks are
+/// `blocks` (shape name -> (x, y, z) m; partial dicts take the data set's for the rest), the data
+/// set's by default: what the service's shape guess does.
+#[pyfunction]
+#[pyo3(signature = (length, width, blocks=None))]
+pub fn guess_shape<'py>(
+    py: Python<'py>,
+    length: f64,
+    width: f64,
+    blocks: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let Some(guess) = boombox_scene::guess_shape(length, width, &blocks_or_default(blocks)?) else {
+        return Ok(None);
+    };
+    let out = PyDict::new(py);
+    out.set_item("shape", guess.shape.name())?;
+    out.set_item("fit", guess.fit)?;
+    Ok(Some(out))
 }

@@ -19,11 +19,13 @@ use pyo3::types::{PyDict, PyList, PyType};
 use crate::args;
 use crate::config::{dict_to_json, json_to_py, parse_dict_json};
 use crate::errors::{ConfigError, sim_err};
+use crate::geometry::{PyBoxDescription, PyBoxGeometry, PyCameraModel, PyMicLayout};
 use crate::scene::{parse_shape, set_images};
 use crate::session::set_truth;
 
-/// Every parameter of the virtual Boombox (geometry, mics, camera, dynamics, acoustics, sensor,
-/// clock, rendering, sessions); `BoxConfig()` is the paper's bin.
+/// Every parameter of the virtual Boombox (the box — geometry, mics, camera, background, blocks —
+/// and its dynamics, acoustics, sensor, clock, rendering, sessions); `BoxConfig()` is the paper's
+/// bin.
 #[pyclass(frozen, eq, name = "BoxConfig", module = "boombox_rs")]
 #[derive(Clone, PartialEq)]
 pub struct PyBoxConfig {
@@ -85,22 +87,29 @@ impl PyBoxConfig {
         self.inner.session.drops
     }
 
-    /// Inner size of the bin (what `render`, `background` and `tdoa_locate` take as `geometry`).
-    #[getter]
-    fn geometry(&self) -> crate::geometry::PyBoxGeometry {
-        crate::geometry::PyBoxGeometry { inner: self.inner.description.geometry }
+    /// The physical box (`[box]`): geometry, mics, camera, background and block sizes.
+    #[getter(r#box)]
+    fn description(&self) -> PyBoxDescription {
+        PyBoxDescription { inner: self.inner.description.clone() }
     }
 
-    /// The nominal microphones (what the location functions take as `mics`).
+    /// Inner size of the bin, `box.geometry` (what `render`, `background` and `tdoa_locate` take
+    /// as `geometry`).
     #[getter]
-    fn mics(&self) -> crate::geometry::PyMicLayout {
-        crate::geometry::PyMicLayout { inner: self.inner.description.mics.clone() }
+    fn geometry(&self) -> PyBoxGeometry {
+        PyBoxGeometry { inner: self.inner.description.geometry }
     }
 
-    /// The top-down camera (what the scene functions take as `camera`).
+    /// The nominal microphones, `box.mics` (what the location functions take as `mics`).
     #[getter]
-    fn camera(&self) -> crate::geometry::PyCameraModel {
-        crate::geometry::PyCameraModel { inner: self.inner.description.camera }
+    fn mics(&self) -> PyMicLayout {
+        PyMicLayout { inner: self.inner.description.mics.clone() }
+    }
+
+    /// The top-down camera, `box.camera` (what the scene functions take as `camera`).
+    #[getter]
+    fn camera(&self) -> PyCameraModel {
+        PyCameraModel { inner: self.inner.description.camera }
     }
 
     fn __repr__(&self) -> PyResult<String> {

@@ -1,5 +1,6 @@
 """BoxGeometry, MicLayout and CameraModel: frozen wrappers of the boombox_core types, with dict and
-TOML round trips, and the box a BoxConfig describes."""
+TOML round trips, and the box a BoxConfig describes (BoxDescription has tests of its own:
+test_box_description.py)."""
 
 from __future__ import annotations
 
@@ -138,12 +139,19 @@ def test_mics_unfold_on_the_geometry_given() -> None:
 def test_a_custom_box_config_hands_out_its_box() -> None:
     config = BoxConfig.from_dict(
         {
-            "geometry": {"length": 0.3},
-            "camera": {"height": 0.5, "width": 96, "height_px": 96},
-            "mics": {"mics": [{"along": 0.01}, {}, {}, {}]},
+            "box": {
+                "geometry": {"length": 0.3},
+                "camera": {"height": 0.5, "width": 96, "height_px": 96},
+                "mics": {"mics": [{"along": 0.01}, {}, {}, {}]},
+                # A camera 8 cm higher sees the floor 80 mm further away.
+                "background": {"depth_mm": 500.0},
+            }
         }
     )
     assert config.geometry == BoxGeometry(length=0.3)
     assert config.camera == CameraModel(height=0.5, width=96, height_px=96)
     assert config.mics.mics[0]["along"] == 0.01
-    assert config.camera.to_dict() == config.to_dict()["camera"]
+    assert config.camera.to_dict() == config.to_dict()["box"]["camera"]
+    # geometry, mics and camera are the box's.
+    assert (config.box.geometry, config.box.mics, config.box.camera) == (config.geometry, config.mics, config.camera)
+    assert config.box.background == {"rgb": [192.0, 192.0, 188.0], "depth_mm": 500.0}

@@ -95,7 +95,7 @@ def test_tdoa_on_a_custom_bin_finds_the_point_again() -> None:
 
 
 def test_a_simulated_drop_unprojects_through_its_configs_camera() -> None:
-    config = BoxConfig.from_dict({"camera": WIDE.to_dict()})
+    config = BoxConfig.from_dict({"box": {"camera": WIDE.to_dict()}})
     drop = boombox_rs.simulate_drop(3, "large_cuboid", config)
     truth = drop["pose"]
     pose = boombox_rs.pose_from_mask(drop["mask"], camera=config.camera)

@@ -47,34 +47,39 @@ def test_resample_says_when_the_result_is_beyond_float32() -> None:
 
 
 def test_partial_geometry_camera_and_mic_tables_take_the_defaults() -> None:
-    d = BoxConfig().to_dict()
+    d = BoxConfig().to_dict()["box"]
     # Was: "missing field `width`".
-    c = BoxConfig.from_toml("[geometry]\nlength = 0.3\n").to_dict()
+    c = BoxConfig.from_toml("[box.geometry]\nlength = 0.3\n").to_dict()["box"]
     assert c["geometry"] == {**d["geometry"], "length": 0.3}
-    assert BoxConfig.from_dict({"geometry": {"length": 0.3}}).to_dict() == c
-    c = BoxConfig.from_dict({"camera": {"height": 0.5}}).to_dict()
-    assert c["camera"] == {**d["camera"], "height": 0.5}
-    assert BoxConfig.from_toml("[camera]\nheight = 0.5\n").to_dict() == c
+    assert BoxConfig.from_dict({"box": {"geometry": {"length": 0.3}}}).to_dict()["box"] == c
+    c = BoxConfig.from_dict({"box": {"camera": {"cx": 60.0}}}).to_dict()["box"]
+    assert c["camera"] == {**d["camera"], "cx": 60.0}
+    assert BoxConfig.from_toml("[box.camera]\ncx = 60.0\n").to_dict()["box"] == c
     # A partial mic entry is the default mic of its channel with those fields changed.
     mics = [{"along": 0.01}, {}, {"wall": "plus_x"}, {"height": 0.05}]
-    c = BoxConfig.from_dict({"mics": {"mics": mics}}).to_dict()
+    c = BoxConfig.from_dict({"box": {"mics": {"mics": mics}}}).to_dict()["box"]
     default = d["mics"]["mics"]
     assert c["mics"]["mics"] == [{**default[i], **m} for i, m in enumerate(mics)]
-    toml = "[[mics.mics]]\nalong = 0.01\n[[mics.mics]]\n[[mics.mics]]\nwall = 'plus_x'\n[[mics.mics]]\nheight = 0.05\n"
-    assert BoxConfig.from_toml(toml).to_dict() == c
-    assert BoxConfig.from_dict({"mics": {}}) == BoxConfig()
+    toml = "".join(
+        f"[[box.mics.mics]]\n{line}" for line in ("along = 0.01\n", "", "wall = 'plus_x'\n", "height = 0.05\n")
+    )
+    assert BoxConfig.from_toml(toml).to_dict()["box"] == c
+    assert BoxConfig.from_dict({"box": {"mics": {}}}) == BoxConfig()
 
 
 def test_partial_tables_still_refuse_unknown_fields_and_undefined_mics() -> None:
     with pytest.raises(ConfigError, match="unknown field `lenght`"):
-        BoxConfig.from_dict({"geometry": {"lenght": 0.3}})
+        BoxConfig.from_dict({"box": {"geometry": {"lenght": 0.3}}})
     with pytest.raises(ConfigError, match="unknown field `focal`"):
-        BoxConfig.from_toml("[camera]\nfocal = 1.0\n")
+        BoxConfig.from_toml("[box.camera]\nfocal = 1.0\n")
     with pytest.raises(ConfigError, match="unknown field `hieght`"):
-        BoxConfig.from_dict({"mics": {"mics": [{"hieght": 0.02}]}})
+        BoxConfig.from_dict({"box": {"mics": {"mics": [{"hieght": 0.02}]}}})
     five = [{}, {}, {}, {}, {"wall": "plus_x"}]
     with pytest.raises(ConfigError, match="mic 4 has no default .* missing along, height"):
-        BoxConfig.from_dict({"mics": {"mics": five}})
+        BoxConfig.from_dict({"box": {"mics": {"mics": five}}})
+    # The box's tables live under [box] now: the old top-level ones are unknown fields.
+    with pytest.raises(ConfigError, match="unknown field `geometry`"):
+        BoxConfig.from_toml("[geometry]\nlength = 0.3\n")
 
 
 # --- silent garbage and accepted nonsense -------------------------------------------------------
@@ -201,7 +206,9 @@ def test_numpy_scalars_just_work() -> None:
     c = FeatureConfig.from_dict({"n_fft": np.int64(1024), "win_length": np.int32(1024), "power": np.float32(1.0)})
     assert (c.n_fft, c.win_length, c.power) == (1024, 1024, 1.0)
     assert FeatureConfig(n_fft=np.int64(1024), win_length=np.uint16(512), hop=np.int8(64)).hop == 64
-    b = BoxConfig.from_dict({"geometry": {"length": np.float64(0.3)}, "session": {"gap_s": np.array([0.1, 0.2])}})
+    b = BoxConfig.from_dict(
+        {"box": {"geometry": {"length": np.float64(0.3)}}, "session": {"gap_s": np.array([0.1, 0.2])}}
+    )
     assert b.to_dict()["session"]["gap_s"] == [0.1, 0.2]
     assert boombox_rs.render((0.0, 0.0, 0.0125), seed=np.uint64(3))["mask"].any()
     assert boombox_rs.resample(noise((1, 100)), np.int64(48000), np.int32(44100)).shape == (1, 92)
@@ -211,10 +218,10 @@ def test_non_finite_config_values_name_the_field() -> None:
     # Was: "expected value at line 1 column 12".
     with pytest.raises(ConfigError, match="power is NaN, expected a finite number .*NaN and infinity are not allowed"):
         FeatureConfig.from_dict({"power": math.nan})
-    with pytest.raises(ConfigError, match="geometry.length is inf, expected a finite number"):
-        BoxConfig.from_dict({"geometry": {"length": math.inf}})
-    with pytest.raises(ConfigError, match=r"mics.mics\[1\].along is NaN"):
-        BoxConfig.from_dict({"mics": {"mics": [{}, {"along": np.float32("nan")}]}})
+    with pytest.raises(ConfigError, match="box.geometry.length is inf, expected a finite number"):
+        BoxConfig.from_dict({"box": {"geometry": {"length": math.inf}}})
+    with pytest.raises(ConfigError, match=r"box.mics.mics\[1\].along is NaN"):
+        BoxConfig.from_dict({"box": {"mics": {"mics": [{}, {"along": np.float32("nan")}]}}})
     with pytest.raises(ConfigError, match="frame_ms is NaN"):
         boombox_rs.DetectorConfig.from_dict({"frame_ms": math.nan})
     # A wrong type quotes the field instead of a position in text the caller never saw.
@@ -223,7 +230,7 @@ def test_non_finite_config_values_name_the_field() -> None:
     with pytest.raises(ConfigError, match="power is a object: expected a number, a string"):
         FeatureConfig.from_dict({"power": object()})
     looped: dict[str, object] = {}
-    looped["geometry"] = looped
+    looped["box"] = looped
     with pytest.raises(ConfigError, match="nested more than 32 levels deep"):
         BoxConfig.from_dict(looped)
 

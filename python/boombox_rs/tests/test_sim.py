@@ -30,8 +30,9 @@ def test_box_config_defaults_and_round_trips() -> None:
     assert c.sample_rate == d["sample_rate"] == 44100
     assert c.drops == d["session"]["drops"] == 315
     assert d["session"]["lead_in_s"] == 0.25 and d["session"]["drop_s"] == 2.0
-    assert d["geometry"] == {"length": 0.26, "width": 0.155, "height": 0.13}
-    assert d["camera"]["width"] == 128 and d["camera"]["height"] == 0.42
+    assert d["box"]["geometry"] == {"length": 0.26, "width": 0.155, "height": 0.13}
+    assert d["box"]["camera"]["width"] == 128 and d["box"]["camera"]["height"] == 0.42
+    assert d["box"] == c.box.to_dict()
     # A partial, nested dict: the rest take the defaults.
     small = BoxConfig.from_dict({"session": {"drops": 12}})
     assert small.drops == 12 and small != c

@@ -5,10 +5,11 @@ GCC-PHAT and TDoA location, resampling — so training sees exactly the features
 and the same scene code (rendering, mask -> pose, metrics), session MCAP reader and simulator;
 and the model bundle's metadata, the one definition the exporter writes and the service reads.
 The scene and location functions take the box they compute for (``camera=``, ``geometry=``,
-``mics=``: ``CameraModel``, ``BoxGeometry``, ``MicLayout``, or a ``BoxConfig``'s), the paper's
-bin by default. Rust log messages go to Python's ``logging`` (loggers named after the Rust
-module, e.g. ``boombox_mcap.writer``). The dicts the functions return are described by the
-``TypedDict``s of ``boombox_rs.types``.
+``mics=``: ``CameraModel``, ``BoxGeometry``, ``MicLayout``, or a ``BoxDescription``'s), the paper's
+bin by default; ``BoxDescription`` is the one description of a box (what ``boomboxd`` reads as
+``[box]`` and a ``BoxConfig`` holds as ``box``). Rust log messages go to Python's ``logging``
+(loggers named after the Rust module, e.g. ``boombox_mcap.writer``). The dicts the functions
+return are described by the ``TypedDict``s of ``boombox_rs.types``.
 Arrays in and out are numpy: audio ``[channels, samples]`` int16 or float32, features
 ``[channels, n_mels, frames]`` float32.
 """
@@ -19,6 +20,7 @@ from ._native import (
     AudioError,
     BoomboxError,
     BoxConfig,
+    BoxDescription,
     BoxGeometry,
     CameraModel,
     ConfigError,
@@ -43,6 +45,7 @@ from ._native import (
     evaluate,
     fit_wave_speed,
     gcc_phat,
+    guess_shape,
     iou,
     log_mel,
     log_mel_batch,
@@ -58,6 +61,7 @@ from ._native import (
     simulate_session,
     tdoa_locate,
     tdoa_predict,
+    yaw_period,
 )
 
 __all__ = [
@@ -66,6 +70,7 @@ __all__ = [
     "AudioError",
     "BoomboxError",
     "BoxConfig",
+    "BoxDescription",
     "BoxGeometry",
     "CameraModel",
     "ConfigError",
@@ -90,6 +95,7 @@ __all__ = [
     "evaluate",
     "fit_wave_speed",
     "gcc_phat",
+    "guess_shape",
     "iou",
     "log_mel",
     "log_mel_batch",
@@ -105,4 +111,5 @@ __all__ = [
     "simulate_session",
     "tdoa_locate",
     "tdoa_predict",
+    "yaw_period",
 ]

@@ -9,7 +9,9 @@ import numpy as np
 import numpy.typing as npt
 
 from .types import (
+    BackgroundDict,
     BackgroundImages,
+    BoxDescriptionDict,
     BoxGeometryDict,
     CameraModelDict,
     GccPhatResult,
@@ -20,6 +22,7 @@ from .types import (
     RenderedImages,
     SessionItem,
     SessionSummary,
+    ShapeGuess,
     TdoaLocation,
 )
 
@@ -173,6 +176,48 @@ class CameraModel:
     @property
     def height_px(self) -> int:
         """Image height, pixels."""
+    def __eq__(self, other: object, /) -> bool: ...
+
+@final
+class BoxDescription:
+    """The one description of a physical box: geometry, mics, camera, the empty floor (background) and the block
+    sizes; ``BoxDescription()`` is the paper's bin. TOML as in ``[box]`` of ``boomboxd.toml`` and of a BoxConfig."""
+
+    def __new__(
+        cls,
+        *,
+        geometry: BoxGeometry | None = None,
+        mics: MicLayout | None = None,
+        camera: CameraModel | None = None,
+        background: Mapping[str, Any] | None = None,
+        blocks: Mapping[str, Any] | None = None,
+    ) -> BoxDescription: ...
+    @classmethod
+    def from_toml(cls, text: str) -> BoxDescription:
+        """Parses TOML ([geometry], [[mics.mics]], [camera], [background], [blocks]); missing fields take the
+        defaults, unknown fields are an error; a bad value's ConfigError names its path (box.mics.along)."""
+    def to_toml(self) -> str:
+        """The description as a TOML document (what ``boomboxd --box`` reads)."""
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> BoxDescription:
+        """Builds a description from a (possibly partial, nested) dict, as ``to_dict`` returns."""
+    def to_dict(self) -> BoxDescriptionDict:
+        """Every field as nested plain dicts."""
+    @property
+    def geometry(self) -> BoxGeometry:
+        """Inner size of the bin."""
+    @property
+    def mics(self) -> MicLayout:
+        """The contact microphones in channel order."""
+    @property
+    def camera(self) -> CameraModel:
+        """The top-down camera."""
+    @property
+    def background(self) -> BackgroundDict:
+        """The empty floor as the camera sees it: rgb (r, g, b in 0..255) and depth_mm."""
+    @property
+    def blocks(self) -> dict[str, tuple[float, float, float]]:
+        """The block sizes: shape name -> (x, y, z) extents, metres."""
     def __eq__(self, other: object, /) -> bool: ...
 
 @final
@@ -540,6 +585,17 @@ def depth_mask(
     floor at ``floor_depth_mm`` (0 < threshold_mm < floor_depth_mm); depth 0 (no reading) is never block. The rule
     ``boomboxd`` applies."""
 
+_FaceName = Literal["+x", "-x", "+y", "-y", "+z", "-z"]
+
+def yaw_period(shape: _ShapeName, face_up: _FaceName, blocks: Mapping[str, _Numbers] | None = None) -> float:
+    """The yaw period (rad) of what the camera sees of ``shape`` resting with ``face_up`` up: pi/2 when its two
+    horizontal extents are equal (a cube, a square cuboid on its end), else pi. ``blocks`` (shape name -> (x, y, z)
+    m; partial: the data set's for the rest) gives the sizes, the data set's by default."""
+
+def guess_shape(length: float, width: float, blocks: Mapping[str, _Numbers] | None = None) -> ShapeGuess | None:
+    """The block whose footprint lies nearest (log size) to a ``length`` x ``width`` m rectangle: shape and fit
+    (exp(-distance), 1 for an exact fit); None unless both sides are > 0. ``blocks`` as for ``yaw_period``."""
+
 # --- sessions ---
 
 # The one truth layout of a drop: every ``read_session(...)["truth"]`` entry and the truth keys of
@@ -616,14 +672,17 @@ class BoxConfig:
     def drops(self) -> int:
         """Drops per session."""
     @property
+    def box(self) -> BoxDescription:
+        """The physical box (``[box]``): geometry, mics, camera, background and block sizes."""
+    @property
     def geometry(self) -> BoxGeometry:
-        """Inner size of the bin (what the scene and location functions take as ``geometry``)."""
+        """Inner size of the bin, ``box.geometry`` (what the scene and location functions take as ``geometry``)."""
     @property
     def mics(self) -> MicLayout:
-        """The nominal microphones (what the location functions take as ``mics``)."""
+        """The nominal microphones, ``box.mics`` (what the location functions take as ``mics``)."""
     @property
     def camera(self) -> CameraModel:
-        """The top-down camera (what the scene functions take as ``camera``)."""
+        """The top-down camera, ``box.camera`` (what the scene functions take as ``camera``)."""
     def __eq__(self, other: object, /) -> bool: ...
 
 def simulate_drop(seed: int, shape: _ShapeName, config: BoxConfig | None = None, *, drop_id: int = 0) -> dict[str, Any]:

@@ -12,7 +12,10 @@ import numpy.typing as npt
 
 __all__ = [
     "AudioItem",
+    "BackgroundDict",
     "BackgroundImages",
+    "BlockSizesDict",
+    "BoxDescriptionDict",
     "BoxGeometryDict",
     "CameraModelDict",
     "DepthItem",
@@ -27,6 +30,7 @@ __all__ = [
     "RenderedImages",
     "RgbItem",
     "SessionItem",
+    "ShapeGuess",
     "SessionSummary",
     "ShapeCounts",
     "TdoaLocation",
@@ -67,6 +71,39 @@ class CameraModelDict(TypedDict):
     cy: float
     width: int
     height_px: int
+
+
+class BackgroundDict(TypedDict):
+    """``BoxDescription.background``: the empty floor as the camera sees it, colour (r, g, b in 0..255) and
+    depth (mm)."""
+
+    rgb: list[float]
+    depth_mm: float
+
+
+class BlockSizesDict(TypedDict):
+    """``BoxDescription.to_dict()["blocks"]``: each shape's (x, y, z) extents, metres."""
+
+    cube: list[float]
+    small_cuboid: list[float]
+    large_cuboid: list[float]
+
+
+class BoxDescriptionDict(TypedDict):
+    """``BoxDescription.to_dict()``: the bin, its mics, its camera, its empty floor and its blocks."""
+
+    geometry: BoxGeometryDict
+    mics: MicLayoutDict
+    camera: CameraModelDict
+    background: BackgroundDict
+    blocks: BlockSizesDict
+
+
+class ShapeGuess(TypedDict):
+    """``guess_shape``: the known block nearest to a footprint and how well it fits (1 for an exact fit)."""
+
+    shape: Literal["cube", "small_cuboid", "large_cuboid"]
+    fit: float
 
 
 class GccPhatResult(TypedDict):

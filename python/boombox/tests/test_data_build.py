@@ -40,6 +40,9 @@ def test_layout_and_counts(data_built: Path, data_sessions: list[Path], data_dro
     assert m["feature_fingerprint"] == boombox_rs.FeatureConfig().fingerprint()
     assert m["detector_config"] == boombox_rs.DetectorConfig().to_dict()
     assert m["camera"] == boombox_rs.CameraModel().to_dict() and m["geometry"] == boombox_rs.BoxGeometry().to_dict()
+    # The box the sessions were simulated in, as their box config stores it.
+    assert m["box"] == boombox_rs.BoxDescription().to_dict() and data.box == boombox_rs.BoxDescription()
+    assert (data.box.camera, data.box.geometry) == (data.camera, data.geometry)
     assert m["sample_rate"] == 44100 and m["audio_margin"] == MARGIN
     assert [i["path"] for i in m["inputs"]] == [str(p) for p in data_sessions]
     assert all(
@@ -170,6 +173,26 @@ def test_overlapping_missing_and_clipped_drops_are_counted_and_listed(tmp_path: 
     data = BoomboxData(root)
     samples = {(s["session"], s["drop_id"]) for s in data.samples}
     assert not samples & {(e["session"], e["drop_id"]) for e in m["excluded"]}
+
+
+def test_the_manifest_box_is_the_sessions_box(tmp_path: Path) -> None:
+    # Bigger cuboids than the data set's, in a box simulated with them: the manifest says so.
+    toml = "[session]\ndrop_s = 0.6\n[box.blocks]\nsmall_cuboid = [0.06, 0.03, 0.025]\n"
+    session = simulate(tmp_path / "bigger_blocks.mcap", toml, seed=7, drops=2)
+    data = BoomboxData(build_dataset([session], tmp_path / "cache", progress=False))
+    expected = boombox_rs.BoxConfig.from_toml(toml).box
+    assert data.box == expected and data.box.blocks["small_cuboid"] == (0.06, 0.03, 0.025)
+    assert data.manifest["box"] == expected.to_dict()
+    # Sessions of two boxes are not one data set.
+    other = simulate(tmp_path / "default_blocks.mcap", "[session]\ndrop_s = 0.6\n", seed=7, drops=2)
+    with pytest.raises(DatasetError, match="box description"):
+        build_dataset([session, other], tmp_path / "cache", progress=False)
+    # A manifest without the box says how to get one.
+    manifest = json.loads((data.root / "manifest.json").read_text())
+    del manifest["box"]
+    (data.root / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(DatasetError, match='no box description: expected a manifest with "box"'):
+        _ = BoomboxData(data.root).box
 
 
 def test_bad_inputs_are_clear_errors(tmp_path: Path, data_sessions: list[Path]) -> None:

@@ -132,6 +132,7 @@ def check_equal(built: BoomboxData, ref: BoomboxData, depth_atol: float, mask_pi
     assert np.abs(built.depth - ref.depth).max() <= depth_atol
     assert int((built.mask != ref.mask).sum(axis=(1, 2)).max()) <= mask_pixels  # per sample
     assert built.manifest["camera"] == ref.manifest["camera"]
+    assert built.manifest["box"] == ref.manifest["box"] and built.box == ref.box
 
 
 @pytest.mark.parametrize(("rgb_encoding", "depth_encoding"), [("bgr8", "32FC1"), ("rgb8", "16UC1")])
@@ -157,6 +158,7 @@ def test_png_folder_frames(data_reference: dict[str, Any]) -> None:
     union = np.logical_or(estimated.mask, ref["from_session"].mask).sum()
     assert inter / union > 0.98
     assert estimated.manifest["background"]["depth_mm"] == pytest.approx(420.0, abs=2.0)
+    assert estimated.box == boombox_rs.BoxDescription(), "without a box config: the default box"
 
 
 def test_recording_errors(data_reference: dict[str, Any], tmp_path: Path) -> None:

@@ -89,6 +89,7 @@ class _SessionResult:
     sample_rate: int
     camera: dict[str, Any]
     geometry: dict[str, Any]
+    box: dict[str, Any]  # the box description, BoxDescription.to_dict()
     background: dict[str, Any]
     image_shape: tuple[int, int] | None
 
@@ -475,6 +476,7 @@ def _build_session(
         sample_rate=cutter.rate,
         camera=dict(geometry_source.camera.to_dict()),
         geometry=dict(geometry_source.geometry.to_dict()),
+        box=dict(geometry_source.box.to_dict()),
         background=background,
         image_shape=cutter.image_shape,
     )
@@ -566,9 +568,9 @@ def build_dataset(
     session has them, within ``match_tolerance_ms`` of their impacts. Drops that are missing, overlapping,
     clipped, truncated or without a frame are counted, logged and listed in the manifest.
 
-    ``box_config`` gives the recordings' camera, geometry and empty bin (rendered); without it they take
-    the default camera and geometry and the empty bin is the median of their label frames. Simulated
-    sessions always use the box config they store.
+    ``box_config`` gives the recordings' box (camera, geometry, ...) and empty bin (rendered); without it
+    they take the default box and the empty bin is the median of their label frames. Simulated sessions
+    always use the box config they store. The manifest's ``box`` is that box's description.
 
     Sessions are built in parallel on ``workers`` threads (default: one per core, at most one per
     session). The result is cached under a key of the feature fingerprint, the detector config, these
@@ -700,6 +702,7 @@ def _finish(
             ("sample rate", first.sample_rate, r.sample_rate),
             ("camera", first.camera, r.camera),
             ("box geometry", first.geometry, r.geometry),
+            ("box description", first.box, r.box),
         ):
             if a != b:
                 raise DatasetError(
@@ -738,6 +741,7 @@ def _finish(
         "labels": labels.to_dict(),
         "camera": first.camera,
         "geometry": first.geometry,
+        "box": first.box,
         "background": background,
         "sample_rate": first.sample_rate,
         "audio_margin": labels.audio_margin,

@@ -115,6 +115,16 @@ class BoomboxData:
         return boombox_rs.BoxGeometry.from_dict(self.manifest["geometry"])
 
     @property
+    def box(self) -> boombox_rs.BoxDescription:
+        """The box the sessions were recorded (or simulated) in: geometry, mics, camera, background, blocks."""
+        if "box" not in self.manifest:
+            raise DatasetError(
+                f'{self.root / "manifest.json"}: no box description: expected a manifest with "box" '
+                "(this data set was built before manifests carried it; delete the folder to rebuild it)"
+            )
+        return boombox_rs.BoxDescription.from_dict(self.manifest["box"])
+
+    @property
     def audio_margin(self) -> int:
         """Samples kept before and after each window in ``audio``."""
         return int(self.manifest["audio_margin"])

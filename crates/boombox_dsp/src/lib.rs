@@ -1,5 +1,6 @@
 //! Boombox signal processing: the feature contract ([`FeatureConfig`]), log-mel features that
-//! match librosa, the streaming [`EventDetector`], GCC-PHAT and TDoA location, and resampling.
+//! match librosa, the streaming [`EventDetector`], GCC-PHAT and TDoA location (and the
+//! [`FirstImpactLocator`] of an event), and resampling.
 //!
 //! Hot paths plan once and then process into caller-provided buffers without allocating.
 
@@ -8,6 +9,7 @@ pub mod config;
 pub mod detector;
 pub mod error;
 mod fastmath;
+pub mod first_impact;
 pub mod gcc;
 pub mod locate;
 pub mod logmel;
@@ -19,6 +21,7 @@ pub use audio::{Sample, check_planar};
 pub use config::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
 pub use detector::{Band, DetectorConfig, Event, EventDetector, detect_events};
 pub use error::{DspError, Result, SourceError};
+pub use first_impact::{FirstImpactConfig, FirstImpactLocator};
 pub use gcc::{GccConfig, GccPhat, PairDelay, channel_pairs, gcc_phat, pair_count, pair_delays};
 pub use locate::{Location, TdoaLocator, fit_wave_speed, predict_delays};
 pub use logmel::{LogMel, LogMelScratch, PlanCache};

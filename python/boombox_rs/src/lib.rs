@@ -11,6 +11,7 @@ mod features;
 mod geometry;
 mod interrupt;
 mod location;
+mod pose;
 mod resample;
 mod scene;
 mod session;
@@ -45,6 +46,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(location::tdoa_locate, m)?)?;
     m.add_function(wrap_pyfunction!(location::tdoa_predict, m)?)?;
     m.add_function(wrap_pyfunction!(location::fit_wave_speed, m)?)?;
+    m.add_class::<location::PyFirstImpactConfig>()?;
+    m.add_function(wrap_pyfunction!(location::first_impact_delays, m)?)?;
+    m.add_function(wrap_pyfunction!(location::locate_first_impact, m)?)?;
     m.add_function(wrap_pyfunction!(resample::resample, m)?)?;
     m.add_function(wrap_pyfunction!(scene::render, m)?)?;
     m.add_function(wrap_pyfunction!(scene::background, m)?)?;
@@ -61,6 +65,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::simulate_drop, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate_session, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate_dataset, m)?)?;
+    m.add_function(wrap_pyfunction!(pose::decode_pose, m)?)?;
+    m.add_function(wrap_pyfunction!(pose::render_pose, m)?)?;
+    m.add_function(wrap_pyfunction!(pose::mirror_channels, m)?)?;
+    m.add("POSE_ENTRIES", pose::entries())?;
     m.add_function(wrap_pyfunction!(bundle::bundle_metadata, m)?)?;
     m.add_function(wrap_pyfunction!(bundle::read_bundle_metadata, m)?)?;
     m.add("BUNDLE_METADATA_KEY", boombox_infer::BUNDLE_METADATA_KEY)?;

@@ -1,19 +1,21 @@
 //! GCC-PHAT delays, TDoA location and the wave-speed fit for Python. The location functions take
 //! the bin (`geometry`) and the mics they compute for (default: the paper's bin).
 
+use boombox_core::{BoxDescription, Config};
 use boombox_dsp::{
-    GccConfig, PairDelay, Sample, TdoaLocator, fit_wave_speed as rust_fit_wave_speed, gcc_phat as rust_gcc,
-    predict_delays,
+    FirstImpactConfig, FirstImpactLocator, GccConfig, Location, PairDelay, Sample, TdoaLocator,
+    fit_wave_speed as rust_fit_wave_speed, gcc_phat as rust_gcc, predict_delays,
 };
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyType};
 
 use crate::args;
 use crate::arrays::{Audio2, rows};
-use crate::errors::{BoomboxError, dsp_err};
-use crate::geometry::{PyBoxGeometry, PyMicLayout, geometry_or_default};
+use crate::config::{config_from_dict, json_to_py};
+use crate::errors::{BoomboxError, ConfigError, dsp_err};
+use crate::geometry::{PyBoxDescription, PyBoxGeometry, PyMicLayout, geometry_or_default};
 
 fn delays_of<T: Sample + Clone>(
     py: Python<'_>,
@@ -153,4 +155,160 @@ pub fn fit_wave_speed(
         examples.push(([p[0], p[1]], pair_delays(mics.len(), &d.to_vec())?));
     }
     rust_fit_wave_speed(&mics, &examples, sample_rate).map_err(dsp_err)
+}
+
+/// Settings of the first-impact locator (the service's `[tdoa.locator]`): wave speed (m/s), the
+/// cross-spectrum's band (Hz), the samples analysed and how many of them precede the onset, and the
+/// floor grid's step (m).
+#[pyclass(frozen, eq, name = "FirstImpactConfig", module = "boombox_rs")]
+#[derive(Clone, PartialEq)]
+pub struct PyFirstImpactConfig {
+    /// The Rust config.
+    pub inner: FirstImpactConfig,
+}
+
+#[pymethods]
+impl PyFirstImpactConfig {
+    #[new]
+    #[pyo3(signature = (*, speed_m_s=180.0, band_hz=(300.0, 12000.0), window_samples=4096, pre_samples=64, grid_m=0.002))]
+    fn new(
+        speed_m_s: f64,
+        band_hz: (f64, f64),
+        window_samples: usize,
+        pre_samples: usize,
+        grid_m: f64,
+    ) -> PyResult<Self> {
+        let inner = FirstImpactConfig { speed_m_s, band_hz, window_samples, pre_samples, grid_m };
+        inner.validate().map_err(dsp_err)?;
+        Ok(Self { inner })
+    }
+
+    /// Builds a config from a dict of field values (as `to_dict` returns; missing ones take the defaults).
+    #[classmethod]
+    fn from_dict(_cls: &Bound<'_, PyType>, values: &Bound<'_, PyDict>) -> PyResult<Self> {
+        Ok(Self { inner: config_from_dict(values)? })
+    }
+
+    /// Every field as a plain dict.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let json = serde_json::to_string(&self.inner).map_err(|e| ConfigError::new_err(e.to_string()))?;
+        json_to_py(py, &json)
+    }
+
+    /// Effective wave speed of the floor, m/s.
+    #[getter]
+    fn speed_m_s(&self) -> f64 {
+        self.inner.speed_m_s
+    }
+    /// Band of the cross-spectrum, Hz.
+    #[getter]
+    fn band_hz(&self) -> (f64, f64) {
+        self.inner.band_hz
+    }
+    /// Samples analysed.
+    #[getter]
+    fn window_samples(&self) -> usize {
+        self.inner.window_samples
+    }
+    /// Samples before the onset in the analysed window.
+    #[getter]
+    fn pre_samples(&self) -> usize {
+        self.inner.pre_samples
+    }
+    /// Grid step of the floor search, metres.
+    #[getter]
+    fn grid_m(&self) -> f64 {
+        self.inner.grid_m
+    }
+
+    fn __repr__(&self) -> String {
+        format!("FirstImpactConfig({:?})", self.inner)
+    }
+}
+
+fn first_impact<T: Sample + Clone>(
+    py: Python<'_>,
+    view: ndarray::ArrayView2<'_, T>,
+    start: u64,
+    onset: u64,
+    sample_rate: u32,
+    description: &BoxDescription,
+    config: &FirstImpactConfig,
+) -> PyResult<(Vec<PairDelay>, Location)> {
+    let mut storage = None;
+    let channels = rows(&view, &mut storage);
+    py.detach(|| {
+        let mut locator = FirstImpactLocator::new(config, &description.mics, &description.geometry, sample_rate)?;
+        let delays = locator.delays(&channels, start, onset)?.to_vec();
+        let point = locator.locate(&channels, start, onset)?;
+        Ok::<_, boombox_dsp::DspError>((delays, point))
+    })
+    .map_err(dsp_err)
+}
+
+fn first_impact_of(
+    py: Python<'_>,
+    audio: &Bound<'_, PyAny>,
+    start: u64,
+    onset: u64,
+    sample_rate: u32,
+    r#box: Option<&PyBoxDescription>,
+    config: Option<&PyFirstImpactConfig>,
+) -> PyResult<(Vec<PairDelay>, Location)> {
+    let description = r#box.map_or_else(BoxDescription::default, |b| b.inner.clone());
+    let config = config.map_or_else(FirstImpactConfig::default, |c| c.inner.clone());
+    match Audio2::extract(audio)? {
+        Audio2::I16(a) => first_impact(py, a.as_array(), start, onset, sample_rate, &description, &config),
+        Audio2::F32(a) => first_impact(py, a.as_array(), start, onset, sample_rate, &description, &config),
+    }
+}
+
+/// The pair delays (GCC-PHAT, samples, as `gcc_phat` returns them) of the impact at frame `onset` of
+/// `audio [channels, samples]` (int16 or float32) whose first sample is frame `start`: the service's
+/// first-impact analysis (`config`, the defaults when None) on the box `box` (the paper's bin).
+#[pyfunction]
+#[pyo3(signature = (audio, start, onset, sample_rate, *, r#box=None, config=None))]
+pub fn first_impact_delays<'py>(
+    py: Python<'py>,
+    audio: &Bound<'py, PyAny>,
+    start: u64,
+    onset: u64,
+    #[pyo3(from_py_with = args::sample_rate)] sample_rate: u32,
+    r#box: Option<&PyBoxDescription>,
+    config: Option<&PyFirstImpactConfig>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (delays, _) = first_impact_of(py, audio, start, onset, sample_rate, r#box, config)?;
+    let pairs =
+        ndarray::Array2::from_shape_fn(
+            (delays.len(), 2),
+            |(k, c)| {
+                if c == 0 { delays[k].i as i64 } else { delays[k].j as i64 }
+            },
+        );
+    let out = PyDict::new(py);
+    out.set_item("pairs", pairs.into_pyarray(py))?;
+    out.set_item("delay", delays.iter().map(|d| d.delay).collect::<Vec<_>>().into_pyarray(py))?;
+    out.set_item("peak", delays.iter().map(|d| d.peak).collect::<Vec<_>>().into_pyarray(py))?;
+    Ok(out)
+}
+
+/// Where the impact at frame `onset` of `audio` struck the floor, as the service's TDoA mode locates it
+/// (arguments as for `first_impact_delays`): `{"x", "y"}` (m, box frame) and `rms_error` (samples).
+#[pyfunction]
+#[pyo3(signature = (audio, start, onset, sample_rate, *, r#box=None, config=None))]
+pub fn locate_first_impact<'py>(
+    py: Python<'py>,
+    audio: &Bound<'py, PyAny>,
+    start: u64,
+    onset: u64,
+    #[pyo3(from_py_with = args::sample_rate)] sample_rate: u32,
+    r#box: Option<&PyBoxDescription>,
+    config: Option<&PyFirstImpactConfig>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (_, point) = first_impact_of(py, audio, start, onset, sample_rate, r#box, config)?;
+    let out = PyDict::new(py);
+    out.set_item("x", point.x)?;
+    out.set_item("y", point.y)?;
+    out.set_item("rms_error", point.rms_error)?;
+    Ok(out)
 }

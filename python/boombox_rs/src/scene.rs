@@ -352,7 +352,8 @@ pub fn yaw_period(shape: &str, face_up: &str, blocks: Option<&Bound<'_, PyDict>>
 
 /// The block whose footprint (on any of its faces) lies nearest, in log size, to a rectangle of
 /// `length` x `width` m (a mask's, as `pose_from_mask` measures it): `{"shape": name, "fit":
-/// exp(-distance)}` (fit 1 for an exact match), or None unless both sides are > 0. The blocks are
+/// exp(-distance), "up": the face pointing up for that footprint}` (fit 1 for an exact match), or
+/// None unless both sides are > 0. The blocks are
 /// `blocks` (shape name -> (x, y, z) m; partial dicts take the data set's for the rest), the data
 /// set's by default: what the service's shape guess does.
 #[pyfunction]
@@ -369,5 +370,6 @@ pub fn guess_shape<'py>(
     let out = PyDict::new(py);
     out.set_item("shape", guess.shape.name())?;
     out.set_item("fit", guess.fit)?;
+    out.set_item("up", guess.up.name())?;
     Ok(Some(out))
 }

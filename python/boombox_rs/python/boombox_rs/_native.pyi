@@ -14,12 +14,14 @@ from .types import (
     BoxDescriptionDict,
     BoxGeometryDict,
     CameraModelDict,
+    DecodedPose,
     GccPhatResult,
     MaskPose,
     Metrics,
     MicDict,
     MicLayoutDict,
     RenderedImages,
+    RenderedPose,
     SessionItem,
     SessionSummary,
     ShapeGuess,
@@ -30,6 +32,7 @@ __version__: str
 BUNDLE_METADATA_KEY: str
 """The ONNX ``metadata_props`` key of a model bundle's metadata: ``"boombox.bundle"``."""
 BUNDLE_FORMAT_VERSION: int
+POSE_ENTRIES: list[str]
 """The bundle metadata format this build writes and reads."""
 
 _Audio = npt.NDArray[np.int16] | npt.NDArray[np.float32]
@@ -510,6 +513,64 @@ def fit_wave_speed(
 ) -> float:
     """Least-squares effective wave speed (m/s) from labelled examples; ``mics`` as in tdoa_locate."""
 
+@final
+class FirstImpactConfig:
+    """Settings of the first-impact locator (the service's ``[tdoa.locator]``): wave speed (m/s), the
+    cross-spectrum's band (Hz), the samples analysed and how many precede the onset, the floor grid's step (m)."""
+
+    def __new__(
+        cls,
+        *,
+        speed_m_s: float = 180.0,
+        band_hz: tuple[float, float] = (300.0, 12000.0),
+        window_samples: int = 4096,
+        pre_samples: int = 64,
+        grid_m: float = 0.002,
+    ) -> FirstImpactConfig: ...
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> FirstImpactConfig:
+        """Builds a config from field values (as ``to_dict`` returns; missing ones take the defaults)."""
+    def to_dict(self) -> dict[str, Any]:
+        """Every field as a plain dict."""
+    @property
+    def speed_m_s(self) -> float:
+        """Effective wave speed of the floor, m/s."""
+    @property
+    def band_hz(self) -> tuple[float, float]:
+        """Band of the cross-spectrum, Hz."""
+    @property
+    def window_samples(self) -> int:
+        """Samples analysed."""
+    @property
+    def pre_samples(self) -> int:
+        """Samples before the onset in the analysed window."""
+    @property
+    def grid_m(self) -> float:
+        """Grid step of the floor search, metres."""
+
+def first_impact_delays(
+    audio: _Audio,
+    start: int,
+    onset: int,
+    sample_rate: int,
+    *,
+    box: BoxDescription | None = None,
+    config: FirstImpactConfig | None = None,
+) -> GccPhatResult:
+    """The pair delays of the impact at frame ``onset`` of ``audio`` [C, N] (whose first sample is frame
+    ``start``): the service's first-impact analysis on ``box`` (the paper's bin by default)."""
+
+def locate_first_impact(
+    audio: _Audio,
+    start: int,
+    onset: int,
+    sample_rate: int,
+    *,
+    box: BoxDescription | None = None,
+    config: FirstImpactConfig | None = None,
+) -> TdoaLocation:
+    """Where the impact at frame ``onset`` of ``audio`` struck the floor, as the service's TDoA mode locates it."""
+
 def resample(audio: _Audio, from_hz: int, to_hz: int) -> npt.NDArray[np.float32]:
     """Resamples [channels, samples] with the service's rubato resampler.
 
@@ -732,6 +793,23 @@ def simulate_dataset(
     as ``boombox-sim dataset``.
     Ctrl-C stops it within a second with ``KeyboardInterrupt``; the unfinished sessions are removed.
     """
+
+# --- the pose head (boombox_infer): a pose network's output as the service reads and draws it ---
+
+def decode_pose(
+    output: npt.NDArray[np.float32], *, layout: Sequence[str] | None = None, box: BoxDescription | None = None
+) -> DecodedPose:
+    """Decodes one pose network output (float32 [K], the entries of ``layout``, ``POSE_ENTRIES`` by default)
+    against ``box`` (the paper's bin by default), as the service does."""
+
+def render_pose(
+    output: npt.NDArray[np.float32], *, layout: Sequence[str] | None = None, box: BoxDescription | None = None
+) -> RenderedPose:
+    """``decode_pose``, and the images the service draws of that pose with the box's camera on its empty floor."""
+
+def mirror_channels(box: BoxDescription, axis: Literal["x", "y"]) -> list[int] | None:
+    """The channel order of the box's mirror image in ``axis``: entry c is the channel whose mic sits where channel
+    c's mic lands in the mirror; None where the mic layout is not symmetric in that axis (within 5 mm)."""
 
 # --- model bundles ---
 

@@ -100,10 +100,46 @@ class BoxDescriptionDict(TypedDict):
 
 
 class ShapeGuess(TypedDict):
-    """``guess_shape``: the known block nearest to a footprint and how well it fits (1 for an exact fit)."""
+    """``guess_shape``: the known block nearest to a footprint, how well it fits (1 for an exact fit) and
+    the face pointing up for that footprint."""
 
     shape: Literal["cube", "small_cuboid", "large_cuboid"]
     fit: float
+    up: Literal["+x", "+y", "+z"]
+
+
+class DecodedPose(TypedDict):
+    """``decode_pose``: a pose network's output as the service reads it. Centre x, y (m, box frame), yaw
+    (rad: [0, pi/2) for a square footprint, else [0, pi)), the shape and its probability, the block's face
+    pointing up and its probability, sigma_m (the centre's standard deviation per axis, m), the probability
+    that the centre is localized (the paper's criterion), the confidence (that times the shape's
+    probability), and the resting block's position [3] (m), rotation [4] (w, x, y, z), size [3] (m) and
+    footprint [2] (long, short side, m)."""
+
+    x: float
+    y: float
+    yaw: float
+    shape: Literal["cube", "small_cuboid", "large_cuboid"]
+    shape_probability: float
+    up: Literal["+x", "+y", "+z"]
+    up_probability: float
+    sigma_m: float
+    localization_probability: float
+    confidence: float
+    position: list[float]
+    rotation: list[float]
+    size: list[float]
+    footprint: list[float]
+
+
+class RenderedPose(DecodedPose):
+    """``render_pose``: ``DecodedPose`` and the images drawn of it: rgb [H, W, 3] uint8, depth [H, W]
+    float32 mm, mask [H, W] uint8, coverage [H, W] float32."""
+
+    rgb: npt.NDArray[np.uint8]
+    depth: npt.NDArray[np.float32]
+    mask: npt.NDArray[np.uint8]
+    coverage: npt.NDArray[np.float32]
 
 
 class GccPhatResult(TypedDict):

@@ -25,7 +25,8 @@ pub struct EventMessage {
 }
 
 /// The pick pose predicted for one event, as logged on [`topics::PREDICTED_POSE`] (JSON, schema
-/// [`topics::POSE_SCHEMA`]): the block's centre and yaw in the box frame.
+/// [`topics::POSE_SCHEMA`]): the block's shape, centre and yaw in the box frame, and how far to
+/// trust it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PoseMessage {
@@ -40,6 +41,12 @@ pub struct PoseMessage {
     pub y: f64,
     /// Yaw of the block's long axis about z, radians.
     pub yaw: f64,
+    /// How far to trust the pick, in [0, 1] (the model's confidence).
+    pub confidence: f64,
+    /// Standard deviation of the centre per axis, metres (a pose network's; none from an image
+    /// network's mask).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_m: Option<f64>,
 }
 
 /// The JSON schema (draft 2020-12) of `T`, derived from its Rust type.

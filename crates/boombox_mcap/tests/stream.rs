@@ -176,7 +176,15 @@ fn service_events_and_poses_read_back_with_schemas_derived_from_their_types() {
         truncated: false,
     };
     let message = EventMessage { onset_ns: START_NS + 1_000_000_000, sample_rate: SAMPLE_RATE, event };
-    let pose = PoseMessage { onset_ns: message.onset_ns, shape: Shape::SmallCuboid, x: 0.03, y: -0.02, yaw: 1.25 };
+    let pose = PoseMessage {
+        onset_ns: message.onset_ns,
+        shape: Shape::SmallCuboid,
+        x: 0.03,
+        y: -0.02,
+        yaw: 1.25,
+        confidence: 0.8,
+        sigma_m: Some(0.01),
+    };
     let mut writer = SessionWriter::new(Cursor::new(Vec::new()), &info()).unwrap();
     writer.write_audio(START_NS, &interleave(&planar_noise(2048, 5), 0, 2048)).unwrap();
     writer.write_message(topics::EVENTS, message.onset_ns, &message).unwrap();

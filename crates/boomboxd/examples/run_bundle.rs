@@ -3,12 +3,12 @@
 //! ```sh
 //! cargo run --release -p boomboxd --example run_bundle -- models/ drops.wav
 //! ```
-//! Prints one JSON object per drop: its onset, the pose read from the predicted images (box frame,
-//! metres and radians), the shape guess and the confidence.
+//! Prints one JSON object per drop: its onset, the pose (box frame, metres and radians; the pose
+//! network's, or the one read from the paper's predicted images), the shape and the confidence.
 
 use anyhow::{Context, bail};
 use boombox_dsp::{DetectorConfig, FeatureConfig, LogMel, detect_events};
-use boombox_infer::Predictor;
+use boombox_infer::{Arch, Predictor};
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
@@ -16,7 +16,7 @@ fn main() -> anyhow::Result<()> {
         bail!("usage: run_bundle MODEL_DIR IN.wav");
     };
     let features = FeatureConfig::default();
-    let predictor = Predictor::load_dir(model.as_ref(), &features)?;
+    let mut predictor = Predictor::load_dir(model.as_ref(), &features, Arch::Auto)?;
     let mut reader = hound::WavReader::open(wav).with_context(|| format!("opening {wav}"))?;
     let spec = reader.spec();
     if spec.channels != 4 || spec.sample_rate != features.sample_rate || spec.bits_per_sample != 16 {

@@ -57,9 +57,12 @@ impl Default for CaptureConfig {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelConfig {
-    /// Directory holding `boombox_rgb.onnx` and/or `boombox_depth.onnx`; none: events and
-    /// features only.
+    /// Directory holding the pose network `boombox_pose.onnx`, or the paper's `boombox_rgb.onnx`
+    /// and/or `boombox_depth.onnx`; none: events and features only.
     pub dir: Option<PathBuf>,
+    /// Which of its networks to run: "auto" (the pose network where the directory has one, else the
+    /// paper's), "pose" or "paper".
+    pub arch: boombox_infer::Arch,
 }
 
 /// Where the outputs go (stdout always gets one JSON line per event).
@@ -70,6 +73,8 @@ pub struct OutputConfig {
     pub mcap: Option<PathBuf>,
     /// A directory for each event's predicted images as PNG.
     pub png: Option<PathBuf>,
+    /// One picture of the run (PNG): a row per event, the predicted images beside the true ones.
+    pub grid: Option<PathBuf>,
 }
 
 /// The whole service configuration.

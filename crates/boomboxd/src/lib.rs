@@ -1,8 +1,10 @@
 //! The Boombox service's parts, as a library for its binary, tests and benchmarks: the config
 //! ([`config`]), the pipeline from audio blocks to predictions ([`pipeline`]) and the outputs
-//! ([`output`]: JSON lines, MCAP log, PNGs), and the TDoA-only locator ([`tdoa`]).
+//! ([`output`]: JSON lines, MCAP log, PNGs; [`grid`]: the picture of a run), and the TDoA-only
+//! locator ([`tdoa`]).
 
 pub mod config;
+pub mod grid;
 pub mod output;
 pub mod pipeline;
 pub mod tdoa;

@@ -42,6 +42,10 @@ struct RunArgs {
     /// Write each event's predicted images as PNG into this directory.
     #[arg(long)]
     png: Option<PathBuf>,
+    /// Write one picture of the run here (PNG): a row per event, the predicted RGB and depth beside
+    /// the true ones where the source knows them.
+    #[arg(long)]
+    grid: Option<PathBuf>,
     /// The service config (TOML; every field has a default).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -96,6 +100,12 @@ enum Command {
         /// The box (a box description TOML), instead of the config's `[box]`.
         #[arg(long = "box", value_name = "BOX.toml")]
         box_file: Option<PathBuf>,
+        /// Write one picture of the session here (one input; as for `run`).
+        #[arg(long)]
+        grid: Option<PathBuf>,
+        /// Print a table for people instead of the JSON lines (one input; as for `run`).
+        #[arg(long)]
+        table: bool,
     },
     /// Record a source's audio to a session MCAP (`/boombox/audio`, replayable with `replay` and
     /// readable by the training side), until it ends, `--seconds` have passed, or SIGINT/SIGTERM.
@@ -210,18 +220,22 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             config.model.dir = args.model.or(config.model.dir);
             config.output.mcap = args.log.or(config.output.mcap);
             config.output.png = args.png.or(config.output.png);
+            config.output.grid = args.grid.or(config.output.grid);
             config.validate()?;
             let stop = stop_flag()?;
             serve(&config, args.table, &stop, &mut std::io::stdout().lock()).map(|_| ())
         }
-        Command::Replay { inputs, log, out_dir, jobs, model, config, box_file } => {
+        Command::Replay { inputs, log, out_dir, jobs, model, config, box_file, grid, table } => {
             let mut config = load_config(config.as_ref(), box_file.as_ref())?;
             config.model.dir = model.or(config.model.dir);
             let stop = stop_flag()?;
             match (out_dir, inputs.as_slice()) {
                 (Some(dir), _) => {
-                    if log.is_some() {
-                        anyhow::bail!("--log names one log; with --out-dir each session's log is DIR/NAME.mcap");
+                    if log.is_some() || grid.is_some() || table {
+                        anyhow::bail!(
+                            "--log, --grid and --table are for one session; with --out-dir each session's outputs are \
+                             DIR/NAME.jsonl and DIR/NAME.mcap"
+                        );
                     }
                     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
                     replay_many(&inputs, &dir, jobs.max(1), &config, &stop)
@@ -229,7 +243,8 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
                 (None, [input]) => {
                     config.capture.source = format!("mcap:{}", input.display());
                     config.output.mcap = log.or(config.output.mcap);
-                    serve(&config, false, &stop, &mut std::io::stdout().lock()).map(|_| ())
+                    config.output.grid = grid.or(config.output.grid);
+                    serve(&config, table, &stop, &mut std::io::stdout().lock()).map(|_| ())
                 }
                 (None, _) => anyhow::bail!(
                     "{} sessions given: several are replayed into --out-dir DIR (NAME.jsonl and NAME.mcap each)",
@@ -323,9 +338,12 @@ fn serve(
     let predictor = match &config.model.dir {
         Some(dir) => {
             let t = Instant::now();
-            let p = Predictor::load_dir(dir, features)
+            let p = Predictor::load_dir(dir, features, config.model.arch)
                 .with_context(|| format!("loading the model in {}", dir.display()))?;
-            let nets: Vec<String> = p.networks().map(|n| n.path().display().to_string()).collect();
+            p.metadata()
+                .check_service(&config.detector, &config.description)
+                .with_context(|| format!("the model in {} does not fit this service", dir.display()))?;
+            let nets: Vec<String> = p.networks().iter().map(|n| n.path().display().to_string()).collect();
             tracing::info!("loaded {} in {:.2} s", nets.join(", "), t.elapsed().as_secs_f64());
             Some(p)
         }
@@ -362,9 +380,12 @@ fn serve(
         None => None,
     };
     let mut pipeline = Pipeline::new(features, &config.detector, predictor, tdoa)?;
+    let floor = the_box.background.depth_mm;
+    let (width, height) = (the_box.camera.width, the_box.camera.height_px);
     let mut reporter = Reporter {
         lines,
         png: config.output.png.clone(),
+        grid: config.output.grid.as_deref().map(|p| boomboxd::grid::Grid::new(p, width, height, floor)),
         count: 0,
         waiting: Vec::new(),
         truths: Vec::new(),
@@ -413,6 +434,10 @@ fn serve(
     reporter.flush(true, &mut log, &mut scorer, &mut log_failed)?;
     if let Some(l) = log {
         l.finish()?;
+    }
+    if let Some(grid) = &reporter.grid {
+        grid.write()?;
+        tracing::info!("wrote the picture of {} events", grid.len());
     }
     if let Some(t) = &reporter.table {
         t.summary();
@@ -479,6 +504,8 @@ fn replay_many(
                     let mcap = dir.join(format!("{}.mcap", names[i]));
                     let jsonl = dir.join(format!("{}.jsonl", names[i]));
                     config.output.mcap = Some(mcap.clone());
+                    // One picture is of one session: a config's [output] grid is not drawn here.
+                    config.output.grid = None;
                     let t = Instant::now();
                     let result = std::fs::File::create(&jsonl)
                         .with_context(|| format!("creating {}", jsonl.display()))
@@ -594,6 +621,7 @@ fn record(
 struct Reporter<'a> {
     lines: &'a mut dyn Write,
     png: Option<PathBuf>,
+    grid: Option<boomboxd::grid::Grid>,
     count: usize,
     waiting: Vec<EventOutput>,
     truths: Vec<PoseTruth>,
@@ -747,9 +775,14 @@ impl Reporter<'_> {
         scorer: &mut Option<TruthScorer>,
         log_failed: &mut bool,
     ) -> anyhow::Result<()> {
-        let mask = out.prediction.as_ref().and_then(|p| p.rgb_mask.as_deref().or(p.depth_mask.as_deref()));
+        let mask = out.prediction.as_ref().and_then(|p| p.mask.as_deref());
+        let mut true_view = None;
         let truth_line = match (truth, scorer.as_mut()) {
-            (Some(t), Some(s)) => Some(s.score(t, mask)?),
+            (Some(t), Some(s)) => {
+                let (line, view) = s.score(t, mask)?;
+                true_view = Some(view);
+                Some(line)
+            }
             (Some(t), None) => Some(boomboxd::output::TruthLine {
                 drop_id: t.drop_id,
                 shape: t.shape,
@@ -763,6 +796,9 @@ impl Reporter<'_> {
             }),
             _ => None,
         };
+        if let Some(grid) = self.grid.as_mut() {
+            grid.add(out.prediction.as_ref(), true_view.as_ref(), truth_line.as_ref().and_then(|t| t.localized));
+        }
         let line = event_line(out, truth_line);
         if let Some(table) = self.table.as_mut() {
             table.row(self.count, &line);
@@ -801,7 +837,7 @@ fn bench(
 ) -> anyhow::Result<()> {
     let config = ServiceConfig::default();
     let features = &config.features;
-    let predictor = Predictor::load_dir(model, features)?;
+    let predictor = Predictor::load_dir(model, features, config.model.arch)?;
     // Fixed features: the first event of a simulated drop.
     let open = boombox_capture::OpenOptions {
         sim_drops: drops.max(1),
@@ -824,8 +860,9 @@ fn bench(
         let bytes: Vec<u8> = fixed.iter().flat_map(|v| v.to_le_bytes()).collect();
         std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))?;
     }
-    let predictor = pipeline.predictor().context("the pipeline has its model")?;
-    let (mut rgb, mut depth, mut post, mut total) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let predictor = pipeline.predictor_mut().context("the pipeline has its model")?;
+    let (mut pose, mut rgb, mut depth, mut post, mut total) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..3 {
         predictor.predict(&fixed)?;
     }
@@ -833,13 +870,20 @@ fn bench(
         let t = Instant::now();
         let p = predictor.predict(&fixed)?;
         total.push(t.elapsed().as_secs_f64() * 1e3);
+        pose.push(p.timings.pose_ms);
         rgb.push(p.timings.rgb_ms);
         depth.push(p.timings.depth_ms);
         post.push(p.timings.post_ms);
     }
     let report = serde_json::json!({
         "model": model.display().to_string(),
-        "predict": {"rgb": percentiles(rgb), "depth": percentiles(depth), "post": percentiles(post), "total": percentiles(total)},
+        "predict": {
+            "pose": percentiles(pose),
+            "rgb": percentiles(rgb),
+            "depth": percentiles(depth),
+            "post": percentiles(post),
+            "total": percentiles(total),
+        },
         "pipeline_latency": percentiles(latencies),
     });
     println!("{}", serde_json::to_string_pretty(&report)?);

@@ -9,15 +9,16 @@ use boombox_core::{BlockPose, BlockSizes, BoxDescription, CameraModel, Shape};
 use boombox_dsp::Event;
 use boombox_infer::Predictor;
 use boombox_mcap::{EventMessage, PoseMessage, PoseTruth, SceneBlock, SessionInfo, SessionWriter};
-use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, GrainPhases, Metrics, RenderConfig, Renderer};
+use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, GrainPhases, Metrics, RenderConfig, Rendered, Renderer};
 use schemars::JsonSchema;
 use serde::Serialize;
 
 use crate::pipeline::EventOutput;
 use crate::tdoa::Located;
 
-/// Version of the JSON line schema; bumped when a field changes meaning or disappears.
-pub const EVENT_LINE_VERSION: u32 = 1;
+/// Version of the JSON line schema; bumped when a field changes meaning or disappears (2: the
+/// pose network's fields, `shape_fit` only for the image networks).
+pub const EVENT_LINE_VERSION: u32 = 2;
 
 /// The predicted pick pose of a JSON line.
 #[derive(Debug, Clone, Serialize, JsonSchema)]
@@ -26,21 +27,31 @@ pub struct PredictedLine {
     pub x: f64,
     /// Centre y in the box frame, metres.
     pub y: f64,
-    /// Yaw of the block's long side, radians in [0, pi).
+    /// Yaw of the block's footprint, radians: in [0, pi/2) for a square footprint (it looks the same
+    /// a quarter turn on), else [0, pi).
     pub yaw: f64,
-    /// Long side of the mask's rectangle on the floor, metres.
+    /// Long side of the footprint on the floor, metres.
     pub length: f64,
     /// Short side, metres.
     pub width: f64,
-    /// The nearest known block.
+    /// The block.
     #[schemars(with = "String")]
     pub shape: Shape,
-    /// How well the rectangle fits that block, in (0, 1].
-    pub shape_fit: f64,
-    /// How far to trust the pose, in [0, 1] (shape fit times the RGB/depth mask agreement);
-    /// below about 0.3, look with a camera instead.
+    /// How far to trust the pick, in [0, 1]: for the pose network the probability that the centre
+    /// is localized (the paper's criterion) and the shape right; for the image networks the shape
+    /// fit times the RGB/depth mask agreement. Below about 0.3, look with a camera instead.
     pub confidence: f64,
-    /// IoU of the RGB and the depth network's masks (both networks only).
+    /// The pose network: the shape's probability.
+    pub shape_probability: Option<f64>,
+    /// The pose network: the block's face pointing up ("+x": a cuboid standing on its end).
+    pub up: Option<String>,
+    /// The pose network: the standard deviation of the centre per axis, cm.
+    pub sigma_cm: Option<f64>,
+    /// The pose network: the probability that the centre is localized.
+    pub localization_probability: Option<f64>,
+    /// The image networks: how well the mask's rectangle fits the block, in (0, 1].
+    pub shape_fit: Option<f64>,
+    /// The image networks: IoU of the RGB and the depth network's masks (both networks only).
     pub mask_agreement: Option<f64>,
 }
 
@@ -73,6 +84,8 @@ pub struct TruthLine {
 pub struct LatencyLine {
     /// From the arrival of the block that completed the event to the prediction.
     pub total_ms: f64,
+    /// The pose network.
+    pub pose_ms: Option<f64>,
     /// The RGB network.
     pub rgb_ms: Option<f64>,
     /// The depth network.
@@ -121,8 +134,9 @@ impl TruthScorer {
         Ok(Self { renderer, camera: *camera, blocks: description.blocks })
     }
 
-    /// The truth line of `truth`, with the prediction's metrics when `pred_mask` is given.
-    pub fn score(&mut self, truth: &PoseTruth, pred_mask: Option<&[u8]>) -> anyhow::Result<TruthLine> {
+    /// The truth line of `truth`, with the prediction's metrics when `pred_mask` is given, and the
+    /// true view (the block at its true pose, rendered clean through the camera).
+    pub fn score(&mut self, truth: &PoseTruth, pred_mask: Option<&[u8]>) -> anyhow::Result<(TruthLine, Rendered)> {
         let mut line = TruthLine {
             drop_id: truth.drop_id,
             shape: truth.shape,
@@ -134,13 +148,11 @@ impl TruthScorer {
             centre_error_cm: None,
             yaw_error_deg: None,
         };
+        let pose =
+            BlockPose { position: [truth.position.x, truth.position.y, truth.position.z], rotation: truth.orientation };
+        let size = self.blocks.get(truth.shape);
+        let rendered = self.renderer.render(&pose, size, &GrainPhases::default()).context("truth mask")?;
         if let Some(mask) = pred_mask {
-            let pose = BlockPose {
-                position: [truth.position.x, truth.position.y, truth.position.z],
-                rotation: truth.orientation,
-            };
-            let size = self.blocks.get(truth.shape);
-            let rendered = self.renderer.render(&pose, size, &GrainPhases::default()).context("truth mask")?;
             let m: Metrics = boombox_scene::evaluate(
                 mask,
                 &rendered.mask,
@@ -155,7 +167,7 @@ impl TruthScorer {
             line.centre_error_cm = m.centre_error_cm;
             line.yaw_error_deg = m.yaw_error_deg;
         }
-        Ok(line)
+        Ok((line, rendered))
     }
 }
 
@@ -165,6 +177,7 @@ pub fn event_line(out: &EventOutput, truth: Option<TruthLine>) -> EventLine {
     let predicted = p.and_then(|p| {
         let pose = p.pose?;
         let shape = p.shape?;
+        let head = p.pose_head;
         Some(PredictedLine {
             x: pose.x,
             y: pose.y,
@@ -172,11 +185,16 @@ pub fn event_line(out: &EventOutput, truth: Option<TruthLine>) -> EventLine {
             length: pose.length,
             width: pose.width,
             shape: shape.shape,
-            shape_fit: shape.fit,
             confidence: p.confidence,
+            shape_probability: head.map(|h| h.shape_probability),
+            up: head.map(|h| h.up.name().to_owned()),
+            sigma_cm: head.map(|h| 100.0 * h.sigma_m),
+            localization_probability: head.map(|h| h.localization_probability),
+            shape_fit: head.is_none().then_some(shape.fit),
             mask_agreement: p.mask_agreement,
         })
     });
+    let network = p.filter(|p| p.pose_head.is_none());
     EventLine {
         version: EVENT_LINE_VERSION,
         onset_ns: out.onset_ns,
@@ -186,8 +204,9 @@ pub fn event_line(out: &EventOutput, truth: Option<TruthLine>) -> EventLine {
         truth,
         latency: LatencyLine {
             total_ms: out.latency_ms,
-            rgb_ms: p.filter(|p| p.rgb.is_some()).map(|p| p.timings.rgb_ms),
-            depth_ms: p.filter(|p| p.depth_mm.is_some()).map(|p| p.timings.depth_ms),
+            pose_ms: p.filter(|p| p.pose_head.is_some()).map(|p| p.timings.pose_ms),
+            rgb_ms: network.filter(|p| p.rgb.is_some()).map(|p| p.timings.rgb_ms),
+            depth_ms: network.filter(|p| p.depth_mm.is_some()).map(|p| p.timings.depth_ms),
         },
     }
 }
@@ -258,12 +277,23 @@ impl McapLog {
                 w.write_predicted_depth(t, width, height, depth)?;
             }
             if let (Some(pose), Some(shape)) = (p.pose, p.shape) {
-                w.write_pose(&PoseMessage { onset_ns: t, shape: shape.shape, x: pose.x, y: pose.y, yaw: pose.yaw })?;
-                let size = self.blocks.get(shape.shape);
-                let block = SceneBlock {
-                    centre: [pose.x, pose.y, size[2] / 2.0],
+                w.write_pose(&PoseMessage {
+                    onset_ns: t,
+                    shape: shape.shape,
+                    x: pose.x,
+                    y: pose.y,
                     yaw: pose.yaw,
-                    size,
+                    confidence: p.confidence,
+                    sigma_m: p.pose_head.map(|h| h.sigma_m),
+                })?;
+                // The footprint as it lies, as tall as the resting block stands (a pose network says
+                // which face is up; a mask's block lies flat).
+                let size = self.blocks.get(shape.shape);
+                let height = p.pose_head.map_or(size[2], |h| 2.0 * h.block.position[2]);
+                let block = SceneBlock {
+                    centre: [pose.x, pose.y, height / 2.0],
+                    yaw: pose.yaw,
+                    size: [pose.length, pose.width, height],
                     color: [0.9, 0.5, 0.1, 0.8],
                 };
                 scene.push(("predicted", block));

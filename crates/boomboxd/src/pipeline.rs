@@ -120,6 +120,11 @@ impl Pipeline {
         self.predictor.as_ref()
     }
 
+    /// The model, if loaded, to run it outside the pipeline (benchmarks).
+    pub fn predictor_mut(&mut self) -> Option<&mut Predictor> {
+        self.predictor.as_mut()
+    }
+
     /// The feature config.
     pub fn features(&self) -> &FeatureConfig {
         &self.features
@@ -201,7 +206,7 @@ impl Pipeline {
             let views: Vec<&[i16]> = window.iter().map(Vec::as_slice).collect();
             let mut features = vec![0f32; self.logmel.output_len()];
             self.logmel.process_into(&views, &mut features, &mut self.scratch).context("log-mel features")?;
-            let prediction = match &self.predictor {
+            let prediction = match &mut self.predictor {
                 Some(p) => Some(p.predict(&features).context("prediction")?),
                 None => None,
             };

@@ -196,7 +196,7 @@ fn bad_input_says_what_is_wrong() {
     let empty = tmp("no_model");
     std::fs::create_dir_all(&empty).unwrap();
     let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--model", empty.to_str().unwrap()]);
-    assert!(err.contains("holds neither boombox_rgb.onnx nor boombox_depth.onnx"), "{err}");
+    assert!(err.contains("holds neither boombox_pose.onnx, boombox_rgb.onnx nor boombox_depth.onnx"), "{err}");
 
     let not_onnx = tmp("junk_model");
     std::fs::create_dir_all(&not_onnx).unwrap();

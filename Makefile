@@ -15,7 +15,7 @@ export PROPTEST_RNG_SEED ?= 20211108
 
 WHEEL_SRC := $(shell find python/boombox_rs/src python/boombox_rs/python crates -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name 'Cargo.toml' | grep -v '/tests/') Cargo.toml python/boombox_rs/pyproject.toml
 
-.PHONY: help demo system-deps venv wheel boombox test test-rust test-python bench lint fmt clean dataset sim-report detector-report probe models
+.PHONY: help demo system-deps venv wheel boombox test test-rust test-python bench lint fmt clean dataset sim-report detector-report probe models paper-models
 
 help: ## List the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -89,8 +89,11 @@ lint: system-deps boombox ## rustfmt, clippy (warnings denied), ruff, mypy stubt
 	$(VENV)/bin/ruff format --check python tests examples crates
 	$(VENV)/bin/python -m mypy.stubtest boombox_rs --allowlist python/boombox_rs/stubtest-allowlist.txt
 
-models: boombox ## Train the models of box 0 (20 simulated days; day 19 held out), evaluate, export to models/
-	bash models/reproduce.sh out/models $(or $(RGB_EPOCHS),150) $(or $(DEPTH_EPOCHS),150)
+models: boombox ## Train the shipped pose model of box 0 (20 simulated days, day 19 held out): simulate, train, evaluate, export to models/
+	bash models/reproduce.sh out/models $(or $(MEMBERS),4) $(or $(EPOCHS),40) $(or $(DAYS),20)
+
+paper-models: boombox ## Train the paper's RGB and depth networks (150 epochs: an accelerator's job) into out/paper/bundles
+	bash models/reproduce_paper.sh out/paper $(or $(RGB_EPOCHS),150) $(or $(DEPTH_EPOCHS),150)
 
 dataset: ## Simulate the default data set (5 sessions x 315 drops) into out/dataset
 	cargo run --release -q -p boombox_sim_cli -- dataset --out out/dataset

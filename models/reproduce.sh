@@ -1,29 +1,47 @@
 #!/usr/bin/env bash
-# Trains the models of the default box (`make models`): simulates 20 days of box 0 (315 drops a
-# day), builds the data set, trains the RGB and the depth network side by side (one CPU thread each,
-# or the accelerator Lightning finds) with day 19 held out for test, evaluates both on it against the
-# baselines, and exports the two bundles and the metrics into models/. An interrupted run resumes
-# from its last checkpoint in OUT_DIR (the epoch counts are totals).
-#   usage: models/reproduce.sh [OUT_DIR (out/models)] [RGB_EPOCHS (150)] [DEPTH_EPOCHS (150)]
+# Trains the shipped model of the default box (`make models`): simulates 20 days of box 0 (315 drops
+# a day), builds the data set, trains MEMBERS pose networks (seeds 0 .. MEMBERS-1 on one split, two at
+# a time on one CPU thread each, or one after the other on the accelerator Lightning finds) with day
+# 19 held out for test, evaluates their ensemble on it against the baselines, and exports it as one
+# bundle, with its metrics and reliability figure, into models/. An interrupted run resumes: the data
+# set is cached and each network goes on from its last checkpoint in OUT_DIR.
+#   usage: models/reproduce.sh [OUT_DIR (out/models)] [MEMBERS (4)] [EPOCHS (40)] [DAYS (20)]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-out/models}
-declare -A epochs=([rgb]=${2:-150} [depth]=${3:-150})
+members=${2:-4}
+epochs=${3:-40}
+days=${4:-20}
 boombox=${BOOMBOX:-.venv/bin/boombox}
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+test_day=$(printf 'session_%03d' $((days - 1)))
+started=$(date +%s)
+mkdir -p "$out"
 
-data=$("$boombox" dataset --simulate 20 --seed 0 --drops 315 --out "$out/cache" --quiet | tee /dev/stderr | sed -n 's/^data set: //p')
-pids=()
-for target in rgb depth; do
-    resume=()
-    [[ -f "$out/$target/checkpoints/last.ckpt" ]] && resume=(--resume)
-    "$boombox" train --data "$data" --target "$target" --out "$out/$target" --epochs "${epochs[$target]}" \
-        --split session --test session_019 --threads 1 --no-progress "${resume[@]}" > "$out/train_$target.log" 2>&1 &
-    pids+=($!)
+data=$("$boombox" dataset --simulate "$days" --seed 0 --drops 315 --out "$out/cache" --quiet | tee /dev/stderr | sed -n 's/^data set: //p')
+echo "data set ready after $(( $(date +%s) - started )) s: $data" >&2
+
+train() {
+    local k=$1 run="$out/pose_$1" resume=()
+    [[ -f "$run/checkpoints/last.ckpt" ]] && resume=(--resume)
+    "$boombox" train --arch pose --data "$data" --out "$run" --seed "$k" --split-seed 0 --epochs "$epochs" \
+        --split session --test "$test_day" --threads 1 --no-progress "${resume[@]}" > "$out/train_pose_$k.log" 2>&1
+}
+runs=()
+for ((k = 0; k < members; k += 2)); do
+    pids=()
+    for j in $k $((k + 1)); do
+        (( j < members )) || continue
+        train "$j" & pids+=($!)
+        runs+=("$out/pose_$j")
+    done
+    for pid in "${pids[@]}"; do
+        wait "$pid" || { echo "training failed: see $out/train_pose_*.log" >&2; exit 1; }
+    done
+    echo "networks up to $((k + 2)) trained after $(( $(date +%s) - started )) s" >&2
 done
-for pid in "${pids[@]}"; do
-    wait "$pid" || { echo "training failed: see $out/train_*.log" >&2; exit 1; }
-done
-"$boombox" evaluate --run "$out/rgb" --depth-run "$out/depth" --data "$data" --split test --json models/metrics.json
-"$boombox" export --run "$out/rgb" --out models/boombox_rgb.onnx
-"$boombox" export --run "$out/depth" --out models/boombox_depth.onnx
+
+"$boombox" evaluate --run "${runs[@]}" --data "$data" --split test --no-progress \
+    --json models/metrics.json --plot models/reliability.png | tee "$out/evaluate.txt"
+"$boombox" export --run "${runs[@]}" --out models/boombox_pose.onnx
+echo "make models took $(( $(date +%s) - started )) s ($members networks x $epochs epochs, $days days)" | tee -a "$out/evaluate.txt"

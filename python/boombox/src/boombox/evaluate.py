@@ -1,4 +1,6 @@
-"""Evaluation: masks from predicted images, the metrics of ``boombox_rs.evaluate``, baselines, the table.
+"""Evaluation: masks from predicted images, the metrics of ``boombox_rs.evaluate``, the table; the pose
+network's poses are drawn as masks (``boombox.pose_eval``) and scored the same way, beside the baselines
+(``boombox.baselines``).
 
 Masks (the rule the service applies to a network's output):
 
@@ -25,10 +27,11 @@ and reports the best one's IoU; the rule of a trained network (``run.json``, and
 ``mask_thresholds``) carries the fraction that was best on the validation split for its best checkpoint.
 
 Per sample ``boombox_rs.evaluate`` gives IoU, detection, the paper's localization success, centre
-error (cm) and yaw error (degrees, with the footprint's symmetry: a square footprint repeats every
-pi/2, any other every pi); the truth pose is the sample's own truth where the data set has it,
-otherwise the min-area-rectangle pose of the label mask. The shape is classified from the predicted
-mask's size: the nearest, in (length, width), of the footprints the training labels show per shape.
+error (cm) and yaw error (degrees, with the footprint's symmetry: ``boombox_rs.yaw_period`` of the true
+shape and resting face, a square footprint repeating every pi/2, any other every pi); the truth pose is
+the sample's own truth where the data set has it, otherwise the min-area-rectangle pose of the label
+mask. The shape is told from the predicted mask's size by ``boombox_rs.guess_shape`` against the box's
+blocks (a pose network says its shape itself).
 """
 
 from __future__ import annotations
@@ -47,9 +50,6 @@ from boombox.data import BoomboxData
 
 #: Depth scale of the network's depth output: the image holds mm / DEPTH_SCALE (the authors' 430).
 DEPTH_SCALE = 430.0
-#: A footprint counts as square (yaw period pi/2) when its length / width is below this: the geometric
-#: midpoint between a square (1) and the nearest other footprint, a 2:1 small cuboid lying down.
-SQUARE_RATIO = math.sqrt(2.0)
 #: Defaults of the mask thresholds where no labels are at hand (the default box's calibration).
 DEFAULT_RGB_THRESHOLD = 63.0
 DEFAULT_DEPTH_THRESHOLD_MM = 12.4
@@ -157,51 +157,38 @@ def footprint(mask: np.ndarray, camera: boombox_rs.CameraModel) -> tuple[float, 
     return None if pose is None else (float(pose["length"]), float(pose["width"]))
 
 
-def shape_footprints(
-    data: Any, indices: Sequence[int] | np.ndarray, camera: boombox_rs.CameraModel
-) -> dict[str, tuple[float, float]]:
-    """The median label footprint (length, width) m of each shape among ``indices``: the known block sizes."""
-    sizes: dict[str, list[tuple[float, float]]] = {}
-    for i in np.asarray(indices, dtype=np.int64):
-        shape = data.samples[int(i)].get("shape")
-        if shape is None:
-            continue
-        size = footprint(np.asarray(data.mask[i]), camera)
-        if size is not None:
-            sizes.setdefault(shape, []).append(size)
-    return {shape: tuple(float(v) for v in np.median(np.asarray(s), axis=0)) for shape, s in sorted(sizes.items())}  # type: ignore[misc]
-
-
-def nearest_shape(size: tuple[float, float] | None, known: Mapping[str, tuple[float, float]]) -> str | None:
-    """The shape whose known footprint is nearest to ``size`` (None when nothing was detected or known)."""
-    if size is None or not known:
-        return None
-    return min(known, key=lambda s: math.hypot(size[0] - known[s][0], size[1] - known[s][1]))
-
-
 class Evaluator:
-    """Scores predicted masks of a data set's samples with ``boombox_rs.evaluate``."""
+    """Scores predicted masks of a data set's samples with ``boombox_rs.evaluate``, the shapes and yaw
+    periods told by the box's blocks (``box``, the data set's by default) through the Rust definitions
+    (``boombox_rs.guess_shape``, ``boombox_rs.yaw_period``)."""
 
-    def __init__(self, data: Any, *, known_sizes: Mapping[str, tuple[float, float]] | None = None) -> None:
+    def __init__(self, data: Any, *, box: boombox_rs.BoxDescription | None = None) -> None:
         self.data = data
-        self.camera = boombox_rs.CameraModel.from_dict(data.manifest["camera"])
-        self.known_sizes = dict(known_sizes or {})
+        self.box = box if box is not None else data.box
+        self.camera = self.box.camera
+        self.blocks = self.box.blocks
         self._truth: dict[int, tuple[dict[str, float], float]] = {}
 
     def truth(self, index: int) -> tuple[dict[str, float], float]:
-        """The truth pose {x, y, yaw} and the yaw period of sample ``index``."""
+        """The truth pose {x, y, yaw} and the yaw period of sample ``index``: its true pose and resting face
+        where the data set has them, else the label mask's rectangle and the face of the block it fits."""
         if index not in self._truth:
-            label = np.ascontiguousarray(self.data.mask[index], dtype=np.uint8)
-            label_pose = boombox_rs.pose_from_mask(label, camera=self.camera)
             truth = self.data.samples[index].get("truth")
-            if truth is not None:
+            shape = self.data.samples[index].get("shape")
+            if truth is not None and shape is not None:
                 pose = {k: float(truth[k]) for k in ("x", "y", "yaw")}
-            elif label_pose is not None:
-                pose = {k: float(label_pose[k]) for k in ("x", "y", "yaw")}
+                period = boombox_rs.yaw_period(shape, truth["face_up"], blocks=self.blocks)
             else:
-                raise EvaluationError(f"sample {index} has neither a truth pose nor a block in its label mask")
-            square = label_pose is not None and label_pose["length"] < SQUARE_RATIO * max(label_pose["width"], 1e-9)
-            self._truth[index] = (pose, math.pi / 2 if square else math.pi)
+                label = np.ascontiguousarray(self.data.mask[index], dtype=np.uint8)
+                label_pose = boombox_rs.pose_from_mask(label, camera=self.camera)
+                if label_pose is None:
+                    raise EvaluationError(f"sample {index} has neither a truth pose nor a block in its label mask")
+                pose = {k: float(label_pose[k]) for k in ("x", "y", "yaw")}
+                guess = boombox_rs.guess_shape(label_pose["length"], label_pose["width"], blocks=self.blocks)
+                period = (
+                    math.pi if guess is None else boombox_rs.yaw_period(guess["shape"], guess["up"], blocks=self.blocks)
+                )
+            self._truth[index] = (pose, period)
         return self._truth[index]
 
     def score(self, pred_mask: np.ndarray, index: int) -> dict[str, Any]:
@@ -211,9 +198,11 @@ class Evaluator:
         label = np.ascontiguousarray(self.data.mask[index], dtype=np.uint8)
         metrics = dict(boombox_rs.evaluate(pred, label, pose, period, camera=self.camera))
         shape = self.data.samples[index].get("shape")
-        guess = nearest_shape(footprint(pred, self.camera), self.known_sizes) if metrics["detected"] else None
+        size = footprint(pred, self.camera) if metrics["detected"] else None
+        guess = None if size is None else boombox_rs.guess_shape(size[0], size[1], blocks=self.blocks)
+        name = None if guess is None else guess["shape"]
         metrics.update(
-            index=index, shape=shape, shape_pred=guess, shape_correct=None if shape is None else guess == shape
+            index=index, shape=shape, shape_pred=name, shape_correct=None if shape is None else name == shape
         )
         return metrics
 
@@ -249,26 +238,6 @@ def summarize(records: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, float
     return out
 
 
-def centre_of_bin_mask(data: Any, train: Sequence[int] | np.ndarray, *, block_height: float = 0.025) -> np.ndarray:
-    """The "centre of bin" guess: a block of the training labels' mean footprint at the bin centre, yaw 0,
-    rendered clean through the data set's camera."""
-    camera = boombox_rs.CameraModel.from_dict(data.manifest["camera"])
-    geometry = boombox_rs.BoxGeometry.from_dict(data.manifest["geometry"])
-    sizes = [s for s in (footprint(np.asarray(data.mask[i]), camera) for i in np.asarray(train)) if s is not None]
-    if not sizes:
-        raise EvaluationError("the centre-of-bin baseline needs training labels with a block, got none")
-    length, width = np.mean(np.asarray(sizes), axis=0)
-    images = boombox_rs.render(
-        [0.0, 0.0, block_height / 2],
-        [1.0, 0.0, 0.0, 0.0],
-        size=[float(length), float(width), block_height],
-        noise=False,
-        camera=camera,
-        geometry=geometry,
-    )
-    return np.asarray(images["mask"], dtype=np.uint8)
-
-
 def mean_label(data: Any, train: Sequence[int] | np.ndarray, target: str, *, chunk: int = 256) -> np.ndarray:
     """The per-pixel mean training label in network-output form [K, H, W] (rgb / 255, or depth mm / 430 over
     the pixels with a reading)."""
@@ -298,39 +267,18 @@ def format_table(results: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> str:
         return "-" if value is None else format(value, fmt)
 
     header = (
-        f"{'method':<22} {'shape':<13} {'n':>5} {'IoU':>6} {'loc':>6} {'centre cm':>10} {'yaw deg':>8} {'shape acc':>9}"
+        f"{'method':<30} {'shape':<13} {'n':>5} {'IoU':>6} {'loc':>6} {'centre cm':>10} {'yaw deg':>8} {'shape acc':>9}"
     )
     lines = [header, "-" * len(header)]
     for method, per_shape in results.items():
         for shape in sorted(per_shape, key=lambda s: (s != "all", s)):
             s = per_shape[shape]
             lines.append(
-                f"{method:<22} {shape:<13} {s['n']:>5} {cell(s['iou'], '.3f'):>6} {cell(s['localization'], '.3f'):>6} "
+                f"{method:<30} {shape:<13} {s['n']:>5} {cell(s['iou'], '.3f'):>6} {cell(s['localization'], '.3f'):>6} "
                 f"{cell(s['centre_error_cm_median'], '.2f'):>10} {cell(s['yaw_error_deg_median'], '.1f'):>8} "
                 f"{cell(s['shape_accuracy'], '.3f'):>9}"
             )
     return "\n".join(lines)
-
-
-def baseline_records(
-    data: Any,
-    evaluator: Evaluator,
-    rule: MaskRule,
-    train: Sequence[int] | np.ndarray,
-    indices: Sequence[int] | np.ndarray,
-    *,
-    progress: bool = True,
-) -> dict[str, list[dict[str, Any]]]:
-    """Per-sample metrics of the centre-of-bin and the two mean-image baselines on ``indices``."""
-    guesses = {
-        "centre of bin": centre_of_bin_mask(data, train),
-        "mean image (rgb)": rule.mask(mean_label(data, train, "rgb")[None], "rgb")[0],
-        "mean image (depth)": rule.mask(mean_label(data, train, "depth")[None], "depth")[0],
-    }
-    out: dict[str, list[dict[str, Any]]] = {}
-    for name, mask in guesses.items():
-        out[name] = [evaluator.score(mask, int(i)) for i in tqdm(indices, desc=name, disable=not progress, leave=False)]
-    return out
 
 
 def label_mask_iou(data: Any, rule: MaskRule, indices: Sequence[int] | np.ndarray) -> dict[str, float]:
@@ -380,11 +328,17 @@ def evaluate_runs(
     batch_size: int = 32,
     baselines: bool = True,
     progress: bool = True,
+    mirrored: bool = True,
 ) -> dict[str, Any]:
-    """Scores the best checkpoint of each run (RGB or depth) and the baselines on a split of the runs'
-    data set: {"split", "samples", "data", "mask_rule" (the networks' thresholds), "label_mask_rule" and
-    "label_mask_iou" (the labels' midpoint rule and its IoU on the label images), "results": {method: summary},
-    "records": {method: per-sample metrics}}."""
+    """Scores the runs and the baselines on a split of the runs' data set. The pose runs together are one
+    network, their ensemble on the box's views as ``boombox export`` writes it (``mirrored``: the mirrored
+    views where they trained on them), its poses drawn and scored by ``boombox.pose_training.score_pose``;
+    each of the paper's runs (RGB or depth) is scored through its mask rule. The baselines are those of
+    ``boombox.baselines``. {"split", "samples", "data", "mask_rule" (the masks of the paper's networks and of
+    the mean images), "label_mask_rule" and "label_mask_iou" (the labels' midpoint rule and its IoU on the
+    label images), "results": {method: summary}, "records": {method: per-sample metrics}, and for a pose
+    network "uncertainty" (``boombox.pose_eval.uncertainty_report``)}."""
+    from boombox.baselines import baseline_masks, baseline_records
     from boombox.train import best_checkpoint, check_data, load_module, read_run
 
     if not runs:
@@ -401,16 +355,34 @@ def evaluate_runs(
     indices, train = first["split"][split], first["split"]["train"]
     if len(indices) == 0:
         raise EvaluationError(f"the {split} split of the run is empty")
-    known = {k: tuple(v) for k, v in first["known_sizes"].items()}
-    evaluator = Evaluator(data, known_sizes=known)
-    # The mean-image baselines are masked like the networks: each threshold from the run of its target.
-    label_rule = MaskRule(**first.get("label_mask_rule", first["mask_rule"]))
-    rule = MaskRule(**first["mask_rule"])
+    evaluator = Evaluator(data)
+    # The masks of the paper's networks and of the mean-image baselines: each threshold from the run of its
+    # target, the labels' midpoints where no such run is given.
+    label_rule = MaskRule.from_manifest(data.manifest, **calibrate_thresholds(data, train))
+    rule = label_rule
     for info in infos:
-        field = "rgb_threshold" if info["target"] == "rgb" else "depth_threshold_mm"
-        rule = dataclasses.replace(rule, **{field: float(info["mask_rule"][field])})
+        if info["target"] in ("rgb", "depth"):
+            field = "rgb_threshold" if info["target"] == "rgb" else "depth_threshold_mm"
+            rule = dataclasses.replace(rule, **{field: float(info["mask_rule"][field])})
     records: dict[str, list[dict[str, Any]]] = {}
+    extra: dict[str, Any] = {}
+    pose_runs = [(d, i) for d, i in zip(runs, infos, strict=True) if i["target"] == "pose"]
+    if pose_runs:
+        from boombox.pose_eval import evaluate_pose
+
+        name, records[name], extra["uncertainty"] = evaluate_pose(
+            [d for d, _ in pose_runs],
+            [i for _, i in pose_runs],
+            data,
+            evaluator,
+            indices,
+            batch_size=batch_size,
+            mirrored=mirrored,
+            progress=progress,
+        )
     for run_dir, info in zip(runs, infos, strict=True):
+        if info["target"] == "pose":
+            continue
         module = load_module(best_checkpoint(run_dir))
         rule_i = MaskRule(**info["mask_rule"])
         name = f"network ({info['target']})"
@@ -418,15 +390,19 @@ def evaluate_runs(
         for output, chunk in predict(module, data, indices, batch_size=batch_size, progress=progress):
             records[name].extend(evaluator.score_batch(rule_i.mask(output, info["target"]), chunk))
     if baselines:
-        records.update(baseline_records(data, evaluator, rule, train, indices, progress=progress))
+
+        def mean_images() -> dict[str, np.ndarray]:
+            return {f"mean image ({t})": rule.mask(mean_label(data, train, t)[None], t)[0] for t in ("rgb", "depth")}
+
+        masks = baseline_masks(data, train, indices, mean_image_masks=mean_images)
+        records.update(baseline_records(evaluator, masks, indices, progress=progress))
     return {
         "split": split,
         "samples": int(len(indices)),
         "data": first["data"],
         "mask_rule": rule.to_dict(),
-        "known_sizes": {k: list(v) for k, v in known.items()},
         "label_mask_rule": label_rule.to_dict(),
         "label_mask_iou": label_mask_iou(data, label_rule, indices),
         "results": {name: summarize(rs) for name, rs in records.items()},
         "records": records,
-    }
+    } | extra

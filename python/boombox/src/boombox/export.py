@@ -1,8 +1,10 @@
 """Export of a trained network to one ONNX file carrying the bundle metadata the service reads.
 
-The file has one input ``features`` [1, C, n_mels, frames] float32 and one output ``image``
-[1, K, 128, 128] (K = 3 for RGB, 1 for depth; values in [0, 1], depth in mm / depth scale), the
-network in eval mode (BatchNorm with its running statistics). Its ``metadata_props`` hold one key,
+The file has one input ``features`` [1, C, n_mels, frames] float32 and one output: ``pose`` [1, 13] for the
+pose network (the entries of ``boombox.model.pose.POSE_LAYOUT``, named in the bundle; an ensemble of pose
+runs with the box's mirrored views is one graph), or ``image`` [1, K, 128, 128] for the paper's (K = 3 for
+RGB, 1 for depth; values in [0, 1], depth in mm / depth scale); in eval mode (BatchNorm with its running
+statistics). Its ``metadata_props`` hold one key,
 ``boombox.bundle``: the JSON ``boombox_rs.bundle_metadata`` writes (the Rust serde type is the single
 definition). The exporter is PyTorch's dynamo-based ``torch.onnx.export(dynamo=True)``, falling back to
 the legacy TorchScript exporter only if that fails (the result says which). Before it returns, the file
@@ -16,6 +18,7 @@ import io
 import logging
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +28,7 @@ import torch
 import boombox_rs
 from boombox.data import BoomboxData
 from boombox.evaluate import DEFAULT_DEPTH_THRESHOLD_MM, DEFAULT_RGB_THRESHOLD, DEPTH_SCALE
+from boombox.model.pose import POSE_LAYOUT
 
 log = logging.getLogger(__name__)
 
@@ -36,9 +40,10 @@ class ExportError(ValueError):
     """A run that cannot be exported, or an exported file that does not match PyTorch."""
 
 
-def _export(net: torch.nn.Module, example: torch.Tensor, path: Path) -> str:
-    """Writes ``net`` to ``path`` as one ONNX file; the name of the exporter that did it."""
-    kwargs: dict[str, Any] = {"input_names": ["features"], "output_names": ["image"], "opset_version": OPSET}
+def _export(net: torch.nn.Module, example: torch.Tensor, path: Path, output: str) -> str:
+    """Writes ``net`` to ``path`` as one ONNX file with the output named ``output``; the name of the exporter
+    that did it."""
+    kwargs: dict[str, Any] = {"input_names": ["features"], "output_names": [output], "opset_version": OPSET}
     try:
         torch.onnx.export(net, (example,), str(path), dynamo=True, external_data=False, optimize=True, **kwargs)
         return "dynamo"
@@ -49,47 +54,62 @@ def _export(net: torch.nn.Module, example: torch.Tensor, path: Path) -> str:
 
 
 def bundle_document(
-    run: dict[str, Any], manifest: dict[str, Any], input_shape: list[int], output_shape: list[int]
+    runs: list[dict[str, Any]],
+    manifest: dict[str, Any],
+    input_shape: list[int],
+    output_shape: list[int],
+    *,
+    views: int = 1,
 ) -> str:
-    """The ``boombox.bundle`` JSON of a run on its data set, validated by ``boombox_rs.bundle_metadata``."""
-    bundle_metadata = getattr(boombox_rs, "bundle_metadata", None)
-    if bundle_metadata is None:
-        raise ExportError("this boombox_rs has no bundle_metadata(); rebuild the wheel from a tree that has it")
-    result = run.get("result", {})
-    metrics = {k: float(v) for k, v in result.get("metrics", {}).items() if k.startswith("val_")}
-    if result.get("best_val_iou") is not None:
-        metrics["best_val_iou"] = float(result["best_val_iou"])
-    doc = {
-        "output": run["target"],
+    """The ``boombox.bundle`` JSON of one network (the paper's) or an ensemble (pose networks, each run on
+    ``views`` views of the box) trained on one data set, validated by ``boombox_rs.bundle_metadata``: the
+    training metrics are the members' validation metrics, averaged."""
+    first = runs[0]
+    results = [r.get("result", {}) for r in runs]
+    names = sorted({k for r in results for k in r.get("metrics", {}) if k.startswith("val_")})
+    metrics = {k: float(np.mean([r["metrics"][k] for r in results if k in r.get("metrics", {})])) for k in names}
+    best = [r["best_val_iou"] for r in results if r.get("best_val_iou") is not None]
+    if best:
+        metrics["best_val_iou"] = float(np.mean(best))
+    box = dict(manifest["box"])
+    doc: dict[str, Any] = {
+        "output": first["target"],
         "feature_config": manifest["feature_config"],
         "feature_fingerprint": manifest["feature_fingerprint"],
         "detector_config": manifest["detector_config"],
-        "camera": manifest["camera"],
-        "geometry": manifest["geometry"],
-        "background": {
-            "rgb": [float(c) for c in manifest["background"]["rgb"]],
-            "depth_mm": float(manifest["background"]["depth_mm"]),
-        },
-        "mask_thresholds": {
-            "rgb": float(run["mask_rule"]["rgb_threshold"]),
-            "depth_mm": float(run["mask_rule"]["depth_threshold_mm"]),
-        },
-        "depth_scale": float(run.get("depth_scale", DEPTH_SCALE)),
+        "box": box,
         "input_shape": input_shape,
         "output_shape": output_shape,
         "training": {
             "data_fingerprint": manifest["data_fingerprint"],
-            "epochs": int(result.get("epochs", 0)),
-            "train_samples": int(run["train_samples"]),
+            "epochs": int(max(r.get("epochs", 0) for r in results)),
+            "train_samples": int(first["train_samples"]),
+            "members": len(runs),
+            "views": views,
             "metrics": metrics,
         },
     }
-    return bundle_metadata(doc)
+    if first["target"] == "pose":
+        doc["pose_layout"] = list(POSE_LAYOUT)
+    else:
+        # An image network is masked against the empty floor its labels showed (a recording's measured one).
+        box["background"] = {
+            "rgb": [float(c) for c in manifest["background"]["rgb"]],
+            "depth_mm": float(manifest["background"]["depth_mm"]),
+        }
+        doc["mask_thresholds"] = {
+            "rgb": float(first["mask_rule"]["rgb_threshold"]),
+            "depth_mm": float(first["mask_rule"]["depth_threshold_mm"]),
+        }
+        doc["depth_scale"] = float(first.get("depth_scale", DEPTH_SCALE))
+    return boombox_rs.bundle_metadata(doc)
 
 
-def check_onnx(path: Path, net: torch.nn.Module, features: np.ndarray, *, tolerance: float = 1e-4) -> float:
-    """Max abs difference between onnxruntime and PyTorch over ``features`` [N, C, M, F]; an error above
-    ``tolerance``."""
+def check_onnx(
+    path: Path, net: torch.nn.Module, features: np.ndarray, *, tolerance: float = 1e-4, output: str = "image"
+) -> float:
+    """Max abs difference between onnxruntime and PyTorch over ``features`` [N, C, M, F] of the output named
+    ``output``; an error above ``tolerance``."""
     import onnxruntime as ort
 
     options = ort.SessionOptions()
@@ -100,7 +120,7 @@ def check_onnx(path: Path, net: torch.nn.Module, features: np.ndarray, *, tolera
     with torch.no_grad():
         for sample in features:
             x = np.ascontiguousarray(sample[None], dtype=np.float32)
-            (got,) = session.run(["image"], {"features": x})
+            (got,) = session.run([output], {"features": x})
             want = net(torch.from_numpy(x)).numpy()
             if got.shape != want.shape:
                 raise ExportError(f"onnxruntime output shape {got.shape}, PyTorch's is {want.shape}")
@@ -113,37 +133,63 @@ def check_onnx(path: Path, net: torch.nn.Module, features: np.ndarray, *, tolera
 
 
 def export_run(
-    run_dir: str | os.PathLike[str],
+    run_dir: str | os.PathLike[str] | Sequence[str | os.PathLike[str]],
     out: str | os.PathLike[str],
     *,
     data_root: str | os.PathLike[str] | None = None,
     check_samples: int = 8,
     tolerance: float = 1e-4,
+    mirrored: bool = True,
 ) -> dict[str, Any]:
-    """Exports a run's best network to ``out`` (one .onnx file); {"path", "exporter", "max_abs_diff",
-    "input_shape", "output_shape", "checkpoint"}."""
+    """Exports a run's best network to ``out`` (one .onnx file) — or, given several pose runs on one data set
+    and split, their ensemble (``boombox.model.pose.PoseEnsemble``: every member on every view of the box,
+    the box's mirrors where the runs trained on them and ``mirrored`` is set). {"path", "exporter",
+    "max_abs_diff", "input_shape", "output_shape", "checkpoints", "members", "views"}."""
     from boombox.train import best_checkpoint, check_data, load_module, read_run
 
-    run = read_run(run_dir)
-    root = data_root or run["data"].get("root")
+    dirs = [run_dir] if isinstance(run_dir, (str, os.PathLike)) else list(run_dir)
+    if not dirs:
+        raise ExportError("export needs at least one run directory, got none")
+    runs = [read_run(d) for d in dirs]
+    targets = sorted({r["target"] for r in runs})
+    if len(runs) > 1 and targets != ["pose"]:
+        raise ExportError(f"several runs make one bundle only as a pose ensemble; these train {targets}")
+    for d, r in zip(dirs[1:], runs[1:], strict=True):
+        if r["data"]["data_fingerprint"] != runs[0]["data"]["data_fingerprint"]:
+            raise ExportError(f"{d} was trained on another data set than {dirs[0]}: one bundle, one data set")
+    root = data_root or runs[0]["data"].get("root")
     if root is None:
-        raise ExportError(f"{run_dir}/run.json does not name its data set; pass the data set directory")
+        raise ExportError(f"{dirs[0]}/run.json does not name its data set; pass the data set directory")
     data = BoomboxData(root)
-    check_data(run, data)
-    checkpoint = best_checkpoint(run_dir)
-    net = load_module(checkpoint).net.eval()
-    c, m, f = (int(s) for s in data.features.shape[1:])
+    for r in runs:
+        check_data(r, data)
+    checkpoints = [best_checkpoint(d) for d in dirs]
+    modules = [load_module(c) for c in checkpoints]
+    c, m, f = (int(v) for v in data.features.shape[1:])
     input_shape = [1, c, m, f]
-    camera = data.manifest["camera"]
-    output_shape = [1, net.out_channels, int(camera["height_px"]), int(camera["width"])]
-    picks = run["split"]["test"] if len(run["split"]["test"]) else run["split"]["val"]
+    picks = runs[0]["split"]["test"] if len(runs[0]["split"]["test"]) else runs[0]["split"]["val"]
     features = np.stack([np.asarray(data.features[i], dtype=np.float32) for i in picks[:check_samples]])
+    if targets == ["pose"]:
+        from boombox.model.pose import PoseEnsemble, mirrors
+
+        trained = all(float(r["options"].get("mirror", 0.0)) > 0 for r in runs)
+        views = mirrors(data.box) if (mirrored and trained) else mirrors(data.box)[:1]
+        net: torch.nn.Module = PoseEnsemble([module.net for module in modules], views).eval()
+        output, output_shape, n_views = "pose", [1, len(POSE_LAYOUT)], len(views)
+    else:
+        net = modules[0].net.eval()
+        camera = data.manifest["camera"]
+        output, output_shape, n_views = (
+            "image",
+            [1, net.out_channels, int(camera["height_px"]), int(camera["width"])],
+            1,
+        )
     with torch.no_grad():
         produced = list(net(torch.from_numpy(features[:1])).shape)
     if produced != output_shape:
-        raise ExportError(f"the network makes images of shape {produced}, the bundle needs {output_shape}")
-    document = bundle_document(run, data.manifest, input_shape, output_shape)
-    exporter, diff = write_bundle(net, features, document, out, tolerance=tolerance)
+        raise ExportError(f"the network gives an output of shape {produced}, the bundle needs {output_shape}")
+    document = bundle_document(runs, data.manifest, input_shape, output_shape, views=n_views)
+    exporter, diff = write_bundle(net, features, document, out, tolerance=tolerance, output=output)
     return {
         "path": str(out),
         "exporter": exporter,
@@ -151,7 +197,9 @@ def export_run(
         "max_abs_diff": diff,
         "input_shape": input_shape,
         "output_shape": output_shape,
-        "checkpoint": str(checkpoint),
+        "checkpoints": [str(c) for c in checkpoints],
+        "members": len(runs),
+        "views": n_views,
     }
 
 
@@ -162,9 +210,11 @@ def write_bundle(
     out: str | os.PathLike[str],
     *,
     tolerance: float = 1e-4,
+    output: str = "image",
 ) -> tuple[str, float]:
-    """Exports ``net`` to ``out`` as one ONNX file carrying ``document`` (the ``boombox.bundle`` JSON),
-    checked against PyTorch on ``features`` [N, C, M, F]; (the exporter used, the max abs difference)."""
+    """Exports ``net`` to ``out`` as one ONNX file carrying ``document`` (the ``boombox.bundle`` JSON), its
+    output named ``output`` ("image" or "pose"), checked against PyTorch on ``features`` [N, C, M, F]; (the
+    exporter used, the max abs difference)."""
     import onnx
 
     out = Path(out)
@@ -172,14 +222,14 @@ def write_bundle(
     with tempfile.TemporaryDirectory(dir=out.parent) as tmp:
         raw = Path(tmp) / "model.onnx"
         with torch.no_grad():
-            exporter = _export(net, torch.from_numpy(features[:1]), raw)
+            exporter = _export(net, torch.from_numpy(features[:1]), raw, output)
         model = onnx.load(str(raw), load_external_data=True)
         onnx.checker.check_model(model)
         inputs = [i.name for i in model.graph.input]
         outputs = [o.name for o in model.graph.output]
-        if inputs != ["features"] or outputs != ["image"]:
+        if inputs != ["features"] or outputs != [output]:
             raise ExportError(
-                f"the exported graph has inputs {inputs} and outputs {outputs}, expected ['features'] and ['image']"
+                f"the exported graph has inputs {inputs} and outputs {outputs}, expected ['features'] and [{output!r}]"
             )
         del model.metadata_props[:]
         entry = model.metadata_props.add()
@@ -188,43 +238,63 @@ def write_bundle(
         onnx.save_model(model, buffer)
         staged = Path(tmp) / "bundle.onnx"
         staged.write_bytes(buffer.getvalue())
-        diff = check_onnx(staged, net, features, tolerance=tolerance)
+        diff = check_onnx(staged, net, features, tolerance=tolerance, output=output)
         staged.replace(out)
     return exporter, diff
 
 
-def export_untrained(out: str | os.PathLike[str], *, seed: int = 0) -> list[Path]:
-    """``out``/boombox_rgb.onnx and boombox_depth.onnx: the paper's networks with untrained (seeded)
-    weights and the bundle metadata of the default features, detector, camera and box — for testing
-    and timing a deployment before a model is trained. Their predictions mean nothing."""
+def export_untrained(out: str | os.PathLike[str], *, seed: int = 0, arch: str = "pose") -> list[Path]:
+    """Bundles with untrained (seeded) weights and the metadata of the default features, detector and box,
+    for testing and timing a deployment before a model is trained (their predictions mean nothing):
+    ``out``/boombox_pose.onnx (``arch`` "pose": one ``PoseNet`` on the box's four views), or the paper's
+    ``out``/boombox_rgb.onnx and boombox_depth.onnx (``arch`` "paper")."""
     from boombox.model import EncoderDecoder
+    from boombox.model.pose import PoseEnsemble, PoseNet, mirrors
 
     out = Path(out)
     features = boombox_rs.FeatureConfig()
-    camera = boombox_rs.CameraModel()
-    background = boombox_rs.background(camera=camera)
-    rgb = np.asarray(background["rgb"], dtype=np.float64).reshape(-1, 3).mean(axis=0)
-    depth = float(np.median(np.asarray(background["depth"])))
+    box = boombox_rs.BoxDescription()
     shape = [1, features.channels, features.n_mels, features.frames]
     x = np.random.default_rng(seed).random((2, *shape[1:]), dtype=np.float32)
+    camera = box.camera
+    common = {
+        "feature_config": features.to_dict(),
+        "feature_fingerprint": features.fingerprint(),
+        "detector_config": boombox_rs.DetectorConfig().to_dict(),
+        "box": box.to_dict(),
+        "input_shape": shape,
+    }
+    untrained = {"data_fingerprint": "untrained", "epochs": 0, "train_samples": 0, "metrics": {}}
+    torch.manual_seed(seed)
+    if arch == "pose":
+        views = mirrors(box)
+        net = PoseEnsemble([PoseNet(in_channels=features.channels, n_mels=features.n_mels)], views).eval()
+        document = boombox_rs.bundle_metadata(
+            common
+            | {
+                "output": "pose",
+                "pose_layout": list(POSE_LAYOUT),
+                "output_shape": [1, len(POSE_LAYOUT)],
+                "training": untrained | {"members": 1, "views": len(views)},
+            }
+        )
+        write_bundle(net, x, document, out / "boombox_pose.onnx", output="pose")
+        return [out / "boombox_pose.onnx"]
+    if arch != "paper":
+        raise ExportError(f"arch must be 'pose' or 'paper', got {arch!r}")
+    paths = []
     for target, k in (("rgb", 3), ("depth", 1)):
-        torch.manual_seed(seed)
         net = EncoderDecoder(in_channels=features.channels, target=target).eval()
         document = boombox_rs.bundle_metadata(
-            {
+            common
+            | {
                 "output": target,
-                "feature_config": features.to_dict(),
-                "feature_fingerprint": features.fingerprint(),
-                "detector_config": boombox_rs.DetectorConfig().to_dict(),
-                "camera": camera.to_dict(),
-                "geometry": boombox_rs.BoxGeometry().to_dict(),
-                "background": {"rgb": [float(c) for c in rgb], "depth_mm": depth},
                 "mask_thresholds": {"rgb": DEFAULT_RGB_THRESHOLD, "depth_mm": DEFAULT_DEPTH_THRESHOLD_MM},
                 "depth_scale": DEPTH_SCALE,
-                "input_shape": shape,
                 "output_shape": [1, k, camera.height_px, camera.width],
-                "training": {"data_fingerprint": "untrained", "epochs": 0, "train_samples": 0, "metrics": {}},
+                "training": untrained,
             }
         )
         write_bundle(net, x, document, out / f"boombox_{target}.onnx")
-    return [out / "boombox_rgb.onnx", out / "boombox_depth.onnx"]
+        paths.append(out / f"boombox_{target}.onnx")
+    return paths

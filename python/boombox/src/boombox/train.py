@@ -1,4 +1,6 @@
-"""Training with PyTorch Lightning 2: the LightningModule, the DataModule and the Trainer setup.
+"""Training with PyTorch Lightning 2: the run directory, the split and the Trainer setup of both networks
+— the pose network (``target="pose"``, ``boombox.pose_training``: what ships) and the paper's image networks
+(``target="rgb"`` or ``"depth"``: the LightningModule and DataModule here).
 
 The paper's recipe: one network per output (RGB with MSE on rgb / 255, depth with L1 on mm / 430 over
 the pixels the camera has a reading for), Adam at 1e-3 halved at epochs 20, 50 and 100, batch 32,
@@ -9,7 +11,7 @@ floor's, so the few pixels that carry the block's position are not drowned by th
 losses stay unweighted. Runs are seeded and
 deterministic; a run directory holds the split
 (``split.json``), the run record (``run.json``: the data set's manifest reference, the mask rule, the
-known block sizes, the options), the checkpoints (``checkpoints/best-*.ckpt`` by validation IoU and
+box, the options), the checkpoints (``checkpoints/best-*.ckpt`` by validation IoU and
 ``checkpoints/last.ckpt`` to resume from) and the CSV and TensorBoard logs.
 """
 
@@ -30,7 +32,6 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.pytorch.loggers import CSVLogger, TensorBoardLogger
 from lightning.pytorch.utilities import rank_zero_only
 
-import boombox_rs
 from boombox.augment import Augment
 from boombox.data import BoomboxData, TorchDataset, split_indices
 from boombox.evaluate import (
@@ -39,9 +40,9 @@ from boombox.evaluate import (
     Evaluator,
     MaskRule,
     calibrate_thresholds,
-    shape_footprints,
 )
-from boombox.model import EncoderDecoder, output_channels
+from boombox.model import EncoderDecoder
+from boombox.model.pose import PoseTargets, mirrors
 
 log = logging.getLogger(__name__)
 
@@ -56,19 +57,38 @@ class TrainError(ValueError):
     """Training options or a run directory that do not fit."""
 
 
+#: The targets: the pose network's, and the paper's two image networks'.
+TARGETS = ("pose", "rgb", "depth")
+#: Defaults that differ between the pose network and the paper's networks: epochs, batch size, learning rate.
+RECIPES: dict[str, dict[str, Any]] = {
+    "pose": {"epochs": 40, "batch_size": 64, "lr": 2e-3},
+    "paper": {"epochs": 150, "batch_size": 32, "lr": 1e-3},
+}
+
+
 @dataclasses.dataclass
 class TrainOptions:
-    """Everything ``boombox train`` takes."""
+    """Everything ``boombox train`` takes. ``target`` "pose" trains the pose network (``frames``,
+    ``width``, ``hidden``, ``dropout``, ``weight_decay`` and ``mirror`` are its own), "rgb" or "depth" one
+    of the paper's networks (``milestones``, ``gamma``, ``foreground_weight``, ``augment`` are theirs);
+    ``epochs``, ``batch_size`` and ``lr`` default to the recipe of each (``RECIPES``)."""
 
     data: Path
     target: str
     out: Path
-    epochs: int = 150
-    batch_size: int = 32
-    lr: float = 1e-3
+    epochs: int | None = None
+    batch_size: int | None = None
+    lr: float | None = None
+    frames: int = 32
+    width: int = 24
+    hidden: int = 256
+    dropout: float = 0.2
+    weight_decay: float = 1e-4
+    mirror: float = 0.5
     milestones: tuple[int, ...] = MILESTONES
     gamma: float = 0.5
     seed: int = 0
+    split_seed: int | None = None
     split: str = "random"
     val: Sequence[str | int] | None = None
     test: Sequence[str | int] | None = None
@@ -86,8 +106,12 @@ class TrainOptions:
 
     def __post_init__(self) -> None:
         self.data, self.out = Path(self.data), Path(self.out)
-        output_channels(self.target)
-        for name in ("epochs", "batch_size", "num_nodes"):
+        if self.target not in TARGETS:
+            raise TrainError(f"target must be one of {', '.join(TARGETS)}, got {self.target!r}")
+        for name, value in RECIPES[self.arch].items():
+            if getattr(self, name) is None:
+                setattr(self, name, value)
+        for name in ("epochs", "batch_size", "num_nodes", "frames", "width", "hidden"):
             if getattr(self, name) < 1:
                 raise TrainError(f"{name} must be at least 1, got {getattr(self, name)}")
         if self.workers < 0:
@@ -102,6 +126,20 @@ class TrainOptions:
             raise TrainError(f"foreground_weight must be at least 1, got {self.foreground_weight}")
         if not (self.lr > 0 and 0 < self.gamma <= 1):
             raise TrainError(f"lr must be > 0 and gamma in (0, 1], got lr {self.lr}, gamma {self.gamma}")
+        if not (0.0 <= self.dropout < 1.0 and 0.0 <= self.mirror <= 1.0 and self.weight_decay >= 0):
+            raise TrainError(
+                f"dropout must lie in [0, 1), mirror in [0, 1] and weight_decay >= 0, got dropout {self.dropout}, "
+                f"mirror {self.mirror}, weight_decay {self.weight_decay}"
+            )
+        if self.arch == "pose" and (self.augment is not None or self.foreground_weight != 1.0):
+            raise TrainError(
+                "--augment and --foreground-weight are options of the paper's networks, not the pose network"
+            )
+
+    @property
+    def arch(self) -> str:
+        """ "pose" for the pose network, "paper" for the paper's image networks."""
+        return "pose" if self.target == "pose" else "paper"
 
 
 class BoomboxModule(L.LightningModule):
@@ -312,14 +350,16 @@ def manifest_reference(data: Any) -> dict[str, Any]:
 
 
 def make_split(data: Any, options: TrainOptions) -> dict[str, np.ndarray]:
-    """The split of ``options`` (with the training set cut to ``max_train_samples`` by seed)."""
-    split = split_indices(data, how=options.split, seed=options.seed, val=options.val, test=options.test)
+    """The split of ``options`` (drawn by ``split_seed``, ``seed`` where it is None; with the training set
+    cut to ``max_train_samples`` by the same seed)."""
+    seed = options.seed if options.split_seed is None else options.split_seed
+    split = split_indices(data, how=options.split, seed=seed, val=options.val, test=options.test)
     split = {k: np.asarray(v, dtype=np.int64) for k, v in split.items()}
     for part in ("train", "val"):
         if len(split[part]) == 0:
             raise TrainError(f"the {options.split} split leaves no {part} samples (data set of {len(data)} samples)")
     if options.max_train_samples is not None and options.max_train_samples < len(split["train"]):
-        rng = np.random.default_rng(options.seed)
+        rng = np.random.default_rng(seed)
         split["train"] = np.sort(rng.choice(split["train"], options.max_train_samples, replace=False))
     return split
 
@@ -375,6 +415,71 @@ def check_data(run: dict[str, Any], data: Any) -> None:
         raise TrainError(f"the run was trained on data set {expected[:16]}..., this data set is {actual[:16]}...")
 
 
+#: Options a resumed run must keep (they shape its network or its loss).
+_RESUMED_OPTIONS = {
+    "pose": ("frames", "width", "hidden", "dropout", "mirror", "weight_decay"),
+    "paper": ("foreground_weight",),
+}
+
+
+def _paper_module(
+    data: Any, split: dict[str, np.ndarray], options: TrainOptions, evaluator: Evaluator, rule: MaskRule | None
+) -> tuple[L.LightningModule, L.LightningDataModule]:
+    """The paper's network for ``options.target`` and its data."""
+    module = BoomboxModule(
+        target=options.target,
+        in_channels=int(data.features.shape[1]),
+        lr=options.lr,
+        milestones=options.milestones,
+        gamma=options.gamma,
+        foreground_weight=options.foreground_weight,
+    )
+    module.masks = data
+    module.evaluator = evaluator
+    module.rule = rule
+    datamodule = BoomboxDataModule(
+        data,
+        split,
+        target=options.target,
+        batch_size=options.batch_size,
+        workers=options.workers,
+        augment=options.augment,
+        seed=options.seed,
+    )
+    return module, datamodule
+
+
+def _pose_module(
+    data: Any, split: dict[str, np.ndarray], options: TrainOptions, evaluator: Evaluator
+) -> tuple[L.LightningModule, L.LightningDataModule]:
+    """The pose network of ``options`` and its data (the box's mirrors where ``options.mirror`` > 0)."""
+    from boombox.pose_training import PoseDataModule, PoseModule
+
+    c, m, f = (int(v) for v in data.features.shape[1:])
+    if options.frames > f:
+        raise TrainError(f"frames {options.frames}: the data set's features have {f} frames")
+    box = data.box
+    module = PoseModule(
+        in_channels=c,
+        n_mels=m,
+        frames=options.frames,
+        width=options.width,
+        hidden=options.hidden,
+        dropout=options.dropout,
+        lr=options.lr,
+        weight_decay=options.weight_decay,
+        mirror=options.mirror,
+    )
+    module.targets = PoseTargets.of(data.samples, box)
+    module.evaluator = evaluator
+    module.box = box
+    module.views = mirrors(box) if options.mirror > 0 else mirrors(box)[:1]
+    datamodule = PoseDataModule(
+        data, split, frames=options.frames, batch_size=options.batch_size, workers=options.workers
+    )
+    return module, datamodule
+
+
 def train(options: TrainOptions) -> dict[str, Any]:
     """Trains one network as ``options`` say; the summary (best val IoU, its epoch, checkpoint paths)."""
     torch.set_num_threads(options.threads or (1 if not torch.cuda.is_available() else torch.get_num_threads()))
@@ -393,24 +498,22 @@ def train(options: TrainOptions) -> dict[str, Any]:
         check_data(run, data)
         if run["target"] != options.target:
             raise TrainError(f"the run in {out} trains target {run['target']!r}, not {options.target!r}")
-        weight = run["options"].get("foreground_weight", 1.0)
-        if weight != options.foreground_weight:
-            raise TrainError(
-                f"the run in {out} trains with foreground weight {weight}, not {options.foreground_weight}"
-            )
+        for name in _RESUMED_OPTIONS[options.arch]:
+            recorded, given = run["options"].get(name, getattr(options, name)), getattr(options, name)
+            if recorded != given:
+                raise TrainError(f"the run in {out} trains with {name} {recorded}, not {given}")
         split = run["split"]
-        rule = MaskRule(**run.get("label_mask_rule", run["mask_rule"]))
-        known = {k: tuple(v) for k, v in run["known_sizes"].items()}
+        rule = MaskRule(**run["label_mask_rule"]) if "label_mask_rule" in run else None
     else:
         split = make_split(data, options)
-        camera = boombox_rs.CameraModel.from_dict(data.manifest["camera"])
-        rule = MaskRule.from_manifest(data.manifest, **calibrate_thresholds(data, split["train"]))
-        known = shape_footprints(data, split["train"], camera)
+        rule = None
+        if options.arch == "paper":
+            rule = MaskRule.from_manifest(data.manifest, **calibrate_thresholds(data, split["train"]))
         _write_json(
             out / "split.json",
             {
                 "how": options.split,
-                "seed": options.seed,
+                "seed": options.seed if options.split_seed is None else options.split_seed,
                 "val": options.val,
                 "test": options.test,
                 "indices": _plain(split),
@@ -419,10 +522,9 @@ def train(options: TrainOptions) -> dict[str, Any]:
         run = {
             "format_version": RUN_FORMAT_VERSION,
             "target": options.target,
+            "arch": options.arch,
             "data": manifest_reference(data),
-            "mask_rule": rule.to_dict(),
-            "label_mask_rule": rule.to_dict(),
-            "known_sizes": {k: list(v) for k, v in known.items()},
+            "box": data.box.to_dict(),
             "options": {
                 k: (str(v) if isinstance(v, Path) else v.to_dict() if isinstance(v, Augment) else v)
                 for k, v in dataclasses.asdict(options).items()
@@ -430,31 +532,16 @@ def train(options: TrainOptions) -> dict[str, Any]:
             }
             | {"augment": options.augment.to_dict() if options.augment else None},
             "train_samples": int(len(split["train"])),
-            "depth_scale": DEPTH_SCALE,
         }
+        if rule is not None:
+            run |= {"mask_rule": rule.to_dict(), "label_mask_rule": rule.to_dict(), "depth_scale": DEPTH_SCALE}
         _write_json(out / "run.json", run)
 
-    channels = int(data.features.shape[1])
-    module = BoomboxModule(
-        target=options.target,
-        in_channels=channels,
-        lr=options.lr,
-        milestones=options.milestones,
-        gamma=options.gamma,
-        foreground_weight=options.foreground_weight,
-    )
-    module.masks = data
-    module.evaluator = Evaluator(data, known_sizes=known)
-    module.rule = rule
-    datamodule = BoomboxDataModule(
-        data,
-        split,
-        target=options.target,
-        batch_size=options.batch_size,
-        workers=options.workers,
-        augment=options.augment,
-        seed=options.seed,
-    )
+    evaluator = Evaluator(data)
+    if options.arch == "pose":
+        module, datamodule = _pose_module(data, split, options, evaluator)
+    else:
+        module, datamodule = _paper_module(data, split, options, evaluator, rule)
     best_cb = ModelCheckpoint(
         dirpath=ckpt_dir,
         filename="best-{epoch:03d}-{val_iou:.4f}",
@@ -487,8 +574,9 @@ def train(options: TrainOptions) -> dict[str, Any]:
     if best_path is not None and best_path.exists():
         best = torch.load(best_path, map_location="cpu", weights_only=False)
         best_epoch, fraction = int(best["epoch"]), best.get("mask_threshold_fraction")
-    # The network's mask rule: the labels' rule at the threshold that was best for the best checkpoint.
-    run["mask_rule"] = (rule.at_fraction(options.target, fraction) if fraction is not None else rule).to_dict()
+    if rule is not None:
+        # The network's mask rule: the labels' rule at the threshold that was best for the best checkpoint.
+        run["mask_rule"] = (rule.at_fraction(options.target, fraction) if fraction is not None else rule).to_dict()
     result = {
         "best_val_iou": float(best_cb.best_model_score) if best_cb.best_model_score is not None else None,
         "best_epoch": best_epoch,
@@ -507,7 +595,10 @@ def train(options: TrainOptions) -> dict[str, Any]:
     return result
 
 
-def load_module(checkpoint: str | Path) -> BoomboxModule:
-    """The network of a checkpoint, on the CPU in eval mode."""
-    module = BoomboxModule.load_from_checkpoint(str(checkpoint), map_location="cpu")
-    return module.eval()
+def load_module(checkpoint: str | Path) -> L.LightningModule:
+    """The network of a checkpoint (a pose or a paper's network), on the CPU in eval mode."""
+    from boombox.pose_training import PoseModule
+
+    meta = torch.load(str(checkpoint), map_location="cpu", weights_only=False)
+    kind = PoseModule if "position_scale" in meta.get("hyper_parameters", {}) else BoomboxModule
+    return kind.load_from_checkpoint(str(checkpoint), map_location="cpu").eval()

@@ -16,19 +16,44 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """Adds ``train`` and its options."""
     p = subparsers.add_parser(
         "train",
-        help="train a network (RGB or depth) on a data set",
-        description="Train the paper's network with PyTorch Lightning: seeded, deterministic, checkpointed "
+        help="train a network (the pose network, or the paper's RGB or depth network) on a data set",
+        description="Train the pose network (--arch pose, the default) or one of the paper's image networks "
+        "(--arch paper --target rgb|depth) with PyTorch Lightning: seeded, deterministic, checkpointed "
         "(best by validation IoU and last.ckpt), with CSV and TensorBoard logs in the run directory.",
     )
     p.add_argument("--data", type=Path, required=True, help="data set directory (from `boombox dataset`)")
-    p.add_argument("--target", choices=("rgb", "depth"), required=True, help="which network to train")
-    p.add_argument("--out", type=Path, required=True, help="run directory (checkpoints, logs, split.json, run.json)")
-    p.add_argument("--epochs", type=int, default=150, help="epochs (default 150)")
-    p.add_argument("--batch-size", type=int, default=32, help="batch size per device (default 32)")
     p.add_argument(
-        "--lr", type=float, default=1e-3, help="Adam learning rate, halved at epochs 20, 50, 100 (default 1e-3)"
+        "--arch", choices=("pose", "paper"), default=None, help="which network (default pose; paper with --target)"
+    )
+    p.add_argument("--target", choices=("rgb", "depth"), default=None, help="the paper's network: which image")
+    p.add_argument("--out", type=Path, required=True, help="run directory (checkpoints, logs, split.json, run.json)")
+    p.add_argument("--epochs", type=int, default=None, help="epochs (default: pose 40, paper 150)")
+    p.add_argument("--batch-size", type=int, default=None, help="batch size per device (default: pose 64, paper 32)")
+    p.add_argument(
+        "--lr",
+        type=float,
+        default=None,
+        help="learning rate (default: pose 2e-3, AdamW one-cycle; paper 1e-3, Adam halved at epochs 20, 50, 100)",
+    )
+    pose = p.add_argument_group("the pose network")
+    pose.add_argument("--frames", type=int, default=32, help="feature frames read from the onset on (default 32)")
+    pose.add_argument("--width", type=int, default=24, help="channels of the first convolutions (default 24)")
+    pose.add_argument("--hidden", type=int, default=256, help="units of the hidden layer (default 256)")
+    pose.add_argument("--dropout", type=float, default=0.2, help="dropout before and after it (default 0.2)")
+    pose.add_argument("--weight-decay", type=float, default=1e-4, help="AdamW weight decay (default 1e-4)")
+    pose.add_argument(
+        "--mirror",
+        type=float,
+        default=0.5,
+        help="probability of showing a sample as the box's mirror image in x, and in y (default 0.5; 0: off)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the split, the weights and the shuffling (default 0)")
+    p.add_argument(
+        "--split-seed",
+        type=int,
+        default=None,
+        help="seed of the split alone (default: --seed): the members of an ensemble share it",
+    )
     p.add_argument(
         "--split", choices=("random", "session", "box"), default="random", help="how to split (default random 80/10/10)"
     )
@@ -96,14 +121,26 @@ def run(args: argparse.Namespace) -> int:
                 held_out[part] = None if names is None else [int(n) for n in names]
             except ValueError:
                 raise ValueError(f"--split box: --{part} takes box seeds (whole numbers), got {names}") from None
+    arch = args.arch or ("paper" if args.target else "pose")
+    if arch == "paper" and args.target is None:
+        raise ValueError("--arch paper needs --target rgb or depth")
+    if arch == "pose" and args.target is not None:
+        raise ValueError(f"--target {args.target} names an image of the paper's networks, not of --arch pose")
     options = TrainOptions(
         data=args.data,
-        target=args.target,
+        target="pose" if arch == "pose" else args.target,
         out=args.out,
         epochs=args.epochs,
         batch_size=args.batch_size,
         lr=args.lr,
+        frames=args.frames,
+        width=args.width,
+        hidden=args.hidden,
+        dropout=args.dropout,
+        weight_decay=args.weight_decay,
+        mirror=args.mirror,
         seed=args.seed,
+        split_seed=args.split_seed,
         split=args.split,
         val=held_out["val"],
         test=held_out["test"],
@@ -127,11 +164,12 @@ def run(args: argparse.Namespace) -> int:
 def format_summary(result: dict, out: Path) -> str:
     """The end-of-training summary."""
     iou = result["best_val_iou"]
+    threshold = result.get("mask_threshold_fraction")
+    rule = "" if threshold is None else f" (mask threshold at {threshold} of the floor-to-block contrast)"
     return (
         f"trained {result['epochs']} epochs on {result['train_samples']} samples "
         f"(validated on {result['val_samples']})\n"
         f"best val IoU {'-' if iou is None else f'{iou:.4f}'} at epoch {result['best_epoch']}: "
-        f"{out / result['best_checkpoint'] if result['best_checkpoint'] else '-'}"
-        f" (mask threshold at {result.get('mask_threshold_fraction') or 0.5} of the floor-to-block contrast)\n"
+        f"{out / result['best_checkpoint'] if result['best_checkpoint'] else '-'}{rule}\n"
         f"last checkpoint (for --resume): {out / result['last_checkpoint']}"
     )

@@ -1,0 +1,204 @@
+"""Evaluating pose networks: the ensemble of pose runs as a bundle exports it, its poses drawn and scored
+(``boombox.pose_training.score_pose``), how well its uncertainty is calibrated, and the reliability figure.
+
+Uncertainty. A pose bundle reports, per drop, the variance of its centre: the mean of the variances the
+passes predict (each network's Gaussian negative log-likelihood head, on each view of the box) plus the
+spread of the passes' centres (the ensemble's disagreement). ``uncertainty_report`` scores each source
+alone and their sum on held-out drops: the mean negative log-likelihood of the true centre under the
+isotropic Gaussian (lower is better), the rank correlation of the predicted sigma with the actual error,
+and the calibration of the localization probability derived from it (expected calibration error over ten
+bins against the paper's localization success, lower is better).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from boombox.evaluate import Evaluator
+from boombox.model.pose import PoseEnsemble, mirrors
+from boombox.pose_training import load_features, score_pose
+
+
+def pose_ensemble(
+    run_dirs: Sequence[Any], infos: Sequence[dict[str, Any]], box: Any, *, mirrored: bool
+) -> PoseEnsemble:
+    """The ensemble of the best checkpoints of pose runs on the box's views (its mirrors where every run
+    trained on them and ``mirrored`` is set), in eval mode: what ``boombox export`` writes."""
+    from boombox.train import best_checkpoint, load_module
+
+    trained = all(float(i["options"].get("mirror", 0.0)) > 0 for i in infos)
+    views = mirrors(box) if (mirrored and trained) else mirrors(box)[:1]
+    members = [load_module(best_checkpoint(d)).net for d in run_dirs]
+    return PoseEnsemble(members, views).eval()
+
+
+def predict_pose(
+    ensemble: PoseEnsemble, data: Any, indices: np.ndarray, *, batch_size: int = 64, progress: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """The ensemble's outputs [N, 13] and every pass's [P, N, 13] on the samples ``indices``."""
+    import torch
+
+    frames = max(m.frames for m in ensemble.members)
+    outputs, passes = [], []
+    bar = tqdm(total=len(indices), desc="predict pose", unit="sample", disable=not progress, leave=False)
+    with torch.no_grad():
+        for a in range(0, len(indices), batch_size):
+            x = load_features(data, np.asarray(indices[a : a + batch_size]), frames)
+            outputs.append(ensemble(x).numpy())
+            passes.append(ensemble.passes(x).numpy())
+            bar.update(len(x))
+    bar.close()
+    return np.concatenate(outputs), np.concatenate(passes, axis=1)
+
+
+def evaluate_pose(
+    run_dirs: Sequence[Any],
+    infos: Sequence[dict[str, Any]],
+    data: Any,
+    evaluator: Evaluator,
+    indices: np.ndarray,
+    *,
+    batch_size: int = 64,
+    mirrored: bool = True,
+    progress: bool = True,
+) -> tuple[str, list[dict[str, Any]], dict[str, Any]]:
+    """(the method's name, its per-sample records, its uncertainty report) of the pose runs' ensemble."""
+    ensemble = pose_ensemble(run_dirs, infos, data.box, mirrored=mirrored)
+    outputs, passes = predict_pose(ensemble, data, indices, batch_size=batch_size, progress=progress)
+    records = [
+        score_pose(evaluator, o, int(i), data.box)
+        for o, i in zip(tqdm(outputs, desc="score pose", disable=not progress, leave=False), indices, strict=True)
+    ]
+    members, views = len(ensemble.members), len(ensemble.views)
+    name = "pose network" + (f" ({members} nets" if members > 1 else " (1 net") + f", {views} views)"
+    truth = np.array([[data.samples[int(i)]["truth"][k] for k in ("x", "y")] for i in indices])
+    return name, records, uncertainty_report(passes, truth, records)
+
+
+def _rank(v: np.ndarray) -> np.ndarray:
+    r = np.empty(len(v))
+    r[np.argsort(v, kind="stable")] = np.arange(len(v))
+    return r
+
+
+def _calibration_error(p: np.ndarray, hit: np.ndarray, bins: int = 10) -> float:
+    """Expected calibration error: the count-weighted mean |mean p - hit rate| over equal-width bins of p."""
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    which = np.clip(np.digitize(p, edges[1:-1]), 0, bins - 1)
+    total = 0.0
+    for b in range(bins):
+        sel = which == b
+        if sel.any():
+            total += sel.sum() * abs(float(p[sel].mean()) - float(hit[sel].mean()))
+    return total / len(p)
+
+
+def uncertainty_report(passes: np.ndarray, truth_xy: np.ndarray, records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """How well each source of the centre's variance describes the actual errors (see the module doc):
+    for "predicted variance", "ensemble spread" (with more than one pass) and "both" (the bundle's), the
+    mean Gaussian NLL of the true centre, the Spearman correlation of sigma with the error, and the
+    expected calibration error of the localization probability."""
+    centre = passes[:, :, 0:2].mean(axis=0)
+    err = np.hypot(*(centre - truth_xy).T)
+    radius = np.array([math.hypot(*_footprint(r)) / 2 for r in records])
+    localized = np.array([bool(r["localized"]) for r in records], dtype=float)
+    sources = {"predicted variance": passes[:, :, 2].mean(axis=0)}
+    if passes.shape[0] > 1:
+        sources["ensemble spread"] = passes[:, :, 0:2].var(axis=0).mean(axis=1)
+        sources["both"] = sources["predicted variance"] + sources["ensemble spread"]
+    out: dict[str, Any] = {"passes": int(passes.shape[0]), "median_error_cm": float(100 * np.median(err))}
+    for name, var in sources.items():
+        var = np.maximum(var, 1e-12)
+        nll = np.log(2 * math.pi * var) + err**2 / (2 * var)
+        p_loc = 1.0 - np.exp(-(radius**2) / (2 * var))
+        out[name] = {
+            "median_sigma_cm": float(100 * np.median(np.sqrt(var))),
+            "nll": float(nll.mean()),
+            "spearman_sigma_error": float(np.corrcoef(_rank(np.sqrt(var)), _rank(err))[0, 1]),
+            "localization_calibration_error": _calibration_error(p_loc, localized),
+        }
+    return out
+
+
+def _footprint(record: dict[str, Any]) -> tuple[float, float]:
+    return float(record["footprint_m"][0]), float(record["footprint_m"][1])
+
+
+def reliability(records: Sequence[dict[str, Any]], bins: int = 5) -> list[dict[str, float]]:
+    """The reliability curve of the confidence: per quantile bin of the confidence, its mean, the rate at
+    which the pose was right (localized and of the right shape) and the median centre error (cm)."""
+    conf = np.array([r["confidence"] for r in records])
+    right = np.array([bool(r["localized"]) and bool(r["shape_correct"]) for r in records], dtype=float)
+    err = np.array([np.nan if r["centre_error_cm"] is None else r["centre_error_cm"] for r in records])
+    edges = np.quantile(conf, np.linspace(0, 1, bins + 1))
+    which = np.clip(np.searchsorted(edges[1:-1], conf, side="right"), 0, bins - 1)
+    rows = []
+    for b in range(bins):
+        sel = which == b
+        if sel.any():
+            rows.append(
+                {
+                    "n": int(sel.sum()),
+                    "confidence": float(conf[sel].mean()),
+                    "right": float(right[sel].mean()),
+                    "centre_error_cm_median": float(np.nanmedian(err[sel])),
+                }
+            )
+    return rows
+
+
+def plot_reliability(records: Sequence[dict[str, Any]], path: str | Path, *, title: str) -> Path:
+    """A PNG of the confidence against how often the pose was right (and the centre error), per bin."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = reliability(records)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.8))
+    conf = [r["confidence"] for r in rows]
+    a.plot([0, 1], [0, 1], color="0.7", lw=1, label="calibrated")
+    a.plot(conf, [r["right"] for r in rows], "o-", label="observed")
+    for r in rows:
+        a.annotate(
+            f"n={r['n']}", (r["confidence"], r["right"]), textcoords="offset points", xytext=(4, -12), fontsize=7
+        )
+    a.set(
+        xlabel="predicted confidence (bin mean)",
+        ylabel="poses right (localized, shape right)",
+        xlim=(0, 1),
+        ylim=(0, 1),
+    )
+    a.legend(loc="upper left", fontsize=8)
+    b.plot(conf, [r["centre_error_cm_median"] for r in rows], "o-", color="tab:red")
+    b.set(xlabel="predicted confidence (bin mean)", ylabel="median centre error, cm", xlim=(0, 1))
+    b.set_ylim(bottom=0)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def format_uncertainty(report: dict[str, Any]) -> str:
+    """A text table of ``uncertainty_report``: one row per source of the centre's variance."""
+    lines = [
+        f"uncertainty of the centre ({report['passes']} passes; median error {report['median_error_cm']:.2f} cm):",
+        f"  {'source':<20} {'median sigma cm':>15} {'NLL':>7} {'rank corr':>9} {'loc. calib. err':>15}",
+    ]
+    for name in ("predicted variance", "ensemble spread", "both"):
+        if name in report:
+            r = report[name]
+            lines.append(
+                f"  {name:<20} {r['median_sigma_cm']:>15.2f} {r['nll']:>7.2f} {r['spearman_sigma_error']:>9.2f} "
+                f"{r['localization_calibration_error']:>15.3f}"
+            )
+    return "\n".join(lines)

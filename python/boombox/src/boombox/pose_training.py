@@ -1,0 +1,217 @@
+"""Training the pose network with PyTorch Lightning 2: its LightningModule and DataModule.
+
+The recipe: AdamW (learning rate 2e-3, weight decay 1e-4) on a one-cycle schedule over the run's
+epochs, batch 64, the loss of ``boombox.model.pose.pose_loss``; each training sample is shown as the
+box's mirror image in x and in y, each with probability ``mirror`` (0.5), where the box's mic layout is
+symmetric (``boombox.model.pose.mirrors``). Validation decodes and draws each pose with the service's
+Rust code (``boombox_rs.render_pose``) and scores the drawn mask as any network's mask is scored
+(``boombox.evaluate.Evaluator``): ``val_iou`` (what selects the checkpoint), ``val_localization``,
+``val_centre_cm`` (mean) and ``val_centre_cm_median``, ``val_shape_accuracy``, beside ``val_loss``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+import torchmetrics
+
+import boombox_rs
+from boombox.evaluate import Evaluator
+from boombox.model.pose import Mirror, PoseNet, PoseTargets, mirror_batch, pose_loss
+
+#: Samples read from the memory-mapped features at a time when a split is loaded into memory.
+_CHUNK = 512
+
+
+class PoseModule(L.LightningModule):
+    """The pose network with its loss, optimizer, schedule, mirrored training and validation metrics.
+
+    ``targets`` (``PoseTargets`` of the whole data set, by sample index), ``evaluator``, ``box`` and
+    ``views`` are set by ``boombox.train.train`` and not saved; the network's hyperparameters are.
+    """
+
+    def __init__(
+        self,
+        *,
+        in_channels: int = 4,
+        n_mels: int = 128,
+        frames: int = 32,
+        width: int = 24,
+        hidden: int = 256,
+        dropout: float = 0.2,
+        position_scale: float = 0.05,
+        lr: float = 2e-3,
+        weight_decay: float = 1e-4,
+        mirror: float = 0.5,
+    ) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        self.target = "pose"
+        self.net = PoseNet(
+            in_channels=in_channels,
+            n_mels=n_mels,
+            frames=frames,
+            width=width,
+            hidden=hidden,
+            dropout=dropout,
+            position_scale=position_scale,
+        )
+        self.targets: PoseTargets | None = None
+        self.evaluator: Evaluator | None = None
+        self.box: boombox_rs.BoxDescription | None = None
+        self.views: list[Mirror] = []
+        self.sums = torch.nn.ModuleDict(
+            {k: torchmetrics.SumMetric() for k in ("n", "iou", "localized", "centre_n", "centre_cm", "shape_ok")}
+        )
+        self.centres = torchmetrics.CatMetric()
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        """The raw output [B, 13] (``boombox.model.pose.RAW_ENTRIES``)."""
+        return self.net(features)
+
+    def _targets(self, index: torch.Tensor) -> dict[str, torch.Tensor]:
+        if self.targets is None:
+            raise RuntimeError("PoseModule.targets is not set: train through boombox.train.train")
+        return {k: v.to(self.device) for k, v in self.targets.batch(index.cpu().numpy()).items()}
+
+    def training_step(self, batch: tuple[torch.Tensor, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        """One step: the batch, each sample mirrored in x and in y with probability ``mirror``."""
+        features, index = batch
+        targets = self._targets(index)
+        p = float(self.hparams.mirror)
+        if p > 0 and len(self.views) > 1:
+            flip_x = torch.rand(len(index), device=features.device) < p
+            flip_y = torch.rand(len(index), device=features.device) < p
+            for view in self.views[1:]:
+                which = (flip_x == view.flip_x) & (flip_y == view.flip_y)
+                features, targets = mirror_batch(features, targets, view, which)
+        terms = pose_loss(self(features), targets, self.net.position_scale)
+        n = len(index)
+        self.log("train_loss", terms["loss"], on_step=True, on_epoch=True, prog_bar=True, batch_size=n)
+        self.log("train_centre_loss", terms["centre"], on_epoch=True, on_step=False, batch_size=n)
+        return terms["loss"]
+
+    def validation_step(self, batch: tuple[torch.Tensor, torch.Tensor], batch_idx: int) -> None:
+        """The loss and the drawn poses' metrics of a validation batch."""
+        features, index = batch
+        raw = self(features)
+        terms = pose_loss(raw, self._targets(index), self.net.position_scale)
+        self.log("val_loss", terms["loss"], on_epoch=True, prog_bar=True, batch_size=len(index), sync_dist=True)
+        if self.evaluator is None or self.box is None:
+            return
+        outputs = self.net.bundle_output(raw).detach().float().cpu().numpy()
+        for output, i in zip(outputs, index.cpu().tolist(), strict=True):
+            metrics = score_pose(self.evaluator, output, int(i), self.box)
+            self.sums["n"].update(1.0)
+            self.sums["iou"].update(metrics["iou"])
+            self.sums["localized"].update(float(metrics["localized"]))
+            self.sums["shape_ok"].update(float(bool(metrics["shape_correct"])))
+            if metrics["centre_error_cm"] is not None:
+                self.sums["centre_n"].update(1.0)
+                self.sums["centre_cm"].update(metrics["centre_error_cm"])
+                self.centres.update(metrics["centre_error_cm"])
+
+    def on_validation_epoch_end(self) -> None:
+        """Logs the epoch's validation metrics."""
+        if self.evaluator is None:
+            return
+        totals = {k: float(m.compute()) for k, m in self.sums.items()}
+        centres = self.centres.compute() if totals["centre_n"] else torch.zeros(0)
+        for m in [*self.sums.values(), self.centres]:
+            m.reset()
+        if not totals["n"]:
+            return
+        n = totals["n"]
+        self.log("val_iou", totals["iou"] / n, prog_bar=True)
+        self.log("val_localization", totals["localized"] / n, prog_bar=True)
+        self.log("val_shape_accuracy", totals["shape_ok"] / n)
+        if totals["centre_n"]:
+            self.log("val_centre_cm", totals["centre_cm"] / totals["centre_n"])
+            self.log("val_centre_cm_median", float(torch.as_tensor(centres).float().median()))
+
+    def configure_optimizers(self) -> Any:
+        """AdamW on a one-cycle schedule stepped every batch over the whole run."""
+        optimizer = torch.optim.AdamW(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        schedule = torch.optim.lr_scheduler.OneCycleLR(
+            optimizer, max_lr=self.hparams.lr, total_steps=int(self.trainer.estimated_stepping_batches), pct_start=0.15
+        )
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": schedule, "interval": "step"}}
+
+
+def score_pose(evaluator: Evaluator, output: np.ndarray, index: int, box: boombox_rs.BoxDescription) -> dict[str, Any]:
+    """The metrics of one pose output (``POSE_LAYOUT`` entries) of sample ``index``: the pose decoded and
+    drawn by the service's code (``boombox_rs.render_pose``) and its mask scored by ``evaluator``, with the
+    decoded shape in place of the footprint's guess and the decoded confidence beside it."""
+    drawn = boombox_rs.render_pose(np.ascontiguousarray(output, dtype=np.float32), box=box)
+    metrics = evaluator.score(np.asarray(drawn["mask"], dtype=np.uint8), index)
+    shape = evaluator.data.samples[index].get("shape")
+    metrics.update(
+        shape_pred=drawn["shape"],
+        shape_correct=None if shape is None else drawn["shape"] == shape,
+        x_pred=drawn["x"],
+        y_pred=drawn["y"],
+        yaw_pred=drawn["yaw"],
+        up_pred=drawn["up"],
+        footprint_m=[float(v) for v in drawn["footprint"]],
+        sigma_cm=100.0 * drawn["sigma_m"],
+        localization_probability=drawn["localization_probability"],
+        shape_probability=drawn["shape_probability"],
+        confidence=drawn["confidence"],
+    )
+    return metrics
+
+
+def load_features(data: Any, indices: np.ndarray, frames: int) -> torch.Tensor:
+    """The first ``frames`` frames of the features of ``indices``, in memory: [N, C, n_mels, frames]."""
+    rows = [
+        np.asarray(data.features[indices[a : a + _CHUNK], :, :, :frames], dtype=np.float32)
+        for a in range(0, len(indices), _CHUNK)
+    ]
+    c, m = data.features.shape[1:3]
+    return torch.from_numpy(np.concatenate(rows) if rows else np.zeros((0, c, m, frames), np.float32))
+
+
+class PoseDataModule(L.LightningDataModule):
+    """The training and validation samples of a split, their first ``frames`` feature frames held in
+    memory; batches are (features, sample index)."""
+
+    def __init__(
+        self, data: Any, split: dict[str, np.ndarray], *, frames: int, batch_size: int = 64, workers: int = 0
+    ) -> None:
+        super().__init__()
+        self.data, self.split, self.frames = data, split, frames
+        self.batch_size, self.workers = batch_size, workers
+        self.sets: dict[str, torch.utils.data.TensorDataset] = {}
+
+    def setup(self, stage: str | None = None) -> None:
+        """Loads the split's features (once)."""
+        for part in ("train", "val"):
+            if part not in self.sets:
+                idx = np.asarray(self.split[part], dtype=np.int64)
+                self.sets[part] = torch.utils.data.TensorDataset(
+                    load_features(self.data, idx, self.frames), torch.from_numpy(idx)
+                )
+
+    def _loader(self, part: str, *, shuffle: bool, drop_last: bool) -> torch.utils.data.DataLoader:
+        self.setup()
+        return torch.utils.data.DataLoader(
+            self.sets[part],
+            batch_size=self.batch_size,
+            shuffle=shuffle,
+            drop_last=drop_last,
+            num_workers=self.workers,
+            pin_memory=torch.cuda.is_available(),
+        )
+
+    def train_dataloader(self) -> torch.utils.data.DataLoader:
+        """Shuffled; a last batch of one sample is dropped (BatchNorm cannot train on it)."""
+        world = self.trainer.world_size if self.trainer is not None else 1
+        per_process = -(-len(self.split["train"]) // world)
+        return self._loader("train", shuffle=True, drop_last=per_process % self.batch_size == 1)
+
+    def val_dataloader(self) -> torch.utils.data.DataLoader:
+        """In index order."""
+        return self._loader("val", shuffle=False, drop_last=False)

@@ -140,6 +140,14 @@ class PoseModule(L.LightningModule):
         )
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": schedule, "interval": "step"}}
 
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """A resumed run plans its one-cycle schedule over its own epochs (``--resume`` with ``--epochs``
+        raised): the restored scheduler keeps the step it reached, not the total and phases it was planned
+        with (the old total would end the run at the old last step)."""
+        for state in checkpoint.get("lr_schedulers", []):
+            state.pop("total_steps", None)
+            state.pop("_schedule_phases", None)
+
 
 def score_pose(evaluator: Evaluator, output: np.ndarray, index: int, box: boombox_rs.BoxDescription) -> dict[str, Any]:
     """The metrics of one pose output (``POSE_LAYOUT`` entries) of sample ``index``: the pose decoded and

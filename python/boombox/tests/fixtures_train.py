@@ -34,17 +34,28 @@ def shared_dataset(base: Path) -> Path:
     return build_dataset(paths, base / "cache", progress=False)
 
 
-def shared_run(base: Path, target: str = "rgb", *, epochs: int = 2) -> Path:
-    """A run of ``epochs`` on the test data set under ``base``, trained once per session and target."""
+def shared_run(base: Path, target: str = "rgb", *, epochs: int = 2, seed: int = 0) -> Path:
+    """A run of ``epochs`` on the test data set under ``base``, trained once per session, target and seed:
+    ``target`` "pose" (the pose network) or the paper's "rgb" / "depth". Every run draws its split with seed
+    0 (``split_seed``), so runs of other seeds share it: two pose runs make an ensemble."""
     from boombox.train import TrainOptions, train
 
-    out = base / f"boombox_train_run_{target}"
+    out = base / (f"boombox_train_run_{target}" + (f"_seed{seed}" if seed else ""))
     if not (out / "run.json").exists() or "result" not in json.loads((out / "run.json").read_text()):
         import shutil
 
         shutil.rmtree(out, ignore_errors=True)
         train(
-            TrainOptions(data=shared_dataset(base), target=target, out=out, epochs=epochs, batch_size=8, progress=False)
+            TrainOptions(
+                data=shared_dataset(base),
+                target=target,
+                out=out,
+                epochs=epochs,
+                batch_size=8,
+                seed=seed,
+                split_seed=0,
+                progress=False,
+            )
         )
     return out
 

@@ -1,4 +1,5 @@
-"""Training: a real 2-epoch run on a small simulated data set, its records, resume and determinism."""
+"""Training: real 2-epoch runs (the pose network and the paper's) on a small simulated data set, their
+records, logs, resume and determinism."""
 
 from __future__ import annotations
 
@@ -12,9 +13,11 @@ import pytest
 import torch
 from fixtures_train import shared_dataset, shared_run
 
+import boombox_rs
 from boombox.data import BoomboxData
 from boombox.evaluate import THRESHOLD_FRACTIONS
-from boombox.train import TrainError, TrainOptions, read_run, train
+from boombox.pose_training import PoseModule
+from boombox.train import RECIPES, TrainError, TrainOptions, best_checkpoint, load_module, read_run, train
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 torch.set_num_threads(1)
@@ -51,7 +54,8 @@ def test_run_records_split_checkpoints_and_logs(base: Path) -> None:
     assert run["mask_rule"] == labels | {"rgb_threshold": pytest.approx(2 * fraction * labels["rgb_threshold"])}
     best = torch.load(out / result["best_checkpoint"], map_location="cpu", weights_only=False)
     assert best["mask_threshold_fraction"] == fraction
-    assert set(run["known_sizes"]) <= {"cube", "small_cuboid", "large_cuboid"}
+    assert run["arch"] == "paper" and run["target"] == "rgb" and "known_sizes" not in run
+    assert run["box"] == data.box.to_dict() and run["depth_scale"] == 430.0
     rows = list(csv.DictReader(open(next((out / "csv").glob("version_*/metrics.csv")))))
     epochs_with_iou = {r["epoch"] for r in rows if r.get("val_iou")}
     assert epochs_with_iou == {"0", "1"}
@@ -145,7 +149,104 @@ def test_foreground_weighted_run_records_its_weight_and_resumes_only_with_it(bas
     out = tmp_path / "fg"
     result = train(TrainOptions(out=out, **common))
     assert result["epochs"] == 1 and read_run(out)["options"]["foreground_weight"] == 10.0
-    with pytest.raises(TrainError, match="foreground weight 10.0, not 1.0"):
+    with pytest.raises(TrainError, match="trains with foreground_weight 10.0, not 1.0"):
         train(TrainOptions(out=out, resume=True, **(common | {"epochs": 2, "foreground_weight": 1.0})))
     with pytest.raises(ValueError, match="foreground_weight must be at least 1, got 0.5"):
         TrainOptions(data=tmp_path, target="rgb", out=tmp_path, foreground_weight=0.5)
+
+
+# --- the pose network ---
+
+
+def _csv_rows(out: Path) -> list[dict[str, str]]:
+    with open(next((out / "csv").glob("version_*/metrics.csv"))) as f:
+        return list(csv.DictReader(f))
+
+
+def test_pose_run_records_its_arch_box_and_pose_metrics(base: Path) -> None:
+    out = shared_run(base, "pose")
+    run = read_run(out)
+    data = BoomboxData(shared_dataset(base))
+    assert run["arch"] == "pose" and run["target"] == "pose"
+    assert run["box"] == data.box.to_dict() and boombox_rs.BoxDescription.from_dict(run["box"]) == data.box
+    # A pose network has no mask rule: its masks are drawn from its poses.
+    assert "mask_rule" not in run and "label_mask_rule" not in run
+    options = run["options"]
+    # The pose recipe where the fixture says nothing (it sets epochs and batch size), its own options recorded.
+    assert options["lr"] == RECIPES["pose"]["lr"] == 2e-3 and options["epochs"] == 2 and options["batch_size"] == 8
+    assert (options["frames"], options["width"], options["hidden"], options["mirror"]) == (32, 24, 256, 0.5)
+    assert options["split_seed"] == 0
+    result = run["result"]
+    assert result["epochs"] == 2 and result["train_samples"] == len(run["split"]["train"])
+    assert 0.0 <= result["best_val_iou"] <= 1.0 and result["best_epoch"] in (0, 1)
+    assert result["mask_threshold_fraction"] is None
+    metrics = result["metrics"]
+    assert 0.0 <= metrics["val_localization"] <= 1.0 and 0.0 <= metrics["val_shape_accuracy"] <= 1.0
+    assert 0.0 < metrics["val_centre_cm_median"] < 30.0  # inside the bin's 26 x 15.5 cm floor
+    module = load_module(best_checkpoint(out))
+    assert isinstance(module, PoseModule) and not module.training
+    assert module.net.frames == 32 and module.hparams.width == 24
+    rows = _csv_rows(out)
+    validated = [r for r in rows if r.get("val_iou")]
+    assert {r["epoch"] for r in validated} == {"0", "1"}
+    for r in validated:
+        assert 0.0 <= float(r["val_iou"]) <= 1.0 and 0.0 <= float(r["val_localization"]) <= 1.0
+        assert float(r["val_centre_cm_median"]) > 0 and float(r["val_centre_cm"]) > 0
+        assert float(r["val_loss"]) == float(r["val_loss"])  # not NaN
+    assert any(r.get("train_loss_step") for r in rows) and any(r.get("train_centre_loss") for r in rows)
+    assert list((out / "tensorboard").glob("version_*/events.out.tfevents.*"))
+
+
+def test_pose_runs_of_two_seeds_share_their_split_but_not_their_weights(base: Path) -> None:
+    a, b = shared_run(base, "pose"), shared_run(base, "pose", seed=1)
+    ra, rb = read_run(a), read_run(b)
+    assert all(np.array_equal(ra["split"][k], rb["split"][k]) for k in ("train", "val", "test"))
+    assert rb["options"]["seed"] == 1 and rb["options"]["split_seed"] == 0
+    wa, wb = _weights(a / "checkpoints/last.ckpt"), _weights(b / "checkpoints/last.ckpt")
+    assert wa.keys() == wb.keys() and any(not torch.equal(wa[k], wb[k]) for k in wa)
+
+
+def test_pose_runs_are_seeded_and_resume_only_with_the_same_network(base: Path, tmp_path: Path) -> None:
+    common = {
+        "data": shared_dataset(base),
+        "target": "pose",
+        "epochs": 1,
+        "batch_size": 8,
+        "max_train_samples": 16,
+        "progress": False,
+    }
+    first = train(TrainOptions(out=tmp_path / "a", **common))
+    train(TrainOptions(out=tmp_path / "b", **common))
+    wa, wb = _weights(tmp_path / "a/checkpoints/last.ckpt"), _weights(tmp_path / "b/checkpoints/last.ckpt")
+    assert wa.keys() == wb.keys() and all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert first["train_samples"] == 16 and first["epochs"] == 1
+    # A resumed run keeps the options that shape its network.
+    with pytest.raises(TrainError, match="trains with width 24, not 16"):
+        train(TrainOptions(out=tmp_path / "a", resume=True, **(common | {"epochs": 2, "width": 16})))
+    with pytest.raises(TrainError, match="trains with frames 32, not 24"):
+        train(TrainOptions(out=tmp_path / "a", resume=True, **(common | {"epochs": 2, "frames": 24})))
+    with pytest.raises(TrainError, match="trains target 'pose', not 'rgb'"):
+        train(TrainOptions(out=tmp_path / "a", resume=True, **(common | {"epochs": 2, "target": "rgb"})))
+    resumed = train(TrainOptions(out=tmp_path / "a", resume=True, **(common | {"epochs": 2})))
+    assert resumed["epochs"] == 2
+    ckpt = torch.load(tmp_path / "a/checkpoints/last.ckpt", map_location="cpu", weights_only=False)
+    assert ckpt["epoch"] == 1 and ckpt["global_step"] == 4  # 16 samples, batch 8: 2 steps an epoch
+    # The one-cycle schedule was planned again over the longer run, and went on from the step it reached.
+    (schedule,) = ckpt["lr_schedulers"]
+    assert schedule["total_steps"] == 4 and schedule["last_epoch"] == 4
+    assert any(not torch.equal(wa[k], ckpt["state_dict"][k]) for k in wa)
+
+
+def test_pose_options_are_checked(base: Path, tmp_path: Path) -> None:
+    pose = TrainOptions(data=tmp_path, target="pose", out=tmp_path)
+    assert pose.arch == "pose" and (pose.epochs, pose.batch_size, pose.lr) == (40, 64, 2e-3)
+    paper = TrainOptions(data=tmp_path, target="depth", out=tmp_path)
+    assert paper.arch == "paper" and (paper.epochs, paper.batch_size, paper.lr) == (150, 32, 1e-3)
+    with pytest.raises(TrainError, match="--augment and --foreground-weight are options of the paper's networks"):
+        TrainOptions(data=tmp_path, target="pose", out=tmp_path, foreground_weight=2.0)
+    with pytest.raises(TrainError, match="width must be at least 1, got 0"):
+        TrainOptions(data=tmp_path, target="pose", out=tmp_path, width=0)
+    with pytest.raises(TrainError, match="dropout must lie in \\[0, 1\\).*got dropout 1.0"):
+        TrainOptions(data=tmp_path, target="pose", out=tmp_path, dropout=1.0)
+    with pytest.raises(TrainError, match="frames 129: the data set's features have 128 frames"):
+        train(TrainOptions(data=shared_dataset(base), target="pose", out=tmp_path / "long", frames=129, progress=False))

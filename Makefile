@@ -29,14 +29,14 @@ system-deps: ## Install the system packages the build needs (libasound2-dev, pkg
 		else echo "live capture needs ALSA's headers: install libasound2-dev and pkg-config (e.g. sudo apt-get install libasound2-dev pkg-config)"; exit 1; fi; \
 	fi
 
-demo: system-deps ## Build boomboxd and run the shipped models on ten simulated drops (table on stdout; PNGs and MCAP in out/demo)
+demo: system-deps ## Build boomboxd and run the shipped model on ten simulated drops of its held-out day (table on stdout; out/demo/grid.png, PNGs and MCAP)
 	@command -v cargo >/dev/null || { echo "cargo is needed (https://rustup.rs)"; exit 1; }
 	cargo build --release -q -p boomboxd
 	mkdir -p out/demo
 	@if ls models/boombox_*.onnx >/dev/null 2>&1; then model="--model models"; else model=""; \
-		echo "models/ holds no trained bundle yet (models/README.md says why): drops, events and truth only"; fi; \
-	set -x; target/release/boomboxd run --source sim:0:19 --drops 10 $$model --log out/demo/demo.mcap --png out/demo/png --table
-	@echo "MCAP log: out/demo/demo.mcap (open it in Foxglove); predicted images: out/demo/png"
+		echo "models/ holds no trained bundle (make models trains one): drops, events and truth only"; fi; \
+	set -x; target/release/boomboxd run --source sim:0:19 --drops 10 $$model --log out/demo/demo.mcap --png out/demo/png --grid out/demo/grid.png --table
+	@echo "MCAP log: out/demo/demo.mcap (open it in Foxglove); the run's picture: out/demo/grid.png; per-event images: out/demo/png"
 
 # Two stages: the light one is all `cargo test` needs (no torch); the full one adds the rest.
 $(VENV)/.light: python/requirements-rust-tests.txt

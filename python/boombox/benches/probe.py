@@ -13,14 +13,16 @@ drops, at random, picks the ridge penalty and the CNN's epoch).
   log-mel features (4 x 128 x 3 numbers), standardised on the training drops; ridge regression
   (closed form) to x, y and the yaw as (cos 2yaw, sin 2yaw, cos 4yaw, sin 4yaw), and one-vs-rest
   ridge to the shape.
-- ``cnn``: three strided convolutions (16, 32, 64 channels) and a global average over the log-mel
-  features, trained with Adam on the same targets (mean squared error, cross-entropy).
+- ``cnn``: the pose network (``boombox.model.pose.PoseNet``: the first 32 frames, a convolutional trunk
+  that keeps the channel, mel and time layout until its head), trained with its loss and mirrored views
+  (``pose_loss``, ``mirrors``) by AdamW, its best validation epoch kept, and decoded with the service's
+  code (``boombox_rs.render_pose``): what a shipped model can use of the audio.
 - ``centre``: the bin centre and the training drops' mean footprint, for scale.
 
 Each prediction is drawn as a block of the predicted shape at the predicted pose (``boombox_rs.render``)
 and scored as the training code scores a network (``boombox.evaluate.Evaluator``): median centre error
 (cm), localization (the paper's criterion), median yaw error (deg, modulo the block's symmetry) and
-shape accuracy. The yaw is read from the (cos 4, sin 4) pair for a predicted cube, (cos 2, sin 2)
+shape accuracy. The ridge's yaw is read from the (cos 4, sin 4) pair for a predicted cube, (cos 2, sin 2)
 otherwise. Torch runs on one thread.
 """
 
@@ -36,6 +38,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+import boombox_rs
 
 SHAPES = ("cube", "small_cuboid", "large_cuboid")
 BLOCK_HEIGHT = 0.025
@@ -115,68 +119,53 @@ def probe_ridge(xtr: np.ndarray, ytr: np.ndarray, ctr: np.ndarray, xte: np.ndarr
     return decode(reg, shape), {"lambda": float(lam), "val_position_error_cm": float(100 * best[0])}
 
 
-def probe_cnn(
-    data: Any, train: np.ndarray, test: np.ndarray, ytr: np.ndarray, ctr: np.ndarray, args: argparse.Namespace
-) -> tuple[Any, dict]:
-    """The small CNN, trained on ``train`` (its best validation epoch kept); predictions on ``test``."""
+def probe_cnn(data: Any, train: np.ndarray, test: np.ndarray, args: argparse.Namespace) -> tuple[Any, dict]:
+    """The pose network trained on ``train`` (a fifth of it, at random, picks the epoch); its drawn masks
+    of ``test``."""
     import torch
-    from torch import nn
+
+    from boombox.model.pose import PoseNet, PoseTargets, mirror_batch, mirrors, pose_loss
+    from boombox.pose_training import load_features
 
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
-    feats = data.features
-    mean = float(np.mean([np.asarray(feats[int(i)]).mean() for i in train[:256]]))
-    std = float(np.mean([np.asarray(feats[int(i)]).std() for i in train[:256]])) + 1e-6
-    ymu, ysd = ytr.mean(0), ytr.std(0) + 1e-6
-
-    def batch(idx: np.ndarray) -> torch.Tensor:
-        x = np.stack([np.asarray(feats[int(i)], dtype=np.float32) for i in idx])
-        return torch.from_numpy((x - mean) / std)
-
-    channels = feats.shape[1]
-    net = nn.Sequential(
-        nn.Conv2d(channels, 16, 5, stride=2, padding=2),
-        nn.ReLU(),
-        nn.Conv2d(16, 32, 3, stride=2, padding=1),
-        nn.ReLU(),
-        nn.Conv2d(32, 64, 3, stride=2, padding=1),
-        nn.ReLU(),
-        nn.AdaptiveAvgPool2d(1),
-        nn.Flatten(),
-        nn.Linear(64, ytr.shape[1] + len(SHAPES)),
-    )
-    opt = torch.optim.Adam(net.parameters(), lr=2e-3)
+    box = data.box
+    net = PoseNet(in_channels=data.features.shape[1], n_mels=data.features.shape[2])
+    targets = PoseTargets.of(data.samples, box)
+    views = mirrors(box)
     rng = np.random.default_rng(args.seed)
     val_mask = rng.random(len(train)) < 0.2
-    fit_pos, val_pos = np.nonzero(~val_mask)[0], np.nonzero(val_mask)[0]
-    yt = torch.from_numpy(((ytr - ymu) / ysd).astype(np.float32))
-    ct = torch.from_numpy(ctr.astype(np.int64))
+    fit, val = train[~val_mask], train[val_mask]
+    features = {
+        part: load_features(data, idx, net.frames) for part, idx in (("fit", fit), ("val", val), ("test", test))
+    }
+    steps = args.cnn_epochs * (len(fit) // 64)
+    opt = torch.optim.AdamW(net.parameters(), lr=2e-3, weight_decay=1e-4)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=2e-3, total_steps=max(steps, 1), pct_start=0.15)
 
-    def predict(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def outputs(part: str) -> np.ndarray:
         net.eval()
-        regs, shapes = [], []
         with torch.no_grad():
-            for a in range(0, len(idx), 128):
-                out = net(batch(idx[a : a + 128]))
-                regs.append(out[:, : ytr.shape[1]].numpy() * ysd + ymu)
-                shapes.append(out[:, ytr.shape[1] :].argmax(1).numpy())
-        return np.concatenate(regs), np.concatenate(shapes)
+            return net.bundle_output(net(features[part])).numpy()
 
     best: tuple[float, int, dict] | None = None
     t0 = time.perf_counter()
     for epoch in range(args.cnn_epochs):
         net.train()
-        order = rng.permutation(fit_pos)
-        for a in range(0, len(order), 64):
-            pos = order[a : a + 64]
-            out = net(batch(train[pos]))
-            loss = nn.functional.mse_loss(out[:, : ytr.shape[1]], yt[pos])
-            loss = loss + nn.functional.cross_entropy(out[:, ytr.shape[1] :], ct[pos])
+        order = rng.permutation(len(fit))
+        for a in range(0, len(order) - 63, 64):
+            rows = order[a : a + 64]
+            x, t = features["fit"][rows], targets.batch(fit[rows])
+            flip_x, flip_y = torch.rand(len(rows)) < 0.5, torch.rand(len(rows)) < 0.5
+            for view in views[1:]:
+                x, t = mirror_batch(x, t, view, (flip_x == view.flip_x) & (flip_y == view.flip_y))
+            loss = pose_loss(net(x), t, net.position_scale)["loss"]
             opt.zero_grad()
             loss.backward()
             opt.step()
-        reg, _ = predict(train[val_pos])
-        err = float(np.median(np.hypot(*(reg[:, :2] - ytr[val_pos, :2]).T)))
+            schedule.step()
+        xy = outputs("val")[:, :2]
+        err = float(np.median(np.hypot(*(xy - targets.xy[val]).T)))
         print(
             f"  cnn epoch {epoch + 1}/{args.cnn_epochs}: validation position error {100 * err:.1f} cm "
             f"({time.perf_counter() - t0:.0f} s)",
@@ -186,35 +175,37 @@ def probe_cnn(
             best = (err, epoch + 1, {k: v.clone() for k, v in net.state_dict().items()})
     assert best is not None
     net.load_state_dict(best[2])
-    reg, shape = predict(test)
+    masks = [
+        np.asarray(boombox_rs.render_pose(np.ascontiguousarray(o), box=box)["mask"], dtype=np.uint8)
+        for o in outputs("test")
+    ]
     info = {
         "epochs": args.cnn_epochs,
         "best_epoch": best[1],
         "val_position_error_cm": 100 * best[0],
         "train_s": time.perf_counter() - t0,
     }
-    return decode(reg, shape), info
+    return masks, info
 
 
 def score(
     data: Any,
-    train: np.ndarray,
     test: np.ndarray,
-    poses: list[tuple[float, float, float, str]] | None,
-    centre: np.ndarray | None,
+    poses: list[tuple[float, float, float, str]] | None = None,
+    masks: list[np.ndarray] | None = None,
 ) -> dict:
-    """The evaluator's summary over the held-out drops of the blocks drawn at ``poses`` (or the one
-    ``centre`` mask for every drop); shapes are told by the training drops' footprints."""
-    import boombox_rs
-    from boombox.evaluate import Evaluator, shape_footprints, summarize
+    """The evaluator's summary over the held-out drops of the blocks drawn at ``poses``, or of ``masks``
+    (one per drop, or one for every drop); the shapes of masks are told by the box's blocks."""
+    from boombox.evaluate import Evaluator, summarize
 
     camera, geometry = data.camera, data.geometry
-    evaluator = Evaluator(data, known_sizes=shape_footprints(data, train, camera))
+    evaluator = Evaluator(data)
     half = (geometry.length / 2 - 0.02, geometry.width / 2 - 0.02)
     records = []
     for k, i in enumerate(test):
         if poses is None:
-            mask = centre
+            assert masks is not None
+            mask = masks[k] if len(masks) == len(test) else masks[0]
         else:
             x, y, yaw, shape = poses[k]
             x, y = float(np.clip(x, -half[0], half[0])), float(np.clip(y, -half[1], half[1]))
@@ -234,14 +225,14 @@ def main() -> int:
     p.add_argument("--sessions", type=int, default=5, help="days simulated; the last is held out (default 5)")
     p.add_argument("--drops", type=int, default=315, help="drops per day (default 315)")
     p.add_argument("--seed", type=int, default=0, help="the box, and the probes' random state (default 0)")
-    p.add_argument("--cnn-epochs", type=int, default=15, help="CNN epochs (default 15)")
+    p.add_argument("--cnn-epochs", type=int, default=30, help="pose network epochs (default 30)")
     p.add_argument("--cache", type=Path, default=Path("out/probe"), help="data set cache (default out/probe)")
     p.add_argument("--json", type=Path, default=None, help="also write the results here")
     args = p.parse_args()
     if args.sessions < 2:
         p.error(f"--sessions {args.sessions}: expected at least 2 (one is held out)")
+    from boombox.baselines import block_mask, mean_footprint
     from boombox.data import BoomboxData, split_indices
-    from boombox.evaluate import centre_of_bin_mask
 
     t0 = time.perf_counter()
     data = BoomboxData(build(args))
@@ -263,11 +254,12 @@ def main() -> int:
     results: dict[str, Any] = {"settings": vars(args) | {"cache": str(args.cache), "json": str(args.json)}}
     t = time.perf_counter()
     poses, info = probe_ridge(xtr, ytr, ctr, xte, args.seed)
-    results["ridge"] = score(data, train, test, poses, None) | info | {"seconds": time.perf_counter() - t}
+    results["ridge"] = score(data, test, poses=poses) | info | {"seconds": time.perf_counter() - t}
     t = time.perf_counter()
-    poses, info = probe_cnn(data, train, test, ytr, ctr, args)
-    results["cnn"] = score(data, train, test, poses, None) | info | {"seconds": time.perf_counter() - t}
-    results["centre"] = score(data, train, test, None, centre_of_bin_mask(data, train))
+    masks, info = probe_cnn(data, train, test, args)
+    results["cnn"] = score(data, test, masks=masks) | info | {"seconds": time.perf_counter() - t}
+    centre = block_mask(data, 0.0, 0.0, 0.0, mean_footprint(data, train))
+    results["centre"] = score(data, test, masks=[centre])
 
     print(f"\n{'probe':<8} {'centre err cm':>13} {'localization':>12} {'yaw err deg':>11} {'shape acc':>9} {'IoU':>6}")
     for name in ("ridge", "cnn", "centre"):

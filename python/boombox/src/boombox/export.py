@@ -60,10 +60,12 @@ def bundle_document(
     output_shape: list[int],
     *,
     views: int = 1,
+    variance_scale: float | None = None,
 ) -> str:
     """The ``boombox.bundle`` JSON of one network (the paper's) or an ensemble (pose networks, each run on
-    ``views`` views of the box) trained on one data set, validated by ``boombox_rs.bundle_metadata``: the
-    training metrics are the members' validation metrics, averaged."""
+    ``views`` views of the box, the centre's variance scaled by ``variance_scale``) trained on one data set,
+    validated by ``boombox_rs.bundle_metadata``: the training metrics are the members' validation metrics,
+    averaged, and the variance scale."""
     first = runs[0]
     results = [r.get("result", {}) for r in runs]
     names = sorted({k for r in results for k in r.get("metrics", {}) if k.startswith("val_")})
@@ -71,6 +73,8 @@ def bundle_document(
     best = [r["best_val_iou"] for r in results if r.get("best_val_iou") is not None]
     if best:
         metrics["best_val_iou"] = float(np.mean(best))
+    if variance_scale is not None:
+        metrics["variance_scale"] = float(variance_scale)
     box = dict(manifest["box"])
     doc: dict[str, Any] = {
         "output": first["target"],
@@ -171,10 +175,13 @@ def export_run(
     features = np.stack([np.asarray(data.features[i], dtype=np.float32) for i in picks[:check_samples]])
     if targets == ["pose"]:
         from boombox.model.pose import PoseEnsemble, mirrors
+        from boombox.pose_eval import calibrate
 
         trained = all(float(r["options"].get("mirror", 0.0)) > 0 for r in runs)
         views = mirrors(data.box) if (mirrored and trained) else mirrors(data.box)[:1]
-        net: torch.nn.Module = PoseEnsemble([module.net for module in modules], views).eval()
+        ensemble = PoseEnsemble([module.net for module in modules], views).eval()
+        variance_scale = calibrate(ensemble, data, runs[0]["split"]["val"], progress=False)
+        net: torch.nn.Module = ensemble
         output, output_shape, n_views = "pose", [1, len(POSE_LAYOUT)], len(views)
     else:
         net = modules[0].net.eval()
@@ -188,13 +195,16 @@ def export_run(
         produced = list(net(torch.from_numpy(features[:1])).shape)
     if produced != output_shape:
         raise ExportError(f"the network gives an output of shape {produced}, the bundle needs {output_shape}")
-    document = bundle_document(runs, data.manifest, input_shape, output_shape, views=n_views)
+    document = bundle_document(
+        runs, data.manifest, input_shape, output_shape, views=n_views, variance_scale=variance_scale
+    )
     exporter, diff = write_bundle(net, features, document, out, tolerance=tolerance, output=output)
     return {
         "path": str(out),
         "exporter": exporter,
         "opset": OPSET,
         "max_abs_diff": diff,
+        "variance_scale": variance_scale,
         "input_shape": input_shape,
         "output_shape": output_shape,
         "checkpoints": [str(c) for c in checkpoints],

@@ -3,11 +3,13 @@
 
 Uncertainty. A pose bundle reports, per drop, the variance of its centre: the mean of the variances the
 passes predict (each network's Gaussian negative log-likelihood head, on each view of the box) plus the
-spread of the passes' centres (the ensemble's disagreement). ``uncertainty_report`` scores each source
-alone and their sum on held-out drops: the mean negative log-likelihood of the true centre under the
-isotropic Gaussian (lower is better), the rank correlation of the predicted sigma with the actual error,
-and the calibration of the localization probability derived from it (expected calibration error over ten
-bins against the paper's localization success, lower is better).
+spread of the passes' centres (the ensemble's disagreement), times one scale fitted on the validation
+split (``fit_variance_scale``: the heads learn their variance on training drops seen through dropout, and
+the averaged passes err less than any one pass). ``uncertainty_report`` scores each source alone and
+their sum on held-out drops, raw and calibrated: the mean negative log-likelihood of the true centre
+under the isotropic Gaussian (lower is better), the rank correlation of the predicted sigma with the
+actual error, and the calibration of the localization probability derived from it (expected calibration
+error over ten bins against the paper's localization success, lower is better).
 """
 
 from __future__ import annotations
@@ -57,6 +59,40 @@ def predict_pose(
     return np.concatenate(outputs), np.concatenate(passes, axis=1)
 
 
+def fit_variance_scale(passes: np.ndarray, truth_xy: np.ndarray, *, source: str = "both") -> float:
+    """The factor s that makes the isotropic Gaussian of variance s * v (v: the passes' mean variance plus
+    their centres' spread, or one ``source`` alone: "predicted variance", "ensemble spread") most likely
+    for the true centres ``truth_xy`` [N, 2]: s = mean(e^2 / (2 v)) over the drops (e: the centre's error)."""
+    err2 = ((passes[:, :, 0:2].mean(axis=0) - truth_xy) ** 2).sum(axis=1)
+    var = _variance(passes, source)
+    return float(np.mean(err2 / (2.0 * np.maximum(var, 1e-12))))
+
+
+def _variance(passes: np.ndarray, source: str) -> np.ndarray:
+    own = passes[:, :, 2].mean(axis=0)
+    spread = passes[:, :, 0:2].var(axis=0).mean(axis=1) if passes.shape[0] > 1 else np.zeros_like(own)
+    if source == "predicted variance":
+        return own
+    if source == "ensemble spread":
+        return spread
+    if source == "both":
+        return own + spread
+    raise ValueError(f"source must be 'predicted variance', 'ensemble spread' or 'both', got {source!r}")
+
+
+def calibrate(ensemble: PoseEnsemble, data: Any, indices: np.ndarray, *, progress: bool = True) -> float:
+    """Fits the ensemble's variance scale on the drops ``indices`` (a validation split) and sets it; the scale."""
+    ensemble.set_variance_scale(1.0)
+    _, passes = predict_pose(ensemble, data, indices, progress=progress)
+    scale = fit_variance_scale(passes, _truth_xy(data, indices))
+    ensemble.set_variance_scale(scale)
+    return scale
+
+
+def _truth_xy(data: Any, indices: np.ndarray) -> np.ndarray:
+    return np.array([[data.samples[int(i)]["truth"][k] for k in ("x", "y")] for i in indices], dtype=np.float64)
+
+
 def evaluate_pose(
     run_dirs: Sequence[Any],
     infos: Sequence[dict[str, Any]],
@@ -68,8 +104,12 @@ def evaluate_pose(
     mirrored: bool = True,
     progress: bool = True,
 ) -> tuple[str, list[dict[str, Any]], dict[str, Any]]:
-    """(the method's name, its per-sample records, its uncertainty report) of the pose runs' ensemble."""
+    """(the method's name, its per-sample records, its uncertainty report) of the pose runs' ensemble, its
+    variance calibrated on the runs' validation split as ``boombox export`` calibrates it."""
     ensemble = pose_ensemble(run_dirs, infos, data.box, mirrored=mirrored)
+    val = infos[0]["split"]["val"]
+    _, val_passes = predict_pose(ensemble, data, val, batch_size=batch_size, progress=progress)
+    ensemble.set_variance_scale(fit_variance_scale(val_passes, _truth_xy(data, val)))
     outputs, passes = predict_pose(ensemble, data, indices, batch_size=batch_size, progress=progress)
     records = [
         score_pose(evaluator, o, int(i), data.box)
@@ -77,8 +117,10 @@ def evaluate_pose(
     ]
     members, views = len(ensemble.members), len(ensemble.views)
     name = "pose network" + (f" ({members} nets" if members > 1 else " (1 net") + f", {views} views)"
-    truth = np.array([[data.samples[int(i)]["truth"][k] for k in ("x", "y")] for i in indices])
-    return name, records, uncertainty_report(passes, truth, records)
+    report = uncertainty_report(
+        passes, _truth_xy(data, indices), records, val_passes=val_passes, val_truth_xy=_truth_xy(data, val)
+    )
+    return name, records, report | {"variance_scale": ensemble.variance_scale}
 
 
 def _rank(v: np.ndarray) -> np.ndarray:
@@ -99,30 +141,41 @@ def _calibration_error(p: np.ndarray, hit: np.ndarray, bins: int = 10) -> float:
     return total / len(p)
 
 
-def uncertainty_report(passes: np.ndarray, truth_xy: np.ndarray, records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def uncertainty_report(
+    passes: np.ndarray,
+    truth_xy: np.ndarray,
+    records: Sequence[dict[str, Any]],
+    *,
+    val_passes: np.ndarray | None = None,
+    val_truth_xy: np.ndarray | None = None,
+) -> dict[str, Any]:
     """How well each source of the centre's variance describes the actual errors (see the module doc):
     for "predicted variance", "ensemble spread" (with more than one pass) and "both" (the bundle's), the
     mean Gaussian NLL of the true centre, the Spearman correlation of sigma with the error, and the
-    expected calibration error of the localization probability."""
+    expected calibration error of the localization probability — as the passes give it ("raw") and, given a
+    validation split's passes, with the scale fitted there ("calibrated", the scale beside it)."""
     centre = passes[:, :, 0:2].mean(axis=0)
     err = np.hypot(*(centre - truth_xy).T)
     radius = np.array([math.hypot(*_footprint(r)) / 2 for r in records])
     localized = np.array([bool(r["localized"]) for r in records], dtype=float)
-    sources = {"predicted variance": passes[:, :, 2].mean(axis=0)}
-    if passes.shape[0] > 1:
-        sources["ensemble spread"] = passes[:, :, 0:2].var(axis=0).mean(axis=1)
-        sources["both"] = sources["predicted variance"] + sources["ensemble spread"]
+    names = ["predicted variance"] + (["ensemble spread", "both"] if passes.shape[0] > 1 else [])
     out: dict[str, Any] = {"passes": int(passes.shape[0]), "median_error_cm": float(100 * np.median(err))}
-    for name, var in sources.items():
-        var = np.maximum(var, 1e-12)
-        nll = np.log(2 * math.pi * var) + err**2 / (2 * var)
-        p_loc = 1.0 - np.exp(-(radius**2) / (2 * var))
-        out[name] = {
-            "median_sigma_cm": float(100 * np.median(np.sqrt(var))),
-            "nll": float(nll.mean()),
-            "spearman_sigma_error": float(np.corrcoef(_rank(np.sqrt(var)), _rank(err))[0, 1]),
-            "localization_calibration_error": _calibration_error(p_loc, localized),
-        }
+    for name in names:
+        scales = {"raw": 1.0}
+        if val_passes is not None and val_truth_xy is not None:
+            scales["calibrated"] = fit_variance_scale(val_passes, val_truth_xy, source=name)
+        out[name] = {}
+        for label, scale in scales.items():
+            var = np.maximum(scale * _variance(passes, name), 1e-12)
+            nll = np.log(2 * math.pi * var) + err**2 / (2 * var)
+            p_loc = 1.0 - np.exp(-(radius**2) / (2 * var))
+            out[name][label] = {
+                "scale": scale,
+                "median_sigma_cm": float(100 * np.median(np.sqrt(var))),
+                "nll": float(nll.mean()),
+                "spearman_sigma_error": float(np.corrcoef(_rank(np.sqrt(var)), _rank(err))[0, 1]),
+                "localization_calibration_error": _calibration_error(p_loc, localized),
+            }
     return out
 
 
@@ -189,16 +242,17 @@ def plot_reliability(records: Sequence[dict[str, Any]], path: str | Path, *, tit
 
 
 def format_uncertainty(report: dict[str, Any]) -> str:
-    """A text table of ``uncertainty_report``: one row per source of the centre's variance."""
+    """A text table of ``uncertainty_report``: one row per source of the centre's variance and calibration."""
     lines = [
-        f"uncertainty of the centre ({report['passes']} passes; median error {report['median_error_cm']:.2f} cm):",
-        f"  {'source':<20} {'median sigma cm':>15} {'NLL':>7} {'rank corr':>9} {'loc. calib. err':>15}",
+        f"uncertainty of the centre ({report['passes']} passes; median error {report['median_error_cm']:.2f} cm; "
+        f"the bundle reports 'both', calibrated, scale {report.get('variance_scale', 1.0):.3f}):",
+        f"  {'source':<20} {'':<10} {'scale':>6} {'median sigma cm':>15} {'NLL':>7} {'rank corr':>9} "
+        f"{'loc. calib. err':>15}",
     ]
     for name in ("predicted variance", "ensemble spread", "both"):
-        if name in report:
-            r = report[name]
+        for label, r in report.get(name, {}).items():
             lines.append(
-                f"  {name:<20} {r['median_sigma_cm']:>15.2f} {r['nll']:>7.2f} {r['spearman_sigma_error']:>9.2f} "
-                f"{r['localization_calibration_error']:>15.3f}"
+                f"  {name:<20} {label:<10} {r['scale']:>6.3f} {r['median_sigma_cm']:>15.2f} {r['nll']:>7.2f} "
+                f"{r['spearman_sigma_error']:>9.2f} {r['localization_calibration_error']:>15.3f}"
             )
     return "\n".join(lines)

@@ -180,10 +180,12 @@ def mirrors(box: boombox_rs.BoxDescription) -> list[Mirror]:
 
 class PoseEnsemble(nn.Module):
     """The exported network: ``members`` (trained ``PoseNet``s) each run on every view of ``views``,
-    averaged into the bundle's output [B, 13] (``POSE_LAYOUT``); ``var_xy`` is the mean variance of the
-    passes plus the variance of their centres (averaged over x and y)."""
+    averaged into the bundle's output [B, 13] (``POSE_LAYOUT``); ``var_xy`` is ``variance_scale`` times the
+    mean variance of the passes plus the variance of their centres (averaged over x and y). The scale is
+    what calibrates the variance on held-out drops (``boombox.pose_eval.fit_variance_scale``): the passes'
+    own variances are learnt on training drops seen through dropout, where the errors are larger."""
 
-    def __init__(self, members: Sequence[PoseNet], views: Sequence[Mirror]) -> None:
+    def __init__(self, members: Sequence[PoseNet], views: Sequence[Mirror], *, variance_scale: float = 1.0) -> None:
         super().__init__()
         if not members:
             raise ValueError("a pose ensemble needs at least one network, got none")
@@ -193,6 +195,14 @@ class PoseEnsemble(nn.Module):
         self.views = list(views)
         for i, view in enumerate(self.views):
             self.register_buffer(f"channels_{i}", torch.tensor(view.channels, dtype=torch.long), persistent=False)
+        self.variance_scale = 1.0
+        self.set_variance_scale(variance_scale)
+
+    def set_variance_scale(self, scale: float) -> None:
+        """Sets the factor of the reported variance (finite and > 0)."""
+        if not (math.isfinite(scale) and scale > 0):
+            raise ValueError(f"the variance scale must be finite and > 0, got {scale}")
+        self.variance_scale = float(scale)
 
     def passes(self, features: torch.Tensor) -> torch.Tensor:
         """The bundle entries of every (member, view) pass: [P, B, 13]."""
@@ -209,10 +219,10 @@ class PoseEnsemble(nn.Module):
         """The bundle output [B, 13] of features [B, C, n_mels, frames]."""
         p = self.passes(features)
         mean = p.mean(dim=0)
-        if p.shape[0] == 1:
-            return mean
-        spread = p[:, :, 0:2].var(dim=0, unbiased=False).mean(dim=1, keepdim=True)
-        return torch.cat([mean[:, 0:2], mean[:, 2:3] + spread, mean[:, 3:]], dim=1)
+        variance = mean[:, 2:3]
+        if p.shape[0] > 1:
+            variance = variance + p[:, :, 0:2].var(dim=0, unbiased=False).mean(dim=1, keepdim=True)
+        return torch.cat([mean[:, 0:2], self.variance_scale * variance, mean[:, 3:]], dim=1)
 
 
 @dataclasses.dataclass

@@ -173,6 +173,7 @@ def export_run(
     input_shape = [1, c, m, f]
     picks = runs[0]["split"]["test"] if len(runs[0]["split"]["test"]) else runs[0]["split"]["val"]
     features = np.stack([np.asarray(data.features[i], dtype=np.float32) for i in picks[:check_samples]])
+    variance_scale: float | None = None  # the pose ensemble's; an image network has none
     if targets == ["pose"]:
         from boombox.model.pose import PoseEnsemble, mirrors
         from boombox.pose_eval import calibrate

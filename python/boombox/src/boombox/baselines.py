@@ -51,8 +51,11 @@ def block_mask(data: Any, x: float, y: float, yaw: float, footprint: tuple[float
     """The clean mask of a block of ``footprint`` lying at (x, y) turned by ``yaw``, kept on the floor."""
     length, width = footprint
     g = data.geometry
-    x = float(np.clip(x, -(g.length - width) / 2, (g.length - width) / 2))
-    y = float(np.clip(y, -(g.width - width) / 2, (g.width - width) / 2))
+    # The half extents of the turned footprint along x and y: its centre stays that far from the walls.
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    half_x, half_y = (length * c + width * s) / 2, (length * s + width * c) / 2
+    x = float(np.clip(x, -max(g.length / 2 - half_x, 0.0), max(g.length / 2 - half_x, 0.0)))
+    y = float(np.clip(y, -max(g.width / 2 - half_y, 0.0), max(g.width / 2 - half_y, 0.0)))
     images = boombox_rs.render(
         [x, y, BLOCK_HEIGHT / 2],
         [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)],

@@ -175,7 +175,7 @@ def test_the_ensemble_on_all_four_views_is_mirror_equivariant() -> None:
         assert not torch.allclose(x_mirror, _mirrored(plain(features), True, False), atol=1e-4)
 
 
-def test_the_ensemble_averages_its_passes_and_adds_their_spread() -> None:
+def test_the_ensemble_averages_its_passes_and_adds_their_scaled_spread() -> None:
     views = mirrors(boombox_rs.BoxDescription())
     members = [_randomized(seed) for seed in (3, 4)]
     features = _features(2, 1)
@@ -193,6 +193,15 @@ def test_the_ensemble_averages_its_passes_and_adds_their_spread() -> None:
     spread = p[:, :, 0:2].var(axis=0).mean(axis=1)
     np.testing.assert_allclose(out[:, 2].numpy(), p[:, :, 2].mean(axis=0) + spread, rtol=1e-5)
     assert np.all(spread > 0)
+    # The calibrated variance: the scale multiplies the variance it reports, and nothing else.
+    scaled = PoseEnsemble(members, views, variance_scale=0.25).eval()
+    with torch.no_grad():
+        got = scaled(features)
+    np.testing.assert_allclose(got[:, 2].numpy(), 0.25 * out[:, 2].numpy(), rtol=1e-6)
+    assert torch.equal(got[:, [0, 1, *range(3, 13)]], out[:, [0, 1, *range(3, 13)]])
+    for bad in (0.0, -1.0, math.inf, math.nan):
+        with pytest.raises(ValueError, match="the variance scale must be finite and > 0"):
+            scaled.set_variance_scale(bad)
     with pytest.raises(ValueError, match="at least one network"):
         PoseEnsemble([], views)
     with pytest.raises(ValueError, match="at least one view"):

@@ -141,6 +141,9 @@ enum Command {
         /// Directory of the model bundle.
         #[arg(long)]
         model: PathBuf,
+        /// Which of its networks to time: auto (the pose network where there is one), pose or paper.
+        #[arg(long, default_value = "auto", value_parser = parse_arch)]
+        arch: boombox_infer::Arch,
         /// Predictions to time.
         #[arg(long, default_value_t = 200)]
         iterations: usize,
@@ -286,8 +289,8 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Bench { model, iterations, drops, features_out } => {
-            bench(&model, iterations, drops, features_out.as_deref())
+        Command::Bench { model, arch, iterations, drops, features_out } => {
+            bench(&model, arch, iterations, drops, features_out.as_deref())
         }
         Command::Schema => {
             println!("{}", event_line_schema());
@@ -829,15 +832,27 @@ fn percentiles(mut v: Vec<f64>) -> serde_json::Value {
     serde_json::json!({"median_ms": at(0.5), "p99_ms": at(0.99), "n": v.len()})
 }
 
+/// `--arch`: the `[model] arch` values, as the config spells them.
+fn parse_arch(text: &str) -> Result<boombox_infer::Arch, String> {
+    serde_json::from_value(serde_json::Value::String(text.to_owned()))
+        .map_err(|_| format!("expected auto, pose or paper, got {text:?}"))
+}
+
+/// `boomboxd bench`: times the bundle in `model` (its `arch` networks) on the first event of
+/// simulated drops, `iterations` times, and the pipeline's latency over `drops` drops.
 fn bench(
     model: &std::path::Path,
+    arch: boombox_infer::Arch,
     iterations: usize,
     drops: usize,
     features_out: Option<&std::path::Path>,
 ) -> anyhow::Result<()> {
     let config = ServiceConfig::default();
     let features = &config.features;
-    let predictor = Predictor::load_dir(model, features, config.model.arch)?;
+    let predictor = Predictor::load_dir(model, features, arch)
+        .with_context(|| format!("loading the model in {}", model.display()))?;
+    let networks: Vec<String> = predictor.networks().iter().map(|n| n.path().display().to_string()).collect();
+    let kind = if predictor.metadata().output == boombox_infer::OutputKind::Pose { "pose" } else { "paper" };
     // Fixed features: the first event of a simulated drop.
     let open = boombox_capture::OpenOptions {
         sim_drops: drops.max(1),
@@ -877,6 +892,8 @@ fn bench(
     }
     let report = serde_json::json!({
         "model": model.display().to_string(),
+        "arch": kind,
+        "networks": networks,
         "predict": {
             "pose": percentiles(pose),
             "rgb": percentiles(rgb),

@@ -374,8 +374,11 @@ fn serve(
     } else {
         None
     };
+    // The truth is rendered to score a model's masks, and without a model for the grid's true
+    // images (through the box's camera, which a model's must equal).
     let mut scorer = match &predictor {
         Some(p) => Some(TruthScorer::new(p.camera(), the_box)?),
+        None if config.output.grid.is_some() => Some(TruthScorer::new(&the_box.camera, the_box)?),
         None => None,
     };
     let mut log = match &config.output.mcap {

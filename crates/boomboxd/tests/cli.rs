@@ -2,7 +2,10 @@
 //! and bit-identical features; a recording replays to the same events, several in parallel; the
 //! TDoA mode locates impacts; SIGTERM finalises the log and SIGKILL leaves it readable up to its
 //! last chunk; bad input gets a message that says what is wrong; the box (`[box]`, `--box`) reaches
-//! the TDoA locator and the log. Most tests listen to the simulator: they need the `sim` feature.
+//! the TDoA locator and the log; `--grid` draws a row per event, `replay --table` prints its table,
+//! `[model] arch` picks the networks, and a bundle of other features, detector or box is refused
+//! (with an untrained pose bundle from the training package where `BOOMBOX_PYTHON` names a Python
+//! that has it). Most tests listen to the simulator: they need the `sim` feature.
 #![cfg(feature = "sim")]
 #![allow(clippy::unwrap_used)]
 
@@ -71,7 +74,7 @@ fn simulator_mcap_and_wav_sources_agree_bit_for_bit() {
     let lines = run_ok(&["run", "--source", "sim:0:3", "--drops", "3", "--log", sim_log.to_str().unwrap()]);
     assert_eq!(lines.len(), 3, "{lines:?}");
     for line in &lines {
-        assert_eq!(line["version"], 1);
+        assert_eq!(line["version"], 2);
         assert!(line["predicted"].is_null(), "no model: no prediction");
         assert!(line["truth"]["shape"].is_string(), "the simulator knows the truth: {line}");
         assert!(line["located"]["x"].is_number(), "without a model the TDoA mode is on: {line}");
@@ -134,7 +137,7 @@ fn start_paced(log: &Path) -> std::process::Child {
         .unwrap();
     let mut first = String::new();
     BufReader::new(child.stdout.as_mut().unwrap()).read_line(&mut first).unwrap();
-    assert!(first.contains("\"version\":1"), "{first}");
+    assert!(first.contains("\"version\":2"), "{first}");
     child
 }
 
@@ -503,4 +506,251 @@ fn devices_on_their_own_clocks_combine_into_the_box_channels() {
     let expected = -1500.0 - at / 5000.0;
     assert!((offset - expected).abs() < 60.0, "offset {offset} frames, expected {expected}\n{stderr}");
     assert!((drift + 200.0).abs() < 60.0, "drift {drift} ppm, expected -200\n{stderr}");
+}
+
+/// A picture written by `--grid`: its pixels, and where its tiles lie (the tiles are the camera's
+/// images, `GAP` pixels apart; the gap is read from the picture's width).
+struct GridPicture {
+    picture: image::RgbImage,
+    tile: (u32, u32),
+    gap: u32,
+}
+
+/// The picture's missing tile colour (an image the run does not have).
+const MISSING: [u8; 3] = [235, 235, 235];
+
+impl GridPicture {
+    fn open(path: &Path) -> Self {
+        let picture = image::open(path).unwrap().to_rgb8();
+        let camera = BoxDescription::default().camera;
+        let tile = (camera.width, camera.height_px);
+        let gap = (picture.width() - 4 * tile.0) / 6;
+        assert_eq!(picture.width(), 4 * tile.0 + 6 * gap, "four tiles a row");
+        Self { picture, tile, gap }
+    }
+
+    fn rows(&self) -> u32 {
+        let (h, gap) = (self.tile.1, self.gap);
+        assert_eq!((self.picture.height() - gap) % (h + gap), 0, "{:?}", self.picture.dimensions());
+        (self.picture.height() - gap) / (h + gap)
+    }
+
+    /// The pixels of tile `column` (predicted RGB, true RGB, predicted depth, true depth) of `row`.
+    fn tile(&self, row: u32, column: u32) -> Vec<[u8; 3]> {
+        let (w, h, gap) = (self.tile.0, self.tile.1, self.gap);
+        let x = [gap, 2 * gap + w, 4 * gap + 2 * w, 5 * gap + 3 * w][column as usize];
+        let y = gap + row * (h + gap);
+        let mut pixels = Vec::new();
+        for j in y..y + h {
+            for i in x..x + w {
+                pixels.push(self.picture.get_pixel(i, j).0);
+            }
+        }
+        pixels
+    }
+
+    /// The colour of the frame around row `row`'s predicted tiles.
+    fn frame(&self, row: u32) -> [u8; 3] {
+        let y = self.gap + row * (self.tile.1 + self.gap);
+        self.picture.get_pixel(self.gap - 1, y).0
+    }
+}
+
+#[test]
+fn the_grid_has_a_row_per_event_and_replay_prints_its_table() {
+    // Without a model: each row holds the true images only, in a grey frame (nothing to judge).
+    let grid = tmp("grid_no_model.png");
+    let log = tmp("grid_no_model.mcap");
+    let _ = std::fs::remove_file(&grid);
+    let (g, l) = (grid.to_str().unwrap(), log.to_str().unwrap());
+    let lines = run_ok(&["run", "--source", "sim:0:2", "--drops", "2", "--grid", g, "--log", l]);
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    let picture = GridPicture::open(&grid);
+    assert_eq!(picture.rows(), 2);
+    for row in 0..2 {
+        for column in [0, 2] {
+            assert!(picture.tile(row, column).iter().all(|&p| p == MISSING), "row {row}: no prediction");
+        }
+        for column in [1, 3] {
+            let tile = picture.tile(row, column);
+            assert!(tile.iter().any(|&p| p != tile[0]), "row {row}, column {column}: the true block is drawn");
+        }
+        assert_eq!(picture.frame(row), [170, 170, 170], "row {row}: no verdict without a model");
+    }
+    assert!(!tmp(".grid_no_model.png.partial").exists(), "written under a temporary name, then renamed");
+
+    // `replay --table` prints the table (a header, a row per event, a summary) instead of JSON lines,
+    // and draws the session's grid (a run's log has no truth: grey tiles all through).
+    let replayed = tmp("grid_replay.png");
+    let out = boomboxd().args(["replay", l, "--table", "--grid", replayed.to_str().unwrap()]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8(out.stdout).unwrap();
+    let rows: Vec<&str> = table.lines().collect();
+    assert_eq!(rows.len(), 4, "header, two events, summary:\n{table}");
+    for column in ["event", "onset s", "predicted", "true", "IoU", "lat ms"] {
+        assert!(rows[0].contains(column), "{column} in the header:\n{table}");
+    }
+    assert!(rows[1].trim_start().starts_with("0 ") && rows[2].trim_start().starts_with("1 "), "{table}");
+    assert!(rows[1].contains("impact (tdoa)"), "without a model the TDoA point stands in: {table}");
+    assert!(rows[3].starts_with("2 events, median latency"), "{table}");
+    assert!(!table.contains('{'), "no JSON lines with --table:\n{table}");
+    assert_eq!(GridPicture::open(&replayed).rows(), 2);
+
+    // One picture is of one session: not with --out-dir.
+    let dir = tmp("grid_out_dir");
+    let err = run_err(&["replay", l, "--out-dir", dir.to_str().unwrap(), "--grid", g]);
+    assert!(err.contains("--log, --grid and --table are for one session") && err.contains("DIR/NAME.jsonl"), "{err}");
+    let err = run_err(&["replay", l, "--out-dir", dir.to_str().unwrap(), "--table"]);
+    assert!(err.contains("are for one session"), "{err}");
+}
+
+#[test]
+fn model_paths_and_arch_say_what_is_wrong() {
+    let missing = tmp("no_such_model_dir");
+    let _ = std::fs::remove_dir_all(&missing);
+    let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--model", missing.to_str().unwrap()]);
+    assert!(err.contains("no_such_model_dir: no such directory"), "{err}");
+
+    let file = tmp("model_file.onnx");
+    std::fs::write(&file, b"not a directory").unwrap();
+    let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--model", file.to_str().unwrap()]);
+    assert!(
+        err.contains("model_file.onnx is a file") && err.contains("the directory holding boombox_pose.onnx"),
+        "{err}"
+    );
+
+    // arch = "pose" on a directory of the paper's networks only: it says so, and runs no other network.
+    let paper_only = tmp("paper_only_model");
+    std::fs::create_dir_all(&paper_only).unwrap();
+    std::fs::write(paper_only.join("boombox_rgb.onnx"), b"not a model").unwrap();
+    let config = tmp("arch_pose.toml");
+    std::fs::write(&config, "[model]\narch = \"pose\"\n").unwrap();
+    let (c, m) = (config.to_str().unwrap(), paper_only.to_str().unwrap());
+    let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--config", c, "--model", m]);
+    assert!(err.contains("paper_only_model holds no boombox_pose.onnx"), "{err}");
+    let err = run_err(&["bench", "--model", m, "--arch", "pose"]);
+    assert!(err.contains("holds no boombox_pose.onnx"), "{err}");
+    let err = run_err(&["bench", "--model", m, "--arch", "poses"]);
+    assert!(err.contains("expected auto, pose or paper, got \"poses\""), "{err}");
+
+    std::fs::write(&config, "[model]\narch = \"images\"\n").unwrap();
+    let err = run_err(&["config", "--config", c]);
+    assert!(err.contains("images") && err.contains("auto") && err.contains("pose") && err.contains("paper"), "{err}");
+}
+
+#[test]
+fn config_prints_the_model_arch_and_the_locator() {
+    let out = boomboxd().arg("config").output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let printed = String::from_utf8(out.stdout).unwrap();
+    let section = |name: &str| -> String {
+        let start = printed.find(&format!("\n{name}\n")).unwrap_or_else(|| panic!("{name} in\n{printed}"));
+        let body = &printed[start + name.len() + 2..];
+        body[..body.find("\n[").unwrap_or(body.len())].to_string()
+    };
+    assert!(section("[model]").contains("arch = \"auto\""), "{printed}");
+    let locator = section("[tdoa.locator]");
+    for field in ["speed_m_s = 180.0", "band_hz", "window_samples = 4096", "pre_samples", "grid_m"] {
+        assert!(locator.contains(field), "{field} in [tdoa.locator]:\n{locator}");
+    }
+    // What it prints reads back, and the locator's settings are its own.
+    let config = tmp("slow_floor.toml");
+    std::fs::write(&config, printed.replace("speed_m_s = 180.0", "speed_m_s = 150.0")).unwrap();
+    let parsed = boomboxd::config::ServiceConfig::from_toml(&std::fs::read_to_string(&config).unwrap()).unwrap();
+    assert_eq!(parsed.tdoa.locator.speed_m_s, 150.0);
+    std::fs::write(&config, "[tdoa.locator]\nspeed = 150.0\n").unwrap();
+    let err = run_err(&["config", "--config", config.to_str().unwrap()]);
+    assert!(err.contains("speed"), "{err}");
+}
+
+/// An untrained pose bundle (`boombox.export.export_untrained(arch="pose")`), exported once per test
+/// run by the Python `BOOMBOX_PYTHON` names; `None`, with a note, where it is not set or that Python
+/// has no training package (`make test-rust` runs before the training package is installed).
+fn untrained_pose_bundle() -> Option<PathBuf> {
+    static BUNDLE: std::sync::OnceLock<Option<PathBuf>> = std::sync::OnceLock::new();
+    BUNDLE
+        .get_or_init(|| {
+            let Some(python) = std::env::var_os("BOOMBOX_PYTHON") else {
+                println!("note: BOOMBOX_PYTHON is not set; skipping the checks with an untrained pose bundle");
+                return None;
+            };
+            let dir = tmp("untrained_pose");
+            let _ = std::fs::remove_dir_all(&dir);
+            let script = "import sys\n\
+                try:\n    from boombox.export import export_untrained\n\
+                except ImportError as e:\n    print(e, file=sys.stderr)\n    sys.exit(3)\n\
+                export_untrained(sys.argv[1], arch='pose')\n";
+            let out = Command::new(&python)
+                .args(["-c", script, dir.to_str().unwrap()])
+                .env("OMP_NUM_THREADS", "1")
+                .output()
+                .unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            if out.status.code() == Some(3) {
+                println!(
+                    "note: {python:?} has no training package ({}); skipping the checks with a bundle",
+                    stderr.trim()
+                );
+                return None;
+            }
+            assert!(out.status.success(), "exporting an untrained pose bundle failed:\n{stderr}");
+            Some(dir)
+        })
+        .clone()
+}
+
+#[test]
+fn a_pose_bundle_is_run_drawn_and_refused_where_it_does_not_fit() {
+    let Some(model) = untrained_pose_bundle() else { return };
+    let m = model.to_str().unwrap();
+    let grid = tmp("grid_pose.png");
+    let lines = run_ok(&["run", "--source", "sim:0:2", "--drops", "2", "--model", m, "--grid", grid.to_str().unwrap()]);
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    for line in &lines {
+        assert_eq!(line["version"], 2);
+        let p = &line["predicted"];
+        let confidence = p["confidence"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&confidence), "{line}");
+        assert!(p["up"].is_string() && p["sigma_cm"].is_number(), "{line}");
+        assert!(p["shape_probability"].is_number() && p["localization_probability"].is_number(), "{line}");
+        assert!(p["shape_fit"].is_null() && p["mask_agreement"].is_null(), "image networks' fields: {line}");
+        assert!(line["located"].is_null(), "with a model the TDoA mode is off by default: {line}");
+        assert!(line["truth"]["localized"].is_boolean(), "{line}");
+        assert!(line["latency"]["pose_ms"].is_number() && line["latency"]["rgb_ms"].is_null(), "{line}");
+    }
+    // Each row: the images drawn from the predicted pose beside the true ones, framed by the verdict.
+    let picture = GridPicture::open(&grid);
+    assert_eq!(picture.rows(), 2);
+    for (row, line) in lines.iter().enumerate() {
+        let row = row as u32;
+        for column in 0..4 {
+            assert!(picture.tile(row, column).iter().any(|&p| p != MISSING), "row {row}, column {column} is drawn");
+        }
+        let verdict = if line["truth"]["localized"] == true { [40, 170, 60] } else { [210, 40, 40] };
+        assert_eq!(picture.frame(row), verdict, "{line}");
+    }
+
+    // arch = "paper" on a pose bundle: it has no image networks.
+    let config = tmp("arch_paper.toml");
+    std::fs::write(&config, "[model]\narch = \"paper\"\n").unwrap();
+    let err =
+        run_err(&["run", "--source", "sim:0", "--drops", "1", "--config", config.to_str().unwrap(), "--model", m]);
+    assert!(err.contains("holds neither boombox_rgb.onnx nor boombox_depth.onnx"), "{err}");
+
+    // A bundle of other features, another detector or another box is refused, naming the field.
+    let config = tmp("other_features.toml");
+    std::fs::write(&config, "[features]\nfmin = 20.0\n").unwrap();
+    let err =
+        run_err(&["run", "--source", "sim:0", "--drops", "1", "--config", config.to_str().unwrap(), "--model", m]);
+    assert!(err.contains("feature_fingerprint") && err.contains("the model was trained on features"), "{err}");
+    let threshold = boombox_dsp::DetectorConfig::default().threshold_db;
+    std::fs::write(&config, format!("[detector]\nthreshold_db = {:.1}\n", threshold + 3.0)).unwrap();
+    let err =
+        run_err(&["run", "--source", "sim:0", "--drops", "1", "--config", config.to_str().unwrap(), "--model", m]);
+    assert!(err.contains("detector_config.threshold_db") && err.contains(&format!("{:.1}", threshold + 3.0)), "{err}");
+    let other_box = tmp("longer_box.toml");
+    std::fs::write(&other_box, "[geometry]\nlength = 0.3\n").unwrap();
+    let err =
+        run_err(&["run", "--source", "sim:0", "--drops", "1", "--box", other_box.to_str().unwrap(), "--model", m]);
+    assert!(err.contains("box.geometry.length") && err.contains("0.26") && err.contains("0.3"), "{err}");
 }

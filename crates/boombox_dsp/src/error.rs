@@ -135,6 +135,36 @@ pub enum DspError {
         /// Vectors given.
         actual: usize,
     },
+    /// A cut from an [`AudioRing`](crate::AudioRing) reaches frames the ring has already dropped.
+    #[error(
+        "frames {start}..{} were asked for, but the audio kept is frames {kept_start}..{kept_end}: expected a range \
+         from frame {kept_start} on (frames 0..{kept_start} were already dropped; frames before 0 and from {kept_end} \
+         on read as zeros)",
+        i128::from(*start) + *frames as i128
+    )]
+    AudioDropped {
+        /// First frame asked for.
+        start: i64,
+        /// Frames asked for.
+        frames: usize,
+        /// First frame the ring keeps.
+        kept_start: u64,
+        /// One past the last frame the ring has seen.
+        kept_end: u64,
+    },
+    /// More frames than a stream's frame counter can count.
+    #[error(
+        "{what}: {frames} more frames after frame {end} overflow the frame counter, expected at most {} more",
+        u64::MAX - *end
+    )]
+    FrameOverflow {
+        /// What counts the frames ("audio ring").
+        what: &'static str,
+        /// Frames counted so far.
+        end: u64,
+        /// Frames to be added.
+        frames: u64,
+    },
     /// A scratch was made by another plan (use the plan's `make_scratch`).
     #[error(
         "{plan} scratch was made for {quantity} {actual}, expected {quantity} {expected}: use make_scratch of this plan"

@@ -1,6 +1,7 @@
 //! Boombox signal processing: the feature contract ([`FeatureConfig`]), log-mel features that
 //! match librosa, the streaming [`EventDetector`], GCC-PHAT and TDoA location (and the
-//! [`FirstImpactLocator`] of an event), and resampling.
+//! [`FirstImpactLocator`] of an event), the [`AudioRing`] of recent audio that event windows are
+//! cut from, and resampling.
 //!
 //! Hot paths plan once and then process into caller-provided buffers without allocating.
 
@@ -15,6 +16,7 @@ pub mod locate;
 pub mod logmel;
 pub mod mel;
 pub mod resample;
+pub mod ring;
 pub mod stft;
 
 pub use audio::{Sample, check_planar};
@@ -27,4 +29,5 @@ pub use locate::{Location, TdoaLocator, fit_wave_speed, predict_delays};
 pub use logmel::{LogMel, LogMelScratch, PlanCache};
 pub use mel::{MelFilterbank, mel_filters};
 pub use resample::{StreamResampler, resample};
+pub use ring::AudioRing;
 pub use stft::{Stft, StftScratch};

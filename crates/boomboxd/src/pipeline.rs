@@ -1,11 +1,12 @@
 //! The pipeline: audio blocks into the event detector, each event's window cut from a bounded ring
-//! of recent audio, its log-mel features, and the bundle's prediction.
+//! of recent audio (`boombox_dsp::AudioRing`, the ring the training data's windows are cut from),
+//! its log-mel features, and the bundle's prediction.
 
 use std::time::Instant;
 
 use anyhow::{Context, bail};
 use boombox_core::{AudioBlock, SampleClock};
-use boombox_dsp::{DetectorConfig, Event, EventDetector, FeatureConfig, LogMel, LogMelScratch};
+use boombox_dsp::{AudioRing, DetectorConfig, Event, EventDetector, FeatureConfig, LogMel, LogMelScratch};
 use boombox_infer::{Prediction, Predictor};
 
 use crate::tdoa::{Located, Tdoa};
@@ -29,46 +30,6 @@ pub struct EventOutput {
     pub latency_ms: f64,
 }
 
-/// Recent audio, planar, from frame `base`.
-struct Ring {
-    base: u64,
-    channels: Vec<Vec<i16>>,
-    keep: usize,
-}
-
-impl Ring {
-    fn push(&mut self, planar: &[Vec<i16>]) {
-        for (ring, new) in self.channels.iter_mut().zip(planar) {
-            ring.extend_from_slice(new);
-        }
-        let len = self.channels[0].len();
-        if len > 2 * self.keep {
-            let drop = len - self.keep;
-            for ring in &mut self.channels {
-                ring.drain(..drop);
-            }
-            self.base += drop as u64;
-        }
-    }
-
-    fn end(&self) -> u64 {
-        self.base + self.channels[0].len() as u64
-    }
-
-    fn window(&self, start: u64, len: usize) -> anyhow::Result<Vec<Vec<i16>>> {
-        if start < self.base || start + len as u64 > self.end() {
-            bail!(
-                "event window {start}..{} is not in the audio kept ({}..{}): the ring is too short",
-                start + len as u64,
-                self.base,
-                self.end()
-            );
-        }
-        let from = (start - self.base) as usize;
-        Ok(self.channels.iter().map(|c| c[from..from + len].to_vec()).collect())
-    }
-}
-
 /// Detector, features and model, fed block by block.
 pub struct Pipeline {
     features: FeatureConfig,
@@ -77,7 +38,7 @@ pub struct Pipeline {
     scratch: LogMelScratch,
     predictor: Option<Predictor>,
     tdoa: Option<Tdoa>,
-    ring: Ring,
+    ring: AudioRing,
     next_frame: u64,
     clock: Option<SampleClock>,
     planar: Vec<Vec<i16>>,
@@ -98,7 +59,8 @@ impl Pipeline {
         let logmel = LogMel::new(features).context("log-mel features")?;
         let scratch = logmel.make_scratch();
         // The detector reports an event once its window has passed; keep several windows.
-        let keep = 4 * features.window_samples() + features.sample_rate as usize;
+        let keep = 4 * features.window_samples() as u64 + u64::from(features.sample_rate);
+        let ring = AudioRing::new(features.channels).context("ring of recent audio")?.with_keep(keep);
         Ok(Self {
             features: features.clone(),
             detector: events,
@@ -106,7 +68,7 @@ impl Pipeline {
             scratch,
             predictor,
             tdoa,
-            ring: Ring { base: 0, channels: vec![Vec::new(); features.channels], keep },
+            ring,
             next_frame: 0,
             clock: None,
             planar: vec![Vec::new(); features.channels],
@@ -148,7 +110,7 @@ impl Pipeline {
         if self.clock.is_none() {
             self.clock = Some(block.clock());
             self.next_frame = block.first_frame;
-            self.ring.base = block.first_frame;
+            self.ring.reset(block.first_frame);
         }
         if block.first_frame < self.next_frame {
             bail!(
@@ -163,7 +125,10 @@ impl Pipeline {
             tracing::warn!("{missing} frames lost before frame {}: filled with silence", block.first_frame);
             self.gap_frames += missing;
             let silence = vec![vec![0i16; missing as usize]; channels];
-            self.feed(&silence)?;
+            let views: Vec<&[i16]> = silence.iter().map(Vec::as_slice).collect();
+            self.detector.push(&views, &mut self.events).context("event detector")?;
+            self.ring.push_silence(missing).context("ring of recent audio")?;
+            self.next_frame += missing;
         }
         for (c, plane) in self.planar.iter_mut().enumerate() {
             plane.clear();
@@ -179,22 +144,16 @@ impl Pipeline {
     /// Ends the stream: events whose window the stream cut short come out (marked truncated).
     pub fn finish(&mut self) -> anyhow::Result<Vec<EventOutput>> {
         let arrived = Instant::now();
+        // A truncated window reads zeros past the end of the stream, as the training data's
+        // cutter pads it (the ring's cut).
         self.detector.finish(&mut self.events);
-        // A truncated window is zero-padded, as the training data's cutter pads it.
-        let end = self.ring.end();
-        if let Some(last) = self.events.iter().map(Event::end).max()
-            && last > end
-        {
-            let pad = vec![vec![0i16; (last - end) as usize]; self.features.channels];
-            self.ring.push(&pad);
-        }
         self.drain_events(arrived)
     }
 
     fn feed(&mut self, planar: &[Vec<i16>]) -> anyhow::Result<()> {
         let views: Vec<&[i16]> = planar.iter().map(Vec::as_slice).collect();
         self.detector.push(&views, &mut self.events).context("event detector")?;
-        self.ring.push(planar);
+        self.ring.push(&views).context("ring of recent audio")?;
         self.next_frame += planar[0].len() as u64;
         Ok(())
     }
@@ -202,7 +161,10 @@ impl Pipeline {
     fn drain_events(&mut self, arrived: Instant) -> anyhow::Result<Vec<EventOutput>> {
         let mut out = Vec::with_capacity(self.events.len());
         for event in std::mem::take(&mut self.events) {
-            let window = self.ring.window(event.start, event.len)?;
+            let mut window = vec![vec![0i16; event.len]; self.features.channels];
+            let start = i64::try_from(event.start)
+                .with_context(|| format!("event window at frame {}, expected one below {}", event.start, i64::MAX))?;
+            self.ring.cut(start, &mut window).context("event window")?;
             let views: Vec<&[i16]> = window.iter().map(Vec::as_slice).collect();
             let mut features = vec![0f32; self.logmel.output_len()];
             self.logmel.process_into(&views, &mut features, &mut self.scratch).context("log-mel features")?;
@@ -226,5 +188,61 @@ impl Pipeline {
             });
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Interleaved 4-channel audio: low noise, a loud decaying burst from `burst` on.
+    fn stream(frames: usize, burst: usize) -> Vec<i16> {
+        let mut state = 12345u32;
+        let mut out = Vec::with_capacity(frames * 4);
+        for i in 0..frames {
+            for _ in 0..4 {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                let noise = f64::from((state >> 16) as u16) / 32768.0 - 1.0;
+                let level = if i >= burst { 12_000.0 * (-((i - burst) as f64) / 2000.0).exp() + 30.0 } else { 30.0 };
+                out.push((noise * level) as i16);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_window_cut_short_by_the_end_or_holding_a_gap_reads_zeros_there() {
+        let features = FeatureConfig::default();
+        let mut pipeline = Pipeline::new(&features, &DetectorConfig::default(), None, None).unwrap();
+        let (frames, burst, gap) = (66_150usize, 44_100usize, (47_104usize, 2048usize));
+        let audio = stream(frames, burst);
+        let mut outputs = Vec::new();
+        for first in (0..frames).step_by(1024) {
+            // Two blocks (2048 frames) are lost inside the window.
+            if (gap.0..gap.0 + gap.1).contains(&first) {
+                continue;
+            }
+            let end = (first + 1024).min(frames);
+            let block = AudioBlock::new(first as u64, 0, 44_100, 4, audio[first * 4..end * 4].to_vec()).unwrap();
+            outputs.extend(pipeline.push(&block).unwrap());
+        }
+        assert!(outputs.is_empty(), "the window is not complete before the end");
+        outputs.extend(pipeline.finish().unwrap());
+        assert_eq!(outputs.len(), 1, "{:?}", outputs.iter().map(|o| &o.event).collect::<Vec<_>>());
+        let out = &outputs[0];
+        assert!(out.event.truncated);
+        assert_eq!(pipeline.gap_frames(), gap.1 as u64);
+        let start = out.event.start as usize;
+        assert!(start < gap.0 && out.event.end() as usize > frames, "{:?}", out.event);
+        for (c, window) in out.window.iter().enumerate() {
+            assert_eq!(window.len(), features.window_samples());
+            for (i, &sample) in window.iter().enumerate() {
+                let frame = start + i;
+                let expected =
+                    if frame >= frames || (gap.0..gap.0 + gap.1).contains(&frame) { 0 } else { audio[frame * 4 + c] };
+                assert_eq!(sample, expected, "channel {c}, frame {frame}");
+            }
+        }
+        assert_eq!(out.features.len(), features.channels * features.n_mels * features.frames);
     }
 }

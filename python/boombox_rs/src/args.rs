@@ -75,6 +75,45 @@ extractors! {
     cfg_image_height_px: u32, "height_px", bad_config;
     cfg_image_size: u32, "size", bad_config;
     channel: usize, "channel", bad_value;
+    ring_channels: usize, "channels", bad_value;
+    first_frame: u64, "first_frame", bad_value;
+    frames: u64, "frames", bad_value;
+}
+
+/// The integer `obj` (as for the unsigned ones) as an `i64`; out of range is a `BoomboxError`
+/// naming the argument and the range.
+fn signed(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<i64> {
+    let int = if obj.is_instance_of::<PyInt>() || obj.is_instance_of::<PyBool>() {
+        obj.clone()
+    } else {
+        obj.py().import("operator")?.call_method1("index", (obj,)).map_err(|_| {
+            PyTypeError::new_err(format!("{name} must be an integer, got {} {}", type_name(obj), repr(obj)))
+        })?
+    };
+    let out_of_range =
+        || bad_value(format!("{name} is {}, expected an integer in {} ..= {}", repr(&int), i64::MIN, i64::MAX));
+    int.extract::<i64>().map_err(|_| out_of_range())
+}
+
+/// Defines `fn $fn_name(obj) -> PyResult<i64>` for `#[pyo3(from_py_with = ...)]`.
+macro_rules! signed_extractors {
+    ($($fn_name:ident, $name:literal;)*) => {$(
+        #[doc = concat!("`", $name, "` as an `i64` (frames may lie before 0).")]
+        pub fn $fn_name(obj: &Bound<'_, PyAny>) -> PyResult<i64> {
+            signed(obj, $name)
+        }
+    )*};
+}
+
+signed_extractors! {
+    frame_a, "a";
+    frame_b, "b";
+    keep_from, "keep_from";
+}
+
+/// `keep` as an optional `u64` (`None`: keep everything until trimmed).
+pub fn opt_keep(obj: &Bound<'_, PyAny>) -> PyResult<Option<u64>> {
+    if obj.is_none() { Ok(None) } else { unsigned::<u64>(obj, "keep", u64::MAX, bad_value).map(Some) }
 }
 
 /// `drops` as an optional `usize` (`None` keeps the config's).

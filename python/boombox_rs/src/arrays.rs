@@ -18,9 +18,12 @@ fn dtype_name(obj: &Bound<'_, PyAny>) -> String {
     obj.getattr("dtype").and_then(|d| d.str()).map(|s| s.to_string()).unwrap_or_else(|_| "unknown".into())
 }
 
+fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into())
+}
+
 fn not_an_array(obj: &Bound<'_, PyAny>, ndim: usize) -> PyErr {
-    let type_name = obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "?".into());
-    AudioError::new_err(format!("audio must be a {ndim}-D numpy array of int16 or float32, got {type_name}"))
+    AudioError::new_err(format!("audio must be a {ndim}-D numpy array of int16 or float32, got {}", type_name(obj)))
 }
 
 fn check_ndim(obj: &Bound<'_, PyAny>, ndim: usize, what: &str) -> PyResult<()> {
@@ -47,6 +50,20 @@ impl<'py> Audio2<'py> {
             dtype_name(obj)
         )))
     }
+}
+
+/// Accepts a `[channels, samples]` int16 array only; `what` names it in the errors.
+pub fn extract_i16<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<PyReadonlyArray2<'py, i16>> {
+    let ndim: usize = obj.getattr("ndim").and_then(|n| n.extract()).map_err(|_| {
+        AudioError::new_err(format!("{what} must be a 2-D numpy array of int16, got {}", type_name(obj)))
+    })?;
+    if ndim != 2 {
+        let shape: Vec<usize> = obj.getattr("shape")?.extract()?;
+        return Err(AudioError::new_err(format!("{what} must have 2 dimensions, got shape {shape:?}")));
+    }
+    obj.extract::<PyReadonlyArray2<'py, i16>>().map_err(|_| {
+        AudioError::new_err(format!("{what} must be int16, got {} (convert with .astype(np.int16))", dtype_name(obj)))
+    })
 }
 
 /// Rows of a 2-D view as slices, copying into `storage` when the view is not C-contiguous.

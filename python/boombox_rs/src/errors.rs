@@ -50,7 +50,8 @@ create_exception!(
 );
 
 /// Maps a DSP error to the matching Python exception, keeping the Rust message: configuration
-/// problems to `ConfigError`, bad audio or output buffers to `AudioError`, everything else (mic
+/// problems to `ConfigError`, bad audio or output buffers (and a cut of audio an `AudioRing` has
+/// already dropped) to `AudioError`, everything else (frame counters that would overflow, mic
 /// positions, pair delays, fits, plans, the resampler's internals) to `BoomboxError`.
 pub fn dsp_err(e: DspError) -> PyErr {
     let message = e.to_string();
@@ -65,7 +66,8 @@ pub fn dsp_err(e: DspError) -> PyErr {
         | DspError::TooLoud { .. }
         | DspError::OutputOverflow { .. }
         | DspError::NonFinite { .. }
-        | DspError::OutputSize { .. } => AudioError::new_err(message),
+        | DspError::OutputSize { .. }
+        | DspError::AudioDropped { .. } => AudioError::new_err(message),
         // TooFewChannels, OutputChannels, ScratchMismatch, SizeOverflow, PlanTooLarge, Position,
         // MicSpread, the pair and fit errors, Fft and the resampler's own errors.
         _ => BoomboxError::new_err(message),

@@ -13,6 +13,7 @@ mod interrupt;
 mod location;
 mod pose;
 mod resample;
+mod ring;
 mod scene;
 mod session;
 mod sim;
@@ -38,6 +39,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<events::PyDetectorConfig>()?;
     m.add_class::<events::PyEvent>()?;
     m.add_class::<events::PyEventDetector>()?;
+    m.add_class::<ring::PyAudioRing>()?;
     m.add_function(wrap_pyfunction!(features::log_mel, m)?)?;
     m.add_function(wrap_pyfunction!(features::log_mel_batch, m)?)?;
     m.add_function(wrap_pyfunction!(features::mel_filters, m)?)?;

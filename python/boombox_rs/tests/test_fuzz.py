@@ -141,6 +141,8 @@ def assert_finite(value: Any, where: str) -> None:
             assert_finite(getattr(value, name), f"{where}.{name}")
     elif isinstance(value, boombox_rs.EventDetector):
         assert_finite([value.samples_seen, value.bands, value.detector], f"{where}.state")
+    elif isinstance(value, boombox_rs.AudioRing):
+        assert_finite([value.channels, value.start, value.end, value.keep], f"{where}.state")
     else:
         raise AssertionError(f"{where}: unexpected output type {type(value).__name__}")
 
@@ -424,6 +426,30 @@ def test_event_detector(blocks: list[np.ndarray], detector: Any, channel: Any) -
     call(det.finish)
 
 
+@FUZZ
+@given(
+    small_ints,
+    st.one_of(st.none(), scalar_int),
+    st.lists(st.one_of(planar(samples=st.sampled_from([0, 1, 7, 100])), scalar_int), min_size=1, max_size=5),
+    st.lists(st.tuples(scalar_int, st.integers(-2, 300)), max_size=4),
+    scalar_int,
+)
+def test_audio_ring(channels: Any, keep: Any, pieces: list[Any], ranges: list[tuple[Any, int]], keep_from: Any) -> None:
+    ring = call(boombox_rs.AudioRing, channels, keep=keep)
+    if ring is None:
+        return
+    for piece in pieces:
+        call(ring.push if isinstance(piece, np.ndarray) else ring.push_silence, piece)
+    call(ring.trim, keep_from)
+    for a, length in ranges:
+        # b - a stays small (a cut of more frames than memory holds is numpy's MemoryError).
+        b = int(a) + length if isinstance(a, (int, np.integer)) else a
+        call(ring.cut, a, b)
+        call(ring.cut, a, b, np.zeros((max(int(channels), 0), max(length, 0)), np.int16))
+    call(ring.cut, -(2**63), 2**63 - 1)
+    call(ring.reset, keep_from)
+
+
 # --- location -----------------------------------------------------------------------------------
 
 bands = st.one_of(st.none(), st.tuples(f64s, f64s), st.tuples(st.floats(0, 22050), st.floats(0, 22050)))
@@ -643,5 +669,6 @@ def test_zz_outcomes_cover_success_and_errors() -> None:
     if os.environ.get("BOOMBOX_FUZZ_REPORT"):
         for (name, outcome), n in sorted(OUTCOMES.items()):
             print(f"{name:32s} {outcome:16s} {n}")
-    for name in ["log_mel", "gcc_phat", "resample", "render", "tdoa_locate", "pose_from_mask", "evaluate"]:
+    main = ["log_mel", "gcc_phat", "resample", "render", "tdoa_locate", "pose_from_mask", "evaluate"]
+    for name in [*main, "AudioRing.cut"]:
         assert OUTCOMES[(name, "ok")] > 0, f"{name} never succeeded: the fuzz does not reach its core"

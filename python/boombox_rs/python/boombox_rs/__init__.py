@@ -1,7 +1,8 @@
 """The Boombox Rust core for Python.
 
 The same Rust code the ``boomboxd`` service runs — log-mel features, the streaming event detector,
-GCC-PHAT and TDoA location, resampling — so training sees exactly the features the service computes;
+GCC-PHAT and TDoA location, resampling, the ring of recent audio that event windows are cut from
+(``AudioRing``) — so training sees exactly the features (and windows) the service computes;
 and the same scene code (rendering, mask -> pose, metrics), session MCAP reader and simulator;
 and the model bundle's metadata, the one definition the exporter writes and the service reads.
 The scene and location functions take the box they compute for (``camera=``, ``geometry=``,
@@ -19,6 +20,7 @@ from ._native import (
     BUNDLE_METADATA_KEY,
     POSE_ENTRIES,
     AudioError,
+    AudioRing,
     BoomboxError,
     BoxConfig,
     BoxDescription,
@@ -76,6 +78,7 @@ __all__ = [
     "BUNDLE_METADATA_KEY",
     "POSE_ENTRIES",
     "AudioError",
+    "AudioRing",
     "BoomboxError",
     "BoxConfig",
     "BoxDescription",

@@ -447,6 +447,38 @@ class EventDetector:
     def noise_floor_dbfs(self, channel: int) -> list[float]:
         """The current noise floor of each band of ``channel``, dBFS (mean square)."""
 
+@final
+class AudioRing:
+    """Planar int16 audio of a stream, kept from a first frame on, from which event windows are
+    cut (the ring the service's pipeline cuts its windows from). Push blocks and gaps as they come,
+    trim old audio (or keep only the last ``keep`` frames), cut any range of frames: zeros before
+    frame 0, in gaps and from ``end`` on; frames from 0 to before ``start`` were dropped and are an
+    ``AudioError``. A cut never depends on how the stream was split into blocks."""
+
+    def __new__(cls, channels: int, *, keep: int | None = None) -> AudioRing: ...
+    def push(self, samples: npt.NDArray[np.int16]) -> None:
+        """Appends a block [channels, n] of int16 audio at ``end``; a bad block changes nothing."""
+    def push_silence(self, frames: int) -> None:
+        """Appends ``frames`` frames of silence at ``end`` (lost audio); nothing is stored for them."""
+    def trim(self, keep_from: int) -> None:
+        """Drops the frames before ``keep_from`` (at most up to ``end``; before ``start`` changes nothing)."""
+    def reset(self, first_frame: int = 0) -> None:
+        """Forgets all audio; the next frame pushed is frame ``first_frame``."""
+    def cut(self, a: int, b: int, out: npt.NDArray[np.int16] | None = None) -> npt.NDArray[np.int16]:
+        """Frames [a, b) as int16 [channels, b - a] (written into ``out`` and returned when given)."""
+    @property
+    def channels(self) -> int:
+        """Channels of the audio."""
+    @property
+    def start(self) -> int:
+        """First frame kept."""
+    @property
+    def end(self) -> int:
+        """One past the last frame pushed (the next frame a push adds)."""
+    @property
+    def keep(self) -> int | None:
+        """Frames kept behind ``end`` after each push, or None (kept until trimmed)."""
+
 def log_mel(audio: _Audio, config: FeatureConfig | None = None) -> npt.NDArray[np.float32]:
     """Log-mel features [channels, n_mels, frames] in [0, 1] of one event window."""
 

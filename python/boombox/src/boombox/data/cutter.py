@@ -1,6 +1,7 @@
 """One session, streamed: audio blocks into the service's event detector, each event's window (with
-margins) cut from a bounded ring of recent audio, and its label frame picked from a bounded buffer of
-recent camera frames. Part files of one session are written as the events resolve.
+margins) cut from a bounded ring of recent audio (``boombox_rs.AudioRing``, the ring the service cuts
+its windows from), and its label frame picked from a bounded buffer of recent camera frames. Part files
+of one session are written as the events resolve.
 
 The label of an event is the last RGB frame captured after its onset and before both the next event's
 onset and ``onset + settle_s`` (the scene has settled, and the next drop has not begun); the depth
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import bisect
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -68,33 +69,6 @@ class EventRecord:
     reason: str | None = None  # why it cannot be a sample, from the audio and the frames alone
 
 
-@dataclass
-class _Ring:
-    """Recent audio as (first_frame, samples [C, n] or None for zeros, n) pieces, in order."""
-
-    channels: int
-    pieces: deque[tuple[int, npt.NDArray[np.int16] | None, int]] = field(default_factory=deque)
-
-    def append(self, first: int, samples: npt.NDArray[np.int16] | None, n: int) -> None:
-        self.pieces.append((first, samples, n))
-
-    def trim(self, keep_from: int) -> None:
-        """Forgets the pieces that end at or before frame ``keep_from``."""
-        while self.pieces and self.pieces[0][0] + self.pieces[0][2] <= keep_from:
-            self.pieces.popleft()
-
-    def cut(self, a: int, b: int, into: npt.NDArray[np.int16]) -> None:
-        """Copies frames [a, b) into ``into`` [C, b - a] (frames before 0, in gaps or not yet seen stay 0)."""
-        into[:] = 0
-        if self.pieces and a >= 0 and a < self.pieces[0][0]:
-            raise RuntimeError(f"audio from frame {a} was already dropped (the ring starts at {self.pieces[0][0]})")
-        for first, samples, n in self.pieces:
-            lo, hi = max(a, first), min(b, first + n)
-            if lo >= hi or samples is None:
-                continue
-            into[:, lo - a : hi - a] = samples[:, lo - first : hi - first]
-
-
 class SessionCutter:
     """Feeds one session's items through the detector and writes its events' windows, features and
     label frames into part files under ``part_dir`` (``<name>.<array>.bin``, raw C-order rows)."""
@@ -120,7 +94,7 @@ class SessionCutter:
         # An event is reported once its window is complete; allow a second more for the detector's grouping.
         self.latency = self.window + sample_rate
         self.pair_ns = int(round(labels.pair_tolerance_ms * 1e6))
-        self.ring = _Ring(self.channels)
+        self.ring = boombox_rs.AudioRing(self.channels)
         self.seen = 0
         self.anchors: list[tuple[int, int]] = []  # (frame, time_ns) where the sample clock (re)starts
         self._anchor_next = True
@@ -156,7 +130,7 @@ class SessionCutter:
             self.anchors.append((first_frame, time_ns))
             self._anchor_next = False
         n = samples.shape[1]
-        self.ring.append(first_frame, samples, n)
+        self.ring.push(samples)
         self.seen += n
         self.now_ns = max(self.now_ns, time_ns)
         found = self._add(self.detector.push(samples))
@@ -172,7 +146,7 @@ class SessionCutter:
         while done < frames:
             n = min(step, frames - done)
             zeros = np.zeros((self.channels, n), dtype=np.int16)
-            self.ring.append(self.seen, None, n)
+            self.ring.push_silence(n)
             self.seen += n
             found += self._add(self.detector.push(zeros))
             done += n
@@ -278,7 +252,8 @@ class SessionCutter:
         m, w = self.margin, self.window
         audio = np.zeros((len(self.batch), self.channels, w + 2 * m), dtype=np.int16)
         for i, (ev, _, _) in enumerate(self.batch):
-            self.ring.cut(ev.start - m, ev.stop + m, audio[i])
+            # Frames before 0, in gaps or not yet seen are zeros.
+            self.ring.cut(ev.start - m, ev.stop + m, out=audio[i])
         features = boombox_rs.log_mel_batch(np.ascontiguousarray(audio[:, :, m : m + w]), self.features)
         rgb = np.stack([b[1] for b in self.batch])
         depth = np.stack([b[2] for b in self.batch])

@@ -640,6 +640,7 @@ struct Table {
     ious: Vec<f64>,
     localized: Vec<bool>,
     centre_cm: Vec<f64>,
+    confidence: Vec<f64>,
     latency_ms: Vec<f64>,
     /// Without a model: (TDoA point to the resting centre, bin centre to the resting centre), cm.
     located_cm: Vec<(f64, f64)>,
@@ -692,6 +693,7 @@ impl Table {
             f(p.map(|p| p.confidence), 1.0, 5, 2),
             line.latency.total_ms,
         );
+        self.confidence.extend(p.map(|p| p.confidence));
         if let Some(t) = t {
             self.ious.extend(t.iou);
             self.localized.extend(t.localized);
@@ -704,35 +706,42 @@ impl Table {
     }
 
     fn summary(&self) {
-        let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
-        let mut lat = self.latency_ms.clone();
-        lat.sort_by(f64::total_cmp);
-        let median = lat.get(lat.len() / 2).copied().unwrap_or(f64::NAN);
+        let median = |v: &[f64]| {
+            let mut v = v.to_vec();
+            v.sort_by(f64::total_cmp);
+            match v.len() {
+                0 => f64::NAN,
+                n if n % 2 == 1 => v[n / 2],
+                n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+            }
+        };
+        let latency = median(&self.latency_ms);
         let loc = self.localized.iter().filter(|&&l| l).count();
         if self.ious.is_empty() {
-            println!("{} events, median latency {median:.1} ms (no model: nothing to score)", self.latency_ms.len());
+            println!("{} events, median latency {latency:.1} ms (no model: nothing to score)", self.latency_ms.len());
             if !self.located_cm.is_empty() {
-                let middle = |mut v: Vec<f64>| {
-                    v.sort_by(f64::total_cmp);
-                    v[v.len() / 2]
-                };
+                let tdoa: Vec<f64> = self.located_cm.iter().map(|d| d.0).collect();
+                let centre: Vec<f64> = self.located_cm.iter().map(|d| d.1).collect();
                 println!(
                     "the TDoA point of the first impact lies a median {:.1} cm from the resting centre \
                      (the bin's centre: {:.1} cm)",
-                    middle(self.located_cm.iter().map(|d| d.0).collect()),
-                    middle(self.located_cm.iter().map(|d| d.1).collect())
+                    median(&tdoa),
+                    median(&centre)
                 );
             }
             return;
         }
         println!(
-            "{} events: mean IoU {:.3}, localized {}/{}, mean centre error {:.1} cm, median latency {:.1} ms",
+            "{} events: IoU median {:.3} (mean {:.3}), localized {}/{}, median centre error {:.1} cm, median \
+             confidence {:.2}, median latency {:.1} ms",
             self.latency_ms.len(),
-            mean(&self.ious),
+            median(&self.ious),
+            self.ious.iter().sum::<f64>() / self.ious.len() as f64,
             loc,
             self.localized.len(),
-            mean(&self.centre_cm),
-            median
+            median(&self.centre_cm),
+            median(&self.confidence),
+            latency
         );
     }
 }

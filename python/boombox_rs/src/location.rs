@@ -169,15 +169,17 @@ pub struct PyFirstImpactConfig {
 
 #[pymethods]
 impl PyFirstImpactConfig {
+    /// `band_hz` None is the default band, (300, 12000) Hz.
     #[new]
-    #[pyo3(signature = (*, speed_m_s=180.0, band_hz=(300.0, 12000.0), window_samples=4096, pre_samples=64, grid_m=0.002))]
+    #[pyo3(signature = (*, speed_m_s=180.0, band_hz=None, window_samples=4096, pre_samples=64, grid_m=0.002))]
     fn new(
         speed_m_s: f64,
-        band_hz: (f64, f64),
+        band_hz: Option<(f64, f64)>,
         window_samples: usize,
         pre_samples: usize,
         grid_m: f64,
     ) -> PyResult<Self> {
+        let band_hz = band_hz.unwrap_or(FirstImpactConfig::default().band_hz);
         let inner = FirstImpactConfig { speed_m_s, band_hz, window_samples, pre_samples, grid_m };
         inner.validate().map_err(dsp_err)?;
         Ok(Self { inner })

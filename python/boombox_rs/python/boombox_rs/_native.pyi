@@ -554,7 +554,7 @@ class FirstImpactConfig:
         cls,
         *,
         speed_m_s: float = 180.0,
-        band_hz: tuple[float, float] = (300.0, 12000.0),
+        band_hz: tuple[float, float] | None = None,
         window_samples: int = 4096,
         pre_samples: int = 64,
         grid_m: float = 0.002,

@@ -107,8 +107,8 @@ pub struct Prediction {
 /// The networks of a bundle, ready to run.
 #[derive(Debug)]
 enum Networks {
-    Pose { net: Network, layout: PoseLayout, renderer: Box<Renderer> },
-    Images { rgb: Option<Network>, depth: Option<Network> },
+    Pose { net: Box<Network>, layout: PoseLayout, renderer: Box<Renderer> },
+    Images { rgb: Option<Box<Network>>, depth: Option<Box<Network>> },
 }
 
 /// A bundle's networks, ready to run: the pose network, or the paper's RGB and/or depth networks,
@@ -134,7 +134,7 @@ impl Predictor {
         })?;
         let d = &m.description;
         let renderer = Box::new(Renderer::new(&d.camera, &d.geometry, &RenderConfig::default())?);
-        Ok(Self { networks: Networks::Pose { net, layout, renderer } })
+        Ok(Self { networks: Networks::Pose { net: Box::new(net), layout, renderer } })
     }
 
     /// The predictor of the paper's `rgb` and/or `depth` networks, checked to be what they say and to
@@ -166,7 +166,7 @@ impl Predictor {
         if rgb.is_none() && depth.is_none() {
             return Err(InferError::Bundle("a predictor needs the RGB or the depth network, got neither".into()));
         }
-        Ok(Self { networks: Networks::Images { rgb, depth } })
+        Ok(Self { networks: Networks::Images { rgb: rgb.map(Box::new), depth: depth.map(Box::new) } })
     }
 
     /// Loads the networks of a bundle directory for the features `running` computes: with
@@ -217,8 +217,8 @@ impl Predictor {
     /// The networks, in the order pose, RGB, depth.
     pub fn networks(&self) -> Vec<&Network> {
         match &self.networks {
-            Networks::Pose { net, .. } => vec![net],
-            Networks::Images { rgb, depth } => rgb.iter().chain(depth.iter()).collect(),
+            Networks::Pose { net, .. } => vec![&**net],
+            Networks::Images { rgb, depth } => rgb.iter().chain(depth.iter()).map(|n| &**n).collect(),
         }
     }
 
@@ -236,7 +236,7 @@ impl Predictor {
     pub fn predict(&mut self, features: &[f32]) -> Result<Prediction> {
         match &mut self.networks {
             Networks::Pose { net, layout, renderer } => predict_pose(net, layout, renderer, features),
-            Networks::Images { rgb, depth } => predict_images(rgb.as_ref(), depth.as_ref(), features),
+            Networks::Images { rgb, depth } => predict_images(rgb.as_deref(), depth.as_deref(), features),
         }
     }
 }

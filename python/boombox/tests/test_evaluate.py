@@ -240,7 +240,7 @@ def test_evaluate_runs_scores_networks_and_baselines_on_the_test_split(base: Pat
     result = evaluate_runs([rgb, depth, pose], shared_dataset(base), progress=False)
     test = json.loads((rgb / "split.json").read_text())["indices"]["test"]
     assert result["samples"] == len(test) > 0
-    methods = ["pose network (1 net, 4 views)", "network (rgb)", "network (depth)", *BASELINES]
+    methods = ["pose network (1 net, 2 views)", "network (rgb)", "network (depth)", *BASELINES]
     assert list(result["results"]) == methods
     for method in methods:
         assert result["results"][method]["all"]["n"] == len(test)
@@ -259,7 +259,7 @@ def test_evaluate_runs_scores_networks_and_baselines_on_the_test_split(base: Pat
         result["results"]["centre of bin"]["all"]["iou"]
     )
     without = evaluate_runs([pose], shared_dataset(base), baselines=False, progress=False)
-    assert list(without["results"]) == ["pose network (1 net, 4 views)"]
+    assert list(without["results"]) == ["pose network (1 net, 2 views)"]
     other = tmp_path / "other"
     other.mkdir()
     (other / "run.json").write_text(json.dumps({"format_version": 1}))
@@ -271,14 +271,14 @@ def test_evaluate_runs_scores_networks_and_baselines_on_the_test_split(base: Pat
 
 @pytest.fixture(scope="module")
 def pose_result(base: Path) -> dict:
-    """The two pose runs (seeds 0 and 1, one split) evaluated as one ensemble on the box's four views."""
+    """The two pose runs (seeds 0 and 1, one split) evaluated as one ensemble on the default views."""
     return evaluate_runs(
         [shared_run(base, "pose"), shared_run(base, "pose", seed=1)], shared_dataset(base), progress=False
     )
 
 
 def test_the_pose_ensemble_is_scored_from_its_drawn_poses(base: Path, data: BoomboxData, pose_result: dict) -> None:
-    name = "pose network (2 nets, 4 views)"
+    name = "pose network (2 nets, 2 views)"
     records = pose_result["records"][name]
     assert list(pose_result["results"]) == [name, *BASELINES]
     for r in records:
@@ -291,14 +291,14 @@ def test_the_pose_ensemble_is_scored_from_its_drawn_poses(base: Path, data: Boom
     # by the Rust code, give these records.
     runs = [shared_run(base, "pose"), shared_run(base, "pose", seed=1)]
     infos = [read_run(r) for r in runs]
-    ensemble = pose_ensemble(runs, infos, data.box, mirrored=True)
-    assert len(ensemble.members) == 2 and len(ensemble.views) == 4
+    ensemble = pose_ensemble(runs, infos, data.box, views=2)
+    assert len(ensemble.members) == 2 and len(ensemble.views) == 2
     val, indices = infos[0]["split"]["val"], infos[0]["split"]["test"]
     scale = calibrate(ensemble, data, val, progress=False)
     assert scale == pytest.approx(pose_result["uncertainty"]["variance_scale"], rel=1e-6)
     assert ensemble.variance_scale == scale
     outputs, passes = predict_pose(ensemble, data, indices, progress=False)
-    assert outputs.shape == (len(indices), 13) and passes.shape == (8, len(indices), 13)
+    assert outputs.shape == (len(indices), 13) and passes.shape == (4, len(indices), 13)
     for output, i, r in zip(outputs, indices, records, strict=True):
         drawn = boombox_rs.render_pose(output, box=data.box)
         assert (r["x_pred"], r["y_pred"]) == pytest.approx((drawn["x"], drawn["y"]), abs=1e-6)
@@ -341,7 +341,7 @@ def test_the_variance_scale_is_the_most_likely_one() -> None:
 
 def test_the_uncertainty_report_scores_each_source_of_variance(base: Path, pose_result: dict) -> None:
     report = pose_result["uncertainty"]
-    assert report["passes"] == 8 and report["median_error_cm"] > 0 and report["variance_scale"] > 0
+    assert report["passes"] == 4 and report["median_error_cm"] > 0 and report["variance_scale"] > 0
     for source in ("predicted variance", "ensemble spread", "both"):
         assert set(report[source]) == {"raw", "calibrated"}
         assert report[source]["raw"]["scale"] == 1.0
@@ -357,11 +357,11 @@ def test_the_uncertainty_report_scores_each_source_of_variance(base: Path, pose_
     # "both" adds the spread to the predicted variance: never a smaller sigma.
     assert report["both"]["raw"]["median_sigma_cm"] >= report["predicted variance"]["raw"]["median_sigma_cm"]
     text = format_uncertainty(report)
-    assert text.startswith("uncertainty of the centre (8 passes;") and len(text.splitlines()) == 2 + 6
+    assert text.startswith("uncertainty of the centre (4 passes;") and len(text.splitlines()) == 2 + 6
     assert f"scale {report['variance_scale']:.3f}" in text.splitlines()[0]
     # One network on the box as it is: one pass, so no spread to speak of.
-    alone = evaluate_runs([shared_run(base, "pose")], shared_dataset(base), baselines=False, mirrored=False)
-    assert list(alone["results"]) == ["pose network (1 net, 1 views)"]
+    alone = evaluate_runs([shared_run(base, "pose")], shared_dataset(base), baselines=False, views=1)
+    assert list(alone["results"]) == ["pose network (1 net, 1 view)"]
     assert alone["uncertainty"]["passes"] == 1
     assert set(alone["uncertainty"]) == {"passes", "median_error_cm", "predicted variance", "variance_scale"}
     assert alone["uncertainty"]["predicted variance"]["calibrated"]["scale"] == pytest.approx(
@@ -387,7 +387,7 @@ def test_reliability_bins_the_confidence_by_quantile() -> None:
 
 
 def test_the_reliability_figure_of_the_pose_ensemble(pose_result: dict, tmp_path: Path) -> None:
-    records = pose_result["records"]["pose network (2 nets, 4 views)"]
+    records = pose_result["records"]["pose network (2 nets, 2 views)"]
     rows = reliability(records)
     assert sum(r["n"] for r in rows) == len(records)
     assert all(0.0 <= r["right"] <= 1.0 for r in rows)
@@ -410,11 +410,11 @@ def test_the_evaluate_command_prints_the_table_and_draws_the_figure(
     args = ["evaluate", "--run", *runs, "--data", str(shared_dataset(base)), "--no-progress"]
     assert main([*args, "--plot", str(plot), "--json", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "test split:" in printed and "pose network (2 nets, 4 views)" in printed
-    assert all(name in printed for name in BASELINES) and "uncertainty of the centre (8 passes" in printed
+    assert "test split:" in printed and "pose network (2 nets, 2 views)" in printed
+    assert all(name in printed for name in BASELINES) and "uncertainty of the centre (4 passes" in printed
     assert f"wrote {plot}" in printed and f"wrote {out}" in printed
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert json.loads(out.read_text())["uncertainty"]["passes"] == 8
-    assert main([*args, "--no-mirror", "--no-baselines"]) == 0
+    assert json.loads(out.read_text())["uncertainty"]["passes"] == 4
+    assert main([*args, "--views", "1", "--no-baselines"]) == 0
     printed = capsys.readouterr().out
-    assert "pose network (2 nets, 1 views)" in printed and "centre of bin" not in printed
+    assert "pose network (2 nets, 1 view)" in printed and "centre of bin" not in printed

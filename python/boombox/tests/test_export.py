@@ -17,7 +17,7 @@ from fixtures_train import shared_dataset, shared_run
 import boombox_rs
 from boombox.data import BoomboxData
 from boombox.export import ExportError, check_onnx, export_run, export_untrained
-from boombox.model.pose import POSE_LAYOUT, PoseEnsemble, mirrors
+from boombox.model.pose import POSE_LAYOUT, PoseEnsemble, views_of
 from boombox.pose_eval import calibrate
 from boombox.train import best_checkpoint, load_module
 
@@ -58,7 +58,7 @@ def test_pose_runs_export_as_one_graph(seeds: tuple[int, ...], base: Path, data:
     result = export_run(runs if len(runs) > 1 else runs[0], out)
     assert sorted(p.name for p in tmp_path.iterdir()) == [out.name]  # a single file, no external data
     assert result["max_abs_diff"] <= 1e-4 and result["exporter"] in ("dynamo", "legacy")
-    assert (result["members"], result["views"]) == (len(runs), 4) and result["output_shape"] == [1, 13]
+    assert (result["members"], result["views"]) == (len(runs), 2) and result["output_shape"] == [1, 13]
     assert result["variance_scale"] > 0
 
     model = onnx.load(str(out))
@@ -72,17 +72,18 @@ def test_pose_runs_export_as_one_graph(seeds: tuple[int, ...], base: Path, data:
     assert bundle["box"] == data.box.to_dict() and bundle["feature_fingerprint"] == data.manifest["feature_fingerprint"]
     assert bundle["detector_config"] == data.detector_config.to_dict()
     training = bundle["training"]
-    assert (training["members"], training["views"]) == (len(runs), 4)
+    assert (training["members"], training["views"]) == (len(runs), 2)
     assert training["data_fingerprint"] == data.manifest["data_fingerprint"] and training["epochs"] == 2
     assert training["metrics"]["variance_scale"] == pytest.approx(result["variance_scale"])
     # The validation metrics are the members' mean.
     records = [json.loads((r / "run.json").read_text())["result"] for r in runs]
     assert training["metrics"]["val_iou"] == pytest.approx(np.mean([r["metrics"]["val_iou"] for r in records]))
 
-    # The file alone is the ensemble of the best checkpoints on the box's four views, its variance scaled
+    # The file alone is the ensemble of the best checkpoints on the box and its half turn, its variance scaled
     # by the scale fitted on the validation split, on samples it was not checked on.
     split = json.loads((runs[0] / "split.json").read_text())["indices"]
-    ensemble = PoseEnsemble([load_module(best_checkpoint(r)).net for r in runs], mirrors(data.box)).eval()
+    members = [load_module(best_checkpoint(r)).net.fused() for r in runs]
+    ensemble = PoseEnsemble(members, views_of(data.box, 2)).eval()
     assert calibrate(ensemble, data, np.asarray(split["val"]), progress=False) == pytest.approx(
         result["variance_scale"], rel=1e-6
     )
@@ -100,7 +101,7 @@ def test_pose_runs_export_as_one_graph(seeds: tuple[int, ...], base: Path, data:
 
 
 def test_a_pose_run_exports_without_its_mirrors(base: Path, tmp_path: Path) -> None:
-    result = export_run(shared_run(base, "pose"), tmp_path / "plain.onnx", mirrored=False)
+    result = export_run(shared_run(base, "pose"), tmp_path / "plain.onnx", views=1)
     assert (result["members"], result["views"]) == (1, 1)
     assert _bundle(onnx.load(str(tmp_path / "plain.onnx")))["training"]["views"] == 1
 
@@ -173,7 +174,7 @@ def test_untrained_bundles_of_both_archs(tmp_path: Path) -> None:
     assert _dims(model) == [[1, 4, 128, 128], [1, 13]] and model.graph.output[0].name == "pose"
     bundle = _bundle(model)
     assert bundle["output"] == "pose" and bundle["training"]["data_fingerprint"] == "untrained"
-    assert (bundle["training"]["members"], bundle["training"]["views"]) == (1, 4)
+    assert (bundle["training"]["members"], bundle["training"]["views"]) == (1, 2)
     assert bundle["box"] == boombox_rs.BoxDescription().to_dict()
     assert bundle["feature_fingerprint"] == boombox_rs.FeatureConfig().fingerprint()
     x = np.random.default_rng(1).random((1, 4, 128, 128), dtype=np.float32)

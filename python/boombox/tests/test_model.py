@@ -13,7 +13,7 @@ from fixtures_train import shared_dataset
 import boombox_rs
 from boombox.data import BoomboxData
 from boombox.model import POSE_LAYOUT, EncoderDecoder, PoseEnsemble, PoseNet, PoseTargets, parameter_count
-from boombox.model.pose import RAW_ENTRIES, Mirror, mirror_batch, mirrors, pose_loss, unmirror
+from boombox.model.pose import RAW_ENTRIES, Mirror, mirror_batch, mirrors, pose_loss, unmirror, views_of
 
 torch.set_num_threads(1)
 
@@ -143,6 +143,40 @@ def test_mirrors_of_the_default_box() -> None:
     # A mic off the centre of its wall: no mirror image of the box sounds like the box.
     skewed = boombox_rs.BoxDescription(mics=boombox_rs.MicLayout(mics=[{}, {"along": 0.03}, {}, {}]))
     assert [(v.flip_x, v.flip_y) for v in mirrors(skewed)] == [(False, False)]
+
+
+def test_views_of_the_box_are_the_box_its_half_turn_and_its_mirrors() -> None:
+    box = boombox_rs.BoxDescription()
+    views = mirrors(box)
+    assert views_of(box, 1) == views[:1] and views_of(box, 4) == views
+    assert [(v.channels, v.flip_x, v.flip_y) for v in views_of(box, 2)] == [
+        ((0, 1, 2, 3), False, False),
+        ((2, 3, 0, 1), True, True),
+    ]
+    skewed = boombox_rs.BoxDescription(mics=boombox_rs.MicLayout(mics=[{}, {"along": 0.03}, {}, {}]))
+    assert views_of(skewed, 1) == views[:1]
+    with pytest.raises(ValueError, match="2 views need a mic layout symmetric in x and y"):
+        views_of(skewed, 2)
+    with pytest.raises(ValueError, match="views must be one of"):
+        views_of(box, 3)
+
+
+def test_folding_the_batchnorms_keeps_the_function() -> None:
+    net = _randomized(3)
+    with torch.no_grad():
+        for m in net.modules():  # running statistics away from the identity, so the fold has work to do
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.uniform_(-0.5, 0.5)
+                m.running_var.uniform_(0.5, 2.0)
+    net.eval()
+    fused = net.fused()
+    kinds = [type(m).__name__ for m in fused.modules()]
+    assert kinds.count("BatchNorm2d") == 1, "only the input's BatchNorm stays (no convolution before it)"
+    assert fused.frames == net.frames
+    x = torch.rand(3, 4, 128, 40)
+    with torch.no_grad():
+        assert torch.allclose(fused(x), net(x), atol=1e-5, rtol=1e-4)
+    assert net.training is False and sum(isinstance(m, torch.nn.BatchNorm2d) for m in net.modules()) == 7
 
 
 def _mirrored(output: torch.Tensor, flip_x: bool, flip_y: bool) -> torch.Tensor:

@@ -74,7 +74,7 @@ def service_run(tmp_path_factory: pytest.TempPathFactory) -> dict:
     models = out / "models"
     runs = [shared_run(base, "pose"), shared_run(base, "pose", seed=1)]
     exported = export_run(runs, models / "boombox_pose.onnx", check_samples=2)
-    assert (exported["members"], exported["views"]) == (2, 4)
+    assert (exported["members"], exported["views"]) == (2, 2)
     session = out / "session.mcap"
     boombox_rs.simulate_session(session, seed=0, session_id=7, drops=3)
     log = out / "log.mcap"

@@ -127,22 +127,22 @@ def test_pose_dataset_train_evaluate_export(data: Path, tmp_path: Path, capsys: 
         "--no-progress",
     )
     assert evaluated.returncode == 0, evaluated.stderr[-3000:]
-    assert "pose network (2 nets, 4 views)" in evaluated.stdout and "tdoa" in evaluated.stdout
-    assert "uncertainty of the centre (8 passes" in evaluated.stdout
+    assert "pose network (2 nets, 2 views)" in evaluated.stdout and "tdoa" in evaluated.stdout
+    assert "uncertainty of the centre (4 passes" in evaluated.stdout
     for source in ("predicted variance", "ensemble spread", "both"):
         assert source in evaluated.stdout, source
     assert f"wrote {plot}" in evaluated.stdout and plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     result = json.loads(out_json.read_text())
-    assert result["uncertainty"]["passes"] == 8 and "pose network (2 nets, 4 views)" in result["results"]
+    assert result["uncertainty"]["passes"] == 4 and "pose network (2 nets, 2 views)" in result["results"]
 
     onnx_path = tmp_path / "boombox_pose.onnx"
     exported = _boombox("export", "--run", *map(str, runs), "--out", str(onnx_path))
     assert exported.returncode == 0, exported.stderr[-3000:]
-    assert "[1, 13] (2 networks x 4 views)" in exported.stdout
+    assert "[1, 13] (2 network(s) x 2 view(s))" in exported.stdout
     model = onnx.load(str(onnx_path))
     bundle = boombox_rs.read_bundle_metadata({p.key: p.value for p in model.metadata_props}["boombox.bundle"])
-    assert bundle["output"] == "pose" and bundle["training"]["members"] == 2 and bundle["training"]["views"] == 4
-    single = _boombox("export", "--run", str(runs[0]), "--out", str(tmp_path / "one.onnx"), "--no-mirror")
+    assert bundle["output"] == "pose" and bundle["training"]["members"] == 2 and bundle["training"]["views"] == 2
+    single = _boombox("export", "--run", str(runs[0]), "--out", str(tmp_path / "one.onnx"), "--views", "1")
     assert single.returncode == 0, single.stderr[-3000:]
     model = onnx.load(str(tmp_path / "one.onnx"))
     bundle = boombox_rs.read_bundle_metadata({p.key: p.value for p in model.metadata_props}["boombox.bundle"])

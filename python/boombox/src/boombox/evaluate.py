@@ -328,11 +328,11 @@ def evaluate_runs(
     batch_size: int = 32,
     baselines: bool = True,
     progress: bool = True,
-    mirrored: bool = True,
+    views: int | None = None,
 ) -> dict[str, Any]:
     """Scores the runs and the baselines on a split of the runs' data set. The pose runs together are one
-    network, their ensemble on the box's views as ``boombox export`` writes it (``mirrored``: the mirrored
-    views where they trained on them), its poses drawn and scored by ``boombox.pose_training.score_pose``;
+    network, their ensemble on ``views`` views of the box as ``boombox export`` writes it (default
+    ``boombox.pose_eval.DEFAULT_VIEWS``), its poses drawn and scored by ``boombox.pose_training.score_pose``;
     each of the paper's runs (RGB or depth) is scored through its mask rule. The baselines are those of
     ``boombox.baselines``. {"split", "samples", "data", "mask_rule" (the masks of the paper's networks and of
     the mean images), "label_mask_rule" and "label_mask_iou" (the labels' midpoint rule and its IoU on the
@@ -368,7 +368,7 @@ def evaluate_runs(
     extra: dict[str, Any] = {}
     pose_runs = [(d, i) for d, i in zip(runs, infos, strict=True) if i["target"] == "pose"]
     if pose_runs:
-        from boombox.pose_eval import evaluate_pose
+        from boombox.pose_eval import DEFAULT_VIEWS, evaluate_pose
 
         name, records[name], extra["uncertainty"] = evaluate_pose(
             [d for d, _ in pose_runs],
@@ -377,7 +377,7 @@ def evaluate_runs(
             evaluator,
             indices,
             batch_size=batch_size,
-            mirrored=mirrored,
+            views=DEFAULT_VIEWS if views is None else views,
             progress=progress,
         )
     for run_dir, info in zip(runs, infos, strict=True):

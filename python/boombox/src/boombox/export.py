@@ -143,11 +143,11 @@ def export_run(
     data_root: str | os.PathLike[str] | None = None,
     check_samples: int = 8,
     tolerance: float = 1e-4,
-    mirrored: bool = True,
+    views: int | None = None,
 ) -> dict[str, Any]:
     """Exports a run's best network to ``out`` (one .onnx file) — or, given several pose runs on one data set
     and split, their ensemble (``boombox.model.pose.PoseEnsemble``: every member on every view of the box,
-    the box's mirrors where the runs trained on them and ``mirrored`` is set). {"path", "exporter",
+    ``views`` views of the box, ``boombox.pose_eval.DEFAULT_VIEWS`` by default; BatchNorms folded). {"path", "exporter",
     "max_abs_diff", "input_shape", "output_shape", "checkpoints", "members", "views"}."""
     from boombox.train import best_checkpoint, check_data, load_module, read_run
 
@@ -168,24 +168,20 @@ def export_run(
     for r in runs:
         check_data(r, data)
     checkpoints = [best_checkpoint(d) for d in dirs]
-    modules = [load_module(c) for c in checkpoints]
     c, m, f = (int(v) for v in data.features.shape[1:])
     input_shape = [1, c, m, f]
     picks = runs[0]["split"]["test"] if len(runs[0]["split"]["test"]) else runs[0]["split"]["val"]
     features = np.stack([np.asarray(data.features[i], dtype=np.float32) for i in picks[:check_samples]])
     variance_scale: float | None = None  # the pose ensemble's; an image network has none
     if targets == ["pose"]:
-        from boombox.model.pose import PoseEnsemble, mirrors
-        from boombox.pose_eval import calibrate
+        from boombox.pose_eval import DEFAULT_VIEWS, calibrate, pose_ensemble
 
-        trained = all(float(r["options"].get("mirror", 0.0)) > 0 for r in runs)
-        views = mirrors(data.box) if (mirrored and trained) else mirrors(data.box)[:1]
-        ensemble = PoseEnsemble([module.net for module in modules], views).eval()
+        ensemble = pose_ensemble(dirs, runs, data.box, views=DEFAULT_VIEWS if views is None else views)
         variance_scale = calibrate(ensemble, data, runs[0]["split"]["val"], progress=False)
         net: torch.nn.Module = ensemble
-        output, output_shape, n_views = "pose", [1, len(POSE_LAYOUT)], len(views)
+        output, output_shape, n_views = "pose", [1, len(POSE_LAYOUT)], len(ensemble.views)
     else:
-        net = modules[0].net.eval()
+        net = load_module(checkpoints[0]).net.eval()
         camera = data.manifest["camera"]
         output, output_shape, n_views = (
             "image",
@@ -257,10 +253,12 @@ def write_bundle(
 def export_untrained(out: str | os.PathLike[str], *, seed: int = 0, arch: str = "pose") -> list[Path]:
     """Bundles with untrained (seeded) weights and the metadata of the default features, detector and box,
     for testing and timing a deployment before a model is trained (their predictions mean nothing):
-    ``out``/boombox_pose.onnx (``arch`` "pose": one ``PoseNet`` on the box's four views), or the paper's
+    ``out``/boombox_pose.onnx (``arch`` "pose": one ``PoseNet``, BatchNorms folded, on the shipped bundle's views
+    of the box), or the paper's
     ``out``/boombox_rgb.onnx and boombox_depth.onnx (``arch`` "paper")."""
     from boombox.model import EncoderDecoder
-    from boombox.model.pose import PoseEnsemble, PoseNet, mirrors
+    from boombox.model.pose import PoseEnsemble, PoseNet, views_of
+    from boombox.pose_eval import DEFAULT_VIEWS
 
     out = Path(out)
     features = boombox_rs.FeatureConfig()
@@ -278,8 +276,9 @@ def export_untrained(out: str | os.PathLike[str], *, seed: int = 0, arch: str = 
     untrained = {"data_fingerprint": "untrained", "epochs": 0, "train_samples": 0, "metrics": {}}
     torch.manual_seed(seed)
     if arch == "pose":
-        views = mirrors(box)
-        net = PoseEnsemble([PoseNet(in_channels=features.channels, n_mels=features.n_mels)], views).eval()
+        views = views_of(box, DEFAULT_VIEWS)
+        member = PoseNet(in_channels=features.channels, n_mels=features.n_mels).fused()
+        net = PoseEnsemble([member], views).eval()
         document = boombox_rs.bundle_metadata(
             common
             | {

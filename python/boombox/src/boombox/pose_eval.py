@@ -23,21 +23,29 @@ import numpy as np
 from tqdm import tqdm
 
 from boombox.evaluate import Evaluator
-from boombox.model.pose import PoseEnsemble, mirrors
+from boombox.model.pose import PoseEnsemble, views_of
 from boombox.pose_training import load_features, score_pose
+
+#: Views of the box the shipped bundle runs its network on: it and its half turn. Four views score no
+#: better on the held-out day (IoU 0.355 against 0.350) and take twice the time, over the service's
+#: 5 ms budget (models/README.md).
+DEFAULT_VIEWS = 2
 
 
 def pose_ensemble(
-    run_dirs: Sequence[Any], infos: Sequence[dict[str, Any]], box: Any, *, mirrored: bool
+    run_dirs: Sequence[Any], infos: Sequence[dict[str, Any]], box: Any, *, views: int = DEFAULT_VIEWS
 ) -> PoseEnsemble:
-    """The ensemble of the best checkpoints of pose runs on the box's views (its mirrors where every run
-    trained on them and ``mirrored`` is set), in eval mode: what ``boombox export`` writes."""
+    """The ensemble of the best checkpoints of pose runs (BatchNorms folded) on ``views`` views of the box
+    (``views_of``; more than one needs runs that trained on the box's mirrors), in eval mode: what
+    ``boombox export`` writes."""
     from boombox.train import best_checkpoint, load_module
 
-    trained = all(float(i["options"].get("mirror", 0.0)) > 0 for i in infos)
-    views = mirrors(box) if (mirrored and trained) else mirrors(box)[:1]
-    members = [load_module(best_checkpoint(d)).net for d in run_dirs]
-    return PoseEnsemble(members, views).eval()
+    if views > 1:
+        for d, info in zip(run_dirs, infos, strict=True):
+            if not float(info["options"].get("mirror", 0.0)) > 0:
+                raise ValueError(f"{d} trained without the box's mirrors (mirror 0): run it on 1 view")
+    members = [load_module(best_checkpoint(d)).net.fused() for d in run_dirs]
+    return PoseEnsemble(members, views_of(box, views)).eval()
 
 
 def predict_pose(
@@ -101,12 +109,12 @@ def evaluate_pose(
     indices: np.ndarray,
     *,
     batch_size: int = 64,
-    mirrored: bool = True,
+    views: int = DEFAULT_VIEWS,
     progress: bool = True,
 ) -> tuple[str, list[dict[str, Any]], dict[str, Any]]:
     """(the method's name, its per-sample records, its uncertainty report) of the pose runs' ensemble, its
     variance calibrated on the runs' validation split as ``boombox export`` calibrates it."""
-    ensemble = pose_ensemble(run_dirs, infos, data.box, mirrored=mirrored)
+    ensemble = pose_ensemble(run_dirs, infos, data.box, views=views)
     val = infos[0]["split"]["val"]
     _, val_passes = predict_pose(ensemble, data, val, batch_size=batch_size, progress=progress)
     ensemble.set_variance_scale(fit_variance_scale(val_passes, _truth_xy(data, val)))
@@ -116,7 +124,7 @@ def evaluate_pose(
         for o, i in zip(tqdm(outputs, desc="score pose", disable=not progress, leave=False), indices, strict=True)
     ]
     members, views = len(ensemble.members), len(ensemble.views)
-    name = "pose network" + (f" ({members} nets" if members > 1 else " (1 net") + f", {views} views)"
+    name = f"pose network ({members} net{'s' if members > 1 else ''}, {views} view{'s' if views > 1 else ''})"
     report = uncertainty_report(
         passes, _truth_xy(data, indices), records, val_passes=val_passes, val_truth_xy=_truth_xy(data, val)
     )
@@ -214,24 +222,37 @@ def plot_reliability(records: Sequence[dict[str, Any]], path: str | Path, *, tit
     import matplotlib.pyplot as plt
 
     rows = reliability(records)
-    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.8))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4.2))
     conf = [r["confidence"] for r in rows]
     a.plot([0, 1], [0, 1], color="0.7", lw=1, label="calibrated")
-    a.plot(conf, [r["right"] for r in rows], "o-", label="observed")
+    a.plot(conf, [r["right"] for r in rows], "o-", label="observed", clip_on=False)
     for r in rows:
+        # Labels stay inside the axes: left of the point near the right edge.
+        right_edge = r["confidence"] > 0.85
         a.annotate(
-            f"n={r['n']}", (r["confidence"], r["right"]), textcoords="offset points", xytext=(4, -12), fontsize=7
+            f"n={r['n']}",
+            (r["confidence"], r["right"]),
+            textcoords="offset points",
+            xytext=(-6 if right_edge else 5, -12),
+            ha="right" if right_edge else "left",
+            fontsize=7,
         )
     a.set(
         xlabel="predicted confidence (bin mean)",
         ylabel="poses right (localized, shape right)",
-        xlim=(0, 1),
-        ylim=(0, 1),
+        xlim=(0, 1.02),
+        ylim=(0, 1.02),
     )
     a.legend(loc="upper left", fontsize=8)
-    b.plot(conf, [r["centre_error_cm_median"] for r in rows], "o-", color="tab:red")
-    b.set(xlabel="predicted confidence (bin mean)", ylabel="median centre error, cm", xlim=(0, 1))
+    a.set_title("quintiles of the confidence", fontsize=8)
+    b.plot(conf, [r["centre_error_cm_median"] for r in rows], "o-", color="tab:red", clip_on=False)
+    b.set(xlabel="predicted confidence (bin mean)", ylabel="median centre error, cm", xlim=(0, 1.02))
     b.set_ylim(bottom=0)
+    b.set_title(
+        "the confidence is P(localized) x P(shape): a larger block is localized\nfarther off, so its error can be "
+        "larger at a higher confidence",
+        fontsize=7,
+    )
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     path = Path(path)

@@ -25,7 +25,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--split", choices=("test", "val", "train"), default="test", help="which split (default test)")
     p.add_argument("--json", type=Path, default=None, help="write the results (summaries and per-sample metrics) here")
     p.add_argument("--no-baselines", action="store_true", help="skip the baselines")
-    p.add_argument("--no-mirror", action="store_true", help="pose runs: on the box as it is only (no mirrors)")
+    p.add_argument(
+        "--views", type=int, choices=(1, 2, 4), default=2, help="pose runs: views of the box, as for export (default 2)"
+    )
     p.add_argument("--plot", type=Path, default=None, help="write the pose network's reliability figure (PNG) here")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=run)
@@ -43,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         split=args.split,
         baselines=not args.no_baselines,
         progress=not args.no_progress,
-        mirrored=not args.no_mirror,
+        views=args.views,
     )
     rule, labels = result["mask_rule"], result["label_mask_rule"]
     print(

@@ -26,7 +26,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--tolerance", type=float, default=1e-4, help="largest onnxruntime - PyTorch difference (default 1e-4)"
     )
     p.add_argument(
-        "--no-mirror", action="store_true", help="pose runs: run each network on the box as it is only (no mirrors)"
+        "--views",
+        type=int,
+        choices=(1, 2, 4),
+        default=2,
+        help="pose runs: views of the box each network runs on: as recorded (1), and its half turn (2, the "
+        "default), and its mirror images (4)",
     )
     p.set_defaults(func=run)
 
@@ -35,11 +40,11 @@ def run(args: argparse.Namespace) -> int:
     """Exports and prints what was written."""
     from boombox.export import export_run
 
-    result = export_run(args.run, args.out, data_root=args.data, tolerance=args.tolerance, mirrored=not args.no_mirror)
+    result = export_run(args.run, args.out, data_root=args.data, tolerance=args.tolerance, views=args.views)
     print(
         f"wrote {result['path']} ({result['exporter']} exporter, opset {result['opset']}): features "
-        f"{result['input_shape']} -> {result['output_shape']} ({result['members']} networks x {result['views']} "
-        f"views); onnxruntime vs PyTorch max abs diff {result['max_abs_diff']:.2e}; from "
+        f"{result['input_shape']} -> {result['output_shape']} ({result['members']} network(s) x {result['views']} "
+        f"view(s)); onnxruntime vs PyTorch max abs diff {result['max_abs_diff']:.2e}; from "
         f"{', '.join(result['checkpoints'])}"
     )
     return 0

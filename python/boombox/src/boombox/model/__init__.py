@@ -3,7 +3,7 @@ uncertainty of its centre; what ships) and the paper's image network (``paper``:
 depth image), chosen by ``--arch pose|paper``."""
 
 from boombox.model.paper import ENCODER_CHANNELS, EncoderDecoder, Target, output_channels, parameter_count
-from boombox.model.pose import POSE_LAYOUT, PoseEnsemble, PoseNet, PoseTargets
+from boombox.model.pose import POSE_LAYOUT, VIEW_COUNTS, PoseEnsemble, PoseNet, PoseTargets, views_of
 
 ARCHS = ("pose", "paper")
 
@@ -11,6 +11,7 @@ __all__ = [
     "ARCHS",
     "ENCODER_CHANNELS",
     "POSE_LAYOUT",
+    "VIEW_COUNTS",
     "EncoderDecoder",
     "PoseEnsemble",
     "PoseNet",
@@ -18,4 +19,5 @@ __all__ = [
     "Target",
     "output_channels",
     "parameter_count",
+    "views_of",
 ]

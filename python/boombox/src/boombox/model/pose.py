@@ -8,15 +8,17 @@ no pooling over time or frequency, where the position lies — and a two-layer h
 (cos, sin) of 2 yaw and of 4 yaw (a square footprint repeats every quarter turn, any other every half
 turn), and logits of the shape and of the block axis that points up.
 
-``PoseEnsemble`` is what a bundle exports: one or more trained ``PoseNet``s, each run on the features
-as recorded and on the box's mirror images (opposite microphones swapped; ``mirror_channels``), their
-outputs brought back to the box's frame and averaged into the bundle's output (``POSE_LAYOUT``: the
+``PoseEnsemble`` is what a bundle exports: one or more trained ``PoseNet``s (BatchNorms folded:
+``PoseNet.fused``), each run on the features as recorded and on views of the box's mirror images
+(opposite microphones swapped; ``mirror_channels``, ``views_of``), their outputs brought back to the
+box's frame and averaged into the bundle's output (``POSE_LAYOUT``: the
 entries ``boombox_rs.decode_pose`` reads). The variance of the centre it reports is the mean of the
 passes' own variances plus the spread of their centres.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from collections.abc import Sequence
@@ -120,6 +122,17 @@ class PoseNet(nn.Module):
             raise ValueError(f"features of {features.shape[3]} frames, the network reads the first {self.frames}")
         return self.head(self.trunk(features[:, :, :, : self.frames]))
 
+    def fused(self) -> PoseNet:
+        """A copy in eval mode with each convolution's BatchNorm folded into it (what a bundle runs: the same
+        function to float rounding, and tract runs a folded convolution several times faster)."""
+        from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+        net = copy.deepcopy(self).eval()
+        for i, block in enumerate(net.trunk):
+            if isinstance(block, nn.Sequential) and isinstance(block[0], nn.Conv2d):
+                net.trunk[i] = nn.Sequential(fuse_conv_bn_eval(block[0], block[1]), block[2])
+        return net
+
     def bundle_output(self, raw: torch.Tensor) -> torch.Tensor:
         """The bundle's entries [B, 13] (``POSE_LAYOUT``) of raw outputs [B, 13]: the centre in metres,
         its variance in m², the yaw vectors as they are, the shape and up-axis probabilities."""
@@ -160,6 +173,27 @@ class Mirror:
     channels: tuple[int, ...]
     flip_x: bool
     flip_y: bool
+
+
+#: How many views of the box an ensemble may run each network on: the box as recorded; it and its half
+#: turn (both mirrors at once); it and its three mirror images.
+VIEW_COUNTS = (1, 2, 4)
+
+
+def views_of(box: boombox_rs.BoxDescription, count: int) -> list[Mirror]:
+    """The ``count`` views (``VIEW_COUNTS``) of the box: [as recorded], [as recorded, half turn], or the
+    four of ``mirrors``. More than one needs a mic layout symmetric in x and y; an error says so."""
+    if count not in VIEW_COUNTS:
+        raise ValueError(f"views must be one of {VIEW_COUNTS}, got {count}")
+    found = mirrors(box)
+    if count == 1:
+        return found[:1]
+    if len(found) < 4:
+        raise ValueError(
+            f"{count} views need a mic layout symmetric in x and y (boombox_rs.mirror_channels); this box has "
+            f"{len(found)} view(s): use 1"
+        )
+    return [found[0], found[3]] if count == 2 else found
 
 
 def mirrors(box: boombox_rs.BoxDescription) -> list[Mirror]:

@@ -5,8 +5,8 @@ mask, the paper's localization, centre and yaw error), beside a block guessed at
 the same way (the mean of the box's blocks' lying footprints at the centre, yaw 0, against the same
 true masks). A benchmark, not a test.
 
-    .venv/bin/python python/boombox/benches/heldout_day.py [--models models] [--day 25] [--drops 315]
-        [--json out/heldout/day25.json]
+    .venv/bin/python python/boombox/benches/heldout_day.py [--models models] [--day 45] [--drops 315]
+        [--json out/heldout/day45.json]
 """
 
 from __future__ import annotations
@@ -63,7 +63,9 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--models", type=Path, default=ROOT / "models", help="the bundle directory (default models/)")
     p.add_argument("--seed", type=int, default=0, help="the box (default 0)")
-    p.add_argument("--day", type=int, default=25, help="the day (session id; default 25, held by no data set)")
+    p.add_argument(
+        "--day", type=int, default=45, help="the day (session id; default 45: make models simulates days 0-39)"
+    )
     p.add_argument("--drops", type=int, default=315, help="drops in the day (default 315)")
     p.add_argument("--cache", type=Path, default=ROOT / "out" / "heldout", help="where the session is kept")
     p.add_argument("--boomboxd", type=Path, default=ROOT / "target" / "release" / "boomboxd")

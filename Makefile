@@ -89,8 +89,8 @@ lint: system-deps boombox ## rustfmt, clippy (warnings denied), ruff, mypy stubt
 	$(VENV)/bin/ruff format --check python tests examples crates
 	$(VENV)/bin/python -m mypy.stubtest boombox_rs --allowlist python/boombox_rs/stubtest-allowlist.txt
 
-models: boombox ## Train the shipped pose model of box 0 (20 simulated days, day 19 held out): simulate, train, evaluate, export to models/
-	bash models/reproduce.sh out/models $(or $(MEMBERS),4) $(or $(EPOCHS),40) $(or $(DAYS),20)
+models: boombox ## Train the shipped pose model of box 0 (40 simulated days, day 19 held out): simulate, train, evaluate, export to models/
+	bash models/reproduce.sh out/models $(or $(MEMBERS),1) $(or $(EPOCHS),40) $(or $(DAYS),40)
 
 paper-models: boombox ## Train the paper's RGB and depth networks (150 epochs: an accelerator's job) into out/paper/bundles
 	bash models/reproduce_paper.sh out/paper $(or $(RGB_EPOCHS),150) $(or $(DEPTH_EPOCHS),150)

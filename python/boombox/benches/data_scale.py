@@ -6,7 +6,9 @@ four views as a bundle runs it; a table, a JSON and a figure. A benchmark, not a
         [--runs out/data_scale] [--test session_019] [--png out/data_scale/data_scale.png]
 
 A size of 0 is every training drop. A run already complete in ``--runs`` (``n<size>/``) is reused;
-the others are trained with ``boombox train`` on one CPU thread each, two at a time.
+the others are trained with ``boombox train`` on one CPU thread each, two at a time. ``--also RUN``
+adds finished runs of other data sets with the same test day (a larger simulation); every run is
+scored on the data set its run.json records.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ def main() -> int:
     p.add_argument("--test", default="session_019", help="the held-out test day (default session_019)")
     p.add_argument("--epochs", type=int, default=40, help="epochs of each run (default 40)")
     p.add_argument("--png", type=Path, default=None, help="the figure (default RUNS/data_scale.png)")
+    p.add_argument("--also", type=Path, nargs="*", default=[], help="finished runs of other data sets to add")
     args = p.parse_args()
     t0 = time.perf_counter()
     runs = {n: args.runs / f"n{n}" for n in args.sizes}
@@ -62,12 +65,14 @@ def main() -> int:
     from boombox.evaluate import evaluate_runs
 
     rows = []
-    for run in runs.values():
-        result = evaluate_runs([run], args.data, split="test", baselines=False, progress=False)
+    for run in [*runs.values(), *args.also]:
+        record = json.loads((run / "run.json").read_text())
+        result = evaluate_runs([run], record["data"]["root"], split="test", baselines=False, progress=False)
         name = next(k for k in result["results"] if k.startswith("pose network"))
         summary = result["results"][name]["all"]
-        record = json.loads((run / "run.json").read_text())
-        rows.append({"train_samples": record["train_samples"], "run": str(run)} | summary)
+        rows.append(
+            {"train_samples": record["train_samples"], "run": str(run), "data": record["data"]["key"]} | summary
+        )
     rows.sort(key=lambda r: r["train_samples"])
     print(f"{'training drops':>14} {'IoU':>6} {'loc':>6} {'centre cm':>10} {'yaw deg':>8} {'shape acc':>9}")
     for r in rows:
@@ -97,7 +102,7 @@ def main() -> int:
         ax.minorticks_off()
         ax.set(xlabel="training drops", ylabel=label)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"pose network (1 net, 4 views, {args.epochs} epochs) on held-out {args.test}", fontsize=9)
+    fig.suptitle(f"pose network (1 net, 2 views, {args.epochs} epochs) on held-out {args.test}", fontsize=9)
     fig.tight_layout()
     png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(png, dpi=120)

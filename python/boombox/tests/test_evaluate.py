@@ -397,7 +397,7 @@ def test_the_reliability_figure_of_the_pose_ensemble(pose_result: dict, tmp_path
     from PIL import Image
 
     with Image.open(path) as image:
-        assert image.format == "PNG" and image.size == (1080, 456)  # 9 x 3.8 in at 120 dpi
+        assert image.format == "PNG" and image.size == (1200, 504)  # 10 x 4.2 in at 120 dpi
         pixels = np.asarray(image.convert("RGB"))
     assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 20  # axes, text and curves, not a blank page
 

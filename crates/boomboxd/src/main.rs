@@ -33,7 +33,8 @@ struct RunArgs {
     /// (default: the config's, sim:0).
     #[arg(long)]
     source: Option<String>,
-    /// Directory of the model bundle (boombox_rgb.onnx and/or boombox_depth.onnx).
+    /// Directory of the model bundle (boombox_pose.onnx, or the paper's boombox_rgb.onnx and/or
+    /// boombox_depth.onnx).
     #[arg(long)]
     model: Option<PathBuf>,
     /// Write the MCAP log here.

@@ -3,7 +3,9 @@
 (the service scores each drop against its true pose: IoU of the drawn mask against the true block's
 mask, the paper's localization, centre and yaw error), beside a block guessed at the bin's centre scored
 the same way (the mean of the box's blocks' lying footprints at the centre, yaw 0, against the same
-true masks). A benchmark, not a test.
+true masks). The features the service logged are run through onnxruntime on the same bundle and decoded
+by ``boombox_rs.decode_pose``: the largest distance to the service's pose is printed (issue 18 asks for
+at most 1e-4 m). A benchmark, not a test.
 
     .venv/bin/python python/boombox/benches/heldout_day.py [--models models] [--day 45] [--drops 315]
         [--json out/heldout/day45.json]
@@ -59,6 +61,32 @@ def centre_guess_ious(session: Path, box: boombox_rs.BoxDescription, drop_ids: l
     return out
 
 
+def python_side_gap_m(log: Path, models: Path, box: boombox_rs.BoxDescription, lines: list[dict]) -> float:
+    """The largest distance (m) between the centre each JSON line reports and the one onnxruntime and
+    ``boombox_rs.decode_pose`` give on the features the service logged for that event."""
+    import onnxruntime as ort
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    net = ort.InferenceSession(str(models / "boombox_pose.onnx"), providers=["CPUExecutionProvider"])
+    shape = tuple(net.get_inputs()[0].shape[1:])
+    with open(log, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        features = [
+            np.frombuffer(m.data, dtype="<f4").reshape(shape)
+            for _, _, _, m in reader.iter_decoded_messages(topics=["/boombox/features"])
+        ]
+    if len(features) != len(lines):
+        raise SystemExit(f"the log holds {len(features)} feature windows, expected one per event ({len(lines)})")
+    gap = 0.0
+    for x, line in zip(features, lines, strict=True):
+        (output,) = net.run(["pose"], {"features": x[None]})
+        decoded = boombox_rs.decode_pose(output[0], box=box)
+        p = line["predicted"]
+        gap = max(gap, math.hypot(p["x"] - decoded["x"], p["y"] - decoded["y"]))
+    return gap
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--models", type=Path, default=ROOT / "models", help="the bundle directory (default models/)")
@@ -81,8 +109,9 @@ def main() -> int:
         boombox_rs.simulate_session(staged, seed=args.seed, session_id=args.day, drops=args.drops)
         staged.replace(session)
     simulated = time.perf_counter() - t0
+    log = args.cache / f"box{args.seed}_day{args.day}_replay.mcap"
     done = subprocess.run(
-        [str(args.boomboxd), "replay", str(session), "--model", str(args.models)],
+        [str(args.boomboxd), "replay", str(session), "--model", str(args.models), "--log", str(log)],
         capture_output=True,
         text=True,
         env={"RUST_LOG": "warn", "PATH": "/usr/bin:/bin"},
@@ -118,6 +147,7 @@ def main() -> int:
         "replay_s": time.perf_counter() - t0 - simulated,
     }
     result["iou_over_centre"] = result["iou"] / result["centre_of_bin_iou"]
+    result["python_side_gap_m"] = python_side_gap_m(log, args.models, box, lines)
     print(f"box {args.seed}, day {args.day}: {result['events']} events, {result['scored']} scored against the truth")
     print(f"{'measure':<26} {'model':>8} {'target':>8}")
     for key, label, better in (
@@ -134,10 +164,12 @@ def main() -> int:
         f"(median); shape accuracy {result['shape_accuracy']:.3f}; latency {result['latency_ms_median']:.1f} ms "
         f"(median); simulated in {result['simulate_s']:.0f} s, replayed in {result['replay_s']:.0f} s"
     )
+    gap = result["python_side_gap_m"]
+    print(f"onnxruntime + boombox_rs.decode_pose on the logged features: at most {gap:.1e} m from the service's pose")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(result, indent=2))
-    return 0 if math.isfinite(result["iou"]) else 1
+    return 0 if math.isfinite(result["iou"]) and gap <= 1e-4 else 1
 
 
 if __name__ == "__main__":

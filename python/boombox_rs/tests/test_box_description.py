@@ -133,7 +133,11 @@ def test_guess_shape_reads_the_footprint_against_the_blocks() -> None:
     assert far is not None and far["fit"] < 0.3
     # Another box's stick is a 20 x 5 cm slab: a 10 x 2.5 cm footprint is its small cuboid then.
     blocks = {"large_cuboid": (0.2, 0.05, 0.01)}
-    assert boombox_rs.guess_shape(0.1, 0.025, blocks=blocks) == {"shape": "small_cuboid", "fit": pytest.approx(0.5), "up": "+z"}
+    assert boombox_rs.guess_shape(0.1, 0.025, blocks=blocks) == {
+        "shape": "small_cuboid",
+        "fit": pytest.approx(0.5),
+        "up": "+z",
+    }
     assert boombox_rs.guess_shape(0.2, 0.05, blocks=custom().blocks | blocks)["shape"] == "large_cuboid"  # type: ignore[index]
     # A slab standing on its long edge shows its 20 x 1 cm side: the face up is then another one.
     assert boombox_rs.guess_shape(0.2, 0.01, blocks=blocks)["up"] != "+z"  # type: ignore[index]

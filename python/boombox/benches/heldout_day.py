@@ -51,7 +51,6 @@ def centre_guess_ious(session: Path, box: boombox_rs.BoxDescription, drop_ids: l
         true = boombox_rs.render(
             t["position"],
             t["rotation"],
-            t["shape"],
             size=box.blocks[t["shape"]],
             noise=False,
             camera=camera,

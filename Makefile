@@ -74,13 +74,13 @@ test-python: boombox ## pytest: parity with librosa/torchaudio, bindings, the tr
 
 test: test-rust test-python ## Set up and run every test
 
-bench: system-deps boombox ## criterion benches, the Python feature benchmark (ratios vs librosa/torchaudio), training throughput, boomboxd's tract against onnxruntime
+bench: system-deps boombox ## criterion benches, the Python feature benchmark (ratios vs librosa/torchaudio), training throughput, boomboxd's tract against onnxruntime (the shipped pose bundle)
 	cargo bench -p boombox_dsp -- --warm-up-time 1 --measurement-time 3
 	$(PY) python/boombox_rs/benches/bench_features.py
 	cargo bench -p boombox_sim -- --warm-up-time 1 --measurement-time 3
 	cargo run --release -q -p boombox_sim_cli -- bench
 	$(PY) python/boombox/benches/bench_train.py --drops 1260
-	$(PY) crates/boomboxd/benches/bench_service.py
+	$(PY) crates/boomboxd/benches/bench_service.py $(if $(wildcard models/boombox_pose.onnx),--model models)
 
 lint: system-deps boombox ## rustfmt, clippy (warnings denied), ruff, mypy stubtest
 	cargo fmt --all -- --check

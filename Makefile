@@ -72,7 +72,7 @@ test-rust: system-deps $(VENV)/.light ## cargo test for the whole workspace (nee
 test-python: boombox ## pytest: parity with librosa/torchaudio, bindings, the training package, examples
 	$(PY) -m pytest -q python/boombox_rs/tests python/boombox/tests tests
 
-test: test-rust test-python ## Set up and run every test
+test: test-python test-rust ## Set up and run every test (pytest first: it installs the training package the service tests export a pose bundle with)
 
 bench: system-deps boombox ## criterion benches, the Python feature benchmark (ratios vs librosa/torchaudio), training throughput, boomboxd's tract against onnxruntime (the shipped pose bundle)
 	cargo bench -p boombox_dsp -- --warm-up-time 1 --measurement-time 3

@@ -41,7 +41,7 @@ pub struct Background {
 
 impl Background {
     /// The empty floor of the paper's bin under the default camera and render: a light grey
-    /// (206, 206, 202) floor lit from above, 0.42 m below the camera.
+    /// (192, 192, 188) floor lit from above, 0.42 m below the camera.
     pub const DEFAULT: Background = Background { rgb: [192.0, 192.0, 188.0], depth_mm: 420.0 };
 
     /// Checks that each colour channel lies in 0..=255 and the depth is finite and > 0; the error

@@ -106,7 +106,8 @@ impl Network {
     }
 
     /// Runs the network on one event's features (`[channels, n_mels, frames]`, row-major) and
-    /// returns its output image, planar (`channels` planes of height x width), values in [0, 1].
+    /// returns its output: a pose network's entries (its layout's order), or an image network's
+    /// image, planar (`channels` planes of height x width), values in [0, 1].
     pub fn run(&self, features: &[f32]) -> Result<Vec<f32>> {
         let shape = self.metadata.input_shape;
         let expected: usize = shape.iter().product();

@@ -194,10 +194,11 @@ fn resting_pose(x: f64, y: f64, yaw: f64, size: [f64; 3], axis: usize) -> BlockP
 ///
 /// - the shape is the most probable one, its size the box's;
 /// - the resting face: the probabilities of the axes whose faces look alike from above (equal
-///   vertical extents: any axis of a cube) are summed, and the likeliest group's first axis points up;
+///   vertical extents: any axis of a cube) are summed, and the likeliest group's axis nearest z
+///   (z, then y, then x) points up;
 /// - the yaw is read from (cos 4yaw, sin 4yaw) when that footprint is square
 ///   ([`yaw_period`] pi/2), else from (cos 2yaw, sin 2yaw);
-/// - the centre is kept where the footprint's short side fits between the walls;
+/// - the centre is kept where the footprint, turned by the yaw, fits between the walls;
 /// - the confidence is the probability that the centre is localized (2-D Gaussian of variance
 ///   `var_xy` per axis, radius half the footprint's diagonal) times the shape's probability.
 pub fn decode_pose(output: &[f32], layout: &PoseLayout, description: &BoxDescription) -> Result<PosePrediction> {
@@ -214,10 +215,17 @@ pub fn decode_pose(output: &[f32], layout: &PoseLayout, description: &BoxDescrip
     let p_up = probabilities(10);
     // Group the axes by their vertical extent: the faces of a group look alike from above.
     let same = |a: usize, b: usize| (size[a] - size[b]).abs() <= 1e-6 * size[a].max(size[b]);
-    let (axis, up_probability) = (0..3)
-        .filter(|&k| (0..k).all(|j| !same(j, k)))
-        .map(|k| (k, (0..3).filter(|&j| same(j, k)).map(|j| p_up[j]).sum::<f64>()))
-        .max_by(|a, b| a.1.total_cmp(&b.1))
+    // A group is named by its axis nearest z (a cube, and a cuboid lying flat, report +z).
+    const ORDER: [usize; 3] = [2, 1, 0];
+    let (axis, up_probability) = ORDER
+        .iter()
+        .enumerate()
+        .filter(|&(i, &k)| ORDER[..i].iter().all(|&j| !same(j, k)))
+        .map(|(_, &k)| (k, (0..3).filter(|&j| same(j, k)).map(|j| p_up[j]).sum::<f64>()))
+        .fold(None::<(usize, f64)>, |best, c| match best {
+            Some(b) if b.1 >= c.1 => Some(b),
+            _ => Some(c),
+        })
         .unwrap_or((2, 1.0));
     let up = [Face::PlusX, Face::PlusY, Face::PlusZ][axis];
     let period = yaw_period(size, up);
@@ -227,13 +235,16 @@ pub fn decode_pose(output: &[f32], layout: &PoseLayout, description: &BoxDescrip
         wrap_positive(v[4].atan2(v[3]) / 2.0, period)
     };
     let (a, b) = horizontal_extents(size, up);
-    let half_short = a.min(b) / 2.0;
+    // The turned footprint's half extents along the box's x and y: its centre stays that far from
+    // the walls.
+    let (c, s) = (yaw.cos().abs(), yaw.sin().abs());
+    let (half_x, half_y) = ((a * c + b * s) / 2.0, (a * s + b * c) / 2.0);
     let g = &description.geometry;
-    let keep = |value: f64, half_side: f64| {
-        let limit = (half_side - half_short).max(0.0);
+    let keep = |value: f64, half_wall: f64, half_block: f64| {
+        let limit = (half_wall - half_block).max(0.0);
         value.clamp(-limit, limit)
     };
-    let (x, y) = (keep(v[0], g.length / 2.0), keep(v[1], g.width / 2.0));
+    let (x, y) = (keep(v[0], g.length / 2.0, half_x), keep(v[1], g.width / 2.0, half_y));
     let sigma_m = v[2].max(0.0).sqrt();
     let radius = a.hypot(b) / 2.0;
     let localization_probability =
@@ -319,7 +330,7 @@ mod tests {
         let d = BoxDescription::default();
         let out = output(0.05, -0.02, 1e-4, 2.0 * 0.7, 0.0, [0.1, 0.2, 0.7], [0.0, 0.5, 0.5]);
         let p = decode_pose(&out, &PoseLayout::default(), &d).unwrap();
-        assert_eq!((p.shape, p.up), (Shape::LargeCuboid, Face::PlusY));
+        assert_eq!((p.shape, p.up), (Shape::LargeCuboid, Face::PlusZ));
         assert!((p.up_probability - 1.0).abs() < 1e-12, "y and z up look alike: {}", p.up_probability);
         assert!((p.yaw - 0.7).abs() < 1e-6 && (p.block.yaw() - 0.7).abs() < 1e-6, "{} {}", p.yaw, p.block.yaw());
         assert!((p.x - 0.05).abs() < 1e-7 && (p.y + 0.02).abs() < 1e-7);
@@ -364,7 +375,18 @@ mod tests {
             &d,
         )
         .unwrap();
-        assert!((p.x - (0.13 - 0.0125)).abs() < 1e-12 && (p.y + (0.0775 - 0.0125)).abs() < 1e-12, "{p:?}");
+        // A small cuboid along x: its 5 cm side keeps it 2.5 cm from the end walls, its 2.5 cm side
+        // 1.25 cm from the side walls.
+        assert!((p.x - (0.13 - 0.025)).abs() < 1e-12 && (p.y + (0.0775 - 0.0125)).abs() < 1e-12, "{p:?}");
+        // Turned a quarter turn (2 yaw a half turn), the sides swap.
+        let turned = decode_pose(
+            &output(0.5, -0.5, 0.0, std::f32::consts::PI, 0.0, [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
+            &PoseLayout::default(),
+            &d,
+        )
+        .unwrap();
+        assert!((turned.yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-6, "{turned:?}");
+        assert!((turned.x - (0.13 - 0.0125)).abs() < 1e-6 && (turned.y + (0.0775 - 0.025)).abs() < 1e-6, "{turned:?}");
         assert_eq!((p.sigma_m, p.localization_probability), (0.0, 1.0));
         let mut bad = output(0.0, 0.0, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
         bad[1] = f32::NAN;

@@ -138,7 +138,7 @@ impl Predictor {
     }
 
     /// The predictor of the paper's `rgb` and/or `depth` networks, checked to be what they say and to
-    /// share their features and box.
+    /// share their features, detector and box.
     pub fn images(rgb: Option<Network>, depth: Option<Network>) -> Result<Self> {
         for (network, kind) in [(&rgb, OutputKind::Rgb), (&depth, OutputKind::Depth)] {
             if let Some(n) = network
@@ -153,13 +153,17 @@ impl Predictor {
         }
         if let (Some(r), Some(d)) = (&rgb, &depth) {
             let (a, b) = (r.metadata(), d.metadata());
-            if a.feature_fingerprint != b.feature_fingerprint || a.description != b.description {
+            let differ = [
+                ("feature_fingerprint", a.feature_fingerprint != b.feature_fingerprint),
+                ("detector_config", a.detector_config != b.detector_config),
+                ("box", a.description != b.description),
+            ];
+            if let Some((field, _)) = differ.iter().find(|(_, d)| *d) {
                 return Err(InferError::Bundle(format!(
-                    "{} and {} were trained on different features or boxes (fingerprints {} and {})",
+                    "{} and {} differ in {field}: the two networks of a bundle must share their features, \
+                     detector and box",
                     r.path().display(),
                     d.path().display(),
-                    a.feature_fingerprint,
-                    b.feature_fingerprint
                 )));
             }
         }

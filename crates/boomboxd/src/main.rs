@@ -344,9 +344,11 @@ fn serve(
             let t = Instant::now();
             let p = Predictor::load_dir(dir, features, config.model.arch)
                 .with_context(|| format!("loading the model in {}", dir.display()))?;
-            p.metadata()
-                .check_service(&config.detector, &config.description)
-                .with_context(|| format!("the model in {} does not fit this service", dir.display()))?;
+            for n in p.networks() {
+                n.metadata()
+                    .check_service(&config.detector, &config.description)
+                    .with_context(|| format!("the model {} does not fit this service", n.path().display()))?;
+            }
             let nets: Vec<String> = p.networks().iter().map(|n| n.path().display().to_string()).collect();
             tracing::info!("loaded {} in {:.2} s", nets.join(", "), t.elapsed().as_secs_f64());
             Some(p)

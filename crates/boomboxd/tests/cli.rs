@@ -665,7 +665,7 @@ fn config_prints_the_model_arch_and_the_locator() {
 
 /// An untrained pose bundle (`boombox.export.export_untrained(arch="pose")`), exported once per test
 /// run by the Python `BOOMBOX_PYTHON` names; `None`, with a note, where it is not set or that Python
-/// has no training package (`make test-rust` runs before the training package is installed).
+/// has no training package (`make test-rust` alone does not install it; `make test` does, before it).
 fn untrained_pose_bundle() -> Option<PathBuf> {
     static BUNDLE: std::sync::OnceLock<Option<PathBuf>> = std::sync::OnceLock::new();
     BUNDLE

@@ -1,6 +1,6 @@
 """The data-scale curve of the pose network: one network (seed 0, the recipe's defaults, one split) trained
-on seeded subsets of a data set's training drops and scored on its held-out test day, through the box's
-four views as a bundle runs it; a table, a JSON and a figure. A benchmark, not a test.
+on seeded subsets of a data set's training drops and scored on its held-out test day, on the box's views
+a bundle runs (``boombox.pose_eval.DEFAULT_VIEWS``); a table, a JSON and a figure. A benchmark, not a test.
 
     .venv/bin/python python/boombox/benches/data_scale.py --data DATA [--sizes 1575 3150 0]
         [--runs out/data_scale] [--test session_019] [--png out/data_scale/data_scale.png]

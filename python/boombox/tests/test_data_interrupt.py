@@ -15,6 +15,8 @@ import pytest
 CHILD = textwrap.dedent(
     """
     import sys, time
+    import signal
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # a shell's background job inherits SIGINT ignored
     from boombox.data import build_dataset
 
     inputs, cache = sys.argv[1:-1], sys.argv[-1]

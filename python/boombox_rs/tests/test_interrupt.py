@@ -16,6 +16,8 @@ import pytest
 CHILD = textwrap.dedent(
     """
     import sys, time
+    import signal
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # a shell's background job inherits SIGINT ignored
     import numpy as np
     import boombox_rs
 

@@ -18,6 +18,8 @@ import boombox_rs
 SCRIPT = textwrap.dedent(
     """
     import sys
+    import signal
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # a shell's background job inherits SIGINT ignored
 
     import boombox_rs
 

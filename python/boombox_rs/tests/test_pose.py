@@ -25,7 +25,7 @@ def test_the_layout_is_the_rust_one() -> None:
 def test_a_lying_cuboid_decodes_and_draws_where_it_was_said_to_be() -> None:
     out = output(0.04, -0.02, 1e-4, 2 * 0.5, 0.0, [0.0, 0.1, 0.9], [0.1, 0.1, 0.8])
     drawn = boombox_rs.render_pose(out)
-    assert drawn["shape"] == "large_cuboid" and drawn["up"] == "+y"  # +y and +z look alike: the first
+    assert drawn["shape"] == "large_cuboid" and drawn["up"] == "+z"  # +y and +z look alike: named by z
     assert drawn["x"] == pytest.approx(0.04, abs=1e-7) and drawn["yaw"] == pytest.approx(0.5, abs=1e-6)
     assert drawn["sigma_m"] == pytest.approx(0.01, rel=1e-5) and drawn["footprint"] == pytest.approx([0.1, 0.025])
     assert drawn["shape_probability"] == pytest.approx(0.9, abs=1e-6)

@@ -32,8 +32,9 @@ __version__: str
 BUNDLE_METADATA_KEY: str
 """The ONNX ``metadata_props`` key of a model bundle's metadata: ``"boombox.bundle"``."""
 BUNDLE_FORMAT_VERSION: int
-POSE_ENTRIES: list[str]
 """The bundle metadata format this build writes and reads."""
+POSE_ENTRIES: list[str]
+"""The entries of a pose bundle's output, in order (what ``decode_pose`` reads)."""
 
 _Audio = npt.NDArray[np.int16] | npt.NDArray[np.float32]
 
@@ -847,13 +848,16 @@ def mirror_channels(box: BoxDescription, axis: Literal["x", "y"]) -> list[int] |
 
 def bundle_metadata(metadata: dict[str, Any]) -> str:
     """Validates a model bundle's metadata and returns its JSON (for the ONNX ``metadata_props`` key
-    ``BUNDLE_METADATA_KEY``); ``format_version`` may be left out. Keys: output ("rgb" | "depth"),
+    ``BUNDLE_METADATA_KEY``); ``format_version`` may be left out. Keys: output ("pose" | "rgb" | "depth"),
     feature_config and detector_config (their ``to_dict()``), feature_fingerprint (must be the feature
-    config's), camera and geometry (``to_dict()``), background {rgb: [r, g, b] 0..255, depth_mm},
-    mask_thresholds {rgb: colour distance, depth_mm: height} (the rule of ``rgb_mask`` and ``depth_mask``),
-    depth_scale (mm per unit of the depth output, 430), input_shape [1, channels, n_mels, frames],
-    output_shape [1, 3 or 1, height, width] (the camera's), training {data_fingerprint, epochs,
-    train_samples, metrics {name: value}}. Unknown keys, a wrong fingerprint or shape are a ConfigError."""
+    config's), box (a ``BoxDescription``'s ``to_dict()``: geometry, mics, camera, background, blocks),
+    input_shape [1, channels, n_mels, frames], output_shape ([1, len(pose_layout)] for a pose network,
+    [1, 3 or 1, height, width] (the camera's) for an image network), training {data_fingerprint, epochs,
+    train_samples, members, views (both 1 when left out), metrics {name: value}}; a pose network adds
+    pose_layout (its output's entries, ``POSE_ENTRIES``), an image network mask_thresholds {rgb: colour
+    distance, depth_mm: height} (the rule of ``rgb_mask`` and ``depth_mask``) and depth_scale (mm per unit
+    of the depth output, 430). Unknown keys, keys of the other kind, a wrong fingerprint or shape are a
+    ConfigError."""
 
 def read_bundle_metadata(text: str) -> dict[str, Any]:
     """Parses and validates a bundle's metadata JSON (as ``bundle_metadata`` writes it); a bundle of another

@@ -32,6 +32,11 @@ import boombox_rs
 
 #: The entries of a pose bundle's output, in order: the layout ``boombox_rs.decode_pose`` reads.
 POSE_LAYOUT: tuple[str, ...] = tuple(boombox_rs.POSE_ENTRIES)
+# The networks below write the entries by position: a wheel with another layout must not export silently.
+_WRITTEN = ("x", "y", "var_xy", "cos_2yaw", "sin_2yaw", "cos_4yaw", "sin_4yaw")
+_WRITTEN += ("p_cube", "p_small_cuboid", "p_large_cuboid", "p_up_x", "p_up_y", "p_up_z")
+if POSE_LAYOUT != _WRITTEN:
+    raise ImportError(f"boombox_rs.POSE_ENTRIES is {POSE_LAYOUT}, expected {_WRITTEN} (rebuild the wheel: make wheel)")
 #: The entries of ``PoseNet``'s raw output.
 RAW_ENTRIES: tuple[str, ...] = (
     "x_scaled",

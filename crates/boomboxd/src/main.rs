@@ -17,6 +17,7 @@ use clap::{Parser, Subcommand};
 
 use boomboxd::config::ServiceConfig;
 use boomboxd::output::{McapLog, TruthScorer, event_line, event_line_schema, write_pngs};
+use boomboxd::paths;
 use boomboxd::pipeline::{EventOutput, Pipeline};
 use boomboxd::tdoa::Tdoa;
 
@@ -167,6 +168,28 @@ enum Command {
 }
 
 /// The config file at `path` (or the defaults), its `[box]` replaced by the box file `box_file`.
+/// The files a run reads: `declared` (its config and box files), its source's file and its model's
+/// bundles.
+fn inputs_of(config: &ServiceConfig, declared: &[Option<&PathBuf>]) -> Vec<PathBuf> {
+    let mut read: Vec<PathBuf> = declared.iter().flatten().map(|p| p.to_path_buf()).collect();
+    read.extend(paths::source_file(&config.capture.source));
+    if let Some(dir) = &config.model.dir {
+        read.extend(
+            [boombox_infer::POSE_FILE, boombox_infer::RGB_FILE, boombox_infer::DEPTH_FILE].map(|f| dir.join(f)),
+        );
+    }
+    read
+}
+
+/// The files and folders a run writes, each with the option that names it.
+fn outputs_of(config: &ServiceConfig) -> Vec<(&'static str, PathBuf)> {
+    let o = &config.output;
+    [("--log", &o.mcap), ("--png", &o.png), ("--grid", &o.grid)]
+        .into_iter()
+        .filter_map(|(option, path)| path.clone().map(|p| (option, p)))
+        .collect()
+}
+
 fn load_config(path: Option<&PathBuf>, box_file: Option<&PathBuf>) -> anyhow::Result<ServiceConfig> {
     let mut config = match path {
         Some(p) => {
@@ -226,11 +249,13 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             config.output.png = args.png.or(config.output.png);
             config.output.grid = args.grid.or(config.output.grid);
             config.validate()?;
+            let read = inputs_of(&config, &[args.config.as_ref(), args.box_file.as_ref()]);
+            paths::refuse_outputs_over_inputs(&read, &outputs_of(&config))?;
             let stop = stop_flag()?;
             serve(&config, args.table, &stop, &mut std::io::stdout().lock()).map(|_| ())
         }
-        Command::Replay { inputs, log, out_dir, jobs, model, config, box_file, grid, table } => {
-            let mut config = load_config(config.as_ref(), box_file.as_ref())?;
+        Command::Replay { inputs, log, out_dir, jobs, model, config: config_file, box_file, grid, table } => {
+            let mut config = load_config(config_file.as_ref(), box_file.as_ref())?;
             config.model.dir = model.or(config.model.dir);
             let stop = stop_flag()?;
             match (out_dir, inputs.as_slice()) {
@@ -242,12 +267,15 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
                         );
                     }
                     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-                    replay_many(&inputs, &dir, jobs.max(1), &config, &stop)
+                    let read = inputs_of(&config, &[config_file.as_ref(), box_file.as_ref()]);
+                    replay_many(&inputs, &read, &dir, jobs.max(1), &config, &stop)
                 }
                 (None, [input]) => {
                     config.capture.source = format!("mcap:{}", input.display());
                     config.output.mcap = log.or(config.output.mcap);
                     config.output.grid = grid.or(config.output.grid);
+                    let read = inputs_of(&config, &[config_file.as_ref(), box_file.as_ref()]);
+                    paths::refuse_outputs_over_inputs(&read, &outputs_of(&config))?;
                     serve(&config, table, &stop, &mut std::io::stdout().lock()).map(|_| ())
                 }
                 (None, _) => anyhow::bail!(
@@ -256,8 +284,8 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
                 ),
             }
         }
-        Command::Record { source, out, seconds, drops, realtime, config, box_file } => {
-            let mut config = load_config(config.as_ref(), box_file.as_ref())?;
+        Command::Record { source, out, seconds, drops, realtime, config: config_file, box_file } => {
+            let mut config = load_config(config_file.as_ref(), box_file.as_ref())?;
             if let Some(s) = source {
                 config.capture.source = s;
             }
@@ -271,6 +299,8 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             {
                 anyhow::bail!("--seconds {s}: expected a positive number of seconds");
             }
+            let read = inputs_of(&config, &[config_file.as_ref(), box_file.as_ref()]);
+            paths::refuse_outputs_over_inputs(&read, &[("--out", out.clone())])?;
             let stop = stop_flag()?;
             record(&config, &out, seconds, &stop)
         }
@@ -475,9 +505,11 @@ fn serve(
 }
 
 /// Replays `inputs` on `jobs` threads into `dir`: `NAME.jsonl` and `NAME.mcap` per session, and a
-/// JSON summary line per session on stdout as each one ends.
+/// JSON summary line per session on stdout as each one ends; refused before anything is written
+/// where one of those is an input or one of the other files the run reads (`read`).
 fn replay_many(
     inputs: &[PathBuf],
+    read: &[PathBuf],
     dir: &std::path::Path,
     jobs: usize,
     base: &ServiceConfig,
@@ -496,6 +528,12 @@ fn replay_many(
             );
         }
     }
+    let every_input: Vec<PathBuf> = inputs.iter().chain(read).cloned().collect();
+    let outputs: Vec<(&str, PathBuf)> = names
+        .iter()
+        .flat_map(|n| [("--out-dir", dir.join(format!("{n}.mcap"))), ("--out-dir", dir.join(format!("{n}.jsonl")))])
+        .collect();
+    paths::refuse_outputs_over_inputs(&every_input, &outputs)?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let next = AtomicUsize::new(0);
     let failed = AtomicUsize::new(0);
@@ -516,14 +554,21 @@ fn replay_many(
                     // One picture is of one session: a config's [output] grid is not drawn here.
                     config.output.grid = None;
                     let t = Instant::now();
-                    let result = std::fs::File::create(&jsonl)
-                        .with_context(|| format!("creating {}", jsonl.display()))
+                    let staged = paths::staging_path(&jsonl);
+                    let result = std::fs::File::create(&staged)
+                        .with_context(|| format!("creating {}", staged.display()))
                         .and_then(|file| {
                             let mut writer = std::io::BufWriter::new(file);
                             let summary = serve(&config, false, stop, &mut writer)?;
-                            writer.flush().with_context(|| format!("writing {}", jsonl.display()))?;
+                            writer.flush().with_context(|| format!("writing {}", staged.display()))?;
+                            drop(writer);
+                            paths::commit(&staged, &jsonl)?;
                             Ok(summary)
                         });
+                    if result.is_err() && std::fs::metadata(&staged).is_ok_and(|m| m.len() == 0) {
+                        // Nothing was reported: no empty file is left behind.
+                        let _ = std::fs::remove_file(&staged);
+                    }
                     let (events, audio_s, error) = match &result {
                         Ok(s) => (Some(s.events), Some(s.audio_s), None),
                         Err(e) => {
@@ -579,9 +624,10 @@ fn record(
     info.channels = channels;
     info.metadata.insert("producer".into(), format!("boomboxd {} record", env!("CARGO_PKG_VERSION")));
     info.metadata.insert("recorded_from".into(), source.describe());
-    let mut writer = SessionWriter::create(out, &info).with_context(|| format!("creating {}", out.display()))?;
+    let staged = paths::staging_path(out);
+    let mut writer = SessionWriter::create(&staged, &info).with_context(|| format!("creating {}", staged.display()))?;
     let the_box = BTreeMap::from([("toml".to_string(), config.description.to_toml()?)]);
-    writer.write_metadata(BOX_RECORD, the_box).with_context(|| format!("writing {}", out.display()))?;
+    writer.write_metadata(BOX_RECORD, the_box).with_context(|| format!("writing {}", staged.display()))?;
     tracing::info!("recording {} ({channels} ch, {rate} Hz) to {}", source.describe(), out.display());
     let limit = seconds.map(|s| (s * f64::from(rate)).round() as u64);
     let (mut frames, mut truths) = (0u64, 0usize);
@@ -606,10 +652,11 @@ fn record(
         let take = limit.map_or(block.frames(), |l| block.frames().min((l - frames) as usize));
         writer
             .write_audio(block.capture_ns, &block.samples[..take * channels])
-            .with_context(|| format!("writing {}", out.display()))?;
+            .with_context(|| format!("writing {}", staged.display()))?;
         frames += take as u64;
     }
-    writer.finish().with_context(|| format!("finishing {}", out.display()))?;
+    writer.finish().with_context(|| format!("finishing {}", staged.display()))?;
+    paths::commit(&staged, out)?;
     tracing::info!("recorded {:.2} s of audio to {}", frames as f64 / f64::from(rate), out.display());
     if truths > 0 {
         tracing::info!("{truths} drops' true poses were not recorded: record writes the audio only");

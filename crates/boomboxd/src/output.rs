@@ -212,10 +212,13 @@ pub fn event_line(out: &EventOutput, truth: Option<TruthLine>) -> EventLine {
 }
 
 /// The MCAP log of a run: the audio as it came, and per event the event, its features, the
-/// predicted images, the pose and the scene.
+/// predicted images, the pose and the scene. It is written as `NAME.partial.mcap`
+/// ([`crate::paths::staging_path`]) and renamed to its path by [`McapLog::finish`], so a run that
+/// fails never truncates a file that was there.
 pub struct McapLog {
     writer: SessionWriter,
     path: PathBuf,
+    staged: PathBuf,
     sample_rate: u32,
     feature_shape: [usize; 3],
     floor: [f64; 2],
@@ -236,7 +239,9 @@ impl McapLog {
         let mut info = SessionInfo::new(sample_rate);
         info.channels = features.channels;
         info.metadata.insert("producer".into(), format!("boomboxd {}", env!("CARGO_PKG_VERSION")));
-        let mut writer = SessionWriter::create(path, &info).with_context(|| format!("creating {}", path.display()))?;
+        let staged = crate::paths::staging_path(path);
+        let mut writer =
+            SessionWriter::create(&staged, &info).with_context(|| format!("creating {}", staged.display()))?;
         let mut service = BTreeMap::from([("config_toml".to_string(), config_toml.to_string())]);
         if let Some(p) = predictor {
             for net in p.networks() {
@@ -250,14 +255,15 @@ impl McapLog {
         writer.write_metadata("boomboxd", service)?;
         let feature_shape = [features.channels, features.n_mels, features.frames];
         let floor = [description.geometry.length, description.geometry.width];
-        Ok(Self { writer, path: path.to_path_buf(), sample_rate, feature_shape, floor, blocks: description.blocks })
+        let path = path.to_path_buf();
+        Ok(Self { writer, path, staged, sample_rate, feature_shape, floor, blocks: description.blocks })
     }
 
     /// Logs one block of audio.
     pub fn audio(&mut self, block: &boombox_core::AudioBlock) -> anyhow::Result<()> {
         self.writer
             .write_audio(block.capture_ns, &block.samples)
-            .with_context(|| format!("logging audio to {}", self.path.display()))
+            .with_context(|| format!("logging audio to {}", self.staged.display()))
     }
 
     /// Logs one event and what came of it (with the true block when the source knows it).
@@ -318,10 +324,10 @@ impl McapLog {
         Ok(())
     }
 
-    /// Completes the file (summary and footer).
+    /// Completes the file (summary and footer) and renames it into place.
     pub fn finish(self) -> anyhow::Result<()> {
-        self.writer.finish().with_context(|| format!("finishing {}", self.path.display()))?;
-        Ok(())
+        self.writer.finish().with_context(|| format!("finishing {}", self.staged.display()))?;
+        crate::paths::commit(&self.staged, &self.path)
     }
 }
 

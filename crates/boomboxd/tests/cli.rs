@@ -154,12 +154,16 @@ fn sigterm_finalises_the_log() {
 
 #[test]
 fn after_sigkill_the_log_reads_up_to_its_last_chunk() {
-    let log = tmp("kill.mcap");
-    let mut child = start_paced(&log);
+    let final_path = tmp("kill.mcap");
+    let _ = std::fs::remove_file(&final_path);
+    let mut child = start_paced(&final_path);
     // Let a few more chunks be written.
     std::thread::sleep(std::time::Duration::from_secs(3));
     child.kill().unwrap();
     child.wait().unwrap();
+    // The log is renamed into place only when complete: a killed run leaves it under its staging name.
+    assert!(!final_path.exists(), "a killed run leaves nothing at the log's own path");
+    let log = tmp("kill.partial.mcap");
     assert!(read_session(&log).is_err(), "a killed writer leaves no footer");
     let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
     let mut ended_with_error = false;
@@ -226,7 +230,8 @@ fn a_full_disk_stops_the_log_not_the_predictions() {
     // A file-size limit (SIGXFSZ ignored, so writes fail with EFBIG) stands in for a disk that fills
     // up while logging: the log stops with an error, every event is still reported.
     let log = tmp("full.mcap");
-    let _ = std::fs::remove_file(&log);
+    // A log that was there before is kept: the run writes full.partial.mcap and never renames it.
+    std::fs::write(&log, b"an earlier log").unwrap();
     let script = format!(
         "trap '' XFSZ; ulimit -f 1000; exec {} run --source sim:0 --drops 4 --log {}",
         env!("CARGO_BIN_EXE_boomboxd"),
@@ -238,6 +243,45 @@ fn a_full_disk_stops_the_log_not_the_predictions() {
     assert!(stderr.contains("MCAP logging stopped") && stderr.contains("File too large"), "{stderr}");
     assert!(stderr.contains("the predictions went on"), "{stderr}");
     assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 4, "every event is still reported");
+    assert_eq!(std::fs::read(&log).unwrap(), b"an earlier log");
+    assert!(tmp("full.partial.mcap").exists());
+}
+
+#[test]
+fn an_output_over_an_input_is_refused_before_anything_is_opened() {
+    let dir = tmp("over_input");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    let session = dir.join("s.mcap");
+    let out = boomboxd()
+        .args(["record", "--source", "sim:0:2", "--drops", "1", "--out", session.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let wav = dir.join("w.wav");
+    write_wav(&wav, &vec![vec![0i16; 4410]; 4], 44_100);
+    let kept = [(session.clone(), std::fs::read(&session).unwrap()), (wav.clone(), std::fs::read(&wav).unwrap())];
+    let s = session.to_str().unwrap();
+    let dotted = dir.join("sub/../s.mcap");
+    let link = dir.join("link.mcap");
+    std::os::unix::fs::symlink(&session, &link).unwrap();
+    for (args, option) in [
+        (vec!["replay", s, "--log", s], "--log"),
+        (vec!["replay", s, "--log", dotted.to_str().unwrap()], "--log"),
+        (vec!["replay", s, "--log", link.to_str().unwrap()], "--log"),
+        (vec!["replay", s, "--grid", s], "--grid"),
+        (vec!["replay", s, "--out-dir", dir.to_str().unwrap()], "--out-dir"),
+        (vec!["run", "--source", &format!("wav:{}", wav.display()), "--log", wav.to_str().unwrap()], "--log"),
+        (vec!["record", "--source", &format!("mcap:{s}"), "--out", s], "--out"),
+    ] {
+        let err = run_err(&args);
+        assert!(err.contains(option) && err.contains("is the input"), "{args:?}: {err}");
+        assert!(err.contains("an output never overwrites an input"), "{err}");
+    }
+    for (path, bytes) in &kept {
+        assert_eq!(&std::fs::read(path).unwrap(), bytes, "{} was changed", path.display());
+    }
+    assert!(!dir.join("s.jsonl").exists() && !dir.join("s.partial.mcap").exists(), "nothing was opened");
 }
 
 #[test]

@@ -4,6 +4,7 @@ use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use foxglove::Encode;
 use foxglove::messages::{RawAudio, RawImage};
@@ -126,6 +127,10 @@ struct AudioState {
 /// Audio arrives in calls of any length and is cut into [`AUDIO_BLOCK_FRAMES`]-frame blocks, each
 /// stamped with the capture time of its first frame on the sample clock of its segment. Call
 /// [`SessionWriter::finish`]; dropping the writer also completes the file, but reports no error.
+///
+/// Each chunk is built in memory and written whole, with its real length, so a file whose writer was
+/// killed ends after its last complete chunk, where any MCAP reader can read it up to
+/// ([`SessionWriter::set_flush_interval`] bounds how much a live log loses).
 pub struct SessionWriter<W: Write + Seek = BufWriter<File>> {
     mcap: Option<mcap::Writer<W>>,
     path: Option<PathBuf>,
@@ -137,6 +142,8 @@ pub struct SessionWriter<W: Write + Seek = BufWriter<File>> {
     audio: AudioState,
     audio_blocks: u64,
     scratch: Vec<u8>,
+    flush_every: Option<Duration>,
+    last_flush: Instant,
 }
 
 impl<W: Write + Seek> std::fmt::Debug for SessionWriter<W> {
@@ -185,7 +192,10 @@ impl<W: Write + Seek> SessionWriter<W> {
             .compression(compression.to_mcap())
             .library(concat!("boombox_mcap ", env!("CARGO_PKG_VERSION")))
             // One compression thread per call site: the callers already run in parallel.
-            .compression_threads(0);
+            .compression_threads(0)
+            // Chunks are buffered and written whole: a seeking writer leaves the chunk it is writing
+            // with a placeholder length, which stock readers refuse in a file cut off there.
+            .disable_seeking(true);
         let mcap = options.create(writer)?;
         let mut this = Self {
             mcap: Some(mcap),
@@ -201,6 +211,8 @@ impl<W: Write + Seek> SessionWriter<W> {
             },
             audio_blocks: 0,
             scratch: Vec::new(),
+            flush_every: None,
+            last_flush: Instant::now(),
         };
         this.write_metadata(topics::SESSION_RECORD, info.session_record())?;
         if let Some(toml) = &info.box_config {
@@ -210,6 +222,14 @@ impl<W: Write + Seek> SessionWriter<W> {
             )?;
         }
         Ok(this)
+    }
+
+    /// Ends the open chunk and flushes the file whenever `every` has passed since the last time
+    /// (wall clock), so a live log killed at any moment loses at most about that much; `None` (the
+    /// default) closes chunks by size only, which keeps a batch-written file the same from run to run.
+    pub fn set_flush_interval(&mut self, every: Option<Duration>) {
+        self.flush_every = every;
+        self.last_flush = Instant::now();
     }
 
     /// The audio sample rate, Hz.
@@ -510,6 +530,10 @@ impl<W: Write + Seek> SessionWriter<W> {
         };
         channel.sequence = channel.sequence.wrapping_add(1);
         mcap.write_to_known_channel(&header, &self.scratch)?;
+        if self.flush_every.is_some_and(|every| self.last_flush.elapsed() >= every) {
+            mcap.flush()?;
+            self.last_flush = Instant::now();
+        }
         Ok(())
     }
 

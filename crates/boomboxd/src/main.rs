@@ -626,6 +626,7 @@ fn record(
     info.metadata.insert("recorded_from".into(), source.describe());
     let staged = paths::staging_path(out);
     let mut writer = SessionWriter::create(&staged, &info).with_context(|| format!("creating {}", staged.display()))?;
+    writer.set_flush_interval(Some(paths::FLUSH_INTERVAL));
     let the_box = BTreeMap::from([("toml".to_string(), config.description.to_toml()?)]);
     writer.write_metadata(BOX_RECORD, the_box).with_context(|| format!("writing {}", staged.display()))?;
     tracing::info!("recording {} ({channels} ch, {rate} Hz) to {}", source.describe(), out.display());

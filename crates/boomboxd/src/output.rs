@@ -242,6 +242,7 @@ impl McapLog {
         let staged = crate::paths::staging_path(path);
         let mut writer =
             SessionWriter::create(&staged, &info).with_context(|| format!("creating {}", staged.display()))?;
+        writer.set_flush_interval(Some(crate::paths::FLUSH_INTERVAL));
         let mut service = BTreeMap::from([("config_toml".to_string(), config_toml.to_string())]);
         if let Some(p) = predictor {
             for net in p.networks() {

@@ -7,6 +7,10 @@ use std::path::{Component, Path, PathBuf};
 
 use anyhow::Context;
 
+/// How often a log or recording being written ends its chunk and flushes: what a killed run can
+/// lose at most.
+pub const FLUSH_INTERVAL: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// `path` made absolute with links and `..` resolved: the file itself where it exists, else its
 /// folder resolved (as far up as exists) joined with the rest.
 pub fn resolved(path: &Path) -> PathBuf {

@@ -181,6 +181,23 @@ fn after_sigkill_the_log_reads_up_to_its_last_chunk() {
     assert!(counts.get("audio").is_some_and(|&n| n > 10), "{counts:?}");
     assert!(counts.get("events").is_some_and(|&n| n >= 1), "{counts:?}");
     let _ = ended_with_error; // a kill between chunks leaves a clean end, one inside a chunk a torn one
+    // Chunks are written whole, with their real length: the stock Python reader streams the file up
+    // to its last complete chunk (the training side's Python, where it has the `mcap` package).
+    let Some(python) = std::env::var_os("BOOMBOX_PYTHON") else { return };
+    let script = "import sys\n\
+        try:\n    from mcap.reader import NonSeekingReader\n\
+        except ImportError:\n    sys.exit(3)\n\
+        n = 0\n\
+        try:\n    for _ in NonSeekingReader(open(sys.argv[1], 'rb')).iter_messages(log_time_order=False):\n        n += 1\n\
+        except Exception as e:\n    print(type(e).__name__, file=sys.stderr)\n\
+        print(n)\n";
+    let out = Command::new(&python).args(["-c", script, log.to_str().unwrap()]).output().unwrap();
+    if out.status.code() == Some(3) {
+        return;
+    }
+    let read: usize = String::from_utf8_lossy(&out.stdout).trim().parse().unwrap();
+    let total: usize = counts.values().sum();
+    assert!(read > 10 && read + 5 >= total, "the Python reader read {read} messages, boomboxd's {total}");
 }
 
 #[test]

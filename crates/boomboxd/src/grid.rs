@@ -103,13 +103,7 @@ impl Grid {
         if let Some(dir) = self.path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
-        let name = self.path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let staged = self.path.with_file_name(format!(".{name}.partial"));
-        picture
-            .save_with_format(&staged, image::ImageFormat::Png)
-            .with_context(|| format!("writing {}", staged.display()))?;
-        std::fs::rename(&staged, &self.path).with_context(|| format!("renaming into {}", self.path.display()))?;
-        Ok(())
+        crate::paths::write_whole(&self.path, &crate::output::png_bytes(picture)?)
     }
 
     fn rgb_tile(&self, rgb: &[u8]) -> Option<RgbImage> {

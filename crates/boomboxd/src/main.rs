@@ -388,6 +388,12 @@ fn serve(
             None
         }
     };
+    if let Some(dir) = &config.output.png {
+        if dir.is_file() {
+            anyhow::bail!("--png {} is a file: expected a folder for the event images", dir.display());
+        }
+        std::fs::create_dir_all(dir).with_context(|| format!("creating the PNG folder {}", dir.display()))?;
+    }
     let mut source = boombox_capture::open(&config.capture.source, &config.open_options())?;
     if config.capture.repeat > 1 {
         source = Box::new(boombox_capture::Repeat::new(source, config.capture.repeat)?);
@@ -424,6 +430,7 @@ fn serve(
     let mut reporter = Reporter {
         lines,
         png: config.output.png.clone(),
+        png_failed: false,
         grid: config.output.grid.as_deref().map(|p| boomboxd::grid::Grid::new(p, width, height, floor)),
         count: 0,
         waiting: Vec::new(),
@@ -498,8 +505,13 @@ fn serve(
             frames as f64 / f64::from(features.sample_rate)
         );
     }
-    if log_failed {
-        anyhow::bail!("the MCAP log stopped early (see the error above); the predictions went on");
+    let stopped: Vec<&str> = [(log_failed, "the MCAP log"), (reporter.png_failed, "the PNG output")]
+        .iter()
+        .filter(|s| s.0)
+        .map(|s| s.1)
+        .collect();
+    if !stopped.is_empty() {
+        anyhow::bail!("{} stopped early (see the error above); the predictions went on", stopped.join(" and "));
     }
     Ok(ServeSummary { events: reporter.count, audio_s: frames as f64 / f64::from(features.sample_rate) })
 }
@@ -678,6 +690,8 @@ fn record(
 struct Reporter<'a> {
     lines: &'a mut dyn Write,
     png: Option<PathBuf>,
+    /// Writing a PNG failed: the PNG output stopped there (reported once), the events went on.
+    png_failed: bool,
     grid: Option<boomboxd::grid::Grid>,
     count: usize,
     waiting: Vec<EventOutput>,
@@ -880,8 +894,13 @@ impl Reporter<'_> {
             *log = None;
             *log_failed = true;
         }
-        if let Some(dir) = &self.png {
-            write_pngs(dir, self.count, out)?;
+        if let Some(dir) = &self.png
+            && let Err(e) = write_pngs(dir, self.count, out)
+        {
+            // The PNG output stops, the events go on (as for the MCAP log).
+            tracing::error!("PNG output stopped: {e:#}");
+            self.png = None;
+            self.png_failed = true;
         }
         self.count += 1;
         Ok(())

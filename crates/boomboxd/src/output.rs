@@ -333,25 +333,29 @@ impl McapLog {
 }
 
 /// Writes an event's predicted images as PNGs into `dir`: `event_NNNN_rgb.png` (rgb8) and
-/// `event_NNNN_depth.png` (16-bit grey, mm).
+/// `event_NNNN_depth.png` (16-bit grey, mm), each encoded in memory and written whole
+/// ([`crate::paths::write_whole`]), so a failed write leaves no half image.
 pub fn write_pngs(dir: &Path, index: usize, out: &EventOutput) -> anyhow::Result<()> {
     let Some(p) = &out.prediction else { return Ok(()) };
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let (width, height) = (p.width, p.height);
     if let Some(rgb) = &p.rgb {
-        let path = dir.join(format!("event_{index:04}_rgb.png"));
-        image::RgbImage::from_raw(width, height, rgb.clone())
-            .context("predicted rgb image size")?
-            .save(&path)
-            .with_context(|| format!("writing {}", path.display()))?;
+        let image = image::RgbImage::from_raw(width, height, rgb.clone()).context("predicted rgb image size")?;
+        crate::paths::write_whole(&dir.join(format!("event_{index:04}_rgb.png")), &png_bytes(image)?)?;
     }
     if let Some(depth) = &p.depth_mm {
-        let path = dir.join(format!("event_{index:04}_depth.png"));
         let mm: Vec<u16> = depth.iter().map(|&d| d.round().clamp(0.0, 65535.0) as u16).collect();
-        image::ImageBuffer::<image::Luma<u16>, _>::from_raw(width, height, mm)
-            .context("predicted depth image size")?
-            .save(&path)
-            .with_context(|| format!("writing {}", path.display()))?;
+        let image = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(width, height, mm)
+            .context("predicted depth image size")?;
+        crate::paths::write_whole(&dir.join(format!("event_{index:04}_depth.png")), &png_bytes(image)?)?;
     }
     Ok(())
+}
+
+/// `image` encoded as PNG, in memory (written out by [`crate::paths::write_whole`], which checks
+/// every write).
+pub fn png_bytes(image: impl Into<image::DynamicImage>) -> anyhow::Result<Vec<u8>> {
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    image.into().write_to(&mut bytes, image::ImageFormat::Png).context("encoding a PNG")?;
+    Ok(bytes.into_inner())
 }

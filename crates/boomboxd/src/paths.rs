@@ -80,6 +80,18 @@ pub fn staging_path(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
+/// Writes `bytes` to `path` through its staging name, every write checked (a writer that buffers
+/// and drops can lose the error of its last write), then renamed into place; a failed write leaves
+/// neither file.
+pub fn write_whole(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let staged = staging_path(path);
+    if let Err(e) = std::fs::write(&staged, bytes) {
+        let _ = std::fs::remove_file(&staged);
+        return Err(anyhow::Error::new(e).context(format!("writing {}", staged.display())));
+    }
+    commit(&staged, path)
+}
+
 /// Renames the complete `staged` file onto `path`, replacing what was there.
 pub fn commit(staged: &Path, path: &Path) -> anyhow::Result<()> {
     std::fs::rename(staged, path)

@@ -265,6 +265,35 @@ fn a_full_disk_stops_the_log_not_the_predictions() {
 }
 
 #[test]
+fn a_failing_png_output_stops_alone_and_a_png_file_is_refused_at_start() {
+    // A 1 kB file-size limit (SIGXFSZ ignored: writes fail with EFBIG) fails the first PNG of the
+    // shipped model's images: the PNG output stops with one error, every event is still reported,
+    // no half image is left.
+    let dir = tmp("png_full");
+    let _ = std::fs::remove_dir_all(&dir);
+    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models");
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 1; exec {} run --source sim:0 --drops 3 --model {models} --png {}",
+        env!("CARGO_BIN_EXE_boomboxd"),
+        dir.display()
+    );
+    let out = Command::new("bash").args(["-c", &script]).env("RUST_LOG", "warn").output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "an output that stopped early is an error at the end");
+    assert_eq!(stderr.matches("PNG output stopped:").count(), 1, "{stderr}");
+    assert!(stderr.contains("File too large") && stderr.contains("the PNG output stopped early"), "{stderr}");
+    assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 3, "every event is still reported");
+    let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert!(left.is_empty(), "{left:?}");
+
+    let file = tmp("png_is_a_file");
+    std::fs::write(&file, b"not a folder").unwrap();
+    let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--png", file.to_str().unwrap()]);
+    assert!(err.contains("is a file: expected a folder"), "{err}");
+    assert_eq!(std::fs::read(&file).unwrap(), b"not a folder");
+}
+
+#[test]
 fn an_output_over_an_input_is_refused_before_anything_is_opened() {
     let dir = tmp("over_input");
     let _ = std::fs::remove_dir_all(&dir);

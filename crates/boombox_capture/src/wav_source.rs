@@ -35,7 +35,11 @@ impl WavSource {
     /// ([`WAV_CHANNELS`] for a whole box) or in a sample format the box does not record.
     pub fn open(path: &Path, sample_rate: u32, channels: usize) -> Result<Self> {
         let wav_error = |message: String| CaptureError::Wav { path: path.to_path_buf(), message };
-        let reader = WavReader::open(path).map_err(|e| wav_error(format!("not a readable WAV file: {e}")))?;
+        // hound refuses some formats while parsing the header (64-bit floats: "bits per sample is
+        // not 32"): say which formats are read.
+        let reader = WavReader::open(path).map_err(|e| {
+            wav_error(format!("not a readable WAV file ({e}); expected 16- to 32-bit integer or 32-bit float PCM"))
+        })?;
         let spec = reader.spec();
         if usize::from(spec.channels) != channels {
             let what = if channels == WAV_CHANNELS { " (one per wall, in channel order 0..3)" } else { "" };
@@ -61,6 +65,15 @@ impl WavSource {
         };
         if resampler.is_some() {
             tracing::info!("{}: {} Hz resampled to {sample_rate} Hz", path.display(), spec.sample_rate);
+        }
+        if spec.sample_rate < sample_rate {
+            tracing::warn!(
+                "{}: recorded at {} Hz, so the band above {} Hz is missing: the features there are empty and the \
+                 arrival times (TDoA) lose their sharpest edges (record at {sample_rate} Hz)",
+                path.display(),
+                spec.sample_rate,
+                spec.sample_rate / 2
+            );
         }
         Ok(Self {
             path: path.to_path_buf(),

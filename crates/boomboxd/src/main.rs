@@ -56,7 +56,7 @@ struct RunArgs {
     #[arg(long = "box", value_name = "BOX.toml")]
     box_file: Option<PathBuf>,
     /// Drops the simulator source simulates.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_drops)]
     drops: Option<usize>,
     /// Pace file and simulator sources at real time.
     #[arg(long)]
@@ -122,7 +122,7 @@ enum Command {
         #[arg(long)]
         seconds: Option<f64>,
         /// Drops the simulator source simulates.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = parse_drops)]
         drops: Option<usize>,
         /// Pace file and simulator sources at real time.
         #[arg(long)]
@@ -216,7 +216,7 @@ fn main() -> std::process::ExitCode {
     match run_cli(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("boomboxd: error: {e:#}");
+            eprintln!("boomboxd: error: {}", said_once(&e));
             std::process::ExitCode::FAILURE
         }
     }
@@ -912,6 +912,33 @@ fn percentiles(mut v: Vec<f64>) -> serde_json::Value {
     v.sort_by(f64::total_cmp);
     let at = |q: f64| v.get(((v.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
     serde_json::json!({"median_ms": at(0.5), "p99_ms": at(0.99), "n": v.len()})
+}
+
+/// `--drops`: a whole number of drops, at least 1 (a negative one is parsed, so this says why).
+fn parse_drops(text: &str) -> Result<usize, String> {
+    match text.parse::<i64>() {
+        Ok(n) if n >= 1 => usize::try_from(n).map_err(|e| e.to_string()),
+        Ok(n) => Err(format!("expected at least 1 drop, got {n}")),
+        Err(_) => Err(format!("expected a whole number of drops (at least 1), got {text:?}")),
+    }
+}
+
+/// The error and its causes, each said once: a cause whose text an outer message already holds
+/// is left out, and an outer context that a cause repeats with more detail gives way to it (the
+/// libraries' errors name their own sources).
+fn said_once(e: &anyhow::Error) -> String {
+    let mut said: Vec<String> = Vec::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if said.iter().any(|s| s.contains(&text)) {
+            continue;
+        }
+        match said.last_mut() {
+            Some(last) if text.contains(last.as_str()) => *last = text,
+            _ => said.push(text),
+        }
+    }
+    said.join(": ")
 }
 
 /// `--arch`: the `[model] arch` values, as the config spells them.

@@ -294,6 +294,48 @@ fn a_failing_png_output_stops_alone_and_a_png_file_is_refused_at_start() {
 }
 
 #[test]
+fn messages_say_each_thing_once_and_what_is_read() {
+    // A log in a missing folder: the OS error once, the path once.
+    let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--log", "/nonexistent_boombox/x.mcap"]);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    assert_eq!(err.matches("creating /nonexistent_boombox/x.partial.mcap").count(), 1, "{err}");
+    // A negative number of drops reaches the range check.
+    let err = run_err(&["run", "--source", "sim:0", "--drops", "-1"]);
+    assert!(err.contains("expected at least 1 drop, got -1"), "{err}");
+    // A 64-bit float WAV (hound refuses it in the header) says which formats are read.
+    let f64_wav = tmp("f64.wav");
+    let (channels, rate, bits) = (4u16, 44_100u32, 64u16);
+    let data = vec![0u8; 100 * usize::from(channels) * 8];
+    let mut bytes = Vec::new();
+    bytes.extend_from_slice(b"RIFF");
+    bytes.extend_from_slice(&(36 + data.len() as u32).to_le_bytes());
+    bytes.extend_from_slice(b"WAVEfmt ");
+    bytes.extend_from_slice(&16u32.to_le_bytes());
+    bytes.extend_from_slice(&3u16.to_le_bytes()); // IEEE float
+    bytes.extend_from_slice(&channels.to_le_bytes());
+    bytes.extend_from_slice(&rate.to_le_bytes());
+    bytes.extend_from_slice(&(rate * u32::from(channels) * 8).to_le_bytes());
+    bytes.extend_from_slice(&(channels * 8).to_le_bytes());
+    bytes.extend_from_slice(&bits.to_le_bytes());
+    bytes.extend_from_slice(b"data");
+    bytes.extend_from_slice(&(data.len() as u32).to_le_bytes());
+    bytes.extend_from_slice(&data);
+    std::fs::write(&f64_wav, bytes).unwrap();
+    let err = run_err(&["run", "--source", &format!("wav:{}", f64_wav.display())]);
+    assert!(err.contains("expected 16- to 32-bit integer or 32-bit float PCM"), "{err}");
+    // An 8 kHz recording is read, with a warning that the upper band is missing.
+    let low = tmp("8k.wav");
+    write_wav(&low, &vec![vec![0i16; 8000]; 4], 8000);
+    let out = boomboxd()
+        .args(["run", "--source", &format!("wav:{}", low.display())])
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the band above 4000 Hz is missing"));
+}
+
+#[test]
 fn an_output_over_an_input_is_refused_before_anything_is_opened() {
     let dir = tmp("over_input");
     let _ = std::fs::remove_dir_all(&dir);

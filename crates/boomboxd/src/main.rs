@@ -252,7 +252,7 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             let read = inputs_of(&config, &[args.config.as_ref(), args.box_file.as_ref()]);
             paths::refuse_outputs_over_inputs(&read, &outputs_of(&config))?;
             let stop = stop_flag()?;
-            serve(&config, args.table, &stop, &mut std::io::stdout().lock()).map(|_| ())
+            serve(&config, args.table, &stop, &mut std::io::stdout().lock())?.clean().map(|_| ())
         }
         Command::Replay { inputs, log, out_dir, jobs, model, config: config_file, box_file, grid, table } => {
             let mut config = load_config(config_file.as_ref(), box_file.as_ref())?;
@@ -276,7 +276,7 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
                     config.output.grid = grid.or(config.output.grid);
                     let read = inputs_of(&config, &[config_file.as_ref(), box_file.as_ref()]);
                     paths::refuse_outputs_over_inputs(&read, &outputs_of(&config))?;
-                    serve(&config, table, &stop, &mut std::io::stdout().lock()).map(|_| ())
+                    serve(&config, table, &stop, &mut std::io::stdout().lock())?.clean().map(|_| ())
                 }
                 (None, _) => anyhow::bail!(
                     "{} sessions given: several are replayed into --out-dir DIR (NAME.jsonl and NAME.mcap each)",
@@ -358,6 +358,19 @@ impl Pacer {
 struct ServeSummary {
     events: usize,
     audio_s: f64,
+    /// Why the run ended badly, after the events it reported (a damaged source, an output that
+    /// stopped); `None` for a clean end.
+    error: Option<anyhow::Error>,
+}
+
+impl ServeSummary {
+    /// The summary of a clean run, or its error.
+    fn clean(self) -> anyhow::Result<Self> {
+        match self.error {
+            Some(e) => Err(e),
+            None => Ok(self),
+        }
+    }
 }
 
 /// Runs the pipeline over the config's source until it ends or `stop` is raised, writing the JSON
@@ -394,7 +407,8 @@ fn serve(
         }
         std::fs::create_dir_all(dir).with_context(|| format!("creating the PNG folder {}", dir.display()))?;
     }
-    let mut source = boombox_capture::open(&config.capture.source, &config.open_options())?;
+    let mut source = boombox_capture::open(&config.capture.source, &config.open_options())
+        .with_context(|| format!("the source {}", config.capture.source))?;
     if config.capture.repeat > 1 {
         source = Box::new(boombox_capture::Repeat::new(source, config.capture.repeat)?);
     }
@@ -497,23 +511,24 @@ fn serve(
     if pipeline.gap_frames() > 0 {
         tracing::warn!("{} frames of lost audio were filled with silence", pipeline.gap_frames());
     }
+    let audio_s = frames as f64 / f64::from(features.sample_rate);
     if let Some(e) = source_error {
-        anyhow::bail!(
-            "reading {} failed after {} events and {:.1} s of audio (those were processed and logged): {e}",
+        let error = anyhow::anyhow!(
+            "reading {} failed after {} events and {audio_s:.1} s of audio (those were processed and logged): {e}",
             source.describe(),
             reporter.count,
-            frames as f64 / f64::from(features.sample_rate)
         );
+        return Ok(ServeSummary { events: reporter.count, audio_s, error: Some(error) });
     }
     let stopped: Vec<&str> = [(log_failed, "the MCAP log"), (reporter.png_failed, "the PNG output")]
         .iter()
         .filter(|s| s.0)
         .map(|s| s.1)
         .collect();
-    if !stopped.is_empty() {
-        anyhow::bail!("{} stopped early (see the error above); the predictions went on", stopped.join(" and "));
-    }
-    Ok(ServeSummary { events: reporter.count, audio_s: frames as f64 / f64::from(features.sample_rate) })
+    let error = (!stopped.is_empty()).then(|| {
+        anyhow::anyhow!("{} stopped early (see the error above); the predictions went on", stopped.join(" and "))
+    });
+    Ok(ServeSummary { events: reporter.count, audio_s, error })
 }
 
 /// Replays `inputs` on `jobs` threads into `dir`: `NAME.jsonl` and `NAME.mcap` per session, and a
@@ -574,6 +589,7 @@ fn replay_many(
                             let summary = serve(&config, false, stop, &mut writer)?;
                             writer.flush().with_context(|| format!("writing {}", staged.display()))?;
                             drop(writer);
+                            // The lines of a partly read session are kept: they are what was read.
                             paths::commit(&staged, &jsonl)?;
                             Ok(summary)
                         });
@@ -582,12 +598,12 @@ fn replay_many(
                         let _ = std::fs::remove_file(&staged);
                     }
                     let (events, audio_s, error) = match &result {
-                        Ok(s) => (Some(s.events), Some(s.audio_s), None),
-                        Err(e) => {
-                            failed.fetch_add(1, Ordering::Relaxed);
-                            (None, None, Some(format!("{e:#}")))
-                        }
+                        Ok(s) => (Some(s.events), Some(s.audio_s), s.error.as_ref().map(said_once)),
+                        Err(e) => (None, None, Some(said_once(e))),
                     };
+                    if error.is_some() {
+                        failed.fetch_add(1, Ordering::Relaxed);
+                    }
                     let line = serde_json::json!({
                         "input": inputs[i].display().to_string(),
                         "events": events,

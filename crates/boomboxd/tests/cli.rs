@@ -336,6 +336,39 @@ fn messages_say_each_thing_once_and_what_is_read() {
 }
 
 #[test]
+fn a_partly_read_session_is_summarised_with_what_was_read() {
+    let whole = tmp("whole.mcap");
+    let out = boomboxd()
+        .args(["record", "--source", "sim:0:3", "--drops", "4", "--out", whole.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = std::fs::read(&whole).unwrap();
+    let dir = tmp("cut_out");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 4]).unwrap();
+    let outputs = tmp("cut_replayed");
+    let _ = std::fs::remove_dir_all(&outputs);
+    let out =
+        boomboxd().args(["replay", cut.to_str().unwrap(), "--out-dir", outputs.to_str().unwrap()]).output().unwrap();
+    assert!(!out.status.success(), "a damaged session is a failure");
+    let line: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let events = line["events"].as_u64().unwrap();
+    assert!(events >= 1, "{line}");
+    assert!(line["error"].as_str().unwrap().contains("failed after"), "{line}");
+    // Its JSON lines are kept: one per event read.
+    let kept = std::fs::read_to_string(outputs.join("cut.jsonl")).unwrap();
+    assert_eq!(kept.lines().count() as u64, events);
+    // An empty session names its path.
+    let empty = dir.join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    let err = run_err(&["replay", empty.to_str().unwrap()]);
+    assert!(err.contains("empty.mcap"), "{err}");
+}
+
+#[test]
 fn an_output_over_an_input_is_refused_before_anything_is_opened() {
     let dir = tmp("over_input");
     let _ = std::fs::remove_dir_all(&dir);

@@ -37,8 +37,11 @@ impl WavSource {
         let wav_error = |message: String| CaptureError::Wav { path: path.to_path_buf(), message };
         // hound refuses some formats while parsing the header (64-bit floats: "bits per sample is
         // not 32"): say which formats are read.
-        let reader = WavReader::open(path).map_err(|e| {
-            wav_error(format!("not a readable WAV file ({e}); expected 16- to 32-bit integer or 32-bit float PCM"))
+        let reader = WavReader::open(path).map_err(|e| match e {
+            hound::Error::IoError(io) => wav_error(format!("cannot be read: {io}")),
+            e => {
+                wav_error(format!("not a readable WAV file ({e}); expected 16- to 32-bit integer or 32-bit float PCM"))
+            }
         })?;
         let spec = reader.spec();
         if usize::from(spec.channels) != channels {

@@ -407,21 +407,19 @@ fn serve(
         }
         std::fs::create_dir_all(dir).with_context(|| format!("creating the PNG folder {}", dir.display()))?;
     }
-    let mut source = boombox_capture::open(&config.capture.source, &config.open_options())
-        .with_context(|| format!("the source {}", config.capture.source))?;
-    if config.capture.repeat > 1 {
-        source = Box::new(boombox_capture::Repeat::new(source, config.capture.repeat)?);
-    }
-    tracing::info!("listening to {}", source.describe());
-    if source.channels() != features.channels {
-        anyhow::bail!(
-            "{} has {} channels, the features take {}",
-            source.describe(),
-            source.channels(),
-            features.channels
-        );
-    }
     let the_box = &config.description;
+    // The log is there from the start (a simulator source makes its drops while it opens): a run
+    // killed that early leaves a log that reads; one whose source cannot be used leaves none.
+    let mut log = match &config.output.mcap {
+        Some(path) => Some(McapLog::create(path, features, &config.to_toml()?, predictor.as_ref(), the_box)?),
+        None => None,
+    };
+    let opened = open_source(config).inspect_err(|_| {
+        if let Some(l) = log.take() {
+            l.abandon();
+        }
+    });
+    let mut source = opened?;
     let tdoa = if config.tdoa.mode.locates(predictor.is_some()) {
         Some(Tdoa::new(&config.tdoa, &the_box.mics, &the_box.geometry, features.sample_rate)?)
     } else {
@@ -432,10 +430,6 @@ fn serve(
     let mut scorer = match &predictor {
         Some(p) => Some(TruthScorer::new(p.camera(), the_box)?),
         None if config.output.grid.is_some() => Some(TruthScorer::new(&the_box.camera, the_box)?),
-        None => None,
-    };
-    let mut log = match &config.output.mcap {
-        Some(path) => Some(McapLog::create(path, features, &config.to_toml()?, predictor.as_ref(), the_box)?),
         None => None,
     };
     let mut pipeline = Pipeline::new(features, &config.detector, predictor, tdoa)?;
@@ -529,6 +523,21 @@ fn serve(
         anyhow::anyhow!("{} stopped early (see the error above); the predictions went on", stopped.join(" and "))
     });
     Ok(ServeSummary { events: reporter.count, audio_s, error })
+}
+
+/// The config's source, opened (played `repeat` times) and checked to give the features' channels.
+fn open_source(config: &ServiceConfig) -> anyhow::Result<Box<dyn boombox_capture::Source>> {
+    let mut source = boombox_capture::open(&config.capture.source, &config.open_options())
+        .with_context(|| format!("the source {}", config.capture.source))?;
+    if config.capture.repeat > 1 {
+        source = Box::new(boombox_capture::Repeat::new(source, config.capture.repeat)?);
+    }
+    tracing::info!("listening to {}", source.describe());
+    let channels = config.features.channels;
+    if source.channels() != channels {
+        anyhow::bail!("{} has {} channels, the features take {channels}", source.describe(), source.channels());
+    }
+    Ok(source)
 }
 
 /// Replays `inputs` on `jobs` threads into `dir`: `NAME.jsonl` and `NAME.mcap` per session, and a

@@ -325,6 +325,14 @@ impl McapLog {
         Ok(())
     }
 
+    /// Gives the log up before anything was logged (the run could not start): its staged file is
+    /// removed, and a file at its path stays as it was.
+    pub fn abandon(self) {
+        let staged = self.staged.clone();
+        drop(self);
+        let _ = std::fs::remove_file(staged);
+    }
+
     /// Completes the file (summary and footer) and renames it into place.
     pub fn finish(self) -> anyhow::Result<()> {
         self.writer.finish().with_context(|| format!("finishing {}", self.staged.display()))?;

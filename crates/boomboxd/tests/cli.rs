@@ -299,6 +299,13 @@ fn messages_say_each_thing_once_and_what_is_read() {
     let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--log", "/nonexistent_boombox/x.mcap"]);
     assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
     assert_eq!(err.matches("creating /nonexistent_boombox/x.partial.mcap").count(), 1, "{err}");
+    // A source that cannot be opened leaves no log, and an earlier one as it was.
+    let earlier = tmp("earlier.mcap");
+    std::fs::write(&earlier, b"an earlier log").unwrap();
+    let err = run_err(&["run", "--source", "wav:/nonexistent_boombox/w.wav", "--log", earlier.to_str().unwrap()]);
+    assert!(err.contains("w.wav: cannot be read: No such file or directory"), "{err}");
+    assert_eq!(std::fs::read(&earlier).unwrap(), b"an earlier log");
+    assert!(!tmp("earlier.partial.mcap").exists());
     // A negative number of drops reaches the range check.
     let err = run_err(&["run", "--source", "sim:0", "--drops", "-1"]);
     assert!(err.contains("expected at least 1 drop, got -1"), "{err}");

@@ -69,7 +69,7 @@ boombox: $(VENV)/.boombox ## Install the training package `boombox` (and its com
 test-rust: system-deps $(VENV)/.light ## cargo test for the whole workspace (needs no torch)
 	BOOMBOX_PYTHON=$(abspath $(PY)) cargo test --workspace --exclude boombox_rs
 
-test-python: boombox ## pytest: parity with librosa/torchaudio, bindings, the training package, examples
+test-python: system-deps boombox ## pytest: parity with librosa/torchaudio, bindings, the training package, examples (it builds boomboxd, so ALSA first)
 	$(PY) -m pytest -q python/boombox_rs/tests python/boombox/tests tests
 
 test: test-python test-rust ## Set up and run every test (pytest first: it installs the training package the service tests export a pose bundle with)

@@ -10,8 +10,10 @@ import pytest
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch
+from fixtures_train import shared_dataset
 
 import boombox_rs
+from boombox.data import BoomboxData
 
 torch.set_num_threads(1)
 
@@ -49,3 +51,15 @@ def data_built(data_sessions: list[Path], tmp_path_factory: pytest.TempPathFacto
     from boombox.data import build_dataset
 
     return build_dataset(data_sessions, tmp_path_factory.mktemp("cache"), progress=False, workers=2)
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The session's temporary root, where ``fixtures_train`` keeps the data set and runs it shares."""
+    return tmp_path_factory.getbasetemp()
+
+
+@pytest.fixture(scope="module")
+def data(base: Path) -> BoomboxData:
+    """The training tests' shared data set (``fixtures_train.shared_dataset``), loaded."""
+    return BoomboxData(shared_dataset(base))

@@ -65,16 +65,6 @@ BASELINES = [
 ]
 
 
-@pytest.fixture(scope="module")
-def base(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return tmp_path_factory.getbasetemp()
-
-
-@pytest.fixture(scope="module")
-def data(base: Path) -> BoomboxData:
-    return BoomboxData(shared_dataset(base))
-
-
 def test_the_rule_calibrated_on_the_labels_reproduces_the_label_masks(data: BoomboxData) -> None:
     everything = np.arange(len(data))
     thresholds = calibrate_thresholds(data, everything)

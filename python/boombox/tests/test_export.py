@@ -12,7 +12,7 @@ import onnx
 import onnxruntime as ort
 import pytest
 import torch
-from fixtures_train import shared_dataset, shared_run
+from fixtures_train import shared_run
 
 import boombox_rs
 from boombox.data import BoomboxData
@@ -39,16 +39,6 @@ def _bundle(model: onnx.ModelProto) -> dict:
 
 def _dims(model: onnx.ModelProto) -> list[list[int]]:
     return [[d.dim_value for d in v.type.tensor_type.shape.dim] for v in (model.graph.input[0], model.graph.output[0])]
-
-
-@pytest.fixture(scope="module")
-def base(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return tmp_path_factory.getbasetemp()
-
-
-@pytest.fixture(scope="module")
-def data(base: Path) -> BoomboxData:
-    return BoomboxData(shared_dataset(base))
 
 
 @pytest.mark.parametrize("seeds", [(0,), (0, 1)], ids=["one run", "two runs"])

@@ -23,11 +23,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 torch.set_num_threads(1)
 
 
-@pytest.fixture(scope="module")
-def base(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return tmp_path_factory.getbasetemp()
-
-
 def test_run_records_split_checkpoints_and_logs(base: Path) -> None:
     out = shared_run(base, "rgb")
     run = read_run(out)

@@ -19,17 +19,23 @@ fn unsigned<T>(obj: &Bound<'_, PyAny>, name: &str, max: u64, make: fn(String) ->
 where
     T: TryFrom<u64>,
 {
-    let int = if obj.is_instance_of::<PyInt>() || obj.is_instance_of::<PyBool>() {
-        obj.clone()
-    } else {
-        obj.py().import("operator")?.call_method1("index", (obj,)).map_err(|_| {
-            PyTypeError::new_err(format!("{name} must be an integer, got {} {}", type_name(obj), repr(obj)))
-        })?
-    };
+    let int = as_int(obj, name)?;
     let out_of_range = || make(format!("{name} is {}, expected an integer in 0 ..= {max}", repr(&int)));
     let value: i128 = int.extract().map_err(|_| out_of_range())?;
     let value = u64::try_from(value).ok().filter(|&v| v <= max).ok_or_else(out_of_range)?;
     T::try_from(value).map_err(|_| out_of_range())
+}
+
+/// `obj` as a Python int: itself for an int or a bool, else its `__index__` (numpy's integers); a
+/// `TypeError` naming `name` otherwise.
+fn as_int<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+    if obj.is_instance_of::<PyInt>() || obj.is_instance_of::<PyBool>() {
+        return Ok(obj.clone());
+    }
+    obj.py()
+        .import("operator")?
+        .call_method1("index", (obj,))
+        .map_err(|_| PyTypeError::new_err(format!("{name} must be an integer, got {} {}", type_name(obj), repr(obj))))
 }
 
 fn repr(obj: &Bound<'_, PyAny>) -> String {
@@ -83,13 +89,7 @@ extractors! {
 /// The integer `obj` (as for the unsigned ones) as an `i64`; out of range is a `BoomboxError`
 /// naming the argument and the range.
 fn signed(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<i64> {
-    let int = if obj.is_instance_of::<PyInt>() || obj.is_instance_of::<PyBool>() {
-        obj.clone()
-    } else {
-        obj.py().import("operator")?.call_method1("index", (obj,)).map_err(|_| {
-            PyTypeError::new_err(format!("{name} must be an integer, got {} {}", type_name(obj), repr(obj)))
-        })?
-    };
+    let int = as_int(obj, name)?;
     let out_of_range =
         || bad_value(format!("{name} is {}, expected an integer in {} ..= {}", repr(&int), i64::MIN, i64::MAX));
     int.extract::<i64>().map_err(|_| out_of_range())

@@ -9,6 +9,7 @@
 //! | [`box_description`] | [`BoxDescription`]: geometry, mics, camera, [`Background`], [`BlockSizes`] |
 //! | [`pose`] | [`Shape`], [`Pose`], [`Face`], [`Quaternion`], [`BlockPose`], [`wrap_positive`], [`yaw_period`] |
 //! | [`audio`] | [`SAMPLE_RATE_RANGE_HZ`], [`SampleClock`], [`AudioBlock`], the [`AudioSource`] seam |
+//! | [`event`] | [`Event`]: one detected drop, its window and per-channel onsets and peaks |
 //! | [`config`] | the [`Config`] convention and its [`TomlError`] |
 //!
 //! Everything is re-exported here: `boombox_core::BoxGeometry` and
@@ -23,6 +24,7 @@ pub mod box_description;
 pub mod camera;
 pub mod config;
 mod error;
+pub mod event;
 pub mod geometry;
 pub mod pose;
 
@@ -31,6 +33,7 @@ pub use box_description::{Background, BlockSizes, BoxDescription};
 pub use camera::CameraModel;
 pub use config::{Config, TomlError};
 pub use error::CoreError;
+pub use event::Event;
 pub use geometry::{BoxGeometry, Mic, MicLayout, Surface, Wall};
 pub use pose::{BlockPose, Face, Pose, Quaternion, Shape, wrap_positive, yaw_period};
 

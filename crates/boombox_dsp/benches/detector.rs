@@ -5,7 +5,8 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use boombox_dsp::{DetectorConfig, Event, EventDetector, FeatureConfig, Sample};
+use boombox_core::Event;
+use boombox_dsp::{DetectorConfig, EventDetector, FeatureConfig, Sample};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
 const SR: usize = 44_100;

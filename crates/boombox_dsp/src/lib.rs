@@ -21,7 +21,7 @@ pub mod stft;
 
 pub use audio::{Sample, check_planar};
 pub use config::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
-pub use detector::{Band, DetectorConfig, Event, EventDetector, detect_events};
+pub use detector::{Band, DetectorConfig, EventDetector, detect_events};
 pub use error::{DspError, Result, SourceError};
 pub use first_impact::{FirstImpactConfig, FirstImpactLocator};
 pub use gcc::{GccConfig, GccPhat, PairDelay, channel_pairs, gcc_phat, pair_count, pair_delays};

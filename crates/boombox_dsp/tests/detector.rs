@@ -6,7 +6,8 @@
 
 mod common;
 
-use boombox_dsp::{DetectorConfig, DspError, Event, EventDetector, FeatureConfig, Sample, detect_events};
+use boombox_core::Event;
+use boombox_dsp::{DetectorConfig, DspError, EventDetector, FeatureConfig, Sample, detect_events};
 use common::*;
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};

@@ -3,8 +3,8 @@
 //! [`topics::PREDICTED_POSE`] (the pick pose predicted for it). Their JSON schemas are derived from
 //! the Rust types, so the schema in a log can never disagree with the code that wrote it.
 
+use boombox_core::Event;
 use boombox_core::Shape;
-use boombox_dsp::Event;
 use foxglove::Schema;
 use prost::bytes::BufMut;
 use schemars::JsonSchema;

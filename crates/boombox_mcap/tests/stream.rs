@@ -161,8 +161,8 @@ fn a_damaged_stream_is_an_error_never_a_panic() {
 
 #[test]
 fn service_events_and_poses_read_back_with_schemas_derived_from_their_types() {
+    use boombox_core::Event;
     use boombox_core::Shape;
-    use boombox_dsp::Event;
     use boombox_mcap::{EventMessage, PoseMessage, json_schema};
 
     let event = Event {

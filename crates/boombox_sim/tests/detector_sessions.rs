@@ -8,7 +8,8 @@
 
 use std::io::Cursor;
 
-use boombox_dsp::{DetectorConfig, Event, FeatureConfig, detect_events};
+use boombox_core::Event;
+use boombox_dsp::{DetectorConfig, FeatureConfig, detect_events};
 use boombox_sim::{BoxConfig, session_shapes, simulate_session_to};
 
 const DROPS: usize = 10;

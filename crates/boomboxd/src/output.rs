@@ -5,8 +5,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use boombox_core::Event;
 use boombox_core::{BlockPose, BlockSizes, BoxDescription, CameraModel, Shape};
-use boombox_dsp::Event;
 use boombox_infer::Predictor;
 use boombox_mcap::{EventMessage, PoseMessage, PoseTruth, SceneBlock, SessionInfo, SessionWriter};
 use boombox_scene::{DEFAULT_UNPROJECT_HEIGHT, GrainPhases, Metrics, RenderConfig, Rendered, Renderer};

@@ -5,8 +5,8 @@
 use std::time::Instant;
 
 use anyhow::{Context, bail};
-use boombox_core::{AudioBlock, SampleClock};
-use boombox_dsp::{AudioRing, DetectorConfig, Event, EventDetector, FeatureConfig, LogMel, LogMelScratch};
+use boombox_core::{AudioBlock, Event, SampleClock};
+use boombox_dsp::{AudioRing, DetectorConfig, EventDetector, FeatureConfig, LogMel, LogMelScratch};
 use boombox_infer::{Prediction, Predictor};
 
 use crate::tdoa::{Located, Tdoa};

@@ -1,7 +1,7 @@
 //! The streaming event detector for Python.
 
-use boombox_core::Config;
-use boombox_dsp::{DetectorConfig, Event, EventDetector, FeatureConfig, Sample};
+use boombox_core::{Config, Event};
+use boombox_dsp::{DetectorConfig, EventDetector, FeatureConfig, Sample};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyType};
 

@@ -4,7 +4,7 @@
 
 #![allow(dead_code, clippy::unwrap_used)] // each test file uses part of it
 
-use boombox_dsp::Event;
+use boombox_core::Event;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};

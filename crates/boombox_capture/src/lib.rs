@@ -1,6 +1,6 @@
 //! Boombox audio sources. Each yields [`SourceItem`]s: timestamped blocks of interleaved i16
-//! audio on the stream's own frame clock (as [`boombox_core::AudioSource`] says: a block that
-//! starts later than the previous one ended follows lost audio) and, where the source knows it,
+//! audio on the stream's own frame clock (blocks come in stream order; a block that starts later
+//! than the previous one ended follows lost audio, the frames between never delivered) and, where the source knows it,
 //! the true resting pose of each drop (simulated sessions).
 //!
 //! | source | spec | what |

@@ -124,20 +124,6 @@ impl AudioBlock {
     }
 }
 
-/// Where audio comes from: a sound card (capture), a WAV file, an MCAP replay, the simulator. The
-/// pipeline (detector, features, inference) consumes blocks from any of them the same way, so a
-/// source never depends on the pipeline and the pipeline never knows which source it reads.
-///
-/// Blocks come in stream order; a block's `first_frame` follows the previous block's last frame,
-/// or lies later after lost audio (the frames between were never delivered).
-pub trait AudioSource {
-    /// The source's error type.
-    type Error: std::error::Error + Send + Sync + 'static;
-
-    /// The next block, `Ok(None)` once the source has ended (a live source blocks instead).
-    fn next_block(&mut self) -> Result<Option<AudioBlock>, Self::Error>;
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

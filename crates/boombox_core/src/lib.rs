@@ -1,6 +1,6 @@
 //! The Boombox vocabulary shared by every crate: the bin's geometry, where the microphones sit,
 //! the top-down camera, the one description of a box that gathers them, block shapes and poses,
-//! audio blocks and their clock, and the config convention. Plain data with serde and no heavy dependencies.
+//! audio blocks and their clock, detected events, and the config convention. Plain data with serde and no heavy dependencies.
 //!
 //! | module | what |
 //! |---|---|
@@ -8,7 +8,7 @@
 //! | [`camera`] | [`CameraModel`] |
 //! | [`box_description`] | [`BoxDescription`]: geometry, mics, camera, [`Background`], [`BlockSizes`] |
 //! | [`pose`] | [`Shape`], [`Pose`], [`Face`], [`Quaternion`], [`BlockPose`], [`wrap_positive`], [`yaw_period`] |
-//! | [`audio`] | [`SAMPLE_RATE_RANGE_HZ`], [`SampleClock`], [`AudioBlock`], the [`AudioSource`] seam |
+//! | [`audio`] | [`SAMPLE_RATE_RANGE_HZ`], [`SampleClock`], [`AudioBlock`] (what `boombox_capture`'s sources yield) |
 //! | [`event`] | [`Event`]: one detected drop, its window and per-channel onsets and peaks |
 //! | [`config`] | the [`Config`] convention and its [`TomlError`] |
 //!
@@ -28,7 +28,7 @@ pub mod event;
 pub mod geometry;
 pub mod pose;
 
-pub use audio::{AudioBlock, AudioSource, SAMPLE_RATE_RANGE_HZ, SampleClock, check_sample_rate};
+pub use audio::{AudioBlock, SAMPLE_RATE_RANGE_HZ, SampleClock, check_sample_rate};
 pub use box_description::{Background, BlockSizes, BoxDescription};
 pub use camera::CameraModel;
 pub use config::{Config, TomlError};

@@ -7,7 +7,7 @@ use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 
-use boombox_core::{AudioBlock, AudioSource, SampleClock};
+use boombox_core::{AudioBlock, SampleClock};
 use foxglove::messages::{RawAudio, RawImage};
 use mcap::records::{Record, op};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
@@ -327,21 +327,6 @@ impl<R: Read> Iterator for SessionStream<R> {
             self.finished = true;
         }
         item
-    }
-}
-
-/// A session's audio as an [`AudioSource`] (replay): the stream's audio blocks, skipping the other
-/// items; a gap shows as a jump in `first_frame`.
-impl<R: Read> AudioSource for SessionStream<R> {
-    type Error = McapError;
-
-    fn next_block(&mut self) -> Result<Option<AudioBlock>> {
-        for item in self.by_ref() {
-            if let SessionItem::Audio(block) = item? {
-                return Ok(Some(block));
-            }
-        }
-        Ok(None)
     }
 }
 

@@ -111,15 +111,6 @@ fn a_gap_comes_before_the_block_after_it_and_files_open() {
     assert_eq!((gap.frame, gap.frames, next.first_frame), (1500, 1500, 3000));
     assert_eq!(next.capture_ns, frame_time(START_NS, 3000));
 
-    // As an audio source (replay), the same blocks, the gap a jump in first_frame.
-    use boombox_core::AudioSource;
-    let mut source = SessionStream::open(&path).unwrap();
-    let mut frames = Vec::new();
-    while let Some(block) = source.next_block().unwrap() {
-        frames.push((block.first_frame, block.frames()));
-    }
-    assert_eq!(frames, vec![(0, 1024), (1024, 476), (3000, 1024), (4024, 1024), (5048, 952)]);
-
     std::fs::remove_file(&path).unwrap();
     let err = SessionStream::open(&temp_path("does_not_exist.mcap")).err().unwrap().to_string();
     assert!(err.contains("opening") && err.contains("does_not_exist"), "{err}");

@@ -1,16 +1,20 @@
-//! `boomboxd.toml`: one file composing the box, feature, detector, capture, model and output
-//! settings. Every field has a default; an unknown field is an error.
+//! `boomboxd.toml`: one file composing the box, feature, detector, capture, model, TDoA and output
+//! settings. Every field has a default; an unknown field is an error. Each section follows the
+//! project's config convention (`boombox_core::Config`); a default that belongs to another crate
+//! (the capture's, the locator's) is taken from there, not written again.
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use boombox_core::BoxDescription;
+use boombox_core::{BoxDescription, Config};
 use boombox_dsp::{DetectorConfig, FeatureConfig};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::tdoa::TdoaConfig;
 
 /// Where the audio comes from.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct CaptureConfig {
     /// The source: `wav:PATH`, `mcap:PATH`, `sim[:SEED[:DAY]]`, `alsa:NAME`, `cpal:HOST:NAME`,
@@ -38,23 +42,51 @@ pub struct CaptureConfig {
 }
 
 impl Default for CaptureConfig {
+    /// The simulator's box 0, and the capture crate's own defaults for how sources open.
     fn default() -> Self {
+        let open = boombox_capture::OpenOptions::new(FeatureConfig::default().sample_rate, 4);
         Self {
             source: "sim:0".into(),
-            sim_drops: 10,
+            sim_drops: open.sim_drops,
             realtime: false,
-            ring_seconds: 2.0,
-            max_frames: None,
+            ring_seconds: open.ring_seconds,
+            max_frames: open.max_frames,
             repeat: 1,
-            stall_s: 5.0,
-            reopen_s: 300.0,
-            combine_max_skew_s: 0.1,
+            stall_s: open.stall_s,
+            reopen_s: open.reopen_s,
+            combine_max_skew_s: open.combine.max_skew_s,
         }
     }
 }
 
+impl Config for CaptureConfig {
+    type Error = anyhow::Error;
+    const NAME: &'static str = "[capture]";
+
+    fn validate(&self) -> anyhow::Result<()> {
+        if self.repeat == 0 {
+            anyhow::bail!("[capture] repeat must be at least 1, got 0");
+        }
+        if self.sim_drops == 0 {
+            anyhow::bail!("[capture] sim_drops must be at least 1, got 0");
+        }
+        for (field, v) in
+            [("stall_s", self.stall_s), ("reopen_s", self.reopen_s), ("combine_max_skew_s", self.combine_max_skew_s)]
+        {
+            if !(v.is_finite() && v > 0.0) {
+                anyhow::bail!("[capture] {field} must be a positive number of seconds, got {v}");
+            }
+        }
+        let ring = self.ring_seconds;
+        if !(ring.is_finite() && (0.05..=600.0).contains(&ring)) {
+            anyhow::bail!("[capture] ring_seconds must lie in 0.05 ..= 600 s, got {ring}");
+        }
+        Ok(())
+    }
+}
+
 /// The model bundle.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelConfig {
     /// Directory holding the pose network `boombox_pose.onnx`, or the paper's `boombox_rgb.onnx`
@@ -62,11 +94,31 @@ pub struct ModelConfig {
     pub dir: Option<PathBuf>,
     /// Which of its networks to run: "auto" (the pose network where the directory has one, else the
     /// paper's), "pose" or "paper".
+    #[schemars(with = "String")]
     pub arch: boombox_infer::Arch,
 }
 
+impl Config for ModelConfig {
+    type Error = anyhow::Error;
+    const NAME: &'static str = "[model]";
+
+    /// Checks that a directory, when given, is a path (what it holds is checked as it loads, on
+    /// the machine that runs it).
+    fn validate(&self) -> anyhow::Result<()> {
+        not_empty("[model] dir", self.dir.as_ref())
+    }
+}
+
+/// A path that is given must not be empty.
+fn not_empty(field: &str, path: Option<&PathBuf>) -> anyhow::Result<()> {
+    if path.is_some_and(|p| p.as_os_str().is_empty()) {
+        anyhow::bail!("{field}: expected a path, got an empty one");
+    }
+    Ok(())
+}
+
 /// Where the outputs go (stdout always gets one JSON line per event).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputConfig {
     /// The MCAP log.
@@ -75,6 +127,18 @@ pub struct OutputConfig {
     pub png: Option<PathBuf>,
     /// One picture of the run (PNG): a row per event, the predicted images beside the true ones.
     pub grid: Option<PathBuf>,
+}
+
+impl Config for OutputConfig {
+    type Error = anyhow::Error;
+    const NAME: &'static str = "[output]";
+
+    /// Checks that each path given is one (whether it can be written is found when it is).
+    fn validate(&self) -> anyhow::Result<()> {
+        not_empty("[output] mcap", self.mcap.as_ref())?;
+        not_empty("[output] png", self.png.as_ref())?;
+        not_empty("[output] grid", self.grid.as_ref())
+    }
 }
 
 /// The whole service configuration.
@@ -100,42 +164,24 @@ pub struct ServiceConfig {
     pub output: OutputConfig,
 }
 
-impl ServiceConfig {
-    /// Reads and validates a TOML config.
-    pub fn from_toml(text: &str) -> anyhow::Result<Self> {
-        let config: Self = toml::from_str(text).map_err(|e| anyhow::anyhow!("invalid boomboxd config: {e}"))?;
-        config.validate()?;
-        Ok(config)
-    }
+impl Config for ServiceConfig {
+    type Error = anyhow::Error;
+    const NAME: &'static str = "the boomboxd config";
 
-    /// Checks every part.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        use boombox_core::Config;
+    /// Checks every section, the error naming its table.
+    fn validate(&self) -> anyhow::Result<()> {
         // The description's errors name their field from `box.`.
         self.description.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         self.features.validate().map_err(|e| anyhow::anyhow!("[features]: {e}"))?;
         self.detector.validate_with(&self.features).map_err(|e| anyhow::anyhow!("[detector]: {e}"))?;
-        if self.capture.repeat == 0 {
-            anyhow::bail!("[capture] repeat must be at least 1, got 0");
-        }
-        if self.capture.sim_drops == 0 {
-            anyhow::bail!("[capture] sim_drops must be at least 1, got 0");
-        }
-        let c = &self.capture;
-        for (field, v) in
-            [("stall_s", c.stall_s), ("reopen_s", c.reopen_s), ("combine_max_skew_s", c.combine_max_skew_s)]
-        {
-            if !(v.is_finite() && v > 0.0) {
-                anyhow::bail!("[capture] {field} must be a positive number of seconds, got {v}");
-            }
-        }
-        let ring = self.capture.ring_seconds;
-        if !(ring.is_finite() && (0.05..=600.0).contains(&ring)) {
-            anyhow::bail!("[capture] ring_seconds must lie in 0.05 ..= 600 s, got {ring}");
-        }
-        Ok(())
+        self.capture.validate()?;
+        self.model.validate()?;
+        self.tdoa.validate_for(&self.description, self.features.sample_rate)?;
+        self.output.validate()
     }
+}
 
+impl ServiceConfig {
     /// How the capture section opens its source (at the features' rate and channels; a simulated
     /// source simulates `[box]`, with the simulator's defaults for the rest).
     pub fn open_options(&self) -> boombox_capture::OpenOptions {
@@ -160,9 +206,31 @@ impl ServiceConfig {
         options
     }
 
-    /// The config as TOML (what the MCAP log's metadata holds).
-    pub fn to_toml(&self) -> anyhow::Result<String> {
-        Ok(toml::to_string(self)?)
+    /// The config as TOML with every setting shown: a setting that is not set (an optional path, a
+    /// frame limit) appears as a comment under its table saying what setting it would do.
+    pub fn documented_toml(&self) -> anyhow::Result<String> {
+        let text = self.to_toml()?;
+        let tables: toml::Table = toml::from_str(&text)?;
+        let schemas = [
+            ("capture", schemars::schema_for!(CaptureConfig)),
+            ("model", schemars::schema_for!(ModelConfig)),
+            ("output", schemars::schema_for!(OutputConfig)),
+        ];
+        let mut out = String::new();
+        for line in text.lines() {
+            out.push_str(line);
+            out.push('\n');
+            let Some((table, schema)) = schemas.iter().find(|(name, _)| line == format!("[{name}]")) else {
+                continue;
+            };
+            let set = tables.get(*table).and_then(toml::Value::as_table);
+            let fields = schema.get("properties").and_then(|p| p.as_object()).into_iter().flatten();
+            for (field, about) in fields.filter(|(f, _)| set.is_none_or(|t| !t.contains_key(f.as_str()))) {
+                let what = about.get("description").and_then(|d| d.as_str()).unwrap_or_default();
+                writeln!(out, "# {field}: not set. {}", what.split_whitespace().collect::<Vec<_>>().join(" "))?;
+            }
+        }
+        Ok(out)
     }
 }
 

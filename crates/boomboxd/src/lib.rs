@@ -1,11 +1,30 @@
-//! The Boombox service's parts, as a library for its binary, tests and benchmarks: the config
-//! ([`config`]), the pipeline from audio blocks to predictions ([`pipeline`]) and the outputs
-//! ([`output`]: JSON lines, MCAP log, PNGs; [`grid`]: the picture of a run), and the TDoA-only
-//! locator ([`tdoa`]); what a run reads against what it writes ([`paths`]).
+//! The Boombox service's parts, as a library for its binary, tests and benchmarks, one job per
+//! module:
+//!
+//! | module | job |
+//! |---|---|
+//! | [`cli`] | the command line: subcommands, options into the config, errors said once |
+//! | [`config`] | `boomboxd.toml`: box, features, detector, capture, model, TDoA, outputs |
+//! | [`serve`] | one run: the model, the outputs and the source opened, the loop until the end |
+//! | [`pipeline`] | audio blocks to events, features and predictions |
+//! | [`report`] | events matched with their truth, scored, and handed to the sinks |
+//! | [`sinks`] | the outputs behind one [`sinks::Sink`] interface: JSON lines, table, MCAP log, PNGs, grid |
+//! | [`output`] | the JSON line of an event and the scores against the truth |
+//! | [`replay`] | many recorded sessions in parallel |
+//! | [`record`] | a source's audio into a session MCAP |
+//! | [`bench`] | the model and the pipeline timed |
+//! | [`tdoa`] | the TDoA-only locator of the first impact |
+//! | [`paths`] | what a run reads against what it writes; staging names |
 
+pub mod bench;
+pub mod cli;
 pub mod config;
-pub mod grid;
 pub mod output;
 pub mod paths;
 pub mod pipeline;
+pub mod record;
+pub mod replay;
+pub mod report;
+pub mod serve;
+pub mod sinks;
 pub mod tdoa;

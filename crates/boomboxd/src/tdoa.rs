@@ -45,6 +45,26 @@ pub struct TdoaConfig {
     pub locator: FirstImpactConfig,
 }
 
+impl boombox_core::Config for TdoaConfig {
+    type Error = anyhow::Error;
+    const NAME: &'static str = "[tdoa]";
+
+    /// Checks the locator's window (its speed, band and grid need the box: [`TdoaConfig::validate_for`]).
+    fn validate(&self) -> anyhow::Result<()> {
+        self.locator.validate().context("[tdoa.locator]")
+    }
+}
+
+impl TdoaConfig {
+    /// Checks every setting for the box `description` at `sample_rate`, by planning its locator
+    /// (what a run does when it locates).
+    pub fn validate_for(&self, description: &boombox_core::BoxDescription, sample_rate: u32) -> anyhow::Result<()> {
+        FirstImpactLocator::new(&self.locator, &description.mics, &description.geometry, sample_rate)
+            .context("[tdoa.locator]")?;
+        Ok(())
+    }
+}
+
 /// A located first impact.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, JsonSchema)]
 pub struct Located {

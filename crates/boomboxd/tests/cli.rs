@@ -257,7 +257,8 @@ fn a_full_disk_stops_the_log_not_the_predictions() {
     let out = Command::new("bash").args(["-c", &script]).env("RUST_LOG", "warn").output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "a log that stopped early is an error at the end");
-    assert!(stderr.contains("MCAP logging stopped") && stderr.contains("File too large"), "{stderr}");
+    assert!(stderr.contains(&format!("the MCAP log {} stopped:", log.display())), "{stderr}");
+    assert!(stderr.contains("File too large"), "{stderr}");
     assert!(stderr.contains("the predictions went on"), "{stderr}");
     assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 4, "every event is still reported");
     assert_eq!(std::fs::read(&log).unwrap(), b"an earlier log");
@@ -280,8 +281,9 @@ fn a_failing_png_output_stops_alone_and_a_png_file_is_refused_at_start() {
     let out = Command::new("bash").args(["-c", &script]).env("RUST_LOG", "warn").output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "an output that stopped early is an error at the end");
-    assert_eq!(stderr.matches("PNG output stopped:").count(), 1, "{stderr}");
-    assert!(stderr.contains("File too large") && stderr.contains("the PNG output stopped early"), "{stderr}");
+    assert_eq!(stderr.matches(&format!("the PNG output {} stopped:", dir.display())).count(), 1, "{stderr}");
+    assert!(stderr.contains("File too large"), "{stderr}");
+    assert!(stderr.contains(&format!("the PNG output {} stopped early", dir.display())), "{stderr}");
     assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 3, "every event is still reported");
     let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert!(left.is_empty(), "{left:?}");

@@ -10,6 +10,8 @@ use boombox_infer::Prediction;
 use boombox_scene::Rendered;
 use image::{Rgb, RgbImage};
 
+use super::{Report, Sink};
+
 /// Pixels between tiles and around the picture.
 const GAP: u32 = 6;
 /// Width of the frame around a row's predicted tiles.
@@ -103,7 +105,7 @@ impl Grid {
         if let Some(dir) = self.path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
-        crate::paths::write_whole(&self.path, &crate::output::png_bytes(picture)?)
+        crate::paths::write_whole(&self.path, &super::png_bytes(picture)?)
     }
 
     fn rgb_tile(&self, rgb: &[u8]) -> Option<RgbImage> {
@@ -120,6 +122,24 @@ impl Grid {
             })
             .collect();
         RgbImage::from_raw(self.width, self.height, grey)
+    }
+}
+
+impl Sink for Grid {
+    fn name(&self) -> String {
+        format!("the picture {}", self.path.display())
+    }
+
+    fn event(&mut self, report: &Report<'_>) -> anyhow::Result<()> {
+        let localized = report.line.truth.as_ref().and_then(|t| t.localized);
+        self.add(report.output.prediction.as_ref(), report.true_view, localized);
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>) -> anyhow::Result<()> {
+        self.write()?;
+        tracing::info!("wrote the picture of {} events", self.len());
+        Ok(())
     }
 }
 

@@ -1,0 +1,352 @@
+//! The command line: `run`, `replay`, `record`, `recover`, `devices`, `bench`, `schema`, `config`
+//! (clap), each option merged into the config, the run's inputs and outputs checked against each
+//! other before anything opens, and errors printed once.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use boombox_core::{BoxDescription, Config as _};
+use clap::{Parser, Subcommand};
+
+use crate::config::ServiceConfig;
+use crate::output::event_line_schema;
+use crate::paths;
+use crate::serve::{Lines, serve, stop_flag};
+
+#[derive(Parser)]
+#[command(name = "boomboxd", version, about = "The Boombox service: from a drop's sound to the block's pose")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(clap::Args, Clone)]
+struct RunArgs {
+    /// The audio source: wav:PATH, mcap:PATH, sim[:SEED[:DAY]], alsa:NAME or cpal:HOST:NAME
+    /// (default: the config's, sim:0).
+    #[arg(long)]
+    source: Option<String>,
+    /// Directory of the model bundle (boombox_pose.onnx, or the paper's boombox_rgb.onnx and/or
+    /// boombox_depth.onnx).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Write the MCAP log here.
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Write each event's predicted images as PNG into this directory.
+    #[arg(long)]
+    png: Option<PathBuf>,
+    /// Write one picture of the run here (PNG): a row per event, the predicted RGB and depth beside
+    /// the true ones where the source knows them.
+    #[arg(long)]
+    grid: Option<PathBuf>,
+    /// The service config (TOML; every field has a default).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// The box (a box description TOML: geometry, mics, camera, background, blocks), instead of
+    /// the config's `[box]`.
+    #[arg(long = "box", value_name = "BOX.toml")]
+    box_file: Option<PathBuf>,
+    /// Drops the simulator source simulates.
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_drops)]
+    drops: Option<usize>,
+    /// Pace file and simulator sources at real time.
+    #[arg(long)]
+    realtime: bool,
+    /// Stop a live source after this many frames.
+    #[arg(long)]
+    frames: Option<u64>,
+    /// Play a file or simulator source this many times back to back (soak runs).
+    #[arg(long)]
+    repeat: Option<usize>,
+    /// Print a table for people (predicted against true pose, IoU, latency, and a summary)
+    /// instead of the JSON lines.
+    #[arg(long)]
+    table: bool,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Listen to a source and report every drop.
+    Run(RunArgs),
+    /// Process recorded session MCAPs with the current pipeline: one on stdout (as `run`), or
+    /// several in parallel into `--out-dir` (`NAME.jsonl` and `NAME.mcap` each, a summary line per
+    /// session on stdout as each one ends).
+    Replay {
+        /// The sessions to process.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Write the MCAP log here (one input).
+        #[arg(long)]
+        log: Option<PathBuf>,
+        /// Write each session's JSON lines and MCAP log into this directory (any number of inputs).
+        #[arg(long)]
+        out_dir: Option<PathBuf>,
+        /// Sessions processed at once (default: the cores available).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Directory of the model bundle.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// The service config (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The box (a box description TOML), instead of the config's `[box]`.
+        #[arg(long = "box", value_name = "BOX.toml")]
+        box_file: Option<PathBuf>,
+        /// Write one picture of the session here (one input; as for `run`).
+        #[arg(long)]
+        grid: Option<PathBuf>,
+        /// Print a table for people instead of the JSON lines (one input; as for `run`).
+        #[arg(long)]
+        table: bool,
+    },
+    /// Record a source's audio to a session MCAP (`/boombox/audio`, replayable with `replay` and
+    /// readable by the training side), until it ends, `--seconds` have passed, or SIGINT/SIGTERM.
+    Record {
+        /// The audio source, as for `run` (default: the config's).
+        #[arg(long)]
+        source: Option<String>,
+        /// The session MCAP to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Stop after this many seconds of audio.
+        #[arg(long)]
+        seconds: Option<f64>,
+        /// Drops the simulator source simulates.
+        #[arg(long, allow_negative_numbers = true, value_parser = parse_drops)]
+        drops: Option<usize>,
+        /// Pace file and simulator sources at real time.
+        #[arg(long)]
+        realtime: bool,
+        /// The service config (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The box (a box description TOML), instead of the config's `[box]`; recorded in the
+        /// session's metadata.
+        #[arg(long = "box", value_name = "BOX.toml")]
+        box_file: Option<PathBuf>,
+    },
+    /// List the input devices (specs, channels, rates, sample formats).
+    Devices,
+    /// Time the model: the networks on fixed features, and the pipeline's latency from a window
+    /// closing to its prediction over simulated drops (one JSON object on stdout).
+    Bench {
+        /// Directory of the model bundle.
+        #[arg(long)]
+        model: PathBuf,
+        /// Which of its networks to time: auto (the pose network where there is one), pose or paper.
+        #[arg(long, default_value = "auto", value_parser = parse_arch)]
+        arch: boombox_infer::Arch,
+        /// Predictions to time.
+        #[arg(long, default_value_t = 200)]
+        iterations: usize,
+        /// Simulated drops for the pipeline latency.
+        #[arg(long, default_value_t = 20)]
+        drops: usize,
+        /// Write the fixed features (f32 little-endian, [channels, n_mels, frames]) here, for a
+        /// reference runtime to time on the same input.
+        #[arg(long)]
+        features_out: Option<PathBuf>,
+    },
+    /// Print the JSON schema of the per-event JSON lines.
+    Schema,
+    /// Print the effective configuration (defaults, or the file given) as TOML.
+    Config {
+        /// A config file to read and check.
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+}
+
+/// The files a run reads: `declared` (its config and box files), its source's file and its model's
+/// bundles.
+fn inputs_of(config: &ServiceConfig, declared: &[Option<&PathBuf>]) -> Vec<PathBuf> {
+    let mut read: Vec<PathBuf> = declared.iter().flatten().map(|p| p.to_path_buf()).collect();
+    read.extend(paths::source_file(&config.capture.source));
+    if let Some(dir) = &config.model.dir {
+        read.extend(
+            [boombox_infer::POSE_FILE, boombox_infer::RGB_FILE, boombox_infer::DEPTH_FILE].map(|f| dir.join(f)),
+        );
+    }
+    read
+}
+
+/// The files and folders a run writes, each with the option that names it.
+fn outputs_of(config: &ServiceConfig) -> Vec<(&'static str, PathBuf)> {
+    let o = &config.output;
+    [("--log", &o.mcap), ("--png", &o.png), ("--grid", &o.grid)]
+        .into_iter()
+        .filter_map(|(option, path)| path.clone().map(|p| (option, p)))
+        .collect()
+}
+
+/// The config file at `path` (or the defaults), its `[box]` replaced by the box file `box_file`.
+fn load_config(path: Option<&PathBuf>, box_file: Option<&PathBuf>) -> anyhow::Result<ServiceConfig> {
+    let mut config = match path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            ServiceConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))?
+        }
+        None => ServiceConfig::default(),
+    };
+    if let Some(p) = box_file {
+        let text = std::fs::read_to_string(p).with_context(|| format!("reading the box {}", p.display()))?;
+        config.description = BoxDescription::from_toml(&text).with_context(|| format!("in the box {}", p.display()))?;
+    }
+    Ok(config)
+}
+
+/// The `boomboxd` command: parses the arguments, runs the subcommand, prints its error once.
+pub fn main() -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run_cli(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("boomboxd: error: {}", said_once(&e));
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run_cli(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Run(args) => {
+            let mut config = load_config(args.config.as_ref(), args.box_file.as_ref())?;
+            if let Some(s) = args.source {
+                config.capture.source = s;
+            }
+            if let Some(d) = args.drops {
+                config.capture.sim_drops = d;
+            }
+            config.capture.realtime |= args.realtime;
+            config.capture.max_frames = args.frames.or(config.capture.max_frames);
+            config.capture.repeat = args.repeat.unwrap_or(config.capture.repeat);
+            config.model.dir = args.model.or(config.model.dir);
+            config.output.mcap = args.log.or(config.output.mcap);
+            config.output.png = args.png.or(config.output.png);
+            config.output.grid = args.grid.or(config.output.grid);
+            config.validate()?;
+            let read = inputs_of(&config, &[args.config.as_ref(), args.box_file.as_ref()]);
+            paths::refuse_outputs_over_inputs(&read, &outputs_of(&config))?;
+            let stop = stop_flag()?;
+            serve(&config, if args.table { Lines::Table } else { Lines::Stdout }, &stop)?.clean().map(|_| ())
+        }
+        Command::Replay { inputs, log, out_dir, jobs, model, config: config_file, box_file, grid, table } => {
+            let mut config = load_config(config_file.as_ref(), box_file.as_ref())?;
+            config.model.dir = model.or(config.model.dir);
+            let stop = stop_flag()?;
+            match (out_dir, inputs.as_slice()) {
+                (Some(dir), _) => {
+                    if log.is_some() || grid.is_some() || table {
+                        anyhow::bail!(
+                            "--log, --grid and --table are for one session; with --out-dir each session's outputs are \
+                             DIR/NAME.jsonl and DIR/NAME.mcap"
+                        );
+                    }
+                    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+                    let read = inputs_of(&config, &[config_file.as_ref(), box_file.as_ref()]);
+                    crate::replay::replay_many(&inputs, &read, &dir, jobs.max(1), &config, &stop)
+                }
+                (None, [input]) => {
+                    config.capture.source = format!("mcap:{}", input.display());
+                    config.output.mcap = log.or(config.output.mcap);
+                    config.output.grid = grid.or(config.output.grid);
+                    let read = inputs_of(&config, &[config_file.as_ref(), box_file.as_ref()]);
+                    paths::refuse_outputs_over_inputs(&read, &outputs_of(&config))?;
+                    serve(&config, if table { Lines::Table } else { Lines::Stdout }, &stop)?.clean().map(|_| ())
+                }
+                (None, _) => anyhow::bail!(
+                    "{} sessions given: several are replayed into --out-dir DIR (NAME.jsonl and NAME.mcap each)",
+                    inputs.len()
+                ),
+            }
+        }
+        Command::Record { source, out, seconds, drops, realtime, config: config_file, box_file } => {
+            let mut config = load_config(config_file.as_ref(), box_file.as_ref())?;
+            if let Some(s) = source {
+                config.capture.source = s;
+            }
+            if let Some(d) = drops {
+                config.capture.sim_drops = d;
+            }
+            config.capture.realtime |= realtime;
+            config.validate()?;
+            if let Some(s) = seconds
+                && !(s.is_finite() && s > 0.0)
+            {
+                anyhow::bail!("--seconds {s}: expected a positive number of seconds");
+            }
+            let read = inputs_of(&config, &[config_file.as_ref(), box_file.as_ref()]);
+            paths::refuse_outputs_over_inputs(&read, &[("--out", out.clone())])?;
+            let stop = stop_flag()?;
+            crate::record::record(&config, &out, seconds, &stop)
+        }
+        #[cfg(not(feature = "live"))]
+        Command::Devices => anyhow::bail!("this boomboxd was built without live capture (cargo feature `live`)"),
+        #[cfg(feature = "live")]
+        Command::Devices => {
+            let devices = boombox_capture::list_devices();
+            if devices.is_empty() {
+                println!("no input devices found");
+            }
+            for d in devices {
+                println!("{}  {}", d.spec, d.description);
+                for (channels, min, max, format) in d.configs {
+                    println!("    {channels} ch, {min}..{max} Hz, {format}");
+                }
+            }
+            Ok(())
+        }
+        Command::Bench { model, arch, iterations, drops, features_out } => {
+            crate::bench::bench(&model, arch, iterations, drops, features_out.as_deref())
+        }
+        Command::Schema => {
+            println!("{}", event_line_schema());
+            Ok(())
+        }
+        Command::Config { config } => {
+            print!("{}", load_config(config.as_ref(), None)?.documented_toml()?);
+            Ok(())
+        }
+    }
+}
+
+/// `--drops`: a whole number of drops, at least 1 (a negative one is parsed, so this says why).
+fn parse_drops(text: &str) -> Result<usize, String> {
+    match text.parse::<i64>() {
+        Ok(n) if n >= 1 => usize::try_from(n).map_err(|e| e.to_string()),
+        Ok(n) => Err(format!("expected at least 1 drop, got {n}")),
+        Err(_) => Err(format!("expected a whole number of drops (at least 1), got {text:?}")),
+    }
+}
+
+/// The error and its causes, each said once: a cause whose text an outer message already holds
+/// is left out, and an outer context that a cause repeats with more detail gives way to it (the
+/// libraries' errors name their own sources).
+pub fn said_once(e: &anyhow::Error) -> String {
+    let mut said: Vec<String> = Vec::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if said.iter().any(|s| s.contains(&text)) {
+            continue;
+        }
+        match said.last_mut() {
+            Some(last) if text.contains(last.as_str()) => *last = text,
+            _ => said.push(text),
+        }
+    }
+    said.join(": ")
+}
+
+/// `--arch`: the `[model] arch` values, as the config spells them.
+fn parse_arch(text: &str) -> Result<boombox_infer::Arch, String> {
+    serde_json::from_value(serde_json::Value::String(text.to_owned()))
+        .map_err(|_| format!("expected auto, pose or paper, got {text:?}"))
+}

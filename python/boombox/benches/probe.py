@@ -20,7 +20,7 @@ drops, at random, picks the ridge penalty and the CNN's epoch).
 - ``centre``: the bin centre and the training drops' mean footprint, for scale.
 
 Each prediction is drawn as a block of the predicted shape at the predicted pose (``boombox_rs.render``)
-and scored as the training code scores a network (``boombox.evaluate.Evaluator``): median centre error
+and scored as the training code scores a network (``boombox.scoring.Evaluator``): median centre error
 (cm), localization (the paper's criterion), median yaw error (deg, modulo the block's symmetry) and
 shape accuracy. The ridge's yaw is read from the (cos 4, sin 4) pair for a predicted cube, (cos 2, sin 2)
 otherwise. Torch runs on one thread.
@@ -196,7 +196,8 @@ def score(
 ) -> dict:
     """The evaluator's summary over the held-out drops of the blocks drawn at ``poses``, or of ``masks``
     (one per drop, or one for every drop); the shapes of masks are told by the box's blocks."""
-    from boombox.evaluate import Evaluator, summarize
+    from boombox.evaluate import summarize
+    from boombox.scoring import Evaluator
 
     camera, geometry = data.camera, data.geometry
     evaluator = Evaluator(data)

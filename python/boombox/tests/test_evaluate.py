@@ -26,18 +26,7 @@ from boombox.baselines import (
 )
 from boombox.cli import main
 from boombox.data import BoomboxData
-from boombox.evaluate import (
-    THRESHOLD_FRACTIONS,
-    Evaluator,
-    MaskRule,
-    calibrate_thresholds,
-    evaluate_runs,
-    format_table,
-    label_mask_iou,
-    mean_label,
-    summarize,
-    to_json,
-)
+from boombox.evaluate import evaluate_runs, format_table, label_mask_iou, mean_label, summarize, to_json
 from boombox.pose_eval import (
     calibrate,
     fit_variance_scale,
@@ -48,7 +37,8 @@ from boombox.pose_eval import (
     reliability,
     uncertainty_report,
 )
-from boombox.train import read_run
+from boombox.runs import read_run
+from boombox.scoring import THRESHOLD_FRACTIONS, Evaluator, MaskRule, calibrate_thresholds
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 torch.set_num_threads(1)

@@ -19,7 +19,7 @@ from boombox.data import BoomboxData
 from boombox.export import ExportError, check_onnx, export_run, export_untrained
 from boombox.model.pose import POSE_LAYOUT, PoseEnsemble, views_of
 from boombox.pose_eval import calibrate
-from boombox.train import best_checkpoint, load_module
+from boombox.runs import best_checkpoint, load_module
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 torch.set_num_threads(1)

@@ -20,8 +20,8 @@ import pytest
 from fixtures_train import shared_run
 
 import boombox_rs
-from boombox.evaluate import DEPTH_SCALE
 from boombox.export import export_run
+from boombox.scoring import DEPTH_SCALE
 
 ROOT = Path(__file__).resolve().parents[3]
 SHAPES = ("cube", "small_cuboid", "large_cuboid")

@@ -15,9 +15,11 @@ from fixtures_train import shared_dataset, shared_run
 
 import boombox_rs
 from boombox.data import BoomboxData
-from boombox.evaluate import THRESHOLD_FRACTIONS
+from boombox.paper_training import BoomboxModule
 from boombox.pose_training import PoseModule
-from boombox.train import RECIPES, TrainError, TrainOptions, best_checkpoint, load_module, read_run, train
+from boombox.runs import best_checkpoint, load_module, read_run
+from boombox.scoring import THRESHOLD_FRACTIONS
+from boombox.train import RECIPES, TrainError, TrainOptions, train
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 torch.set_num_threads(1)
@@ -112,8 +114,6 @@ def test_run_json_is_plain_json(base: Path) -> None:
 
 
 def test_foreground_weight_weighs_the_block_pixels() -> None:
-    from boombox.train import BoomboxModule
-
     label = torch.zeros(1, 3, 2, 2)
     output = torch.zeros(1, 3, 2, 2)
     output[0, :, 0, 0] = 1.0  # wrong by 1 on one pixel (the block's), right on three
@@ -127,7 +127,7 @@ def test_foreground_weight_weighs_the_block_pixels() -> None:
     d_label = torch.tensor([[[[0.5, 0.0], [0.5, 0.5]]]])  # one pixel without a reading
     d_out = torch.tensor([[[[0.7, 9.0], [0.5, 0.5]]]])
     assert depth.loss(d_out, d_label, 1.0 + 6.0 * block).item() == pytest.approx(7 * 0.2 / 9)
-    with pytest.raises(TrainError, match="needs the label masks"):
+    with pytest.raises(RuntimeError, match="needs the label masks"):
         module.pixel_weights(torch.tensor([0]), output)
 
 

@@ -1,5 +1,5 @@
 """The baselines every network is compared with, each a mask per held-out sample, scored exactly as a
-network's masks are (``boombox.evaluate.Evaluator``):
+network's masks are (``boombox.scoring.Evaluator``):
 
 - ``centre of bin``: a block of the training labels' mean footprint at the bin's centre, yaw 0;
 - ``average box``: a block of that footprint at the training drops' mean centre and mean yaw (the

@@ -27,8 +27,12 @@ import torch
 
 import boombox_rs
 from boombox.data import BoomboxData
-from boombox.evaluate import DEFAULT_DEPTH_THRESHOLD_MM, DEFAULT_RGB_THRESHOLD, DEPTH_SCALE
-from boombox.model.pose import POSE_LAYOUT
+from boombox.model import EncoderDecoder
+from boombox.model.pose import POSE_LAYOUT, PoseEnsemble, PoseNet, views_of
+from boombox.paper_training import BoomboxModule
+from boombox.pose_eval import DEFAULT_VIEWS, calibrate, pose_ensemble
+from boombox.runs import best_checkpoint, check_data, load_module, read_run
+from boombox.scoring import DEFAULT_DEPTH_THRESHOLD_MM, DEFAULT_RGB_THRESHOLD, DEPTH_SCALE
 
 log = logging.getLogger(__name__)
 
@@ -149,8 +153,6 @@ def export_run(
     and split, their ensemble (``boombox.model.pose.PoseEnsemble``: every member on every view of the box,
     ``views`` views of the box, ``boombox.pose_eval.DEFAULT_VIEWS`` by default; BatchNorms folded). {"path", "exporter",
     "max_abs_diff", "input_shape", "output_shape", "checkpoints", "members", "views"}."""
-    from boombox.train import best_checkpoint, check_data, load_module, read_run
-
     dirs = [run_dir] if isinstance(run_dir, (str, os.PathLike)) else list(run_dir)
     if not dirs:
         raise ExportError("export needs at least one run directory, got none")
@@ -174,18 +176,20 @@ def export_run(
     features = np.stack([np.asarray(data.features[i], dtype=np.float32) for i in picks[:check_samples]])
     variance_scale: float | None = None  # the pose ensemble's; an image network has none
     if targets == ["pose"]:
-        from boombox.pose_eval import DEFAULT_VIEWS, calibrate, pose_ensemble
-
         ensemble = pose_ensemble(dirs, runs, data.box, views=DEFAULT_VIEWS if views is None else views)
         variance_scale = calibrate(ensemble, data, runs[0]["split"]["val"], progress=False)
         net: torch.nn.Module = ensemble
         output, output_shape, n_views = "pose", [1, len(POSE_LAYOUT)], len(ensemble.views)
     else:
-        net = load_module(checkpoints[0]).net.eval()
+        module = load_module(checkpoints[0])
+        if not isinstance(module, BoomboxModule):
+            raise ExportError(f"{checkpoints[0]} holds a pose network, but {dirs[0]}/run.json names {targets[0]}")
+        image_net = module.net.eval()
+        net = image_net
         camera = data.manifest["camera"]
         output, output_shape, n_views = (
             "image",
-            [1, net.out_channels, int(camera["height_px"]), int(camera["width"])],
+            [1, image_net.out_channels, int(camera["height_px"]), int(camera["width"])],
             1,
         )
     with torch.no_grad():
@@ -256,10 +260,6 @@ def export_untrained(out: str | os.PathLike[str], *, seed: int = 0, arch: str = 
     ``out``/boombox_pose.onnx (``arch`` "pose": one ``PoseNet``, BatchNorms folded, on the shipped bundle's views
     of the box), or the paper's
     ``out``/boombox_rgb.onnx and boombox_depth.onnx (``arch`` "paper")."""
-    from boombox.model import EncoderDecoder
-    from boombox.model.pose import PoseEnsemble, PoseNet, views_of
-    from boombox.pose_eval import DEFAULT_VIEWS
-
     out = Path(out)
     features = boombox_rs.FeatureConfig()
     box = boombox_rs.BoxDescription()

@@ -20,11 +20,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 from tqdm import tqdm
 
-from boombox.evaluate import Evaluator
-from boombox.model.pose import PoseEnsemble, views_of
-from boombox.pose_training import load_features, score_pose
+from boombox.model.pose import PoseEnsemble, PoseNet, views_of
+from boombox.pose_training import PoseModule, load_features, score_pose
+from boombox.runs import RunError, best_checkpoint, load_module
+from boombox.scoring import Evaluator
 
 #: Views of the box the shipped bundle runs its network on: it and its half turn. Four views score no
 #: better on the held-out day (IoU 0.355 against 0.350) and take twice the time, over the service's
@@ -38,22 +40,25 @@ def pose_ensemble(
     """The ensemble of the best checkpoints of pose runs (BatchNorms folded) on ``views`` views of the box
     (``views_of``; more than one needs runs that trained on the box's mirrors), in eval mode: what
     ``boombox export`` writes."""
-    from boombox.train import best_checkpoint, load_module
-
     if views > 1:
         for d, info in zip(run_dirs, infos, strict=True):
             if not float(info["options"].get("mirror", 0.0)) > 0:
                 raise ValueError(f"{d} trained without the box's mirrors (mirror 0): run it on 1 view")
-    members = [load_module(best_checkpoint(d)).net.fused() for d in run_dirs]
-    return PoseEnsemble(members, views_of(box, views)).eval()
+    return PoseEnsemble([_member(d) for d in run_dirs], views_of(box, views)).eval()
+
+
+def _member(run_dir: Any) -> PoseNet:
+    """The best network of a pose run, its BatchNorms folded."""
+    module = load_module(best_checkpoint(run_dir))
+    if not isinstance(module, PoseModule):
+        raise RunError(f"{run_dir} is not a pose run: its best checkpoint holds one of the paper's networks")
+    return module.net.fused()
 
 
 def predict_pose(
     ensemble: PoseEnsemble, data: Any, indices: np.ndarray, *, batch_size: int = 64, progress: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ensemble's outputs [N, 13] and every pass's [P, N, 13] on the samples ``indices``."""
-    import torch
-
     frames = max(m.frames for m in ensemble.members)
     outputs, passes = [], []
     bar = tqdm(total=len(indices), desc="predict pose", unit="sample", disable=not progress, leave=False)

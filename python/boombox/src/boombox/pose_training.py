@@ -5,7 +5,7 @@ epochs, batch 64, the loss of ``boombox.model.pose.pose_loss``; each training sa
 box's mirror image in x and in y, each with probability ``mirror`` (0.5), where the box's mic layout is
 symmetric (``boombox.model.pose.mirrors``). Validation decodes and draws each pose with the service's
 Rust code (``boombox_rs.render_pose``) and scores the drawn mask as any network's mask is scored
-(``boombox.evaluate.Evaluator``): ``val_iou`` (what selects the checkpoint), ``val_localization``,
+(``boombox.scoring.Evaluator``): ``val_iou`` (what selects the checkpoint), ``val_localization``,
 ``val_centre_cm`` (mean) and ``val_centre_cm_median``, ``val_shape_accuracy``, beside ``val_loss``.
 """
 
@@ -19,8 +19,8 @@ import torch
 import torchmetrics
 
 import boombox_rs
-from boombox.evaluate import Evaluator
 from boombox.model.pose import Mirror, PoseNet, PoseTargets, mirror_batch, pose_loss
+from boombox.scoring import Evaluator
 
 #: Samples read from the memory-mapped features at a time when a split is loaded into memory.
 _CHUNK = 512

@@ -51,6 +51,8 @@ def test_run_records_split_checkpoints_and_logs(base: Path) -> None:
     assert run["mask_rule"] == labels | {"rgb_threshold": pytest.approx(2 * fraction * labels["rgb_threshold"])}
     best = torch.load(out / result["best_checkpoint"], map_location="cpu", weights_only=False)
     assert best["mask_threshold_fraction"] == fraction
+    # The module's collaborators are constructor arguments, but not hyperparameters.
+    assert not {"evaluator", "rule", "masks"} & set(best["hyper_parameters"])
     assert run["arch"] == "paper" and run["target"] == "rgb" and "known_sizes" not in run
     assert run["box"] == data.box.to_dict() and run["depth_scale"] == 430.0
     rows = list(csv.DictReader(open(next((out / "csv").glob("version_*/metrics.csv")))))
@@ -181,6 +183,8 @@ def test_pose_run_records_its_arch_box_and_pose_metrics(base: Path) -> None:
     module = load_module(best_checkpoint(out))
     assert isinstance(module, PoseModule) and not module.training
     assert module.net.frames == 32 and module.hparams.width == 24
+    assert not {"targets", "evaluator", "box", "views"} & set(module.hparams)
+    assert module.targets is None and module.evaluator is None and module.views == []
     rows = _csv_rows(out)
     validated = [r for r in rows if r.get("val_iou")]
     assert {r["epoch"] for r in validated} == {"0", "1"}

@@ -33,14 +33,15 @@ MILESTONES: tuple[int, ...] = (20, 50, 100)
 class BoomboxModule(L.LightningModule):
     """One network (RGB or depth) with its loss, optimizer, schedule and validation metrics.
 
-    ``evaluator`` and ``rule`` (set by ``train``, not saved) turn validation outputs into masks and
-    ``boombox_rs.evaluate`` metrics; without them only the loss is logged. ``rule`` holds the labels'
+    ``evaluator`` and ``rule`` (given by ``boombox.train.train``; not hyperparameters, so not saved) turn
+    validation outputs into masks and ``boombox_rs.evaluate`` metrics; without them (a module loaded from a
+    checkpoint to predict) only the loss is logged. ``rule`` holds the labels'
     midpoint thresholds; each validation scores the masks at every fraction of ``THRESHOLD_FRACTIONS``
     (``MaskRule.at_fraction``) and logs the best fraction's metrics as ``val_iou``, ``val_localization``
     and ``val_centre_cm``, the fraction as ``val_threshold_fraction`` and the midpoint's IoU as
     ``val_iou_midpoint``; ``threshold_fraction`` (saved in the checkpoints) is the latest best fraction.
-    With ``foreground_weight`` above 1, ``masks`` (set by ``train``: the data set, whose ``mask`` holds the
-    label masks by sample index) gives each training pixel its weight.
+    With ``foreground_weight`` above 1, ``masks`` (the data set, whose ``mask`` holds the label masks by
+    sample index; not saved either) gives each training pixel its weight.
     """
 
     def __init__(
@@ -52,14 +53,17 @@ class BoomboxModule(L.LightningModule):
         milestones: Sequence[int] = MILESTONES,
         gamma: float = 0.5,
         foreground_weight: float = 1.0,
+        evaluator: Evaluator | None = None,
+        rule: MaskRule | None = None,
+        masks: BoomboxData | None = None,
     ) -> None:
         super().__init__()
-        self.save_hyperparameters()
+        self.save_hyperparameters(ignore=["evaluator", "rule", "masks"])
         self.target = target
         self.net = EncoderDecoder(in_channels=in_channels, target=target)  # type: ignore[arg-type]
-        self.evaluator: Evaluator | None = None
-        self.rule: MaskRule | None = None
-        self.masks: BoomboxData | None = None
+        self.evaluator = evaluator
+        self.rule = rule
+        self.masks = masks
         self.threshold_fraction: float | None = None
         # Per fraction: sums of IoU, localization and centre error, and the counts (synchronised under DDP).
         n = len(THRESHOLD_FRACTIONS)
@@ -90,7 +94,7 @@ class BoomboxModule(L.LightningModule):
         if weight == 1.0:
             return None
         if self.masks is None:
-            raise RuntimeError("a foreground weight needs the label masks (BoomboxModule.masks), which are not set")
+            raise RuntimeError("a foreground weight needs the label masks: build BoomboxModule with masks=the data set")
         masks = np.stack([self.masks.mask[i] for i in index.cpu().tolist()])
         if masks.shape[1:] != tuple(like.shape[2:]):
             raise ValueError(f"label masks are {masks.shape[1:]}, the network's output {tuple(like.shape[2:])}")

@@ -11,6 +11,7 @@ Rust code (``boombox_rs.render_pose``) and scores the drawn mask as any network'
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import lightning as L
@@ -29,8 +30,11 @@ _CHUNK = 512
 class PoseModule(L.LightningModule):
     """The pose network with its loss, optimizer, schedule, mirrored training and validation metrics.
 
-    ``targets`` (``PoseTargets`` of the whole data set, by sample index), ``evaluator``, ``box`` and
-    ``views`` are set by ``boombox.train.train`` and not saved; the network's hyperparameters are.
+    ``targets`` (``PoseTargets`` of the whole data set, by sample index: what training and validation
+    need), ``evaluator`` and ``box`` (validation's drawn poses and their metrics, logged where both are given)
+    and ``views`` (the box's mirrors training samples are shown as; the first, the box itself, is skipped)
+    are given by ``boombox.train.train`` and not saved; the network's hyperparameters are. A module loaded
+    from a checkpoint has none of them: it predicts.
     """
 
     def __init__(
@@ -46,9 +50,13 @@ class PoseModule(L.LightningModule):
         lr: float = 2e-3,
         weight_decay: float = 1e-4,
         mirror: float = 0.5,
+        targets: PoseTargets | None = None,
+        evaluator: Evaluator | None = None,
+        box: boombox_rs.BoxDescription | None = None,
+        views: Sequence[Mirror] = (),
     ) -> None:
         super().__init__()
-        self.save_hyperparameters()
+        self.save_hyperparameters(ignore=["targets", "evaluator", "box", "views"])
         self.target = "pose"
         self.net = PoseNet(
             in_channels=in_channels,
@@ -59,10 +67,10 @@ class PoseModule(L.LightningModule):
             dropout=dropout,
             position_scale=position_scale,
         )
-        self.targets: PoseTargets | None = None
-        self.evaluator: Evaluator | None = None
-        self.box: boombox_rs.BoxDescription | None = None
-        self.views: list[Mirror] = []
+        self.targets = targets
+        self.evaluator = evaluator
+        self.box = box
+        self.views = list(views)
         self.sums = torch.nn.ModuleDict(
             {k: torchmetrics.SumMetric() for k in ("n", "iou", "localized", "centre_n", "centre_cm", "shape_ok")}
         )
@@ -74,7 +82,7 @@ class PoseModule(L.LightningModule):
 
     def _targets(self, index: torch.Tensor) -> dict[str, torch.Tensor]:
         if self.targets is None:
-            raise RuntimeError("PoseModule.targets is not set: train through boombox.train.train")
+            raise RuntimeError("PoseModule was built without targets: give it targets= (as boombox.train.train does)")
         return {k: v.to(self.device) for k, v in self.targets.batch(index.cpu().numpy()).items()}
 
     def training_step(self, batch: tuple[torch.Tensor, torch.Tensor], batch_idx: int) -> torch.Tensor:

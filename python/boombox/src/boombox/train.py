@@ -163,10 +163,10 @@ def _paper_module(
         milestones=options.milestones,
         gamma=options.gamma,
         foreground_weight=options.foreground_weight,
+        evaluator=evaluator,
+        rule=rule,
+        masks=data,
     )
-    module.masks = data
-    module.evaluator = evaluator
-    module.rule = rule
     datamodule = BoomboxDataModule(
         data,
         split,
@@ -197,11 +197,11 @@ def _pose_module(
         lr=options.lr,
         weight_decay=options.weight_decay,
         mirror=options.mirror,
+        targets=PoseTargets.of(data.samples, box),
+        evaluator=evaluator,
+        box=box,
+        views=mirrors(box) if options.mirror > 0 else mirrors(box)[:1],
     )
-    module.targets = PoseTargets.of(data.samples, box)
-    module.evaluator = evaluator
-    module.box = box
-    module.views = mirrors(box) if options.mirror > 0 else mirrors(box)[:1]
     datamodule = PoseDataModule(
         data, split, frames=options.frames, batch_size=options.batch_size, workers=options.workers
     )

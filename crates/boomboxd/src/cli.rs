@@ -127,7 +127,8 @@ enum Command {
         #[arg(long = "box", value_name = "BOX.toml")]
         box_file: Option<PathBuf>,
     },
-    /// List the input devices (specs, channels, rates, sample formats).
+    /// List the input devices once each: the spec that opens it, its channel counts, rates and
+    /// sample formats, and whether it gives the box's four channels at the pipeline's rate.
     Devices,
     /// Time the model: the networks on fixed features, and the pipeline's latency from a window
     /// closing to its prediction over simulated drops (one JSON object on stdout).
@@ -292,16 +293,9 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
         Command::Devices => anyhow::bail!("this boomboxd was built without live capture (cargo feature `live`)"),
         #[cfg(feature = "live")]
         Command::Devices => {
+            let features = boombox_dsp::FeatureConfig::default();
             let devices = boombox_capture::list_devices();
-            if devices.is_empty() {
-                println!("no input devices found");
-            }
-            for d in devices {
-                println!("{}  {}", d.spec, d.description);
-                for (channels, min, max, format) in d.configs {
-                    println!("    {channels} ch, {min}..{max} Hz, {format}");
-                }
-            }
+            print!("{}", crate::devices::listing(&devices, features.channels, features.sample_rate));
             Ok(())
         }
         Command::Bench { model, arch, iterations, drops, features_out } => {

@@ -10,6 +10,7 @@
 //! | [`report`] | events matched with their truth, scored, and handed to the sinks |
 //! | [`sinks`] | the outputs behind one [`sinks::Sink`] interface: JSON lines, table, MCAP log, PNGs, grid |
 //! | [`output`] | the JSON line of an event and the scores against the truth |
+//! | `devices` | the input devices listed (feature `live`) |
 //! | [`replay`] | many recorded sessions in parallel |
 //! | [`record`] | a source's audio into a session MCAP |
 //! | [`bench`] | the model and the pipeline timed |
@@ -19,6 +20,8 @@
 pub mod bench;
 pub mod cli;
 pub mod config;
+#[cfg(feature = "live")]
+pub mod devices;
 pub mod output;
 pub mod paths;
 pub mod pipeline;

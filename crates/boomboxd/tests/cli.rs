@@ -835,6 +835,33 @@ fn config_prints_the_model_arch_and_the_locator() {
     std::fs::write(&config, "[tdoa.locator]\nspeed = 150.0\n").unwrap();
     let err = run_err(&["config", "--config", config.to_str().unwrap()]);
     assert!(err.contains("speed"), "{err}");
+    // A value the locator cannot use is refused by `config` too, naming the table.
+    std::fs::write(&config, "[tdoa.locator]\nspeed_m_s = -5.0\n").unwrap();
+    let err = run_err(&["config", "--config", config.to_str().unwrap()]);
+    assert!(err.contains("[tdoa.locator]") && err.contains("wave speed -5 m/s, expected > 0"), "{err}");
+    std::fs::write(&config, "[output]\nmcap = \"\"\n").unwrap();
+    let err = run_err(&["config", "--config", config.to_str().unwrap()]);
+    assert!(err.contains("[output] mcap: expected a path, got an empty one"), "{err}");
+    // Every setting shows, the unset ones as comments saying what they would do.
+    assert!(section("[model]").contains("# dir: not set. Directory holding the pose network"), "{printed}");
+    let output = section("[output]");
+    for field in ["# mcap: not set. The MCAP log.", "# png: not set.", "# grid: not set."] {
+        assert!(output.contains(field), "{field} in [output]:\n{output}");
+    }
+    assert!(section("[capture]").contains("# max_frames: not set."), "{printed}");
+}
+
+#[test]
+fn devices_are_listed_once_each_with_the_verdict() {
+    let out = boomboxd().arg("devices").output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    // No sound card here; ALSA's null device (in every alsa-lib) is one entry of two lines.
+    let entries: Vec<&str> = text.lines().filter(|l| !l.starts_with(' ')).collect();
+    let specs: std::collections::BTreeSet<&str> = entries.iter().filter_map(|l| l.split("  ").next()).collect();
+    assert_eq!(specs.len(), entries.len(), "each device once:\n{text}");
+    assert!(text.lines().count() <= 2 * entries.len() + 1, "{text}");
+    assert!(text.contains("4 ch at 44100 Hz: "), "{text}");
 }
 
 /// An untrained pose bundle (`boombox.export.export_untrained(arch="pose")`), exported once per test

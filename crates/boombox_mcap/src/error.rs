@@ -21,6 +21,55 @@ pub enum McapError {
     /// The MCAP container itself is malformed, or the MCAP writer failed.
     #[error("MCAP container: {0}")]
     Container(#[from] mcap::McapError),
+    /// The file does not start with the MCAP magic.
+    #[error("MCAP container {path}: expected the MCAP magic {expected} at byte 0, found {found}")]
+    NotMcap {
+        /// The file.
+        path: PathBuf,
+        /// The magic, as hex bytes.
+        expected: String,
+        /// The file's first bytes, as hex and as text.
+        found: String,
+    },
+    /// The file ends inside its magic or its first record, so nothing in it can be read.
+    #[error("MCAP container {path} ends inside its header, after {bytes} bytes: expected {expected}")]
+    CutOffHeader {
+        /// The file.
+        path: PathBuf,
+        /// The file's length.
+        bytes: u64,
+        /// What the start of a file must hold.
+        expected: String,
+    },
+    /// A record before the end of the file is damaged (a CRC that does not match, a record that
+    /// does not parse, a chunk header out of range). A file that ends inside a record was cut
+    /// off, which is no error: see [`crate::Truncation`].
+    #[error("MCAP container {path}: the {record} at byte {offset} is damaged: {reason}")]
+    Damaged {
+        /// The file.
+        path: PathBuf,
+        /// Where the record starts in the file (for a record inside a chunk: the chunk's).
+        offset: u64,
+        /// The record's kind, e.g. "Chunk record".
+        record: String,
+        /// What is wrong, with the expected and the actual value.
+        reason: String,
+        /// The `mcap` crate's error, where it found the damage.
+        #[source]
+        source: Option<mcap::McapError>,
+    },
+    /// `recover` was asked to write its copy over the file it reads (or its staging file is).
+    #[error("recovering {input}: the output {output} is {what} (both are {resolved}): expected another file")]
+    SameFile {
+        /// The input as given.
+        input: PathBuf,
+        /// The output as given.
+        output: PathBuf,
+        /// Which of the output's files is the input: "the input" or "the input's staging file".
+        what: &'static str,
+        /// The path both resolve to.
+        resolved: PathBuf,
+    },
     /// The container is damaged in a way the `mcap` crate did not report as an error.
     #[error("MCAP container is malformed: {0}")]
     Malformed(String),

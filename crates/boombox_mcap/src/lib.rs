@@ -20,6 +20,11 @@
 //! The simulator writes exactly the topics a real box and camera write, plus the truth topics; the
 //! service writes the audio and its own topics. [`SessionStream`] reads a session item by item.
 //!
+//! A file whose writer was killed ends after its last complete chunk (the writer writes chunks
+//! whole), without summary or footer: the readers read it up to there and say what was lost
+//! ([`Truncation`], from [`SessionStream::truncation`] and [`Session::truncation`]), and
+//! [`recover`] writes a complete, indexed copy of it.
+//!
 //! ```no_run
 //! # fn main() -> boombox_mcap::Result<()> {
 //! use boombox_mcap::{SessionInfo, SessionWriter, read_session};
@@ -33,8 +38,10 @@
 //! # }
 //! ```
 
+mod container;
 mod error;
 mod reader;
+mod recover;
 mod service;
 mod service_writer;
 mod stream;
@@ -43,11 +50,13 @@ pub mod topics;
 mod truth;
 mod writer;
 
+pub use container::Truncation;
 pub use error::{McapError, Result};
 pub use reader::{
     AudioGap, DepthFrame, ImageFrame, MAX_CHUNK_BYTES, MAX_GAP_SECONDS, Session, check_container, read_session,
     read_session_bytes,
 };
+pub use recover::{RecoverySummary, recover};
 pub use service::{EventMessage, PoseMessage, json_schema};
 pub use service_writer::SceneBlock;
 pub use stream::{SessionItem, SessionStream};

@@ -3,11 +3,11 @@
 
 use std::collections::BTreeMap;
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use boombox_core::SampleClock;
-use mcap::records::Record;
 
+use crate::container::{Container, Truncation};
 use crate::error::{McapError, Result, invalid};
 use crate::stream::{SessionItem, SessionStream, check_against_record, record_number};
 use crate::time::ns_to_frames;
@@ -83,6 +83,10 @@ pub struct Session {
     /// Topics not assembled into the session (other topics, and the service's events, features,
     /// predictions and scene), with their message counts (read past; known topics still checked).
     pub other_topics: BTreeMap<String, u64>,
+    /// What the file lost if it was cut off (its writer killed: no summary or footer, maybe a
+    /// partial chunk at its end); the session holds everything up to its last complete record.
+    /// `None` for a complete file.
+    pub truncation: Option<Truncation>,
 }
 
 impl Session {
@@ -116,23 +120,33 @@ impl Session {
 }
 
 /// Reads the session in the MCAP file at `path`. See [`read_session_bytes`]; for a session too
-/// large to hold in memory, iterate a [`SessionStream`] instead.
+/// large to hold in memory, iterate a [`SessionStream`] instead. Errors name `path`.
 pub fn read_session(path: &Path) -> Result<Session> {
     let bytes =
         std::fs::read(path).map_err(|source| McapError::Io { action: "reading", path: path.to_path_buf(), source })?;
-    read_session_bytes(&bytes)
+    read_session_from(&bytes, path.to_path_buf())
 }
 
 /// Reads a session from the bytes of an MCAP file: the items of a [`SessionStream`] (every known
 /// topic decoded after its channel's schema is checked against the topic's spec, the other topics
 /// counted, the metadata records collected), with the audio assembled into planar channels.
 ///
-/// A damaged file is an error, never a panic: the container is checked before any chunk is
-/// decompressed (see [`check_container`]), and a panic of the `mcap` crate on malformed data that
-/// still gets past the checks is caught and reported as [`McapError::Malformed`].
+/// A file that was cut off (no summary, no footer, a partial record at its end) is read up to its
+/// last complete record, and [`Session::truncation`] says what was lost; one cut inside its
+/// header is an error ([`McapError::CutOffHeader`]), and so is damage before the end
+/// ([`McapError::Damaged`], naming the record and its offset).
+///
+/// A damaged file is an error, never a panic: each chunk's header is checked (as
+/// [`check_container`] does) and its CRC verified before it is decompressed, and a panic of the
+/// `mcap` crate on malformed data that still gets past the checks is caught and reported as
+/// [`McapError::Malformed`].
 pub fn read_session_bytes(mcap: &[u8]) -> Result<Session> {
-    check_container(mcap)?;
-    match std::panic::catch_unwind(|| collect_session(SessionStream::new(mcap))) {
+    read_session_from(mcap, PathBuf::from("<bytes>"))
+}
+
+/// [`read_session_bytes`] with errors naming `origin`.
+fn read_session_from(mcap: &[u8], origin: PathBuf) -> Result<Session> {
+    match std::panic::catch_unwind(|| collect_session(SessionStream::with_origin(mcap, origin))) {
         Ok(result) => result,
         Err(panic) => {
             let reason = panic
@@ -147,48 +161,13 @@ pub fn read_session_bytes(mcap: &[u8]) -> Result<Session> {
 
 /// Walks the file's records without decompressing anything: the data and summary section CRCs
 /// must match (when the writer stored them, as this crate's writer does), and every chunk must
-/// name a known compression and an uncompressed size of at most [`MAX_CHUNK_BYTES`]. A damaged
-/// chunk would otherwise reach the decompressor, which can panic or try to allocate its corrupt
-/// sizes.
-pub fn check_container(mcap: &[u8]) -> Result<()> {
-    use mcap::sans_io::{LinearReadEvent, LinearReaderOptions};
-    let options = LinearReaderOptions::default()
-        .with_emit_chunks(true)
-        .with_validate_data_section_crc(true)
-        .with_validate_summary_section_crc(true)
-        .with_record_length_limit(mcap.len());
-    let mut reader = mcap::sans_io::LinearReader::new_with_options(options);
-    let mut rest = mcap;
-    while let Some(event) = reader.next_event() {
-        match event? {
-            LinearReadEvent::ReadRequest(n) => {
-                let n = n.min(rest.len());
-                reader.insert(n)[..n].copy_from_slice(&rest[..n]);
-                reader.notify_read(n);
-                rest = &rest[n..];
-            }
-            LinearReadEvent::Record { data, opcode } if opcode == mcap::records::op::CHUNK => {
-                if let Record::Chunk { header, .. } = mcap::parse_record(opcode, data)? {
-                    if !matches!(header.compression.as_str(), "" | "zstd" | "lz4") {
-                        return Err(invalid(
-                            "MCAP chunk compression",
-                            "\"\", \"zstd\" or \"lz4\"",
-                            format!("{:?}", header.compression),
-                        ));
-                    }
-                    if header.uncompressed_size > MAX_CHUNK_BYTES {
-                        return Err(invalid(
-                            "MCAP chunk uncompressed size",
-                            format!("at most {MAX_CHUNK_BYTES} bytes"),
-                            header.uncompressed_size,
-                        ));
-                    }
-                }
-            }
-            LinearReadEvent::Record { .. } => {}
-        }
-    }
-    Ok(())
+/// name a known compression and an uncompressed size of at most [`MAX_CHUNK_BYTES`]. A file cut
+/// off after its first record passes up to its last complete record (the readers read it up to
+/// there); the [`Truncation`] is returned then.
+pub fn check_container(mcap: &[u8]) -> Result<Option<Truncation>> {
+    let mut container = Container::new(mcap, PathBuf::from("<bytes>"), false);
+    while container.next_with(|_| Ok(Some(())))?.is_some() {}
+    Ok(container.truncation().cloned())
 }
 
 /// Gathers a stream's items into a [`Session`].
@@ -204,6 +183,7 @@ fn collect_session<R: Read>(mut stream: SessionStream<R>) -> Result<Session> {
         truth: Vec::new(),
         metadata: BTreeMap::new(),
         other_topics: BTreeMap::new(),
+        truncation: None,
     };
     let mut poses: Vec<PoseTruth> = Vec::new();
     let mut impacts: BTreeMap<u64, ImpactsTruth> = BTreeMap::new();
@@ -252,6 +232,23 @@ fn collect_session<R: Read>(mut stream: SessionStream<R>) -> Result<Session> {
             SessionItem::PredictedPose(_) => {
                 *session.other_topics.entry(topics::PREDICTED_POSE.into()).or_insert(0) += 1;
             }
+        }
+    }
+    session.truncation = stream.truncation().cloned();
+    if session.truncation.is_some() {
+        // A drop's pose and impacts are two messages: a cut between them loses the second.
+        let unpaired: Vec<u64> = poses
+            .iter()
+            .map(|p| p.drop_id)
+            .filter(|id| !impacts.contains_key(id))
+            .chain(impacts.keys().copied().filter(|id| !poses.iter().any(|p| p.drop_id == *id)))
+            .collect();
+        if !unpaired.is_empty() {
+            tracing::warn!(
+                "the truth of drops {unpaired:?} is cut off (only one of its two messages was read): left out"
+            );
+            poses.retain(|p| !unpaired.contains(&p.drop_id));
+            impacts.retain(|id, _| !unpaired.contains(id));
         }
     }
     session.truth = join_truth(poses, impacts)?;

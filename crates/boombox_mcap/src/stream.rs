@@ -9,13 +9,13 @@ use std::path::{Path, PathBuf};
 
 use boombox_core::{AudioBlock, SampleClock};
 use foxglove::messages::{RawAudio, RawImage};
-use mcap::records::{Record, op};
-use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+use mcap::records::Record;
 use prost::Message as _;
 use serde::de::DeserializeOwned;
 
+use crate::container::{Container, Truncation};
 use crate::error::{McapError, Result, invalid};
-use crate::reader::{AudioGap, DepthFrame, ImageFrame, MAX_CHUNK_BYTES, MAX_GAP_SECONDS};
+use crate::reader::{AudioGap, DepthFrame, ImageFrame, MAX_GAP_SECONDS};
 use crate::service::{EventMessage, PoseMessage};
 use crate::time::{ns_to_frames, timestamp_ns};
 use crate::topics::{self, TopicSpec};
@@ -165,15 +165,17 @@ impl AudioPlacer {
 /// # }
 /// ```
 pub struct SessionStream<R> {
-    source: R,
-    origin: PathBuf,
-    reader: LinearReader,
+    container: Container<R>,
+    state: DecodeState,
+}
+
+/// What the stream knows of the file so far: its channels and schemas, the audio clock.
+struct DecodeState {
     channels: HashMap<u16, ChannelEntry>,
     schemas: HashMap<u16, (String, String)>,
     placer: AudioPlacer,
     session_record: Option<BTreeMap<String, String>>,
     pending: VecDeque<SessionItem>,
-    finished: bool,
 }
 
 impl SessionStream<BufReader<File>> {
@@ -191,104 +193,96 @@ impl<R: Read> SessionStream<R> {
         Self::with_origin(source, PathBuf::from("<stream>"))
     }
 
-    fn with_origin(source: R, origin: PathBuf) -> Self {
-        let limit = usize::try_from(MAX_CHUNK_BYTES).unwrap_or(usize::MAX);
-        let options = LinearReaderOptions::default()
-            .with_validate_chunk_crcs(true)
-            .with_validate_data_section_crc(true)
-            .with_validate_summary_section_crc(true)
-            .with_record_length_limit(limit);
+    /// A stream over `source`, named `origin` in errors.
+    pub(crate) fn with_origin(source: R, origin: PathBuf) -> Self {
         Self {
-            source,
-            origin,
-            reader: LinearReader::new_with_options(options),
-            channels: HashMap::new(),
-            schemas: HashMap::new(),
-            placer: AudioPlacer::default(),
-            session_record: None,
-            pending: VecDeque::new(),
-            finished: false,
+            container: Container::new(source, origin, true),
+            state: DecodeState {
+                channels: HashMap::new(),
+                schemas: HashMap::new(),
+                placer: AudioPlacer::default(),
+                session_record: None,
+                pending: VecDeque::new(),
+            },
         }
     }
 
     /// The sample rate, channel count and capture time of the first frame, once the first audio
     /// block has been read.
     pub fn audio_format(&self) -> Option<(u32, usize, u64)> {
-        self.placer.first()
+        self.state.placer.first()
+    }
+
+    /// What the file lost when it was cut off (its writer killed: no summary, no footer, maybe a
+    /// partial chunk at its end), once the stream has ended there; `None` before the end and for
+    /// a complete file. A cut-off file's items up to its last complete record are yielded as
+    /// usual, and the stream ends without an error.
+    pub fn truncation(&self) -> Option<&Truncation> {
+        self.container.truncation()
+    }
+
+    /// The file's name in errors (`<stream>` for [`SessionStream::new`]).
+    pub fn origin(&self) -> &Path {
+        self.container.origin()
     }
 
     /// The next item, `Ok(None)` at the end of the file.
     fn next_item(&mut self) -> Result<Option<SessionItem>> {
-        if let Some(item) = self.pending.pop_front() {
+        if let Some(item) = self.state.pending.pop_front() {
             return Ok(Some(item));
         }
-        loop {
-            let Some(event) = self.reader.next_event() else {
-                return Ok(None);
-            };
-            let (opcode, data) = match event? {
-                LinearReadEvent::ReadRequest(want) => {
-                    let buffer = self.reader.insert(want);
-                    let read = loop {
-                        match self.source.read(buffer) {
-                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                            other => break other,
-                        }
-                    };
-                    let read =
-                        read.map_err(|source| McapError::Io { action: "reading", path: self.origin.clone(), source })?;
-                    self.reader.notify_read(read);
-                    continue;
-                }
-                LinearReadEvent::Record { data, opcode } => (opcode, data),
-            };
-            if !matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE | op::METADATA) {
-                continue;
+        let state = &mut self.state;
+        self.container.next_with(|record| state.item(record))
+    }
+}
+
+impl DecodeState {
+    /// The item a record makes, if any.
+    fn item(&mut self, record: Record<'_>) -> Result<Option<SessionItem>> {
+        match record {
+            Record::Schema { header, .. } => {
+                self.schemas.insert(header.id, (header.name, header.encoding));
             }
-            match mcap::parse_record(opcode, data)? {
-                Record::Schema { header, .. } => {
-                    self.schemas.insert(header.id, (header.name, header.encoding));
-                }
-                Record::Channel(channel) => {
-                    let spec = topics::spec(&channel.topic);
-                    let entry = ChannelEntry {
-                        schema: self.schemas.get(&channel.schema_id).cloned(),
-                        topic: channel.topic,
-                        spec,
-                        message_encoding: channel.message_encoding,
-                        checked: false,
-                    };
-                    self.channels.insert(channel.id, entry);
-                }
-                Record::Metadata(m) => {
-                    if m.name == topics::SESSION_RECORD {
-                        self.session_record = Some(m.metadata.clone());
-                    }
-                    return Ok(Some(SessionItem::Metadata { name: m.name, values: m.metadata }));
-                }
-                Record::Message { header, data } => {
-                    let Some(channel) = self.channels.get_mut(&header.channel_id) else {
-                        return Err(McapError::Container(mcap::McapError::UnknownChannel(
-                            header.sequence,
-                            header.channel_id,
-                        )));
-                    };
-                    let log_time = header.log_time;
-                    let Some(spec) = channel.spec else {
-                        return Ok(Some(SessionItem::Other { topic: channel.topic.clone(), log_time_ns: log_time }));
-                    };
-                    if !channel.checked {
-                        check_channel(spec, channel)?;
-                        channel.checked = true;
-                    }
-                    return match decode_message(spec, log_time, &data)? {
-                        Decoded::Audio(msg) => self.place_audio(msg, log_time).map(Some),
-                        Decoded::Item(item) => Ok(Some(item)),
-                    };
-                }
-                _ => {}
+            Record::Channel(channel) => {
+                let spec = topics::spec(&channel.topic);
+                let entry = ChannelEntry {
+                    schema: self.schemas.get(&channel.schema_id).cloned(),
+                    topic: channel.topic,
+                    spec,
+                    message_encoding: channel.message_encoding,
+                    checked: false,
+                };
+                self.channels.insert(channel.id, entry);
             }
+            Record::Metadata(m) => {
+                if m.name == topics::SESSION_RECORD {
+                    self.session_record = Some(m.metadata.clone());
+                }
+                return Ok(Some(SessionItem::Metadata { name: m.name, values: m.metadata }));
+            }
+            Record::Message { header, data } => {
+                let Some(channel) = self.channels.get_mut(&header.channel_id) else {
+                    return Err(McapError::Container(mcap::McapError::UnknownChannel(
+                        header.sequence,
+                        header.channel_id,
+                    )));
+                };
+                let log_time = header.log_time;
+                let Some(spec) = channel.spec else {
+                    return Ok(Some(SessionItem::Other { topic: channel.topic.clone(), log_time_ns: log_time }));
+                };
+                if !channel.checked {
+                    check_channel(spec, channel)?;
+                    channel.checked = true;
+                }
+                return match decode_message(spec, log_time, &data)? {
+                    Decoded::Audio(msg) => self.place_audio(msg, log_time).map(Some),
+                    Decoded::Item(item) => Ok(Some(item)),
+                };
+            }
+            _ => {}
         }
+        Ok(None)
     }
 
     /// Places an audio block on the sample clock (queueing the block behind its gap).
@@ -318,15 +312,9 @@ impl<R: Read> SessionStream<R> {
 impl<R: Read> Iterator for SessionStream<R> {
     type Item = Result<SessionItem>;
 
+    /// The next item; after an error, or at the end, `None` (the container walk ends there).
     fn next(&mut self) -> Option<Self::Item> {
-        if self.finished {
-            return None;
-        }
-        let item = self.next_item().transpose();
-        if !matches!(item, Some(Ok(_))) {
-            self.finished = true;
-        }
-        item
+        self.next_item().transpose()
     }
 }
 

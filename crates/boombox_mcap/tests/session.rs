@@ -426,10 +426,16 @@ fn a_damaged_file_is_an_error_never_a_panic() {
             failures += usize::from(read_session_bytes(&damaged).is_err());
         }
         if k % 16 == 0 {
-            assert!(read_session_bytes(&bytes[..at]).is_err(), "truncated at {at}");
+            // A cut file reads up to its last complete record and says so; one cut before its
+            // audio has no sample rate, one cut inside its header nothing at all.
+            match read_session_bytes(&bytes[..at]) {
+                Ok(session) => assert_eq!(session.truncation.unwrap().file_bytes, at as u64, "cut at {at}"),
+                Err(McapError::NoAudio { .. } | McapError::CutOffHeader { .. }) => {}
+                Err(e) => panic!("cut at {at}: {e}"),
+            }
         }
     }
     assert!(failures > 0);
     let err = read_session_bytes(&[]).unwrap_err().to_string();
-    assert!(err.contains("MCAP container"), "{err}");
+    assert!(err.contains("MCAP container <bytes> ends inside its header, after 0 bytes"), "{err}");
 }

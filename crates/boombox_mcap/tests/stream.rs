@@ -144,7 +144,14 @@ fn a_damaged_stream_is_an_error_never_a_panic() {
             failures += usize::from(outcome.expect("no panic"));
         }
         if at % 70 == 0 {
-            assert!(SessionStream::new(&bytes[..at]).any(|i| i.is_err()), "truncated at {at}");
+            // A cut stream ends without an error after its last complete record and says so; one
+            // cut inside its header is an error.
+            let mut stream = SessionStream::new(&bytes[..at]);
+            match stream.find_map(Result::err) {
+                Some(boombox_mcap::McapError::CutOffHeader { bytes, .. }) => assert_eq!(bytes, at as u64),
+                Some(e) => panic!("cut at {at}: {e}"),
+                None => assert_eq!(stream.truncation().unwrap().file_bytes, at as u64, "cut at {at}"),
+            }
         }
     }
     assert!(failures > 0);

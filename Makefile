@@ -87,6 +87,7 @@ lint: system-deps boombox ## rustfmt, clippy (warnings denied), ruff, mypy stubt
 	cargo clippy --workspace --all-targets -- -D warnings
 	$(VENV)/bin/ruff check python tests examples crates
 	$(VENV)/bin/ruff format --check python tests examples crates
+	$(VENV)/bin/python -m mypy --config-file python/boombox/pyproject.toml python/boombox/src/boombox
 	$(VENV)/bin/python -m mypy.stubtest boombox_rs --allowlist python/boombox_rs/stubtest-allowlist.txt
 
 models: boombox ## Train the shipped pose model of box 0 (40 simulated days, day 19 held out): simulate, train, evaluate, export to models/

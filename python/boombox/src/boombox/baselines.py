@@ -159,8 +159,13 @@ def baseline_masks(
     }
     if mean_image_masks is not None:
         for name, mask in mean_image_masks().items():
-            out[name] = lambda k, m=mask: m
+            out[name] = _constant(mask)
     return out
+
+
+def _constant(mask: np.ndarray) -> Callable[[int], np.ndarray]:
+    """The mask of every sample: ``mask``."""
+    return lambda k: mask
 
 
 def baseline_records(

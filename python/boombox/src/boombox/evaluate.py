@@ -167,9 +167,10 @@ def evaluate_runs(
     label_rule = MaskRule.from_manifest(data.manifest, **calibrate_thresholds(data, train))
     rule = label_rule
     for info in infos:
-        if info["target"] in ("rgb", "depth"):
-            field = "rgb_threshold" if info["target"] == "rgb" else "depth_threshold_mm"
-            rule = dataclasses.replace(rule, **{field: float(info["mask_rule"][field])})
+        if info["target"] == "rgb":
+            rule = dataclasses.replace(rule, rgb_threshold=float(info["mask_rule"]["rgb_threshold"]))
+        elif info["target"] == "depth":
+            rule = dataclasses.replace(rule, depth_threshold_mm=float(info["mask_rule"]["depth_threshold_mm"]))
     records: dict[str, list[dict[str, Any]]] = {}
     extra: dict[str, Any] = {}
     pose_runs = [(d, i) for d, i in zip(runs, infos, strict=True) if i["target"] == "pose"]

@@ -27,7 +27,7 @@ import torch
 
 import boombox_rs
 from boombox.data import BoomboxData
-from boombox.model import EncoderDecoder
+from boombox.model import EncoderDecoder, Target
 from boombox.model.pose import POSE_LAYOUT, PoseEnsemble, PoseNet, views_of
 from boombox.paper_training import BoomboxModule
 from boombox.pose_eval import DEFAULT_VIEWS, calibrate, pose_ensemble
@@ -278,7 +278,7 @@ def export_untrained(out: str | os.PathLike[str], *, seed: int = 0, arch: str = 
     if arch == "pose":
         views = views_of(box, DEFAULT_VIEWS)
         member = PoseNet(in_channels=features.channels, n_mels=features.n_mels).fused()
-        net = PoseEnsemble([member], views).eval()
+        ensemble = PoseEnsemble([member], views).eval()
         document = boombox_rs.bundle_metadata(
             common
             | {
@@ -288,12 +288,13 @@ def export_untrained(out: str | os.PathLike[str], *, seed: int = 0, arch: str = 
                 "training": untrained | {"members": 1, "views": len(views)},
             }
         )
-        write_bundle(net, x, document, out / "boombox_pose.onnx", output="pose")
+        write_bundle(ensemble, x, document, out / "boombox_pose.onnx", output="pose")
         return [out / "boombox_pose.onnx"]
     if arch != "paper":
         raise ExportError(f"arch must be 'pose' or 'paper', got {arch!r}")
     paths = []
-    for target, k in (("rgb", 3), ("depth", 1)):
+    images: tuple[tuple[Target, int], ...] = (("rgb", 3), ("depth", 1))
+    for target, k in images:
         net = EncoderDecoder(in_channels=features.channels, target=target).eval()
         document = boombox_rs.bundle_metadata(
             common

@@ -22,6 +22,7 @@ import torchmetrics
 from boombox.augment import Augment
 from boombox.data import BoomboxData, TorchDataset
 from boombox.model import EncoderDecoder
+from boombox.model.paper import as_target
 from boombox.scoring import THRESHOLD_FRACTIONS, Evaluator, MaskRule
 
 #: The per-fraction sums a validation accumulates (see ``BoomboxModule``).
@@ -60,7 +61,7 @@ class BoomboxModule(L.LightningModule):
         super().__init__()
         self.save_hyperparameters(ignore=["evaluator", "rule", "masks"])
         self.target = target
-        self.net = EncoderDecoder(in_channels=in_channels, target=target)  # type: ignore[arg-type]
+        self.net = EncoderDecoder(in_channels=in_channels, target=as_target(target))
         self.evaluator = evaluator
         self.rule = rule
         self.masks = masks
@@ -70,6 +71,15 @@ class BoomboxModule(L.LightningModule):
         self.sweep = torch.nn.ModuleDict(
             {k: torch.nn.ModuleList(torchmetrics.SumMetric() for _ in range(n)) for k in _SWEEP_SUMS}
         )
+
+    def _sum(self, key: str, k: int) -> torchmetrics.SumMetric:
+        """The validation sum ``key`` at the ``k``-th threshold fraction (``sweep`` is a ModuleDict of
+        ModuleLists, whose items are typed as any Module)."""
+        metrics = self.sweep[key]
+        metric = metrics[k] if isinstance(metrics, torch.nn.ModuleList) else None
+        if not isinstance(metric, torchmetrics.SumMetric):
+            raise TypeError(f"sweep[{key!r}][{k}] is {type(metric).__name__}, not a SumMetric")
+        return metric
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         """The predicted image [B, K, 128, 128] in [0, 1]."""
@@ -90,7 +100,7 @@ class BoomboxModule(L.LightningModule):
     def pixel_weights(self, index: torch.Tensor, like: torch.Tensor) -> torch.Tensor | None:
         """The training weights [B, 1, H, W] of the samples ``index``: ``foreground_weight`` on the block's
         label pixels, 1 elsewhere; None with the recipe's weight of 1."""
-        weight = float(self.hparams.foreground_weight)
+        weight = float(self.hparams["foreground_weight"])
         if weight == 1.0:
             return None
         if self.masks is None:
@@ -131,16 +141,17 @@ class BoomboxModule(L.LightningModule):
                 "centre_cm": sum(centres),
             }
             for key, value in sums.items():
-                self.sweep[key][k].update(torch.tensor(float(value), dtype=torch.float64))
+                self._sum(key, k).update(torch.tensor(float(value), dtype=torch.float64))
 
     def on_validation_epoch_end(self) -> None:
         """Logs the metrics of the best mask threshold of this validation (by IoU) and remembers its fraction."""
         if self.evaluator is None or self.rule is None:
             return
-        totals = {key: [float(m.compute()) for m in metrics] for key, metrics in self.sweep.items()}
-        for metrics in self.sweep.values():
-            for m in metrics:
-                m.reset()
+        fractions = range(len(THRESHOLD_FRACTIONS))
+        totals = {key: [float(self._sum(key, k).compute()) for k in fractions] for key in _SWEEP_SUMS}
+        for key in _SWEEP_SUMS:
+            for k in fractions:
+                self._sum(key, k).reset()
         if not totals["n"][0]:
             return
         ious = [s / totals["n"][0] for s in totals["iou"]]
@@ -163,9 +174,9 @@ class BoomboxModule(L.LightningModule):
 
     def configure_optimizers(self) -> Any:
         """Adam with the learning rate multiplied by ``gamma`` at each milestone epoch."""
-        optimizer = torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
+        optimizer = torch.optim.Adam(self.parameters(), lr=self.hparams["lr"])
         schedule = torch.optim.lr_scheduler.MultiStepLR(
-            optimizer, milestones=list(self.hparams.milestones), gamma=self.hparams.gamma
+            optimizer, milestones=list(self.hparams["milestones"]), gamma=self.hparams["gamma"]
         )
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": schedule, "interval": "epoch"}}
 

@@ -59,7 +59,7 @@ def predict_pose(
     ensemble: PoseEnsemble, data: Any, indices: np.ndarray, *, batch_size: int = 64, progress: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ensemble's outputs [N, 13] and every pass's [P, N, 13] on the samples ``indices``."""
-    frames = max(m.frames for m in ensemble.members)
+    frames = ensemble.frames
     outputs, passes = [], []
     bar = tqdm(total=len(indices), desc="predict pose", unit="sample", disable=not progress, leave=False)
     with torch.no_grad():

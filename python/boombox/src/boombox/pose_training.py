@@ -25,6 +25,8 @@ from boombox.scoring import Evaluator
 
 #: Samples read from the memory-mapped features at a time when a split is loaded into memory.
 _CHUNK = 512
+#: The sums a validation accumulates (synchronised under DDP).
+_SUMS = ("n", "iou", "localized", "centre_n", "centre_cm", "shape_ok")
 
 
 class PoseModule(L.LightningModule):
@@ -71,10 +73,15 @@ class PoseModule(L.LightningModule):
         self.evaluator = evaluator
         self.box = box
         self.views = list(views)
-        self.sums = torch.nn.ModuleDict(
-            {k: torchmetrics.SumMetric() for k in ("n", "iou", "localized", "centre_n", "centre_cm", "shape_ok")}
-        )
+        self.sums = torch.nn.ModuleDict({k: torchmetrics.SumMetric() for k in _SUMS})
         self.centres = torchmetrics.CatMetric()
+
+    def _sum(self, key: str) -> torchmetrics.SumMetric:
+        """The validation sum ``key`` (``sums`` is a ModuleDict, whose items are typed as any Module)."""
+        metric = self.sums[key]
+        if not isinstance(metric, torchmetrics.SumMetric):
+            raise TypeError(f"sums[{key!r}] is {type(metric).__name__}, not a SumMetric")
+        return metric
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         """The raw output [B, 13] (``boombox.model.pose.RAW_ENTRIES``)."""
@@ -89,7 +96,7 @@ class PoseModule(L.LightningModule):
         """One step: the batch, each sample mirrored in x and in y with probability ``mirror``."""
         features, index = batch
         targets = self._targets(index)
-        p = float(self.hparams.mirror)
+        p = float(self.hparams["mirror"])
         if p > 0 and len(self.views) > 1:
             flip_x = torch.rand(len(index), device=features.device) < p
             flip_y = torch.rand(len(index), device=features.device) < p
@@ -113,23 +120,24 @@ class PoseModule(L.LightningModule):
         outputs = self.net.bundle_output(raw).detach().float().cpu().numpy()
         for output, i in zip(outputs, index.cpu().tolist(), strict=True):
             metrics = score_pose(self.evaluator, output, int(i), self.box)
-            self.sums["n"].update(1.0)
-            self.sums["iou"].update(metrics["iou"])
-            self.sums["localized"].update(float(metrics["localized"]))
-            self.sums["shape_ok"].update(float(bool(metrics["shape_correct"])))
+            self._sum("n").update(1.0)
+            self._sum("iou").update(metrics["iou"])
+            self._sum("localized").update(float(metrics["localized"]))
+            self._sum("shape_ok").update(float(bool(metrics["shape_correct"])))
             if metrics["centre_error_cm"] is not None:
-                self.sums["centre_n"].update(1.0)
-                self.sums["centre_cm"].update(metrics["centre_error_cm"])
+                self._sum("centre_n").update(1.0)
+                self._sum("centre_cm").update(metrics["centre_error_cm"])
                 self.centres.update(metrics["centre_error_cm"])
 
     def on_validation_epoch_end(self) -> None:
         """Logs the epoch's validation metrics."""
         if self.evaluator is None:
             return
-        totals = {k: float(m.compute()) for k, m in self.sums.items()}
+        totals = {k: float(self._sum(k).compute()) for k in _SUMS}
         centres = self.centres.compute() if totals["centre_n"] else torch.zeros(0)
-        for m in [*self.sums.values(), self.centres]:
-            m.reset()
+        for k in _SUMS:
+            self._sum(k).reset()
+        self.centres.reset()
         if not totals["n"]:
             return
         n = totals["n"]
@@ -142,9 +150,10 @@ class PoseModule(L.LightningModule):
 
     def configure_optimizers(self) -> Any:
         """AdamW on a one-cycle schedule stepped every batch over the whole run."""
-        optimizer = torch.optim.AdamW(self.parameters(), lr=self.hparams.lr, weight_decay=self.hparams.weight_decay)
+        lr, weight_decay = self.hparams["lr"], self.hparams["weight_decay"]
+        optimizer = torch.optim.AdamW(self.parameters(), lr=lr, weight_decay=weight_decay)
         schedule = torch.optim.lr_scheduler.OneCycleLR(
-            optimizer, max_lr=self.hparams.lr, total_steps=int(self.trainer.estimated_stepping_batches), pct_start=0.15
+            optimizer, max_lr=lr, total_steps=int(self.trainer.estimated_stepping_batches), pct_start=0.15
         )
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": schedule, "interval": "step"}}
 

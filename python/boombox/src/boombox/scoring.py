@@ -70,13 +70,24 @@ class MaskRule:
     depth_threshold_mm: float = DEFAULT_DEPTH_THRESHOLD_MM
 
     @classmethod
-    def from_manifest(cls, manifest: Mapping[str, Any], **thresholds: float) -> MaskRule:
+    def from_manifest(
+        cls,
+        manifest: Mapping[str, Any],
+        *,
+        rgb_threshold: float = DEFAULT_RGB_THRESHOLD,
+        depth_threshold_mm: float = DEFAULT_DEPTH_THRESHOLD_MM,
+    ) -> MaskRule:
         """The rule for a data set's empty floor, with the given or default thresholds."""
         bg = manifest["background"]
-        rgb = tuple(float(c) for c in bg["rgb"])
+        rgb = [float(c) for c in bg["rgb"]]
         if len(rgb) != 3:
             raise EvaluationError(f"background rgb must have 3 values, got {len(rgb)}")
-        return cls(background_rgb=rgb, background_depth_mm=float(bg["depth_mm"]), **thresholds)  # type: ignore[arg-type]
+        return cls(
+            background_rgb=(rgb[0], rgb[1], rgb[2]),
+            background_depth_mm=float(bg["depth_mm"]),
+            rgb_threshold=rgb_threshold,
+            depth_threshold_mm=depth_threshold_mm,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The rule as a plain dict."""

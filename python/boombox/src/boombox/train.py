@@ -10,7 +10,7 @@ import dataclasses
 import logging
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import lightning as L
 import numpy as np
@@ -96,9 +96,8 @@ class TrainOptions:
         self.data, self.out = Path(self.data), Path(self.out)
         if self.target not in TARGETS:
             raise TrainError(f"target must be one of {', '.join(TARGETS)}, got {self.target!r}")
-        for name, value in RECIPES[self.arch].items():
-            if getattr(self, name) is None:
-                setattr(self, name, value)
+        recipe = self.recipe()
+        self.epochs, self.batch_size, self.lr = recipe
         for name in ("epochs", "batch_size", "num_nodes", "frames", "width", "hidden"):
             if getattr(self, name) < 1:
                 raise TrainError(f"{name} must be at least 1, got {getattr(self, name)}")
@@ -112,8 +111,8 @@ class TrainOptions:
             raise TrainError(f"split must be 'random', 'session' or 'box', got {self.split!r}")
         if not self.foreground_weight >= 1:
             raise TrainError(f"foreground_weight must be at least 1, got {self.foreground_weight}")
-        if not (self.lr > 0 and 0 < self.gamma <= 1):
-            raise TrainError(f"lr must be > 0 and gamma in (0, 1], got lr {self.lr}, gamma {self.gamma}")
+        if not (recipe.lr > 0 and 0 < self.gamma <= 1):
+            raise TrainError(f"lr must be > 0 and gamma in (0, 1], got lr {recipe.lr}, gamma {self.gamma}")
         if not (0.0 <= self.dropout < 1.0 and 0.0 <= self.mirror <= 1.0 and self.weight_decay >= 0):
             raise TrainError(
                 f"dropout must lie in [0, 1), mirror in [0, 1] and weight_decay >= 0, got dropout {self.dropout}, "
@@ -128,6 +127,24 @@ class TrainOptions:
     def arch(self) -> str:
         """ "pose" for the pose network, "paper" for the paper's image networks."""
         return "pose" if self.target == "pose" else "paper"
+
+    def recipe(self) -> Recipe:
+        """The epochs, batch size and learning rate: as given, else the recipe's of ``arch`` (``RECIPES``;
+        construction fills them in, so that the options record what the run trains with)."""
+        defaults = RECIPES[self.arch]
+        return Recipe(
+            epochs=int(defaults["epochs"]) if self.epochs is None else self.epochs,
+            batch_size=int(defaults["batch_size"]) if self.batch_size is None else self.batch_size,
+            lr=float(defaults["lr"]) if self.lr is None else self.lr,
+        )
+
+
+class Recipe(NamedTuple):
+    """The options whose defaults differ between the pose network and the paper's networks."""
+
+    epochs: int
+    batch_size: int
+    lr: float
 
 
 def make_split(data: Any, options: TrainOptions) -> dict[str, np.ndarray]:
@@ -159,7 +176,7 @@ def _paper_module(
     module = BoomboxModule(
         target=options.target,
         in_channels=int(data.features.shape[1]),
-        lr=options.lr,
+        lr=options.recipe().lr,
         milestones=options.milestones,
         gamma=options.gamma,
         foreground_weight=options.foreground_weight,
@@ -171,7 +188,7 @@ def _paper_module(
         data,
         split,
         target=options.target,
-        batch_size=options.batch_size,
+        batch_size=options.recipe().batch_size,
         workers=options.workers,
         augment=options.augment,
         seed=options.seed,
@@ -194,7 +211,7 @@ def _pose_module(
         width=options.width,
         hidden=options.hidden,
         dropout=options.dropout,
-        lr=options.lr,
+        lr=options.recipe().lr,
         weight_decay=options.weight_decay,
         mirror=options.mirror,
         targets=PoseTargets.of(data.samples, box),
@@ -203,7 +220,7 @@ def _pose_module(
         views=mirrors(box) if options.mirror > 0 else mirrors(box)[:1],
     )
     datamodule = PoseDataModule(
-        data, split, frames=options.frames, batch_size=options.batch_size, workers=options.workers
+        data, split, frames=options.frames, batch_size=options.recipe().batch_size, workers=options.workers
     )
     return module, datamodule
 
@@ -280,7 +297,7 @@ def train(options: TrainOptions) -> dict[str, Any]:
     last_cb = ModelCheckpoint(dirpath=ckpt_dir, filename=last.stem, save_top_k=1, enable_version_counter=False)
     trainer = L.Trainer(
         default_root_dir=out,
-        max_epochs=options.epochs,
+        max_epochs=options.recipe().epochs,
         accelerator=options.accelerator,
         devices=options.devices,
         num_nodes=options.num_nodes,
@@ -289,7 +306,7 @@ def train(options: TrainOptions) -> dict[str, Any]:
         logger=[CSVLogger(out, name=CSV_LOGS), TensorBoardLogger(out, name=TENSORBOARD_LOGS)],
         callbacks=[best_cb, last_cb],
         enable_progress_bar=options.progress,
-        log_every_n_steps=max(1, min(50, len(split["train"]) // options.batch_size)),
+        log_every_n_steps=max(1, min(50, len(split["train"]) // options.recipe().batch_size)),
         num_sanity_val_steps=0,
     )
     trainer.fit(module, datamodule=datamodule, ckpt_path=str(last) if options.resume else None)

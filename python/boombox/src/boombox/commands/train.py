@@ -107,7 +107,12 @@ def parse_augment(items: list[str] | None) -> Augment | None:
             values[field] = float(value) if value else default
         except ValueError:
             raise ValueError(f"--augment {name}: expected a number, got {value!r}") from None
-    return Augment(**values)
+    return Augment(
+        gain_db=values.get("gain_db", Augment.gain_db),
+        shift_ms=values.get("shift_ms", Augment.shift_ms),
+        noise_dbfs=values.get("noise_dbfs", Augment.noise_dbfs),
+        hum_dbfs=values.get("hum_dbfs", Augment.hum_dbfs),
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -26,6 +26,15 @@ SIDE_CHANNELS = 3
 OUTPUT_CHANNELS: dict[str, int] = {"rgb": 3, "depth": 1}
 
 
+def as_target(name: str) -> Target:
+    """``name`` as a ``Target``: "rgb" or "depth", else ValueError."""
+    if name == "rgb":
+        return "rgb"
+    if name == "depth":
+        return "depth"
+    raise ValueError(f"target must be one of {sorted(OUTPUT_CHANNELS)}, got {name!r}")
+
+
 def output_channels(target: str) -> int:
     """Channels of the image a network for ``target`` ("rgb" or "depth") predicts."""
     try:

@@ -33,7 +33,7 @@ import boombox_rs
 #: The entries of a pose bundle's output, in order: the layout ``boombox_rs.decode_pose`` reads.
 POSE_LAYOUT: tuple[str, ...] = tuple(boombox_rs.POSE_ENTRIES)
 # The networks below write the entries by position: a wheel with another layout must not export silently.
-_WRITTEN = ("x", "y", "var_xy", "cos_2yaw", "sin_2yaw", "cos_4yaw", "sin_4yaw")
+_WRITTEN: tuple[str, ...] = ("x", "y", "var_xy", "cos_2yaw", "sin_2yaw", "cos_4yaw", "sin_4yaw")
 _WRITTEN += ("p_cube", "p_small_cuboid", "p_large_cuboid", "p_up_x", "p_up_y", "p_up_z")
 if POSE_LAYOUT != _WRITTEN:
     raise ImportError(f"boombox_rs.POSE_ENTRIES is {POSE_LAYOUT}, expected {_WRITTEN} (rebuild the wheel: make wheel)")
@@ -135,7 +135,10 @@ class PoseNet(nn.Module):
         net = copy.deepcopy(self).eval()
         for i, block in enumerate(net.trunk):
             if isinstance(block, nn.Sequential) and isinstance(block[0], nn.Conv2d):
-                net.trunk[i] = nn.Sequential(fuse_conv_bn_eval(block[0], block[1]), block[2])
+                conv, bn = block[0], block[1]
+                if not isinstance(bn, nn.BatchNorm2d):
+                    raise TypeError(f"trunk block {i}: a Conv2d followed by {type(bn).__name__}, not a BatchNorm2d")
+                net.trunk[i] = nn.Sequential(fuse_conv_bn_eval(conv, bn), block[2])
         return net
 
     def bundle_output(self, raw: torch.Tensor) -> torch.Tensor:
@@ -237,6 +240,19 @@ class PoseEnsemble(nn.Module):
         self.variance_scale = 1.0
         self.set_variance_scale(variance_scale)
 
+    @property
+    def nets(self) -> list[PoseNet]:
+        """The member networks (``members`` is their ModuleList, whose items are typed as any Module)."""
+        nets = [m for m in self.members if isinstance(m, PoseNet)]
+        if len(nets) != len(self.members):
+            raise TypeError("every member of a pose ensemble must be a PoseNet")
+        return nets
+
+    @property
+    def frames(self) -> int:
+        """The feature frames the ensemble reads: its longest-reading member's."""
+        return max(net.frames for net in self.nets)
+
     def set_variance_scale(self, scale: float) -> None:
         """Sets the factor of the reported variance (finite and > 0)."""
         if not (math.isfinite(scale) and scale > 0):
@@ -246,7 +262,7 @@ class PoseEnsemble(nn.Module):
     def passes(self, features: torch.Tensor) -> torch.Tensor:
         """The bundle entries of every (member, view) pass: [P, B, 13]."""
         outs = []
-        for member in self.members:
+        for member in self.nets:
             for i, view in enumerate(self.views):
                 channels = getattr(self, f"channels_{i}")
                 x = features if view.channels == tuple(range(len(view.channels))) else features[:, channels]
@@ -364,5 +380,6 @@ def pose_loss(raw: torch.Tensor, targets: dict[str, torch.Tensor], position_scal
     log_p = torch.log_softmax(raw[:, 10:13], dim=1)
     up = -torch.logsumexp(log_p.masked_fill(~targets["up_alike"], float("-inf")), dim=1).mean()
     terms = {"centre": centre, "variance": variance, "yaw": yaw_loss, "shape": shape, "up": up}
-    terms["loss"] = sum(LOSS_WEIGHTS[k] * v for k, v in terms.items())
+    weighted = [LOSS_WEIGHTS[k] * v for k, v in terms.items()]
+    terms["loss"] = sum(weighted[1:], start=weighted[0])
     return terms

@@ -5,7 +5,7 @@ use boombox_mcap::McapError as RustMcapError;
 use boombox_scene::SceneError as RustSceneError;
 use boombox_sim::SimError as RustSimError;
 use pyo3::create_exception;
-use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::exceptions::{PyOSError, PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyType};
@@ -41,6 +41,13 @@ create_exception!(
     McapError,
     BoomboxError,
     "A session MCAP is malformed or does not hold what a Boombox session must (schemas, fields, truth)."
+);
+create_exception!(
+    boombox_rs,
+    TruncatedSessionWarning,
+    PyUserWarning,
+    "A session MCAP was cut off (its writer killed): it was read up to its last complete record; the message \
+     names the file and what was lost."
 );
 create_exception!(
     boombox_rs,
@@ -203,6 +210,14 @@ pub fn sim_err(e: RustSimError) -> PyErr {
     }
 }
 
+/// Warns (a [`TruncatedSessionWarning`]) that the session at `path` was cut off and what it lost.
+pub fn warn_truncated(py: Python<'_>, path: &std::path::Path, truncation: &boombox_mcap::Truncation) -> PyResult<()> {
+    let message = format!("{}: {truncation}", path.display());
+    // A path with a NUL byte cannot be opened, so the message has none; drop any to be sure.
+    let message = std::ffi::CString::new(message.replace('\0', "")).unwrap_or_default();
+    PyErr::warn(py, py.get_type::<TruncatedSessionWarning>().as_any(), &message, 1)
+}
+
 /// Registers the exception classes on the module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -213,6 +228,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SimError", py.get_type::<SimError>())?;
     m.add("McapError", py.get_type::<McapError>())?;
     m.add("FileError", py.get_type::<FileError>())?;
+    m.add("TruncatedSessionWarning", py.get_type::<TruncatedSessionWarning>())?;
     for ((name, _, _), class) in FILE_ERROR_KINDS.iter().zip(file_error_types(py)?) {
         m.add(*name, class.bind(py))?;
     }

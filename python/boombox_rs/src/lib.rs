@@ -62,6 +62,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scene::yaw_period, m)?)?;
     m.add_function(wrap_pyfunction!(scene::guess_shape, m)?)?;
     m.add_function(wrap_pyfunction!(session::read_session, m)?)?;
+    m.add_function(wrap_pyfunction!(session::recover_session, m)?)?;
     m.add_class::<stream::PySessionReader>()?;
     m.add_class::<sim::PyBoxConfig>()?;
     m.add_function(wrap_pyfunction!(sim::simulate_drop, m)?)?;

@@ -2,13 +2,13 @@
 
 use std::path::PathBuf;
 
-use boombox_mcap::{DropTruth, Session};
+use boombox_mcap::{DropTruth, Session, Truncation};
 use ndarray::{Array1, Array2, Array3, Array4};
 use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::errors::{McapError, mcap_err};
+use crate::errors::{McapError, mcap_err, warn_truncated};
 
 /// Stacks equally sized frames into one array of shape `[frames, height, width, per_pixel]`.
 fn stack<T: Copy + Default>(
@@ -108,7 +108,24 @@ pub fn session_dict<'py>(py: Python<'py>, s: Session) -> PyResult<Bound<'py, PyD
     gaps.set_item("time_ns", s.gaps.iter().map(|g| g.time_ns).collect::<Array1<u64>>().into_pyarray(py))?;
     out.set_item("gaps", gaps)?;
     out.set_item("other_topics", s.other_topics)?;
+    let truncation = s.truncation.as_ref().map(|t| truncation_dict(py, t)).transpose()?;
+    out.set_item("truncation", truncation)?;
     Ok(out)
+}
+
+/// What a cut-off session lost, as a dict (the keys of `boombox_rs.types.Truncation`).
+pub fn truncation_dict<'py>(py: Python<'py>, t: &Truncation) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("file_bytes", t.file_bytes)?;
+    d.set_item("complete_bytes", t.complete_bytes)?;
+    d.set_item("lost_bytes", t.lost_bytes)?;
+    d.set_item("partial_record", t.partial_record.as_deref())?;
+    d.set_item("partial_record_bytes", t.partial_record_bytes)?;
+    d.set_item("data_complete", t.data_complete)?;
+    d.set_item("messages", t.messages)?;
+    d.set_item("last_log_time_ns", t.last_log_time_ns)?;
+    d.set_item("description", t.to_string())?;
+    Ok(d)
 }
 
 /// Reads a Boombox session MCAP (the GIL is released while reading and decoding).
@@ -118,9 +135,35 @@ pub fn session_dict<'py>(py: Python<'py>, s: Session) -> PyResult<Bound<'py, PyD
 /// [D], truth (one dict per drop in the layout of [`set_truth`]: drop_id, shape, pose {x, y, yaw},
 /// position [3], rotation [4] (w, x, y, z), face_up, leaning, settle_time_ns, impacts {time_ns,
 /// point [K, 3], surface, impulse, normal_speed}), metadata (record name -> key -> value), gaps
-/// {frame, frames, time_ns} and other_topics (topic -> message count).
+/// {frame, frames, time_ns}, other_topics (topic -> message count) and truncation (None, or what a
+/// cut-off file lost: it is read up to its last complete record, with a `TruncatedSessionWarning`).
 #[pyfunction]
 pub fn read_session(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyDict>> {
     let session = py.detach(|| boombox_mcap::read_session(&path)).map_err(mcap_err)?;
+    if let Some(t) = &session.truncation {
+        warn_truncated(py, &path, t)?;
+    }
     session_dict(py, session)
+}
+
+/// Writes a complete, indexed copy of everything readable in the session MCAP `input` (a file
+/// cut off by a killed writer, or a complete one) to `output`, through `NAME.partial.EXT` in its
+/// folder; refuses an output that is the input. Returns what was copied (GIL released).
+#[pyfunction]
+pub fn recover_session(py: Python<'_>, input: PathBuf, output: PathBuf) -> PyResult<Bound<'_, PyDict>> {
+    let summary = py.detach(|| boombox_mcap::recover(&input, &output)).map_err(mcap_err)?;
+    let d = PyDict::new(py);
+    d.set_item("input", summary.input.to_string_lossy().into_owned())?;
+    d.set_item("output", summary.output.to_string_lossy().into_owned())?;
+    d.set_item("messages", summary.messages)?;
+    d.set_item("topics", summary.topics.clone())?;
+    d.set_item("metadata_records", summary.metadata_records)?;
+    d.set_item("attachments", summary.attachments)?;
+    d.set_item("first_log_time_ns", summary.first_log_time_ns)?;
+    d.set_item("last_log_time_ns", summary.last_log_time_ns)?;
+    d.set_item("output_bytes", summary.output_bytes)?;
+    d.set_item("lost_bytes", summary.lost_bytes())?;
+    let truncation = summary.truncation.as_ref().map(|t| truncation_dict(py, t)).transpose()?;
+    d.set_item("truncation", truncation)?;
+    Ok(d)
 }

@@ -16,8 +16,8 @@ use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::errors::{McapError, mcap_err};
-use crate::session::set_truth;
+use crate::errors::{McapError, mcap_err, warn_truncated};
+use crate::session::{set_truth, truncation_dict};
 
 /// Consecutive audio blocks being merged into one chunk.
 struct AudioChunk {
@@ -151,6 +151,12 @@ impl Reader {
                 None => {
                     self.done = true;
                     self.flush_audio();
+                    if self.stream.truncation().is_some() {
+                        // A drop's pose and impacts are two messages: a cut between them loses
+                        // the second, and the first is left out (as read_session does).
+                        self.poses.clear();
+                        self.impacts.clear();
+                    }
                     self.check_truth_complete()?;
                 }
                 Some(Err(e)) => {
@@ -207,6 +213,8 @@ pub struct PySessionReader {
     /// reach it without locking.
     reader: Mutex<Reader>,
     metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// Whether the end of a cut-off file was warned about.
+    warned: bool,
 }
 
 impl PySessionReader {
@@ -310,7 +318,7 @@ impl PySessionReader {
         for out in ahead.into_iter().rev() {
             reader.ready.push_front(out);
         }
-        let this = Self { path, reader: Mutex::new(reader), metadata };
+        let this = Self { path, reader: Mutex::new(reader), metadata, warned: false };
         Ok(this)
     }
 
@@ -324,8 +332,24 @@ impl PySessionReader {
         py.check_signals()?;
         match out {
             Some(out) => self.item_dict(py, out).map(Some),
-            None => Ok(None),
+            None => {
+                if !self.warned {
+                    self.warned = true;
+                    if let Some(t) = reader.stream.truncation() {
+                        warn_truncated(py, &self.path, t)?;
+                    }
+                }
+                Ok(None)
+            }
         }
+    }
+
+    /// None for a complete file and until the end of the file is read; then, for a file that was
+    /// cut off (its writer killed), what it lost (it was read up to its last complete record).
+    #[getter]
+    fn truncation<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let reader = self.reader.lock().map_err(|_| McapError::new_err("the reader failed earlier"))?;
+        reader.stream.truncation().map(|t| truncation_dict(py, t)).transpose()
     }
 
     /// The file being read.

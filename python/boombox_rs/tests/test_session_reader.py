@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 import boombox_rs
-from boombox_rs import McapError, NoSuchFileError
+from boombox_rs import McapError, NoSuchFileError, TruncatedSessionWarning
 
 
 @pytest.fixture(scope="module")
@@ -77,8 +78,12 @@ def test_errors_are_clear(simulated: tuple[Path, dict[str, Any]], tmp_path: Path
     cut = tmp_path / "cut.mcap"
     data = path.read_bytes()
     cut.write_bytes(data[: len(data) // 2])
-    with pytest.raises(McapError):
-        items(cut)
+    # A cut file (its writer killed) is read up to its last complete chunk, and says so at its end.
+    reader = boombox_rs.SessionReader(cut)
+    with pytest.warns(TruncatedSessionWarning, match=re.escape(f"{cut}: cut off after byte ")):
+        kinds = [it["kind"] for it in reader]
+    assert "audio" in kinds
+    assert reader.truncation is not None and reader.truncation["file_bytes"] == len(data) // 2
     flipped = bytearray(data)
     flipped[len(data) // 3] ^= 0xFF
     bad = tmp_path / "flipped.mcap"

@@ -20,12 +20,14 @@ from .types import (
     Metrics,
     MicDict,
     MicLayoutDict,
+    RecoverySummary,
     RenderedImages,
     RenderedPose,
     SessionItem,
     SessionSummary,
     ShapeGuess,
     TdoaLocation,
+    Truncation,
 )
 
 __version__: str
@@ -55,6 +57,10 @@ class SimError(BoomboxError):
 
 class McapError(BoomboxError):
     """A session MCAP is malformed or does not hold what a Boombox session must (schemas, fields, truth)."""
+
+class TruncatedSessionWarning(UserWarning):
+    """A session MCAP was cut off (its writer killed): it was read up to its last complete record; the message
+    names the file and what was lost."""
 
 class FileError(OSError):
     """A file or folder could not be created, read or written; the message names it and the OS error."""
@@ -709,7 +715,17 @@ def read_session(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Reads a session MCAP: audio [C, N] int16, sample_rate, channels, audio_start_ns, rgb [D, H, W, 3],
     image_times_ns, depth [D, H, W] mm, depth_times_ns, truth (one dict per drop in the truth layout above:
     drop_id, shape, pose {x, y, yaw}, position, rotation (w, x, y, z), face_up, leaning, settle_time_ns,
-    impacts {time_ns, point, surface, impulse, normal_speed}), metadata, gaps, other_topics."""
+    impacts {time_ns, point, surface, impulse, normal_speed}), metadata, gaps, other_topics, and truncation:
+    None, or (a ``Truncation``) what a file that was cut off lost (its writer killed: no summary or footer,
+    maybe a partial chunk); such a file is read up to its last complete record, with a
+    ``TruncatedSessionWarning`` naming it. A file cut inside its header, or damaged before its end, raises
+    McapError (naming the record and its byte offset)."""
+
+def recover_session(input: str | os.PathLike[str], output: str | os.PathLike[str]) -> RecoverySummary:
+    """Writes a complete, indexed copy (summary and footer) of everything readable in the session MCAP
+    ``input`` (cut off or complete) to ``output``, through ``NAME.partial.EXT`` in its folder, renamed when
+    complete (replacing a file there); refuses an ``output`` that is ``input`` (also through a link or
+    ``..``) with McapError. Returns what was copied and what the input lost."""
 
 @final
 class SessionReader:
@@ -723,7 +739,8 @@ class SessionReader:
     uint8}; "depth" {time_ns, depth [H, W] float32 mm}; "truth" (one drop in the truth layout above, once
     both its pose and impacts are read); "other" {topic} (service messages and unknown topics).
     Decoding runs with the GIL released, and Ctrl-C raises KeyboardInterrupt between items. A malformed
-    file raises McapError (at the item where it is found), a missing one NoSuchFileError.
+    file raises McapError (at the item where it is found), a missing one NoSuchFileError; one that was cut
+    off ends after its last complete record (see ``truncation``).
     """
 
     def __new__(cls, path: str | os.PathLike[str], *, audio_frames: int = 0) -> SessionReader:
@@ -740,6 +757,11 @@ class SessionReader:
     @property
     def audio_format(self) -> tuple[int, int, int] | None:
         """(sample_rate, channels, capture time of the first frame in ns) once audio was read, else None."""
+    @property
+    def truncation(self) -> Truncation | None:
+        """None for a complete file and until the end of the file is read (which merging ``audio_frames`` may
+        read ahead to); then, for a file that was cut off, what it lost (it is read up to its last complete
+        record, and the last item warns with a ``TruncatedSessionWarning``)."""
 
 # --- the simulator ---
 

@@ -28,6 +28,7 @@ __all__ = [
     "MicDict",
     "MicLayoutDict",
     "OtherItem",
+    "RecoverySummary",
     "RenderedImages",
     "RenderedPose",
     "RgbItem",
@@ -36,6 +37,7 @@ __all__ = [
     "SessionSummary",
     "ShapeCounts",
     "TdoaLocation",
+    "Truncation",
     "TruthItem",
 ]
 
@@ -288,3 +290,40 @@ class OtherItem(TypedDict):
 
 SessionItem = MetadataItem | AudioItem | GapItem | RgbItem | DepthItem | TruthItem | OtherItem
 """One item ``SessionReader`` yields; ``item["kind"]`` tells which."""
+
+
+class Truncation(TypedDict):
+    """What a session MCAP that was cut off (its writer killed: no summary or footer) lost, as
+    ``read_session(...)["truncation"]`` and ``SessionReader.truncation`` give it: the file's length, the bytes up
+    to the end of its last complete record (what was read) and after it (lost), the kind and stated length of
+    the record it ends inside (None when cut between records, or its framing is not there), whether the data
+    section ended (every message there, only the summary or footer missing), the messages read and their latest
+    log time (ns), and all that in words."""
+
+    file_bytes: int
+    complete_bytes: int
+    lost_bytes: int
+    partial_record: str | None
+    partial_record_bytes: int | None
+    data_complete: bool
+    messages: int
+    last_log_time_ns: int | None
+    description: str
+
+
+class RecoverySummary(TypedDict):
+    """``recover_session``: the files, the messages copied (in all and per topic), the metadata records and
+    attachments copied, the log time range (ns) of the messages, the copy's length, and what the input lost
+    (``lost_bytes``, 0 and ``truncation`` None for a complete input)."""
+
+    input: str
+    output: str
+    messages: int
+    topics: dict[str, int]
+    metadata_records: int
+    attachments: int
+    first_log_time_ns: int | None
+    last_log_time_ns: int | None
+    output_bytes: int
+    lost_bytes: int
+    truncation: Truncation | None

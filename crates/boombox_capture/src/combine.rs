@@ -5,12 +5,13 @@
 //! is read at `reference frame + shift`, where the shift starts from the parts' host timestamps
 //! (live devices; 0 for files) and is then measured at every drop:
 //!
-//! 1. An onset detector on each part (energy of the first difference of its channels, which
-//!    mains hum hardly reaches, in 1 ms hops, against a running floor) finds each drop's first
-//!    impact.
+//! 1. The project's event detector ([`EventDetector`], default tuning) on each part's channels
+//!    finds each drop's first impact: its event's onset, taken as soon as it is final (about
+//!    70 ms later at 44.1 kHz), not once the event's window is complete.
 //! 2. A reference onset is matched with the part's onset nearest to where the current shift puts
 //!    it (within `max_skew_s`); GCC-PHAT between the two parts' loudest channels around the two
-//!    onsets refines the offset to a fraction of a frame.
+//!    onsets refines the offset (by up to 15 ms: a first arrival can reach one part's walls that
+//!    much after another's) to a fraction of a frame.
 //! 3. The offsets of the drops seen (the last [`FIT_DROPS`]) are fitted with a straight line:
 //!    its value is the offset, its slope the drift of the part's clock against the reference's
 //!    (parts per million). Each fit is logged.
@@ -20,20 +21,22 @@
 //! lands; the line through many drops averages it out, while aligning each drop on its own offset
 //! would erase exactly the delays the TDoA locator reads. The first drop has only its own.
 //!
-//! The combined stream never runs past an onset (of any part) whose drop is still being measured,
-//! so a first measurement already applies to its own drop: the combined audio waits up to
-//! `max_skew_s` plus 50 ms at a drop. A change of shift of more than 2 ms (the first measurement,
-//! mostly) is a jump: made 1.5 ms before the drop (before it as the part heard it, where the part's
-//! clock runs ahead) and crossfaded over 0.7 ms. A jump steps the phase of the mains hum on the
-//! part's channels, and the event detector hears the step: the drop's event starts up to 1.5 ms
-//! early, or as early as the part heard it ahead of the reference. Smaller changes (the drift, and
-//! each drop's update of the line) are slewed: one frame skipped or repeated every 256 frames,
-//! too little for the hum to step.
+//! The combined stream never runs past what a part's detector has decided (it trails the part by
+//! those 70 ms) nor past an onset (of any part) whose drop is still being measured, so a first
+//! measurement already applies to its own drop: the combined audio waits up to `max_skew_s` plus
+//! 50 ms more at a drop. The part that holds the stream back is read next, so no part runs far ahead
+//! of the others (a live part's ring would fill). A change of shift of more than 2 ms (the first
+//! measurement, mostly) is a jump: made 1.5 ms before the drop (before it as the part heard it,
+//! where the part's clock runs ahead) and crossfaded over 0.7 ms. A jump steps the phase of the
+//! mains hum on the part's channels, and the event detector hears the step: the drop's event starts
+//! up to 1.5 ms early, or as early as the part heard it ahead of the reference. Smaller changes
+//! (the drift, and each drop's update of the line) are slewed: one frame skipped or repeated every
+//! 256 frames, too little for the hum to step.
 
 use std::collections::VecDeque;
 
-use boombox_core::{AudioBlock, SampleClock};
-use boombox_dsp::{GccConfig, GccPhat};
+use boombox_core::{AudioBlock, Event, SampleClock};
+use boombox_dsp::{DetectorConfig, EventDetector, FeatureConfig, GccConfig, GccPhat};
 
 use crate::error::{CaptureError, Result};
 use crate::{BLOCK_FRAMES, PoseTruth, Source, SourceItem};
@@ -42,10 +45,6 @@ use crate::{BLOCK_FRAMES, PoseTruth, Source, SourceItem};
 /// temperature).
 pub const FIT_DROPS: usize = 64;
 
-/// Onset threshold above the running floor, dB.
-const ONSET_DB: f64 = 12.0;
-/// Time after an onset during which a part does not report another (one drop's bounces), s.
-const REFRACTORY_S: f64 = 0.5;
 /// Length of the GCC-PHAT windows that refine an offset, frames (46 ms at 44.1 kHz).
 const GCC_FRAMES: usize = 2048;
 /// Frames of a GCC window before the onset.
@@ -63,8 +62,10 @@ const JUMP_LEAD_FRAMES: u64 = 2 * CROSSFADE_FRAMES as u64;
 /// A slew moves the read position by one frame every this many frames (0.4 %): each step turns
 /// the hum's phase by under half a degree, which no detector hears.
 const SLEW_FRAMES: u64 = 256;
-/// Largest refinement of an onset match, s: the onsets agree to a hop, GCC finds the rest.
-const REFINE_S: f64 = 0.003;
+/// Largest refinement of an onset match, s: each part's onset is the first arrival at its walls,
+/// which reached one part's walls 11 ms after the other's in a simulated drop (weak and dispersive
+/// at the far walls); GCC finds where the waveforms agree.
+const REFINE_S: f64 = 0.015;
 /// A drop whose offset lies further than this from a settled line (at least three drops over
 /// [`SETTLED_S`]) is an outlier (a knock one part heard alone), s.
 const OUTLIER_S: f64 = 0.005;
@@ -106,92 +107,52 @@ pub struct Alignment {
     pub at_frame: u64,
 }
 
-/// Finds first impacts in a part: hop energy of the first difference of its channels against a
-/// running floor.
-struct OnsetDetector {
-    hop: usize,
-    /// Previous sample of each channel (for the first difference).
-    last: Vec<f32>,
-    /// Energy of the hop so far and the frames in it.
-    acc: f64,
-    acc_len: usize,
-    /// Per-frame energies of the current hop (to place the onset within it).
-    frame_energy: Vec<f64>,
-    floor: Option<f64>,
-    floor_min: f64,
-    refractory: u64,
-    /// Frames until onsets are looked for again.
-    quiet_until: u64,
-    /// Frames fed so far.
-    fed: u64,
+/// The drops one part hears: the project's [`EventDetector`] (default tuning) on the part's
+/// channels, whose onsets are taken as soon as they are final.
+struct PartOnsets {
+    detector: EventDetector,
+    /// Part frame of the detector's sample 0 (a stream may start at any frame of its clock).
+    first: u64,
+    /// Events the detector emits (their windows complete); only their onsets are read.
+    events: Vec<Event>,
+    /// Detector sample before which every onset has been taken.
+    taken: u64,
 }
 
-impl OnsetDetector {
-    fn new(channels: usize, sample_rate: u32) -> Self {
-        let hop = (sample_rate as usize / 1000).max(1);
-        // A floor at least that of the first difference of -80 dBFS noise: digital silence does
-        // not make every click an onset.
-        let floor_min = channels as f64 * hop as f64 * (32768.0 * 1e-4f64).powi(2);
-        Self {
-            hop,
-            last: vec![0.0; channels],
-            acc: 0.0,
-            acc_len: 0,
-            frame_energy: Vec::with_capacity(hop),
-            floor: None,
-            floor_min,
-            refractory: (REFRACTORY_S * f64::from(sample_rate)) as u64,
-            quiet_until: 0,
-            fed: 0,
-        }
+impl PartOnsets {
+    fn new(channels: usize, sample_rate: u32) -> Result<Self> {
+        let features = FeatureConfig { sample_rate, channels, ..FeatureConfig::default() };
+        let detector = EventDetector::new(&features, &DetectorConfig::default())?;
+        Ok(Self { detector, first: 0, events: Vec::new(), taken: 0 })
     }
 
-    /// Frames whose hop has been decided.
+    /// Part frames before which every onset has been found.
     fn decided(&self) -> u64 {
-        self.fed - self.acc_len as u64
+        self.first + self.detector.onsets_final_before()
     }
 
-    /// Feeds planar frames starting at frame `self.fed`; appends onset frames.
-    fn feed(&mut self, planar: &[Vec<i16>], onsets: &mut VecDeque<u64>) {
-        let n = planar.first().map_or(0, Vec::len);
-        for i in 0..n {
-            let mut e = 0.0f64;
-            for (c, channel) in planar.iter().enumerate() {
-                let x = f32::from(channel[i]);
-                let d = f64::from(x - self.last[c]);
-                self.last[c] = x;
-                e += d * d;
-            }
-            self.frame_energy.push(e);
-            self.acc += e;
-            self.acc_len += 1;
-            self.fed += 1;
-            if self.acc_len == self.hop {
-                self.end_hop(onsets);
-            }
-        }
+    /// Feeds planar frames that follow those fed before; appends the onsets (part frames) that
+    /// have become final.
+    fn feed(&mut self, planar: &[Vec<i16>], onsets: &mut VecDeque<u64>) -> Result<()> {
+        let block: Vec<&[i16]> = planar.iter().map(Vec::as_slice).collect();
+        self.detector.push(&block, &mut self.events)?;
+        self.take(self.detector.onsets_final_before(), onsets);
+        Ok(())
     }
 
-    fn end_hop(&mut self, onsets: &mut VecDeque<u64>) {
-        let start = self.fed - self.hop as u64;
-        let energy = self.acc;
-        let floor = self.floor.unwrap_or(energy).max(self.floor_min);
-        let gain = 10f64.powf(ONSET_DB / 10.0);
-        if start >= self.quiet_until && self.floor.is_some() && energy > floor * gain {
-            let per_frame = floor * gain / self.hop as f64;
-            let within = self.frame_energy.iter().position(|&e| e > per_frame).unwrap_or(0);
-            onsets.push_back(start + within as u64);
-            self.quiet_until = start + self.refractory;
-        } else if start >= self.quiet_until {
-            // The floor follows the quiet hops (a 100 ms time constant).
-            self.floor = Some(match self.floor {
-                None => energy,
-                Some(f) => f + 0.01 * (energy - f),
-            });
-        }
-        self.acc = 0.0;
-        self.acc_len = 0;
-        self.frame_energy.clear();
+    /// End of the part: the onsets still open are taken as they stand.
+    fn finish(&mut self, onsets: &mut VecDeque<u64>) {
+        self.detector.finish(&mut self.events);
+        self.take(u64::MAX, onsets);
+    }
+
+    fn take(&mut self, final_before: u64, onsets: &mut VecDeque<u64>) {
+        let open = self.detector.open_events().map(|e| e.onset).filter(|&o| o < final_before);
+        let mut new: Vec<u64> =
+            self.events.drain(..).map(|e| e.onset).chain(open).filter(|&o| o >= self.taken).collect();
+        new.sort_unstable();
+        onsets.extend(new.iter().map(|&o| self.first + o));
+        self.taken = self.taken.max(final_before).max(new.last().map_or(0, |&o| o + 1));
     }
 }
 
@@ -247,7 +208,7 @@ struct Part {
     started: bool,
     /// Whether the shift has been set from the host timestamps (or they are known to be absent).
     timed: bool,
-    onsets: OnsetDetector,
+    onsets: PartOnsets,
     /// Onset frames (part clock) not yet matched or let go.
     found: VecDeque<u64>,
     fit: OffsetFit,
@@ -369,7 +330,7 @@ impl Combine {
             }
             parts.push(Part {
                 buf: vec![VecDeque::new(); map.len()],
-                onsets: OnsetDetector::new(map.len(), sample_rate),
+                onsets: PartOnsets::new(map.len(), sample_rate)?,
                 source,
                 spec,
                 map,
@@ -418,7 +379,14 @@ impl Combine {
     fn pull(&mut self, k: usize) -> Result<()> {
         let part = &mut self.parts[k];
         match part.source.next_item()? {
-            None => part.ended = true,
+            None => {
+                part.ended = true;
+                part.onsets.finish(&mut part.found);
+                if k == 0 {
+                    let found = std::mem::take(&mut self.parts[0].found);
+                    self.pending.extend(found);
+                }
+            }
             Some(SourceItem::Truth(truth)) => {
                 if k == 0 {
                     self.truths.push_back(truth);
@@ -435,7 +403,7 @@ impl Combine {
             // A stream may start at any frame of its clock.
             part.started = true;
             part.buf_start = block.first_frame;
-            part.onsets.fed = block.first_frame;
+            part.onsets.first = block.first_frame;
             if k == 0 {
                 self.next_frame = block.first_frame;
                 self.base_ns = Some(
@@ -461,7 +429,7 @@ impl Combine {
                 planar[c].push(s);
             }
         }
-        part.onsets.feed(&planar, &mut part.found);
+        part.onsets.feed(&planar, &mut part.found)?;
         for (buf, p) in part.buf.iter_mut().zip(planar) {
             buf.extend(p);
         }
@@ -592,9 +560,9 @@ impl Combine {
         }
         let skew = self.max_skew() as i64;
         let decided = if reference.ended { i64::MAX } else { reference.onsets.decided() as i64 };
-        for part in self.parts.iter().skip(1) {
+        for (k, part) in self.parts.iter().enumerate().skip(1) {
             if !part.ended {
-                limit = limit.min((part.end() as i64 - part.shift).max(0) as u64);
+                limit = limit.min(self.part_limit(k).max(0) as u64);
             }
             // A part whose clock runs ahead hears a drop before the reference does: its onset holds
             // the stream until the reference has had the time to hear the drop too.
@@ -617,12 +585,20 @@ impl Combine {
         {
             return Some(k);
         }
-        if let Some(k) =
-            (1..n).find(|&k| live(k) && self.parts[k].end() as i64 - self.parts[k].shift <= self.next_frame as i64)
-        {
+        // A part that holds back the next whole block (reading the reference instead would
+        // buffer it until its next drop, while a live part's ring fills).
+        let block = (self.next_frame + BLOCK_FRAMES as u64) as i64;
+        if let Some(k) = (1..n).find(|&k| live(k) && self.part_limit(k) < block) {
             return Some(k);
         }
         (0..n).find(|&k| live(k))
+    }
+
+    /// The reference frame part `k` (1..) holds the stream at: the last its detector has decided
+    /// (the audio it has read runs ahead of it), less the lead a jump lands before an impact.
+    fn part_limit(&self, k: usize) -> i64 {
+        let part = &self.parts[k];
+        part.onsets.decided() as i64 - part.shift - self.slip_lead() as i64
     }
 
     /// Gives out frames `next_frame..until` (at most a block) and lets go of what no part needs.
@@ -921,6 +897,53 @@ mod tests {
         }
         let fit = combined.alignment(1).unwrap();
         assert!((fit.offset_frames - 1200.0).abs() < 1.0 && fit.drops <= 7, "{fit:?}");
+    }
+
+    /// A source that counts the frames it has given out.
+    struct Counted(Blocks, std::sync::Arc<std::sync::atomic::AtomicU64>);
+
+    impl Source for Counted {
+        fn sample_rate(&self) -> u32 {
+            self.0.sample_rate()
+        }
+        fn channels(&self) -> usize {
+            self.0.channels()
+        }
+        fn describe(&self) -> String {
+            self.0.describe()
+        }
+        fn next_item(&mut self) -> Result<Option<SourceItem>> {
+            let item = self.0.next_item()?;
+            if let Some(SourceItem::Audio(block)) = &item {
+                self.1.fetch_add(block.frames() as u64, std::sync::atomic::Ordering::Relaxed);
+            }
+            Ok(item)
+        }
+    }
+
+    #[test]
+    fn parts_are_read_in_step_with_the_combined_stream() {
+        // Drops 4 s apart, the second part 300 frames late: between drops no part is read more
+        // than 0.5 s ahead of what the combined stream has given out (a live part's ring holds 2 s).
+        let drops: Vec<f64> = (0..4).map(|k| 1.0 + 4.0 * k as f64).collect();
+        let read: Vec<_> = (0..2).map(|_| std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0))).collect();
+        let a = Counted(part_on(&[0, 1], 16.5, &drops, |f| f, None), read[0].clone());
+        let b = Counted(part_on(&[2, 3], 16.5, &drops, |f| f - 300.0, None), read[1].clone());
+        let mut sources: VecDeque<Box<dyn Source>> = VecDeque::from([Box::new(a) as Box<dyn Source>, Box::new(b)]);
+        let mut combined =
+            Combine::open("a=0,1;b=2,3", 4, RATE, &CombineOptions::default(), |_, _| Ok(sources.pop_front().unwrap()))
+                .unwrap();
+        let mut given = 0u64;
+        while let Some(item) = combined.next_item().unwrap() {
+            if let SourceItem::Audio(block) = item {
+                given += block.frames() as u64;
+            }
+            for (k, r) in read.iter().enumerate() {
+                let ahead = r.load(std::sync::atomic::Ordering::Relaxed).saturating_sub(given);
+                assert!(ahead <= u64::from(RATE) / 2, "part {k} read {ahead} frames ahead at frame {given}");
+            }
+        }
+        assert_eq!(combined.alignment(1).unwrap().drops, drops.len());
     }
 
     #[test]

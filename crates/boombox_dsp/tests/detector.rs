@@ -439,6 +439,57 @@ fn run_partitioned<T: Sample>(
     events
 }
 
+/// Feeds `audio` in blocks whose sizes cycle through `sizes` and checks, after every block, that
+/// the onsets before `onsets_final_before` (of the events emitted so far and the open ones) are
+/// those of `whole` before it; returns the largest lag of `onsets_final_before` behind the samples
+/// seen.
+fn check_final_onsets<T: Sample>(
+    audio: &[Vec<T>],
+    sizes: &[usize],
+    features: &FeatureConfig,
+    detector: &DetectorConfig,
+    whole: &[Event],
+) -> std::result::Result<u64, String> {
+    let mut det = EventDetector::new(features, detector).unwrap();
+    let mut events = Vec::new();
+    let len = audio[0].len();
+    let (mut at, mut k, mut lag) = (0, 0, 0);
+    while at < len {
+        let n = sizes[k % sizes.len()].min(len - at);
+        k += 1;
+        let block: Vec<&[T]> = audio.iter().map(|c| &c[at..at + n]).collect();
+        det.push(&block, &mut events).unwrap();
+        at += n;
+        let fb = det.onsets_final_before();
+        lag = lag.max(det.samples_seen() - fb);
+        let now: Vec<u64> = events.iter().chain(det.open_events()).map(|e| e.onset).filter(|&o| o < fb).collect();
+        let want: Vec<u64> = whole.iter().map(|e| e.onset).filter(|&o| o < fb).collect();
+        if now != want {
+            return Err(format!("after {at} samples, final before {fb}: onsets {now:?}, expected {want:?}"));
+        }
+    }
+    Ok(lag)
+}
+
+#[test]
+fn onsets_before_the_final_sample_never_change() {
+    let f = FeatureConfig::default();
+    let d = DetectorConfig::default();
+    let a = drop_at(20_000, Ring::Noise, short_bounces(), 8.0);
+    let mut b = drop_at(20_000 + 9 * SR / 10, Ring::Sine(1500.0, 0.3), short_bounces(), 8.0);
+    // A late channel whose onset, refined back, moves the event's onset earlier after it opened.
+    b.delays = vec![30, 0, 12, 51];
+    let audio = render(3 * SR, SR, CH, Some(-70.0), &[a, b], 21);
+    let whole = detect_events(&planar(&audio), &f, &d).unwrap();
+    assert_eq!(whole.len(), 2, "{whole:#?}");
+    for sizes in [&[1usize][..], &[88], &[1000, 7, 333]] {
+        let lag = check_final_onsets(&audio, sizes, &f, &d, &whole).unwrap();
+        // The look-ahead (24 frames of 2 ms), the walk back (the settling time rounded up to 6
+        // frames, two frames and the longest band window, 2 frames) and an incomplete frame: 70 ms.
+        assert!(lag < 35 * 88, "blocks {sizes:?}: the final onsets trail by up to {lag} samples, expected < 3080");
+    }
+}
+
 /// The small feature config of the property test over detector configs (8 kHz, 16 frames).
 fn small_features() -> FeatureConfig {
     FeatureConfig {
@@ -517,6 +568,7 @@ proptest! {
         let audio16 = to_i16(&audio);
         prop_assert_eq!(&run_partitioned(&audio16, &sizes, &f, &d), &detect_events(&planar(&audio16), &f, &d).unwrap());
         let pre_roll = f.pre_roll_samples() as u64;
+        prop_assert_eq!(check_final_onsets(&audio, &sizes, &f, &d, &whole).map(|_| ()), Ok(()));
         let assoc = (association_ms * 8.0).round() as u64;
         for w in whole.windows(2) {
             prop_assert!(w[0].onset < w[1].onset);

@@ -310,6 +310,21 @@ impl EventDetector {
         self.seen
     }
 
+    /// The events found whose window is not complete yet, oldest first; an onset is final once it
+    /// lies before [`EventDetector::onsets_final_before`]. Peaks and flags are filled in when
+    /// [`EventDetector::push`] emits the event.
+    pub fn open_events(&self) -> impl ExactSizeIterator<Item = &Event> + '_ {
+        self.open.iter()
+    }
+
+    /// The sample before which onsets are final: no frame still to be decided starts an event, or
+    /// moves an event's onset, before it. It trails [`EventDetector::samples_seen`] by the
+    /// decisions' look-ahead (`floor_segment_ms`) and the span an onset search walks back (20 ms
+    /// at 44.1 kHz with the default tuning: 70 ms in all).
+    pub fn onsets_final_before(&self) -> u64 {
+        self.decided.saturating_sub(self.max_walk_back + self.max_window) * self.frame as u64
+    }
+
     /// The current noise floor of each band of `channel`, dBFS (mean square), as of the last
     /// decided frame; `None` for a channel the detector does not have. While a channel has no
     /// floor (before its first sound and after digital silence) they are `floor_min_dbfs`.

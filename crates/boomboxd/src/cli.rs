@@ -127,6 +127,15 @@ enum Command {
         #[arg(long = "box", value_name = "BOX.toml")]
         box_file: Option<PathBuf>,
     },
+    /// Write a complete, indexed copy of a session MCAP whose writer was killed (or whose disk
+    /// filled): everything up to its last complete record, with a summary and footer, so that every
+    /// MCAP reader opens it; says what was lost. The input is never written.
+    Recover {
+        /// The cut-off session.
+        input: PathBuf,
+        /// Where the complete copy goes (not the input; written under NAME.partial.EXT until done).
+        output: PathBuf,
+    },
     /// List the input devices once each: the spec that opens it, its channel counts, rates and
     /// sample formats, and whether it gives the box's four channels at the pipeline's rate.
     Devices,
@@ -301,6 +310,11 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
         Command::Bench { model, arch, iterations, drops, features_out } => {
             crate::bench::bench(&model, arch, iterations, drops, features_out.as_deref())
         }
+        Command::Recover { input, output } => {
+            let summary = boombox_mcap::recover(&input, &output)?;
+            print!("{}", recovery_report(&summary));
+            Ok(())
+        }
         Command::Schema => {
             println!("{}", event_line_schema());
             Ok(())
@@ -310,6 +324,28 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// What `boomboxd recover` says: what was copied, per topic, and what the input had lost.
+fn recovery_report(s: &boombox_mcap::RecoverySummary) -> String {
+    let topics: Vec<String> = s.topics.iter().filter(|t| *t.1 > 0).map(|(t, n)| format!("{t} {n}")).collect();
+    let span = match (s.first_log_time_ns, s.last_log_time_ns) {
+        (Some(a), Some(b)) => format!(", {:.3} s of log time", b.saturating_sub(a) as f64 * 1e-9),
+        _ => String::new(),
+    };
+    let lost = match &s.truncation {
+        Some(t) => format!("{} was {t}", s.input.display()),
+        None => format!("{} was complete: the copy holds all of it", s.input.display()),
+    };
+    format!(
+        "wrote {} ({} bytes): {} messages{span} ({}), {} metadata records, {} attachments\n{lost}\n",
+        s.output.display(),
+        s.output_bytes,
+        s.messages,
+        topics.join(", "),
+        s.metadata_records,
+        s.attachments
+    )
 }
 
 /// `--drops`: a whole number of drops, at least 1 (a negative one is parsed, so this says why).

@@ -8,8 +8,8 @@ use std::path::{Component, Path, PathBuf};
 use anyhow::Context;
 
 /// How often a log or recording being written ends its chunk and flushes: what a killed run can
-/// lose at most.
-pub const FLUSH_INTERVAL: std::time::Duration = std::time::Duration::from_secs(1);
+/// lose at most (half a second, so that a kill loses less than a second with the block in hand).
+pub const FLUSH_INTERVAL: std::time::Duration = std::time::Duration::from_millis(500);
 
 /// `path` made absolute with links and `..` resolved: the file itself where it exists, else its
 /// folder resolved (as far up as exists) joined with the rest.

@@ -152,52 +152,92 @@ fn sigterm_finalises_the_log() {
     assert!(session.other_topics.get(topics::EVENTS).is_some_and(|&n| n >= 1), "{:?}", session.other_topics);
 }
 
-#[test]
-fn after_sigkill_the_log_reads_up_to_its_last_chunk() {
-    let final_path = tmp("kill.mcap");
-    let _ = std::fs::remove_file(&final_path);
-    let mut child = start_paced(&final_path);
-    // Let a few more chunks be written.
-    std::thread::sleep(std::time::Duration::from_secs(3));
-    child.kill().unwrap();
-    child.wait().unwrap();
-    // The log is renamed into place only when complete: a killed run leaves it under its staging name.
-    assert!(!final_path.exists(), "a killed run leaves nothing at the log's own path");
-    let log = tmp("kill.partial.mcap");
-    assert!(read_session(&log).is_err(), "a killed writer leaves no footer");
-    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
-    let mut ended_with_error = false;
-    for item in SessionStream::open(&log).unwrap() {
-        match item {
-            Ok(SessionItem::Audio(_)) => *counts.entry("audio").or_default() += 1,
-            Ok(SessionItem::Event(_)) => *counts.entry("events").or_default() += 1,
-            Ok(_) => {}
-            Err(_) => {
-                ended_with_error = true;
-                break;
-            }
-        }
-    }
-    assert!(counts.get("audio").is_some_and(|&n| n > 10), "{counts:?}");
-    assert!(counts.get("events").is_some_and(|&n| n >= 1), "{counts:?}");
-    let _ = ended_with_error; // a kill between chunks leaves a clean end, one inside a chunk a torn one
-    // Chunks are written whole, with their real length: the stock Python reader streams the file up
-    // to its last complete chunk (the training side's Python, where it has the `mcap` package).
-    let Some(python) = std::env::var_os("BOOMBOX_PYTHON") else { return };
+/// The latest log time of the messages in `log`, seconds after the earliest, as the stock Python
+/// `mcap` reader streams the file up to a torn end, where it raises (`None` where `BOOMBOX_PYTHON`
+/// is not set or has no `mcap`).
+fn python_log_span_s(log: &Path) -> Option<(usize, f64)> {
+    let python = std::env::var_os("BOOMBOX_PYTHON")?;
     let script = "import sys\n\
         try:\n    from mcap.reader import NonSeekingReader\n\
         except ImportError:\n    sys.exit(3)\n\
-        n = 0\n\
-        try:\n    for _ in NonSeekingReader(open(sys.argv[1], 'rb')).iter_messages(log_time_order=False):\n        n += 1\n\
+        times = []\n\
+        try:\n    for _, _, m in NonSeekingReader(open(sys.argv[1], 'rb')).iter_messages(log_time_order=False):\n        times.append(m.log_time)\n\
         except Exception as e:\n    print(type(e).__name__, file=sys.stderr)\n\
-        print(n)\n";
+        print(len(times), (max(times) - min(times)) * 1e-9)\n";
     let out = Command::new(&python).args(["-c", script, log.to_str().unwrap()]).output().unwrap();
     if out.status.code() == Some(3) {
-        return;
+        return None;
     }
-    let read: usize = String::from_utf8_lossy(&out.stdout).trim().parse().unwrap();
-    let total: usize = counts.values().sum();
-    assert!(read > 10 && read + 5 >= total, "the Python reader read {read} messages, boomboxd's {total}");
+    assert!(out.status.success(), "the Python reader failed: {}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let (n, span) = text.trim().split_once(' ').unwrap();
+    Some((n.parse().unwrap(), span.parse().unwrap()))
+}
+
+/// Kills `boomboxd ARGS` (a paced source) 8 s after it starts listening, and returns how long it
+/// had listened, s.
+fn kill_after_8_s(args: &[&str]) -> f64 {
+    let mut child =
+        boomboxd().args(args).env("RUST_LOG", "info").stderr(Stdio::piped()).stdout(Stdio::null()).spawn().unwrap();
+    let mut stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.contains("listening to") && !line.contains("recording") {
+        line.clear();
+        assert!(stderr.read_line(&mut line).unwrap() > 0, "boomboxd ended before it listened");
+    }
+    let started = std::time::Instant::now();
+    // Keep reading its stderr, so that it never blocks on a full pipe.
+    std::thread::spawn(move || std::io::copy(&mut stderr, &mut std::io::sink()));
+    std::thread::sleep(std::time::Duration::from_secs(8));
+    child.kill().unwrap();
+    let listened = started.elapsed().as_secs_f64();
+    child.wait().unwrap();
+    listened
+}
+
+#[test]
+fn after_sigkill_the_log_and_the_recording_read_to_within_a_second_of_the_kill() {
+    for (what, args, name) in [
+        ("run --log", vec!["run", "--source", "sim:0:1", "--drops", "30", "--realtime", "--log"], "kill_run"),
+        ("record", vec!["record", "--source", "sim:0:1", "--drops", "30", "--realtime", "--out"], "kill_record"),
+    ] {
+        let final_path = tmp(&format!("{name}.mcap"));
+        let _ = std::fs::remove_file(&final_path);
+        let mut args = args.clone();
+        args.push(final_path.to_str().unwrap());
+        let listened = kill_after_8_s(&args);
+        // A file is renamed into place only when complete: a killed run leaves its staging name.
+        assert!(!final_path.exists(), "{what}: a killed run leaves nothing at the output's own path");
+        let log = tmp(&format!("{name}.partial.mcap"));
+        let session = read_session(&log).unwrap_or_else(|e| panic!("{what}: read_session: {e}"));
+        let truncation = session.truncation.clone().unwrap_or_else(|| panic!("{what}: a killed file says it was cut"));
+        assert!(truncation.to_string().contains("cut off after byte"), "{what}: {truncation}");
+        let read_s = session.audio[0].len() as f64 / f64::from(session.sample_rate);
+        assert!(read_s > listened - 1.0 && read_s <= listened + 0.1, "{what}: {read_s:.2} s read of {listened:.2} s");
+        let mut items = 0;
+        for item in SessionStream::open(&log).unwrap() {
+            item.unwrap_or_else(|e| panic!("{what}: the stream reads to its last complete chunk: {e}"));
+            items += 1;
+        }
+        assert!(items > 100, "{what}: {items} items");
+        // The stock Python reader streams it to the same point.
+        if let Some((messages, span)) = python_log_span_s(&log) {
+            assert!(
+                span > listened - 1.0,
+                "{what}: Python read {messages} messages spanning {span:.2} s of {listened:.2}"
+            );
+        }
+        // `recover` writes a complete copy that every reader opens, and says what was lost.
+        let copy = tmp(&format!("{name}_recovered.mcap"));
+        let out = boomboxd().args(["recover", log.to_str().unwrap(), copy.to_str().unwrap()]).output().unwrap();
+        let said = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{what}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(said.contains(" messages, ") && said.contains("was cut off after byte"), "{what}: {said}");
+        let recovered = read_session(&copy).unwrap();
+        assert_eq!((recovered.truncation, recovered.audio), (None, session.audio), "{what}");
+        let err = run_err(&["recover", log.to_str().unwrap(), log.to_str().unwrap()]);
+        assert!(err.contains("kill") || err.contains("input"), "{what}: {err}");
+    }
 }
 
 #[test]
@@ -375,6 +415,15 @@ fn a_partly_read_session_is_summarised_with_what_was_read() {
     std::fs::write(&empty, b"").unwrap();
     let err = run_err(&["replay", empty.to_str().unwrap()]);
     assert!(err.contains("empty.mcap"), "{err}");
+    // A session that fails leaves no output at all beside its summary, neither empty nor staged.
+    let out =
+        boomboxd().args(["replay", empty.to_str().unwrap(), "--out-dir", outputs.to_str().unwrap()]).output().unwrap();
+    assert!(!out.status.success());
+    let line: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(line["events"].is_null() && line["error"].as_str().unwrap().contains("empty.mcap"), "{line}");
+    for name in ["empty.jsonl", "empty.mcap", "empty.partial.jsonl", "empty.partial.mcap"] {
+        assert!(!outputs.join(name).exists(), "{name} was left behind");
+    }
 }
 
 #[test]

@@ -85,12 +85,14 @@ pub struct CombineOptions {
     /// Largest misalignment of a part against the reference after the timestamps, s: a drop's
     /// onsets further apart than this are not matched.
     pub max_skew_s: f64,
+    /// The detector that finds the drops each part is aligned at (the service's `[detector]`).
+    pub detector: DetectorConfig,
 }
 
 impl Default for CombineOptions {
-    /// 0.1 s (USB audio devices started one after the other).
+    /// 0.1 s (USB audio devices started one after the other), the detector's default tuning.
     fn default() -> Self {
-        Self { max_skew_s: 0.1 }
+        Self { max_skew_s: 0.1, detector: DetectorConfig::default() }
     }
 }
 
@@ -107,7 +109,7 @@ pub struct Alignment {
     pub at_frame: u64,
 }
 
-/// The drops one part hears: the project's [`EventDetector`] (default tuning) on the part's
+/// The drops one part hears: the project's [`EventDetector`] (the options' tuning) on the part's
 /// channels, whose onsets are taken as soon as they are final.
 struct PartOnsets {
     detector: EventDetector,
@@ -120,9 +122,9 @@ struct PartOnsets {
 }
 
 impl PartOnsets {
-    fn new(channels: usize, sample_rate: u32) -> Result<Self> {
+    fn new(channels: usize, sample_rate: u32, tuning: &DetectorConfig) -> Result<Self> {
         let features = FeatureConfig { sample_rate, channels, ..FeatureConfig::default() };
-        let detector = EventDetector::new(&features, &DetectorConfig::default())?;
+        let detector = EventDetector::new(&features, tuning)?;
         Ok(Self { detector, first: 0, events: Vec::new(), taken: 0 })
     }
 
@@ -330,7 +332,7 @@ impl Combine {
             }
             parts.push(Part {
                 buf: vec![VecDeque::new(); map.len()],
-                onsets: PartOnsets::new(map.len(), sample_rate)?,
+                onsets: PartOnsets::new(map.len(), sample_rate, &options.detector)?,
                 source,
                 spec,
                 map,

@@ -192,7 +192,10 @@ impl ServiceConfig {
             max_frames: c.max_frames,
             stall_s: c.stall_s,
             reopen_s: c.reopen_s,
-            combine: boombox_capture::CombineOptions { max_skew_s: c.combine_max_skew_s },
+            combine: boombox_capture::CombineOptions {
+                max_skew_s: c.combine_max_skew_s,
+                detector: self.detector.clone(),
+            },
             ..boombox_capture::OpenOptions::new(self.features.sample_rate, self.features.channels)
         };
         #[cfg(feature = "sim")]

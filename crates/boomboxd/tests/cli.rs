@@ -336,6 +336,43 @@ fn a_failing_png_output_stops_alone_and_a_png_file_is_refused_at_start() {
 }
 
 #[test]
+fn a_full_stdout_or_a_failing_picture_stops_that_output_alone() {
+    // JSON lines to a full device (/dev/full: every write fails with ENOSPC): the lines stop, the
+    // MCAP log still gets every event and is completed.
+    let log = tmp("stdout_full.mcap");
+    let _ = std::fs::remove_file(&log);
+    let script = format!(
+        "exec {} run --source sim:0 --drops 3 --log {} > /dev/full",
+        env!("CARGO_BIN_EXE_boomboxd"),
+        log.display()
+    );
+    let out = Command::new("bash").args(["-c", &script]).env("RUST_LOG", "warn").output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "an output that stopped is an error at the end");
+    assert_eq!(stderr.matches("the JSON lines on stdout stopped:").count(), 1, "{stderr}");
+    assert!(stderr.contains("No space left on device"), "{stderr}");
+    let session = read_session(&log).unwrap();
+    assert_eq!(session.other_topics.get(topics::EVENTS), Some(&3), "{:?}", session.other_topics);
+
+    // The picture, written at the end, past a 1 kB file-size limit: the lines were all printed,
+    // the run names the picture, no half picture is left.
+    let grid = tmp("grid_full.png");
+    let _ = std::fs::remove_file(&grid);
+    let script = format!(
+        "trap '' XFSZ; ulimit -f 1; exec {} run --source sim:0 --drops 2 --grid {}",
+        env!("CARGO_BIN_EXE_boomboxd"),
+        grid.display()
+    );
+    let out = Command::new("bash").args(["-c", &script]).env("RUST_LOG", "warn").output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains(&format!("the picture {} stopped:", grid.display())), "{stderr}");
+    assert!(stderr.contains("File too large"), "{stderr}");
+    assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 2, "every event is still reported");
+    assert!(!grid.exists() && !tmp("grid_full.partial.png").exists());
+}
+
+#[test]
 fn messages_say_each_thing_once_and_what_is_read() {
     // A log in a missing folder: the OS error once, the path once.
     let err = run_err(&["run", "--source", "sim:0", "--drops", "1", "--log", "/nonexistent_boombox/x.mcap"]);

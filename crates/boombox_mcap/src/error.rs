@@ -58,6 +58,15 @@ pub enum McapError {
         #[source]
         source: Option<mcap::McapError>,
     },
+    /// A session file that was cut off, for a caller that needs it complete (the readers read it
+    /// up to its last complete record and report the [`crate::Truncation`] without an error).
+    #[error("{path}: {truncation}")]
+    Truncated {
+        /// The file.
+        path: PathBuf,
+        /// What it lost.
+        truncation: Box<crate::Truncation>,
+    },
     /// `recover` was asked to write its copy over the file it reads (or its staging file is).
     #[error("recovering {input}: the output {output} is {what} (both are {resolved}): expected another file")]
     SameFile {

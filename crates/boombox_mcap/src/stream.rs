@@ -193,8 +193,9 @@ impl<R: Read> SessionStream<R> {
         Self::with_origin(source, PathBuf::from("<stream>"))
     }
 
-    /// A stream over `source`, named `origin` in errors.
-    pub(crate) fn with_origin(source: R, origin: PathBuf) -> Self {
+    /// A stream over `source`, named `origin` in errors (a file's path, as [`SessionStream::open`]
+    /// names it).
+    pub fn with_origin(source: R, origin: PathBuf) -> Self {
         Self {
             container: Container::new(source, origin, true),
             state: DecodeState {

@@ -5,9 +5,10 @@
 //!
 //! Both levels are the `mcap` crate's sans-io [`LinearReader`]: the outer one yields whole
 //! top-level records (chunks unopened, so that every record's offset is known), an inner one per
-//! chunk yields the chunk's records. Nothing here parses a record itself; the one exception is
-//! remembering the first bytes of the record a cut-off file ends inside (opcode and stated length,
-//! the 9-byte framing every MCAP record starts with), which the `mcap` crate does not expose.
+//! chunk yields the chunk's records. Nothing here parses a record itself. Only the 9-byte framing
+//! every MCAP record starts with (opcode, length) is handled by hand, twice, for what the `mcap`
+//! crate does not expose: the first bytes of the record a cut-off file ends inside are kept to say
+//! what it was, and a chunk's framing is put back in front of its body for the inner reader.
 
 use std::fmt;
 use std::io::Read;

@@ -151,7 +151,11 @@ impl AudioPlacer {
 
 /// A session read item by item. Iterating yields [`SessionItem`]s in file order; an error ends
 /// the stream. Every known topic's channel is checked against its spec ([`topics::KNOWN`]) at its
-/// first message, and the chunk CRCs and the data section CRC are checked as the file is read.
+/// first message, each chunk's CRC before any of its records is used, and the data section CRC
+/// as the file is read. A file that was cut off (no summary, no footer, a partial record at its
+/// end) ends the stream after its last complete record without an error; then
+/// [`SessionStream::truncation`] says what was lost. Damage before the end is an error
+/// ([`McapError::Damaged`]) naming the record and its byte offset.
 ///
 /// ```no_run
 /// # fn main() -> boombox_mcap::Result<()> {

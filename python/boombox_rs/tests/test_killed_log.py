@@ -22,8 +22,8 @@ import boombox_rs
 from boombox_rs import McapError, TruncatedSessionWarning
 
 ROOT = Path(__file__).resolve().parents[3]
-# boomboxd flushes its log every second (ending the chunk it is writing), checked at each 1024-frame block
-# (23 ms at 44.1 kHz): a kill loses at most that much audio, plus scheduling on a busy machine.
+# boomboxd flushes its log (ending the chunk it is writing) at most a second apart, checked at each 1024-frame
+# block (23 ms at 44.1 kHz): a kill loses at most that much audio, plus scheduling on a busy machine.
 FLUSH_S = 1.0
 SLACK_S = 0.1
 RECORD_S = 8.0

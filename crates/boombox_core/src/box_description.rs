@@ -1,6 +1,7 @@
 //! [`BoxDescription`]: the one description of a physical box — its inner [`BoxGeometry`], the
 //! [`MicLayout`] on its walls, the top-down [`CameraModel`], the empty floor as that camera sees it
-//! ([`Background`]) and the sizes of the blocks dropped into it ([`BlockSizes`]).
+//! ([`Background`]), the sizes of the blocks dropped into it ([`BlockSizes`]) and, once the box has
+//! been tapped, its [`Calibration`].
 //!
 //! One type, one TOML file: the service reads it (`[box]` in `boomboxd.toml`, or `--box BOX.toml`),
 //! the simulator's box config contains it (its `[box]` table), data sets record it. Every field has
@@ -18,6 +19,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::calibration::Calibration;
 use crate::camera::CameraModel;
 use crate::config::Config;
 use crate::error::CoreError;
@@ -169,6 +171,11 @@ pub struct BoxDescription {
     pub background: Background,
     /// The blocks' sizes.
     pub blocks: BlockSizes,
+    /// What tapping the box measured (channel offsets and gains, the floor's plate constant, the
+    /// stick's bending frequency, the fit's residuals); `None` (the default, and not written):
+    /// not calibrated. The fitted mic positions are `mics`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<Calibration>,
 }
 
 impl Default for BoxDescription {
@@ -182,6 +189,7 @@ impl Default for BoxDescription {
             camera: CameraModel::cropped_to_floor(&geometry, 0.42, 128),
             background: Background::DEFAULT,
             blocks: BlockSizes::default(),
+            calibration: None,
         }
     }
 }
@@ -230,8 +238,9 @@ impl Config for BoxDescription {
     const NAME: &'static str = "BoxDescription";
 
     /// Checks every part: the geometry, the mics on its walls, the camera, the background, the
-    /// block sizes and that every block fits the bin. The error names the field by its path from
-    /// the box (`box.geometry.length`, `box.mics.along`, `box.background.rgb[1]`) with the value
+    /// block sizes, that every block fits the bin, and the calibration (one offset and gain per
+    /// mic). The error names the field by its path from the box (`box.geometry.length`,
+    /// `box.mics.along`, `box.background.rgb[1]`, `box.calibration.gains_db[2]`) with the value
     /// found and the value expected.
     fn validate(&self) -> Result<(), CoreError> {
         self.geometry.validate().map_err(|e| within("geometry", e))?;
@@ -241,6 +250,9 @@ impl Config for BoxDescription {
         self.blocks.validate()?;
         for shape in Shape::ALL {
             self.blocks.check_fit(shape, &self.geometry)?;
+        }
+        if let Some(c) = &self.calibration {
+            c.validate(self.mics.channels())?;
         }
         Ok(())
     }
@@ -338,6 +350,26 @@ mod tests {
         let d = BoxDescription::default();
         assert!(d.blocks.check_fit(Shape::LargeCuboid, &BoxGeometry { width: 0.2, length: 0.2, ..d.geometry }).is_ok());
         assert!((d.blocks.half_diagonal(Shape::Cube) - 0.025 * 3f64.sqrt() / 2.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_calibration_is_optional_and_checked_against_the_mics() {
+        let mut d = BoxDescription::default();
+        assert!(!d.to_toml().expect("writes").contains("calibration"));
+        d.calibration = Some(Calibration::nominal(4, 44_100));
+        let text = d.to_toml().expect("writes");
+        assert!(text.contains("[calibration]") && text.contains("plate_constant = 0.90181"), "{text}");
+        assert_eq!(BoxDescription::from_toml(&text).expect("reads"), d, "{text}");
+        // Bundles compare boxes by their JSON: an uncalibrated box has no calibration key.
+        let json = serde_json::to_value(BoxDescription::default()).expect("json");
+        assert!(json.get("calibration").is_none(), "{json}");
+        d.mics.mics.pop();
+        let e = d.validate().expect_err("4 gains for 3 mics").to_string();
+        assert_eq!(e, "box.calibration.offsets_samples: 4 values: expected one per mic, 3");
+        let e = err("[calibration]\nsample_rate = 44100\noffsets_samples = [0.0, 0.0, 0.0, 0.0]\n");
+        assert!(e.contains("missing field `gains_db`"), "{e}");
+        let e = err("[calibration]\nplate_konstant = 1.0\n");
+        assert!(e.contains("unknown field `plate_konstant`"), "{e}");
     }
 
     #[test]

@@ -6,7 +6,8 @@
 //! |---|---|
 //! | [`geometry`] | [`BoxGeometry`], [`Wall`] (channel order), [`Surface`], [`Mic`], [`MicLayout`] |
 //! | [`camera`] | [`CameraModel`] |
-//! | [`box_description`] | [`BoxDescription`]: geometry, mics, camera, [`Background`], [`BlockSizes`] |
+//! | [`box_description`] | [`BoxDescription`]: geometry, mics, camera, [`Background`], [`BlockSizes`], [`Calibration`] |
+//! | [`calibration`] | [`Calibration`]: what tapping the box measured (offsets, gains, plate constant, stick bending), [`CalibrationResiduals`] |
 //! | [`pose`] | [`Shape`], [`Pose`], [`Face`], [`Quaternion`], [`BlockPose`], [`wrap_positive`], [`yaw_period`] |
 //! | [`audio`] | [`SAMPLE_RATE_RANGE_HZ`], [`SampleClock`], [`AudioBlock`] (what `boombox_capture`'s sources yield) |
 //! | [`event`] | [`Event`]: one detected drop, its window and per-channel onsets and peaks |
@@ -21,6 +22,7 @@
 
 pub mod audio;
 pub mod box_description;
+pub mod calibration;
 pub mod camera;
 pub mod config;
 mod error;
@@ -30,6 +32,7 @@ pub mod pose;
 
 pub use audio::{AudioBlock, SAMPLE_RATE_RANGE_HZ, SampleClock, check_sample_rate};
 pub use box_description::{Background, BlockSizes, BoxDescription};
+pub use calibration::{Calibration, CalibrationResiduals, NOMINAL_PLATE_CONSTANT};
 pub use camera::CameraModel;
 pub use config::{Config, TomlError};
 pub use error::CoreError;

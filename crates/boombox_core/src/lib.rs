@@ -11,6 +11,7 @@
 //! | [`pose`] | [`Shape`], [`Pose`], [`Face`], [`Quaternion`], [`BlockPose`], [`wrap_positive`], [`yaw_period`] |
 //! | [`audio`] | [`SAMPLE_RATE_RANGE_HZ`], [`SampleClock`], [`AudioBlock`] (what `boombox_capture`'s sources yield) |
 //! | [`event`] | [`Event`]: one detected drop, its window and per-channel onsets and peaks |
+//! | [`files`] | [`files::staging_path`] (`NAME.partial.EXT` until complete), [`files::resolved`] |
 //! | [`config`] | the [`Config`] convention and its [`TomlError`] |
 //!
 //! Everything is re-exported here: `boombox_core::BoxGeometry` and
@@ -27,6 +28,7 @@ pub mod camera;
 pub mod config;
 mod error;
 pub mod event;
+pub mod files;
 pub mod geometry;
 pub mod pose;
 

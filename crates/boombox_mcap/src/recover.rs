@@ -46,32 +46,13 @@ impl RecoverySummary {
     }
 }
 
-/// The staging name of `path` in its folder: `NAME.partial.EXT` (`NAME.partial` without an
-/// extension), where a file is written until it is complete.
-fn staging_path(path: &Path) -> PathBuf {
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let name = match path.extension() {
-        Some(ext) => format!("{stem}.partial.{}", ext.to_string_lossy()),
-        None => format!("{stem}.partial"),
-    };
-    path.with_file_name(name)
-}
-
-/// `path` made absolute with links and `..` resolved: the file itself where it exists, else its
-/// folder joined with its name. The folder must exist.
+/// The output `path` resolved as every writer resolves it ([`boombox_core::files::resolved`]); it
+/// must name a file.
 fn resolve(path: &Path) -> Result<PathBuf> {
-    let io = |source| McapError::Io { action: "resolving", path: path.to_path_buf(), source };
-    if path.exists() {
-        return std::fs::canonicalize(path).map_err(io);
-    }
-    let Some(name) = path.file_name() else {
+    if path.file_name().is_none() {
         return Err(invalid("recover output", "a file name", format!("{}", path.display())));
-    };
-    let folder = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    Ok(std::fs::canonicalize(folder).map_err(io)?.join(name))
+    }
+    Ok(boombox_core::files::resolved(path))
 }
 
 /// An error of the `mcap` writer on the staging file: an I/O error names the file.
@@ -98,7 +79,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverySummary> {
         source,
     })?;
     let target = resolve(output)?;
-    let staged = staging_path(&target);
+    let staged = boombox_core::files::staging_path(&target);
     for (path, what) in [(&target, "the input"), (&staged, "the input's staging file")] {
         if *path == source {
             return Err(McapError::SameFile {

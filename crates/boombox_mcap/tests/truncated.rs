@@ -325,7 +325,8 @@ fn recover_refuses_to_write_over_its_input() {
     let err = recover(&dir.join("nope.mcap"), &dir.join("x.mcap")).unwrap_err().to_string();
     assert!(err.starts_with(&format!("opening {}", dir.join("nope.mcap").display())), "{err}");
     let err = recover(&input, &dir.join("no_folder").join("x.mcap")).unwrap_err().to_string();
-    assert!(err.starts_with(&format!("resolving {}", dir.join("no_folder").join("x.mcap").display())), "{err}");
+    let staged = dir.join("no_folder").join("x.partial.mcap");
+    assert!(err.starts_with(&format!("creating {}", staged.display())) && err.contains("No such file"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

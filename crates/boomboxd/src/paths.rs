@@ -3,47 +3,15 @@
 //! under a staging name beside their final one ([`staging_path`]) and renamed into place once
 //! complete ([`commit`]), so a run that fails never truncates a file that was there.
 
-use std::path::{Component, Path, PathBuf};
+use std::path::{Path, PathBuf};
+
+pub use boombox_core::files::{resolved, staging_path};
 
 use anyhow::Context;
 
 /// How often a log or recording being written ends its chunk and flushes: what a killed run can
 /// lose at most (half a second, so that a kill loses less than a second with the block in hand).
 pub const FLUSH_INTERVAL: std::time::Duration = std::time::Duration::from_millis(500);
-
-/// `path` made absolute with links and `..` resolved: the file itself where it exists, else its
-/// folder resolved (as far up as exists) joined with the rest.
-pub fn resolved(path: &Path) -> PathBuf {
-    if let Ok(p) = path.canonicalize() {
-        return p;
-    }
-    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
-    // Resolve the longest existing prefix, then append the remaining components lexically.
-    let mut rest = Vec::new();
-    let mut head = absolute.as_path();
-    loop {
-        if let Ok(p) = head.canonicalize() {
-            let mut out = p;
-            for c in rest.iter().rev() {
-                match c {
-                    Component::ParentDir => {
-                        out.pop();
-                    }
-                    Component::CurDir => {}
-                    other => out.push(other.as_os_str()),
-                }
-            }
-            return out;
-        }
-        match (head.parent(), head.components().next_back()) {
-            (Some(parent), Some(last)) => {
-                rest.push(last);
-                head = parent;
-            }
-            _ => return absolute,
-        }
-    }
-}
 
 /// The file a source spec reads (`wav:PATH`, `mcap:PATH`); `None` for devices and the simulator.
 pub fn source_file(spec: &str) -> Option<PathBuf> {
@@ -67,17 +35,6 @@ pub fn refuse_outputs_over_inputs(inputs: &[PathBuf], outputs: &[(&str, PathBuf)
         }
     }
     Ok(())
-}
-
-/// Where `path` is written until it is complete: `NAME.partial.EXT` in the same folder (what a
-/// killed run leaves behind, readable as far as it was written).
-pub fn staging_path(path: &Path) -> PathBuf {
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let name = match path.extension() {
-        Some(ext) => format!("{stem}.partial.{}", ext.to_string_lossy()),
-        None => format!("{stem}.partial"),
-    };
-    path.with_file_name(name)
 }
 
 /// Writes `bytes` to `path` through its staging name, every write checked (a writer that buffers

@@ -195,6 +195,27 @@ def test_the_manifest_box_is_the_sessions_box(tmp_path: Path) -> None:
         _ = BoomboxData(data.root).box
 
 
+def test_a_session_cut_off_by_a_killed_writer_gives_its_drops_up_to_the_cut(tmp_path: Path) -> None:
+    whole = simulate(tmp_path / "whole.mcap", "[session]\ndrop_s = 0.6\n", seed=8, drops=6)
+    data = whole.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])  # mid-file: no summary or footer, a partial chunk
+    with pytest.warns(boombox_rs.TruncatedSessionWarning, match="cut.mcap"):
+        root = build_dataset([cut], tmp_path / "cache", progress=False)
+    manifest = json.loads((root / "manifest.json").read_text())
+    (entry,) = manifest["cut_off"]
+    assert entry["session"] == "cut" and entry["lost_bytes"] > 0, entry
+    assert entry["description"].startswith("cut off after byte "), entry
+    whole_manifest = json.loads(
+        (build_dataset([whole], tmp_path / "cache", progress=False) / "manifest.json").read_text()
+    )
+    assert whole_manifest["cut_off"] == []
+    assert 0 < manifest["counts"]["samples"] < whole_manifest["counts"]["samples"], (
+        manifest["counts"],
+        whole_manifest["counts"],
+    )
+
+
 def test_bad_inputs_are_clear_errors(tmp_path: Path, data_sessions: list[Path]) -> None:
     with pytest.raises(FileNotFoundError, match="nope.mcap"):
         build_dataset([tmp_path / "nope.mcap"], tmp_path, progress=False)

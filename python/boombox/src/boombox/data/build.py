@@ -92,6 +92,7 @@ class _SessionResult:
     box: dict[str, Any]  # the box description, BoxDescription.to_dict()
     background: dict[str, Any]
     image_shape: tuple[int, int] | None
+    cut_off: dict[str, Any] | None  # what a session cut off by a killed writer lost, None when whole
 
 
 # --- content hashes, memoised by file identity ---
@@ -361,6 +362,16 @@ def _build_session(
     if cutter is None:
         raise DatasetError(f"{job.audio}: no audio on /boombox/audio: expected a session recording")
     tick(len(cutter.finish()))
+    truncation = reader.truncation
+    cut_off = None
+    if truncation is not None:
+        # A recording whose writer was killed: read up to its last complete chunk, and said so.
+        cut_off = {
+            "session": job.stem,
+            "lost_bytes": truncation["lost_bytes"],
+            "description": truncation["description"],
+        }
+        log.warning("%s was %s: its drops up to there are in the data set", job.audio, truncation["description"])
     if cutter.frames_seen == 0 and cutter.events:
         raise DatasetError(
             f"{job.audio}: {len(cutter.events)} events but no camera frames: expected /camera/rgb and "
@@ -479,6 +490,7 @@ def _build_session(
         box=dict(geometry_source.box.to_dict()),
         background=background,
         image_shape=cutter.image_shape,
+        cut_off=cut_off,
     )
 
 
@@ -748,6 +760,7 @@ def _finish(
         "inputs": [j.hashes for j in jobs],
         "counts": counts,
         "excluded": [e for r in results for e in r.excluded],
+        "cut_off": [r.cut_off for r in results if r.cut_off is not None],
         "created": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
     }
     tmp = staging / "manifest.json.tmp"

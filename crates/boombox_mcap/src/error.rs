@@ -67,14 +67,14 @@ pub enum McapError {
         /// What it lost.
         truncation: Box<crate::Truncation>,
     },
-    /// `recover` was asked to write its copy over the file it reads (or its staging file is).
+    /// `recover` was asked to write its copy over the file it reads.
     #[error("recovering {input}: the output {output} is {what} (both are {resolved}): expected another file")]
     SameFile {
         /// The input as given.
         input: PathBuf,
         /// The output as given.
         output: PathBuf,
-        /// Which of the output's files is the input: "the input" or "the input's staging file".
+        /// Which of the output's files is the input ("the input").
         what: &'static str,
         /// The path both resolve to.
         resolved: PathBuf,

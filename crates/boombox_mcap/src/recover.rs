@@ -46,6 +46,22 @@ impl RecoverySummary {
     }
 }
 
+/// Where the copy of `source` to `target` is written until complete: `target`'s staging name, or,
+/// where that is the input itself (`day.partial.mcap` recovered to `day.mcap`, the common case),
+/// the staging name of `NAME.recovering.EXT`.
+fn recovery_staging_path(target: &Path, source: &Path) -> PathBuf {
+    let staged = boombox_core::files::staging_path(target);
+    if staged != source {
+        return staged;
+    }
+    let stem = target.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = match target.extension() {
+        Some(ext) => format!("{stem}.recovering.{}", ext.to_string_lossy()),
+        None => format!("{stem}.recovering"),
+    };
+    boombox_core::files::staging_path(&target.with_file_name(name))
+}
+
 /// The output `path` resolved as every writer resolves it ([`boombox_core::files::resolved`]); it
 /// must name a file.
 fn resolve(path: &Path) -> Result<PathBuf> {
@@ -69,7 +85,7 @@ fn write_error(path: &Path, e: mcap::McapError) -> McapError {
 /// The copy is written as `NAME.partial.EXT` in the output's folder, flushed to disk and renamed
 /// to `output` (replacing a file there) once complete, so a failed recovery leaves no `output`.
 ///
-/// Refuses an `output` that is `input` (also through a link or `..`) or whose staging name is, and
+/// Refuses an `output` that is `input` (also through a link or `..`), and
 /// fails, leaving no copy, on damage before the end of `input` ([`McapError::Damaged`]) as the
 /// readers do.
 pub fn recover(input: &Path, output: &Path) -> Result<RecoverySummary> {
@@ -79,17 +95,15 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverySummary> {
         source,
     })?;
     let target = resolve(output)?;
-    let staged = boombox_core::files::staging_path(&target);
-    for (path, what) in [(&target, "the input"), (&staged, "the input's staging file")] {
-        if *path == source {
-            return Err(McapError::SameFile {
-                input: input.to_path_buf(),
-                output: output.to_path_buf(),
-                what,
-                resolved: source,
-            });
-        }
+    if target == source {
+        return Err(McapError::SameFile {
+            input: input.to_path_buf(),
+            output: output.to_path_buf(),
+            what: "the input",
+            resolved: source,
+        });
     }
+    let staged = recovery_staging_path(&target, &source);
     let file =
         File::open(&source).map_err(|e| McapError::Io { action: "opening", path: input.to_path_buf(), source: e })?;
     let copied = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {

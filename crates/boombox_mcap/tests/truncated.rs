@@ -312,15 +312,17 @@ fn recover_refuses_to_write_over_its_input() {
     // Through the link as the input, too.
     let err = recover(&link, &input).unwrap_err().to_string();
     assert!(err.starts_with(&format!("recovering {}: the output {} is the input", link.display(), input.display())));
-    // An output whose staging name is the input.
-    let staged_input = dir.join("out.partial.mcap");
-    std::fs::copy(&input, &staged_input).unwrap();
-    let err = recover(&staged_input, &dir.join("out.mcap")).unwrap_err().to_string();
-    assert!(err.contains("is the input's staging file"), "{err}");
     // The inputs are as they were, and nothing was written.
     assert_eq!(std::fs::read(&input).unwrap(), &bytes[..bytes.len() - 100]);
+    assert!(!dir.join("log.partial.mcap").exists());
+    // A killed log recovered to its own final name (its staging name is the input): the copy is
+    // staged under another name, and the input stays.
+    let staged_input = dir.join("out.partial.mcap");
+    std::fs::copy(&input, &staged_input).unwrap();
+    let summary = recover(&staged_input, &dir.join("out.mcap")).unwrap();
+    assert!(summary.truncation.is_some() && dir.join("out.mcap").exists());
     assert_eq!(std::fs::read(&staged_input).unwrap(), &bytes[..bytes.len() - 100]);
-    assert!(!dir.join("out.mcap").exists() && !dir.join("log.partial.mcap").exists());
+    assert!(!dir.join("out.recovering.partial.mcap").exists());
     // A missing input and an output in a missing folder name the path.
     let err = recover(&dir.join("nope.mcap"), &dir.join("x.mcap")).unwrap_err().to_string();
     assert!(err.starts_with(&format!("opening {}", dir.join("nope.mcap").display())), "{err}");

@@ -228,7 +228,8 @@ fn after_sigkill_the_log_and_the_recording_read_to_within_a_second_of_the_kill()
             );
         }
         // `recover` writes a complete copy that every reader opens, and says what was lost.
-        let copy = tmp(&format!("{name}_recovered.mcap"));
+        // To the output's own name, which the killed file's staging name belongs to.
+        let copy = final_path.clone();
         let out = boomboxd().args(["recover", log.to_str().unwrap(), copy.to_str().unwrap()]).output().unwrap();
         let said = String::from_utf8_lossy(&out.stdout);
         assert!(out.status.success(), "{what}: {}", String::from_utf8_lossy(&out.stderr));
@@ -236,7 +237,8 @@ fn after_sigkill_the_log_and_the_recording_read_to_within_a_second_of_the_kill()
         let recovered = read_session(&copy).unwrap();
         assert_eq!((recovered.truncation, recovered.audio), (None, session.audio), "{what}");
         let err = run_err(&["recover", log.to_str().unwrap(), log.to_str().unwrap()]);
-        assert!(err.contains("kill") || err.contains("input"), "{what}: {err}");
+        assert!(err.contains("is the input") && err.contains(log.to_str().unwrap()), "{what}: {err}");
+        assert!(log.exists(), "{what}: the input stays");
     }
 }
 

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 use boombox_core::{BoxDescription, Config};
-use boombox_mcap::{SessionItem, SessionStream, read_session, topics};
+use boombox_mcap::{SessionStream, read_session, topics};
 
 fn boomboxd() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_boomboxd"));

@@ -20,13 +20,15 @@ WHEEL_SRC := $(shell find python/boombox_rs/src python/boombox_rs/python crates 
 help: ## List the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
 
-# Live capture (cpal on ALSA) builds against libasound2-dev; installed here when run as root.
-system-deps: ## Install the system packages the build needs (libasound2-dev, pkg-config; apt-get, as root)
-	@if ! pkg-config --exists alsa 2>/dev/null; then \
+# Live capture (cpal on ALSA) builds against libasound2-dev, and tests/test_hardware.py renders with openscad and
+# rsvg-convert (librsvg2-bin); installed here when run as root.
+system-deps: ## Install the system packages the build and tests need (libasound2-dev, pkg-config, openscad, librsvg2-bin; apt-get, as root)
+	@if ! pkg-config --exists alsa 2>/dev/null || ! command -v openscad >/dev/null || ! command -v rsvg-convert >/dev/null; then \
 		if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-			echo "installing libasound2-dev and pkg-config (live capture builds against ALSA)"; \
-			DEBIAN_FRONTEND=noninteractive apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libasound2-dev pkg-config >/dev/null; \
-		else echo "live capture needs ALSA's headers: install libasound2-dev and pkg-config (e.g. sudo apt-get install libasound2-dev pkg-config)"; exit 1; fi; \
+			echo "installing libasound2-dev, pkg-config, openscad and librsvg2-bin (live capture builds against ALSA; tests/test_hardware.py renders with openscad and rsvg-convert)"; \
+			DEBIAN_FRONTEND=noninteractive apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libasound2-dev pkg-config openscad librsvg2-bin >/dev/null; \
+		elif ! pkg-config --exists alsa 2>/dev/null; then echo "live capture needs ALSA's headers: install libasound2-dev and pkg-config (e.g. sudo apt-get install libasound2-dev pkg-config)"; exit 1; \
+		else echo "tests/test_hardware.py needs openscad and rsvg-convert: install them (e.g. sudo apt-get install openscad librsvg2-bin)"; fi; \
 	fi
 
 demo: system-deps ## Build boomboxd and run the shipped model on ten simulated drops of its held-out day (table on stdout; out/demo/grid.png, PNGs and MCAP)

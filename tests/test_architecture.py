@@ -106,7 +106,7 @@ class Graph:
 
 @pytest.fixture(scope="module")
 def graph() -> Graph:
-    meta = json.loads(cargo("metadata", "--format-version", "1", "--offline", "--all-features"))
+    meta = json.loads(cargo("metadata", "--format-version", "1", "--all-features"))
     name = {p["id"]: p["name"] for p in meta["packages"]}
     edges: dict[str, set[str]] = {}
     for node in meta["resolve"]["nodes"]:
@@ -117,7 +117,7 @@ def graph() -> Graph:
 
 def build_edges(subject: str, flags: list[str]) -> dict[str, set[str]]:
     """The normal dependency edges of `cargo build -p subject flags`, from `cargo tree`."""
-    out = cargo("tree", "--offline", "-p", subject, *flags, "-e", "normal", "--prefix", "depth", "-f", "{p}")
+    out = cargo("tree", "-p", subject, *flags, "-e", "normal", "--prefix", "depth", "-f", "{p}")
     edges: dict[str, set[str]] = {}
     stack: list[str] = []
     for line in out.splitlines():
@@ -179,7 +179,7 @@ def chart(text: str) -> dict[str, tuple[int, set[str], set[str]]]:
 
 
 def test_the_layer_chart_gives_each_crates_direct_dependencies() -> None:
-    meta = json.loads(cargo("metadata", "--format-version", "1", "--offline", "--no-deps"))
+    meta = json.loads(cargo("metadata", "--format-version", "1", "--no-deps"))
     workspace = {p["name"] for p in meta["packages"]}
     rows = chart(ARCHITECTURE.read_text(encoding="utf-8"))
     assert set(rows) == workspace, f"the layer chart lists {sorted(rows)}, the workspace has {sorted(workspace)}"

@@ -260,14 +260,16 @@ def test_guide_runs_from_box_to_model(boomboxd: Path, config_file: Path, tmp_pat
         ["bash", str(tmp_path / "guide.sh")], cwd=work, env=env, capture_output=True, text=True, timeout=900
     )
     steps = [line for line in done.stderr.splitlines() if line.startswith("### guide block")]
+    if (work / "day_01.mcap").is_file():  # first, as frames of another session fail later steps obscurely
+        recorded = boombox_rs.read_session(work / "day_01.mcap")
+        assert np.array_equal(recorded["audio"], boombox_rs.read_session(camera)["audio"]), (
+            "the stand-in camera's session (boombox_rs.simulate_session) is not the one boomboxd recorded from "
+            f"{env['SOURCE']}: are the wheel and boomboxd built from the same tree? (make wheel)"
+        )
     assert done.returncode == 0, f"failed in {steps[-1] if steps else 'the first block'}:\n{done.stderr[-6000:]}"
     assert len(steps) == len(blocks)
 
     # what each step left
-    recorded = boombox_rs.read_session(work / "day_01.mcap")
-    assert np.array_equal(recorded["audio"], boombox_rs.read_session(camera)["audio"]), (
-        "the stand-in camera's session is not the one the box recorded"
-    )
     printed = (work / "dataset.txt").read_text()
     assert f"{drops} samples from {drops} drops in 1 sessions" in printed, printed
     evaluated = json.loads((work / "eval.json").read_text())

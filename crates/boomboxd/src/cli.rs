@@ -22,7 +22,9 @@ struct Cli {
 
 #[derive(clap::Args, Clone)]
 struct RunArgs {
-    /// The audio source: wav:PATH, mcap:PATH, sim[:SEED[:DAY]], alsa:NAME or cpal:HOST:NAME
+    /// The audio source: wav:PATH, mcap:PATH, sim[:SEED[:DAY]], alsa:NAME, cpal:HOST:NAME, or
+    /// several devices as one box: combine:SPEC=MAP;SPEC=MAP;... (MAP: the box channel of each of
+    /// the part's channels, - for one not used; e.g. combine:alsa:hw:1=0;alsa:hw:2=1;alsa:hw:3=2;alsa:hw:4=3)
     /// (default: the config's, sim:0).
     #[arg(long)]
     source: Option<String>,

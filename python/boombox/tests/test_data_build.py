@@ -45,6 +45,7 @@ def test_layout_and_counts(data_built: Path, data_sessions: list[Path], data_dro
     assert (data.box.camera, data.box.geometry) == (data.camera, data.geometry)
     assert m["sample_rate"] == 44100 and m["audio_margin"] == MARGIN
     assert [i["path"] for i in m["inputs"]] == [str(p) for p in data_sessions]
+    assert [i["labels_from"] for i in m["inputs"]] == ["truth"] * 3  # simulated: the truth topic labels them
     assert all(
         i["size"] == p.stat().st_size and len(i["sha256"]) == 64
         for i, p in zip(m["inputs"], data_sessions, strict=True)

@@ -64,3 +64,23 @@ def test_bad_command_lines(tmp_path: Path, data_sessions: list[Path]) -> None:
         run([str(data_sessions[0]), str(data_sessions[1]), "--out", str(tmp_path), "--frames-dir", str(tmp_path)])
     with pytest.raises(SystemExit):
         run([str(data_sessions[0]), "--out", str(tmp_path), "--workers", "0"])
+
+
+def test_box_config_takes_a_box_description(
+    data_sessions: list[Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--box-config reads BOX.toml as boomboxd --box does, or the simulator's BoxConfig: the same box."""
+    import boombox_rs
+
+    description, config = tmp_path / "box.toml", tmp_path / "box_config.toml"
+    description.write_text(boombox_rs.BoxDescription().to_toml())
+    config.write_text(boombox_rs.BoxConfig().to_toml())
+    roots = []
+    for box in (description, config):
+        assert run([str(data_sessions[0]), "--out", str(tmp_path), "--box-config", str(box), "--quiet"]) == 0
+        roots.append(capsys.readouterr().out.splitlines()[0])
+    assert roots[0] == roots[1]
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[geometry]\nlength = 0.3\n[dynamics]\ndt = 0.001\n")
+    with pytest.raises(ValueError, match=r"(?s)bad.toml: expected a BoxConfig TOML .* or a box description TOML"):
+        run([str(data_sessions[0]), "--out", str(tmp_path), "--box-config", str(bad), "--quiet"])

@@ -1,8 +1,12 @@
 """Real-recording paths: a session's audio alone in an MCAP (as a box records it), its camera frames as a
-ROS 2 bag or a PNG folder; the data set equals the one built from the session itself, less the truth."""
+ROS 2 bag or a PNG folder; the data set equals the one built from the session itself, its truth read
+from the camera instead; and those camera labels agree with the simulator's truth."""
 
 from __future__ import annotations
 
+import json
+import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +18,8 @@ from mcap_ros2.writer import Writer as Ros2Writer
 from PIL import Image
 
 import boombox_rs
-from boombox.data import BoomboxData, DatasetError, Recording, build_dataset
+from boombox.data import REASONS, BoomboxData, DatasetError, Recording, build_dataset, load_box_config
+from boombox.model.pose import PoseTargets
 
 IMAGE_MSGDEF = """std_msgs/Header header
 uint32 height
@@ -122,8 +127,12 @@ def check_equal(built: BoomboxData, ref: BoomboxData, depth_atol: float, mask_pi
     assert len(built) == len(ref) > 0
     assert built.manifest["counts"]["drops"] == len(built)  # a recording's drops are its events
     assert built.manifest["counts"]["unmatched_events"] == 0
+    assert [i["labels_from"] for i in built.manifest["inputs"]] == ["camera"]
+    assert [i["labels_from"] for i in ref.manifest["inputs"]] == ["truth"]
     for a, b in zip(built.samples, ref.samples, strict=True):
-        assert a["session"] == "recorded" and a["truth"] is None and a["shape"] is None
+        # labelled from the camera (test_camera_labels_agree_with_the_truth checks how well)
+        assert a["session"] == "recorded" and a["shape"] in built.box.blocks
+        assert set(a["truth"]) == {"x", "y", "yaw", "face_up", "leaning"}
         assert a["session_id"] is None and a["box_seed"] is None
         assert (a["onset_ns"], a["frame_time_ns"]) == (b["onset_ns"], b["frame_time_ns"])
     assert np.array_equal(built.audio, ref.audio)
@@ -175,3 +184,91 @@ def test_recording_errors(data_reference: dict[str, Any], tmp_path: Path) -> Non
     with pytest.raises(FileNotFoundError, match="missing.mcap"):
         Recording(audio=ref["audio"], frames_bag=tmp_path / "missing.mcap")  # checked when building
         build_dataset([Recording(audio=ref["audio"], frames_bag=tmp_path / "missing.mcap")], tmp_path, progress=False)
+
+
+# --- labels from the camera, against the simulator's truth ---
+
+AGREEMENT_DROPS = 60
+
+
+def agreement(truth: BoomboxData, camera: BoomboxData) -> dict[str, float]:
+    """How the camera's labels of the drops both data sets hold (matched by onset) agree with the truth:
+    the fraction of the truth's samples labelled, the median and 90th percentile of the centre error (mm)
+    and of the yaw error (degrees, modulo the true shape's ``yaw_period``), and the fraction with the right
+    shape, the right face up (the same block axis up, or one of equal extent: ``PoseTargets.up_alike``; the
+    camera cannot tell a face from its opposite) and the right leaning."""
+    by_onset = {(s["input"], s["onset_ns"]): s for s in camera.samples}
+    pairs = [
+        (t, by_onset[(t["input"], t["onset_ns"])]) for t in truth.samples if (t["input"], t["onset_ns"]) in by_onset
+    ]
+    assert pairs, "no drop in both data sets"
+    want, got = PoseTargets.of([t for t, _ in pairs], truth.box), PoseTargets.of([c for _, c in pairs], camera.box)
+    centre_mm = 1000.0 * np.hypot(*(want.xy - got.xy).T)
+    yaw_deg = []
+    for t, c in pairs:
+        period = boombox_rs.yaw_period(t["shape"], t["truth"]["face_up"], blocks=truth.box.blocks)
+        d = (c["truth"]["yaw"] - t["truth"]["yaw"]) % period
+        yaw_deg.append(math.degrees(min(d, period - d)))
+    shape = want.shape == got.shape
+    return {
+        "labelled": len(pairs) / len(truth),
+        "centre_mm": float(np.median(centre_mm)),
+        "centre_mm_p90": float(np.percentile(centre_mm, 90)),
+        "yaw_deg": float(np.median(yaw_deg)),
+        "yaw_deg_p90": float(np.percentile(yaw_deg, 90)),
+        "shape": float(shape.mean()),
+        "face_up": float((shape & want.up_alike[np.arange(len(pairs)), got.up]).mean()),
+        "leaning": float(np.mean([t["truth"]["leaning"] == c["truth"]["leaning"] for t, c in pairs])),
+    }
+
+
+def test_camera_labels_agree_with_the_truth(tmp_path: Path) -> None:
+    """One simulated session built twice: as it is (the simulator's truth) and as a recording (its audio,
+    its camera frames as a PNG folder, its box as the description calibrate writes, no truth topic)."""
+    session = tmp_path / "session.mcap"
+    boombox_rs.simulate_session(session, seed=0, session_id=2, drops=AGREEMENT_DROPS)
+    config = boombox_rs.BoxConfig.from_toml(boombox_rs.read_session(session)["metadata"]["boombox.box_config"]["toml"])
+    description = tmp_path / "box.toml"
+    description.write_text(config.box.to_toml())
+    recording = Recording(
+        audio=audio_only(session, tmp_path / "recorded.mcap"),
+        frames_dir=write_pngs(tmp_path / "frames", frames_of(session)),
+    )
+    truth = BoomboxData(build_dataset([session], tmp_path / "cache", progress=False))
+    camera = BoomboxData(build_dataset([recording], tmp_path / "cache", progress=False, box_config=description))
+    assert [i["labels_from"] for i in truth.manifest["inputs"]] == ["truth"]
+    assert [i["labels_from"] for i in camera.manifest["inputs"]] == ["camera"]
+    c = camera.manifest["counts"]
+    assert c["samples"] + sum(c[r] for r in REASONS) == c["drops"]
+    assert {e["reason"] for e in camera.manifest["excluded"]} <= set(REASONS)
+    assert camera.box == config.box
+    found = agreement(truth, camera)
+    print("camera labels against the simulator's truth:", json.dumps({k: round(v, 3) for k, v in found.items()}))
+    assert found["labelled"] > 0.9, found
+    assert found["centre_mm"] < 5.0, found
+    assert found["shape"] > 0.9, found
+    assert found["face_up"] > 0.9, found
+    assert found["yaw_deg"] < 5.0, found
+
+
+def test_box_config_is_a_box_config_or_a_box_description(tmp_path: Path) -> None:
+    """``build_dataset(box_config=)`` and ``--box-config`` read the simulator's BoxConfig TOML or the box
+    description ``boomboxd --box`` reads; both give one box config (one cache key)."""
+    description = boombox_rs.BoxDescription.from_dict({"geometry": {"length": 0.3}, "blocks": {"cube": [0.03] * 3}})
+    wrapped = boombox_rs.BoxConfig.from_dict({"box": description.to_dict()})
+    assert wrapped.box == description
+    as_description, as_config = tmp_path / "box.toml", tmp_path / "box_config.toml"
+    as_description.write_text(description.to_toml())
+    as_config.write_text(wrapped.to_toml())
+    for source in (as_description, str(as_config), description, wrapped):
+        assert load_box_config(source) == wrapped, source
+    # The description's tables under [box] are a BoxConfig too.
+    nested = re.sub(r"^(\[+)", r"\1box.", description.to_toml(), flags=re.M)
+    assert "[box.geometry]" in nested and "[[box.mics.mics]]" in nested
+    assert boombox_rs.BoxConfig.from_toml(nested) == wrapped
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[geometry]\nlength = 0.3\n[dynamics]\ndt = 0.001\n")
+    with pytest.raises(DatasetError, match=r"(?s)as a BoxConfig: .*`geometry`.*as a box description: .*`dynamics`"):
+        load_box_config(bad)
+    with pytest.raises(FileNotFoundError):
+        load_box_config(tmp_path / "missing.toml")

@@ -1,9 +1,10 @@
 """``boombox dataset``: build (or find in the cache) a training set from session MCAPs.
 
-    boombox dataset SESSION.mcap ... --out CACHE_DIR [--frames-bag BAG | --frames-dir DIR ...]
+    boombox dataset SESSION.mcap ... --out CACHE_DIR [--frames-bag BAG | --frames-dir DIR ...] [--box-config BOX.toml]
     boombox dataset --simulate N_SESSIONS --seed S --drops D --out CACHE_DIR
 
-Prints where the set is, its counts and its exclusions.
+Prints where the set is, its counts and its exclusions. Sessions without truth (recordings) are labelled
+from their camera frames: each drop's shape and pose read from its own label frame.
 """
 
 from __future__ import annotations
@@ -68,7 +69,8 @@ def add_parser(subparsers: Any) -> None:
         type=Path,
         default=None,
         metavar="TOML",
-        help="BoxConfig TOML of recorded sessions: camera, geometry, empty bin (simulated sessions carry theirs)",
+        help="the box of recorded sessions (camera, geometry, blocks, empty bin): a box description TOML "
+        "(what boomboxd --box reads, calibrate writes) or the simulator's BoxConfig (simulated sessions carry theirs)",
     )
     p.add_argument("--workers", type=_positive, default=None, help="sessions built at once (default: cores)")
     p.add_argument(
@@ -160,13 +162,13 @@ def run(args: argparse.Namespace) -> int:
     def read(path: Path | None) -> str | None:
         return path.read_text() if path is not None else None
 
-    feature_toml, detector_toml, box_toml = read(args.feature_config), read(args.detector_config), read(args.box_config)
+    feature_toml, detector_toml = read(args.feature_config), read(args.detector_config)
     root = build_dataset(
         inputs,
         args.out,
         feature_config=boombox_rs.FeatureConfig.from_toml(feature_toml) if feature_toml is not None else None,
         detector_config=boombox_rs.DetectorConfig.from_toml(detector_toml) if detector_toml is not None else None,
-        box_config=boombox_rs.BoxConfig.from_toml(box_toml) if box_toml is not None else None,
+        box_config=args.box_config,
         workers=args.workers,
         progress=not args.quiet,
     )
@@ -179,6 +181,9 @@ def run(args: argparse.Namespace) -> int:
     )
     excluded = ", ".join(f"{c[r]} {r}" for r in REASONS)
     print(f"  excluded: {sum(c[r] for r in REASONS)} ({excluded})")
+    from_camera = sum(1 for i in data.manifest["inputs"] if i.get("labels_from") == "camera")
+    if from_camera:
+        print(f"  labels: from the camera's label frames in {from_camera} of {c['sessions']} sessions (no truth)")
     shapes: dict[str, int] = {}
     for s in data.samples:
         shapes[str(s["shape"])] = shapes.get(str(s["shape"]), 0) + 1

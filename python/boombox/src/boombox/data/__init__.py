@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from .build import DEFAULT_AUDIO_MARGIN, FORMAT_VERSION, REASONS, Recording, build_dataset
+from .build import DEFAULT_AUDIO_MARGIN, FORMAT_VERSION, REASONS, BoxSource, Recording, build_dataset, load_box_config
+from .camera_labels import camera_label
 from .dataset import BoomboxData
 from .errors import DatasetError
 from .splits import split_indices
@@ -24,10 +25,13 @@ __all__ = [
     "REASONS",
     "Augment",
     "BoomboxData",
+    "BoxSource",
     "DatasetError",
     "Recording",
     "TorchDataset",
     "build_dataset",
+    "camera_label",
+    "load_box_config",
     "split_indices",
 ]
 

@@ -26,6 +26,7 @@ from tqdm.auto import tqdm
 
 import boombox_rs
 
+from .camera_labels import DEFAULT_HEIGHT_TOLERANCE, camera_label
 from .cutter import ARRAYS, LabelOptions, SessionCutter
 from .errors import DatasetError
 from .frames import png_folder_frames, ros2_bag_frames
@@ -36,9 +37,10 @@ FORMAT_VERSION = 1
 """The version of the data set format this module writes (``manifest["format_version"]``)."""
 DEFAULT_AUDIO_MARGIN = 2205
 """Samples kept before and after each event window in ``audio.npy`` (50 ms at 44.1 kHz)."""
-REASONS = ("missing", "overlapping", "clipped", "truncated", "no_frame")
+REASONS = ("missing", "overlapping", "clipped", "truncated", "no_frame", "no_label")
 """Why a drop is not a sample: no event found for it, another drop within its window, a clipped channel,
-the recording ending inside its window, no camera frame to label it with."""
+the recording ending inside its window, no camera frame to label it with, and (a session without truth,
+labelled from the camera) a label frame that shows no block, no block's footprint or an implausible height."""
 SESSION_RECORD = "boombox.session"
 BOX_CONFIG_RECORD = "boombox.box_config"
 # Audio blocks are merged into chunks of this many frames for the detector (fewer Python round trips).
@@ -92,6 +94,7 @@ class _SessionResult:
     box: dict[str, Any]  # the box description, BoxDescription.to_dict()
     background: dict[str, Any]
     image_shape: tuple[int, int] | None
+    labels_from: str  # "truth" (the session's truth topic) or "camera" (each sample's label frame)
     cut_off: dict[str, Any] | None  # what a session cut off by a killed writer lost, None when whole
 
 
@@ -176,6 +179,36 @@ def _hash_inputs(jobs: list[_Job], memo: _HashMemo, pool: cf.Executor) -> None:
 
     list(pool.map(one, jobs))
     memo.save()
+
+
+BoxSource = boombox_rs.BoxConfig | boombox_rs.BoxDescription | str | os.PathLike[str]
+"""What ``build_dataset(box_config=)`` takes: a ``BoxConfig``, a ``BoxDescription``, or a TOML file of either."""
+
+
+def load_box_config(source: BoxSource) -> boombox_rs.BoxConfig:
+    """The box config of a recording: a ``BoxConfig`` as it is; a ``BoxDescription`` (what ``boomboxd --box``
+    reads and calibration writes) inside the default ``BoxConfig``; or a TOML file of either kind — the
+    simulator's ``BoxConfig`` (the box under ``[box]``) or a box description (``[geometry]``,
+    ``[[mics.mics]]``, ``[camera]``, ``[background]``, ``[blocks]``). A file that is neither says why not for
+    both."""
+    if isinstance(source, boombox_rs.BoxConfig):
+        return source
+    if isinstance(source, boombox_rs.BoxDescription):
+        return boombox_rs.BoxConfig.from_dict({"box": source.to_dict()})
+    path = Path(source)
+    text = path.read_text()
+    try:
+        return boombox_rs.BoxConfig.from_toml(text)
+    except ValueError as as_config:
+        try:
+            description = boombox_rs.BoxDescription.from_toml(text)
+        except ValueError as as_description:
+            raise DatasetError(
+                f"box config {path}: expected a BoxConfig TOML (the box under [box]) or a box description TOML "
+                f"([geometry], [[mics.mics]], [camera], [background], [blocks]); as a BoxConfig: {as_config}; "
+                f"as a box description: {as_description}"
+            ) from as_description
+    return boombox_rs.BoxConfig.from_dict({"box": description.to_dict()})
 
 
 def cache_key(
@@ -440,7 +473,6 @@ def _build_session(
                     }
                 )
     samples.sort(key=lambda s: s["row"])
-    counts["samples"] = len(samples)
 
     # Masks of every cut row against the empty bin.
     h, w = cutter.image_shape if cutter.image_shape is not None else (0, 0)
@@ -467,7 +499,10 @@ def _build_session(
                 )
             for a in range(0, rows, 256):
                 f.write(masks_from_depth(depth[a : a + 256], bg_depth, labels.mask_height_mm).data)
+            if not truths:
+                samples = _label_from_camera(samples, depth, bg_depth, geometry_source.box, labels, exclude)
     del depth, rgb
+    counts["samples"] = len(samples)
     if excluded:
         log.info(
             "%s: %d samples of %d drops; excluded %s",
@@ -491,7 +526,30 @@ def _build_session(
         background=background,
         image_shape=cutter.image_shape,
         cut_off=cut_off,
+        labels_from="truth" if truths else "camera",
     )
+
+
+def _label_from_camera(
+    samples: list[dict[str, Any]],
+    depth: np.ndarray,
+    background_depth: np.ndarray,
+    box: boombox_rs.BoxDescription,
+    labels: LabelOptions,
+    exclude: Any,
+) -> list[dict[str, Any]]:
+    """The samples of a session without truth, each with the shape and truth its own label frame shows
+    (``camera_labels.camera_label`` on its mask); one that shows none is excluded as ``no_label``."""
+    kept = []
+    for s in samples:
+        frame = np.asarray(depth[s["row"]])
+        mask = masks_from_depth(frame, background_depth, labels.mask_height_mm)
+        label = camera_label(mask, frame, background_depth, box, height_tolerance=labels.height_tolerance)
+        if label is None:
+            exclude(s["drop_id"], "no_label")
+        else:
+            kept.append({**s, "shape": label[0], "truth": label[1]})
+    return kept
 
 
 # --- the whole data set ---
@@ -567,7 +625,8 @@ def build_dataset(
     pair_tolerance_ms: float = 50.0,
     mask_height_mm: float = 10.0,
     match_tolerance_ms: float = 50.0,
-    box_config: boombox_rs.BoxConfig | None = None,
+    height_tolerance: float = DEFAULT_HEIGHT_TOLERANCE,
+    box_config: BoxSource | None = None,
 ) -> Path:
     """Builds (or finds in ``cache_dir``) the data set of ``inputs`` and returns its folder.
 
@@ -580,9 +639,17 @@ def build_dataset(
     session has them, within ``match_tolerance_ms`` of their impacts. Drops that are missing, overlapping,
     clipped, truncated or without a frame are counted, logged and listed in the manifest.
 
-    ``box_config`` gives the recordings' box (camera, geometry, ...) and empty bin (rendered); without it
-    they take the default box and the empty bin is the median of their label frames. Simulated sessions
-    always use the box config they store. The manifest's ``box`` is that box's description.
+    A session without truth (a recording) is labelled from the camera: each sample's shape and truth
+    ``{x, y, yaw, face_up, leaning}`` are read from its own label frame (``camera_labels.camera_label``: the
+    mask's rectangle, the block whose footprint it fits, the vertical extent nearest the block's measured
+    height, leaning when that is off by more than ``height_tolerance`` of it); a frame that shows no block is
+    excluded as ``no_label``. The manifest's ``inputs`` say where each session's labels came from
+    (``labels_from``: ``"truth"`` or ``"camera"``).
+
+    ``box_config`` gives the recordings' box (camera, geometry, blocks, ...) and empty bin (rendered): a
+    ``BoxConfig``, a ``BoxDescription``, or a TOML file of either (``load_box_config``); without it they take
+    the default box and the empty bin is the median of their label frames. Simulated sessions always use
+    the box config they store. The manifest's ``box`` is that box's description.
 
     Sessions are built in parallel on ``workers`` threads (default: one per core, at most one per
     session). The result is cached under a key of the feature fingerprint, the detector config, these
@@ -597,12 +664,19 @@ def build_dataset(
         ("pair_tolerance_ms", pair_tolerance_ms),
         ("mask_height_mm", mask_height_mm),
         ("match_tolerance_ms", match_tolerance_ms),
+        ("height_tolerance", height_tolerance),
     ):
         if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
             raise DatasetError(f"{name} must be a finite number > 0, got {value!r}")
     labels = LabelOptions(
-        int(audio_margin), float(settle_s), float(pair_tolerance_ms), float(mask_height_mm), float(match_tolerance_ms)
+        int(audio_margin),
+        float(settle_s),
+        float(pair_tolerance_ms),
+        float(mask_height_mm),
+        float(match_tolerance_ms),
+        float(height_tolerance),
     )
+    box = load_box_config(box_config) if box_config is not None else None
     jobs = _jobs(inputs)
     cache = Path(cache_dir)
     cache.mkdir(parents=True, exist_ok=True)
@@ -612,14 +686,14 @@ def build_dataset(
     memo = _HashMemo(cache / "hashes.json")
     with cf.ThreadPoolExecutor(n_workers, thread_name_prefix="boombox-data") as pool:
         _hash_inputs(jobs, memo, pool)
-        key = cache_key([j.hashes for j in jobs], [j.stem for j in jobs], features, detector, labels, box_config)
+        key = cache_key([j.hashes for j in jobs], [j.stem for j in jobs], features, detector, labels, box)
         entry = cache / key[:16]
         if _is_entry(entry, key):
             log.info("data set %s: cached", entry)
             return entry
         staging = Path(tempfile.mkdtemp(prefix=f".building-{key[:16]}-", dir=cache))
         try:
-            results = _run_sessions(jobs, staging, features, detector, labels, box_config, pool, progress)
+            results = _run_sessions(jobs, staging, features, detector, labels, box, pool, progress)
             _finish(staging, results, key, features, detector, labels, jobs, progress)
             try:
                 os.replace(staging, entry)
@@ -757,7 +831,7 @@ def _finish(
         "background": background,
         "sample_rate": first.sample_rate,
         "audio_margin": labels.audio_margin,
-        "inputs": [j.hashes for j in jobs],
+        "inputs": [{**j.hashes, "labels_from": r.labels_from} for j, r in zip(jobs, results, strict=True)],
         "counts": counts,
         "excluded": [e for r in results for e in r.excluded],
         "cut_off": [r.cut_off for r in results if r.cut_off is not None],

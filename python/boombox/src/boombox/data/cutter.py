@@ -21,6 +21,7 @@ import numpy.typing as npt
 
 import boombox_rs
 
+from .camera_labels import DEFAULT_HEIGHT_TOLERANCE
 from .errors import DatasetError
 
 # Resolved events are cut and featurised this many at a time (bounded memory, batched log-mel).
@@ -38,6 +39,7 @@ class LabelOptions:
     pair_tolerance_ms: float
     mask_height_mm: float
     match_tolerance_ms: float
+    height_tolerance: float = DEFAULT_HEIGHT_TOLERANCE  # camera labels: the top's distance to an extent, relative
 
     def to_dict(self) -> dict[str, float | int]:
         """The options as a plain dict (stored in the manifest)."""
@@ -47,6 +49,7 @@ class LabelOptions:
             "pair_tolerance_ms": self.pair_tolerance_ms,
             "mask_height_mm": self.mask_height_mm,
             "match_tolerance_ms": self.match_tolerance_ms,
+            "height_tolerance": self.height_tolerance,
         }
 
 

@@ -7,9 +7,10 @@
   warnings;
 - every `bash` block of hardware/FROM_BOX_TO_MODEL.md runs, in order, in one shell, on the simulator
   standing in for the box (SOURCE=sim:0:1) and for the camera (the simulated session's own frames,
-  written as the PNG folder the guide describes), with one epoch of training. A block whose first
-  line is `# guide-test: skip` is not run: only the calibrate block may be, and this test writes the
-  default box where calibrate would write the calibrated one.
+  written as the PNG folder the guide describes), with one epoch of training: the data set labelled
+  from the camera, the pose network trained, evaluated, exported and run by boomboxd. A block whose
+  first line is `# guide-test: skip` is not run: only the calibrate block may be, and this test writes
+  the default box where calibrate would write the calibrated one.
 
 rsvg-convert and openscad come from `make system-deps` (librsvg2-bin, openscad); without them these
 tests fail, saying so.
@@ -194,17 +195,17 @@ def test_guide_blocks_are_the_steps() -> None:
         "SOURCE=",
         "boomboxd calibrate",
         "boomboxd record",
-        "python -c",
         "DATA=$(boombox dataset",
-        "boombox train --arch paper --target rgb",
-        "boombox train --arch paper --target depth",
-        "boombox evaluate",
-        "boombox export --run runs/rgb",
-        "boombox export --run runs/depth",
+        "boombox train --data",
+        "boombox evaluate --run runs/pose",
+        "boombox export --run runs/pose --out model/boombox_pose.onnx",
         "boomboxd run",
     ]
     starts = [next((i for i, c in enumerate(commands) if c.startswith(o)), None) for o in order]
     assert None not in starts and starts == sorted(starts), list(zip(order, starts, strict=True))
+    # the data set reads BOX.toml itself, and the pose network is what is trained and shipped
+    assert not any(c.startswith("python") for c in commands), commands
+    assert not any("--arch paper" in c for c in commands), commands
 
 
 def _camera_frames(seed: int, day: int, drops: int, folder: Path, tmp: Path) -> Path:
@@ -272,11 +273,16 @@ def test_guide_runs_from_box_to_model(boomboxd: Path, config_file: Path, tmp_pat
     # what each step left
     printed = (work / "dataset.txt").read_text()
     assert f"{drops} samples from {drops} drops in 1 sessions" in printed, printed
+    assert "labels: from the camera's label frames in 1 of 1 sessions" in printed, printed
+    manifest = json.loads((work / printed.splitlines()[0].removeprefix("data set: ") / "manifest.json").read_text())
+    assert [i["labels_from"] for i in manifest["inputs"]] == ["camera"], manifest["inputs"]
     evaluated = json.loads((work / "eval.json").read_text())
     assert evaluated, "eval.json is empty"
-    for name in ("boombox_rgb.onnx", "boombox_depth.onnx"):
-        assert (work / "model" / name).stat().st_size > 100_000, name
+    assert (work / "reliability.png").stat().st_size > 0
+    assert sorted(p.name for p in (work / "model").iterdir()) == ["boombox_pose.onnx"]
+    assert (work / "model" / "boombox_pose.onnx").stat().st_size > 100_000
     assert (work / "run.mcap").stat().st_size > 0
     lines = [json.loads(line) for line in done.stdout.splitlines() if line.startswith('{"version"')]
     assert len(lines) == drops, done.stdout[-3000:]
     assert all(line["predicted"] is not None for line in lines), lines[0]
+    assert all(line["predicted"]["up"] in ("+x", "+y", "+z") for line in lines), lines[0]  # the pose network's

@@ -87,11 +87,16 @@ impl Default for CalibrationResiduals {
 pub struct Calibration {
     /// The sample rate the offsets are counted at, Hz (the recording's).
     pub sample_rate: u32,
-    /// Per channel, how much later it records a sound than the mean of the channels, samples at
-    /// `sample_rate` (they sum to 0). Measured in the highest frequency band the taps carry,
-    /// where the sensors' own phase delays the least (see physics.md section 7).
+    /// The frequency band the offsets and gains hold in, Hz (`[lo, hi]`): the band the taps carry.
+    #[serde(default = "default_band")]
+    pub band_hz: [f64; 2],
+    /// Per channel, how much later it records a sound in `band_hz` than the mean of the
+    /// channels, samples at `sample_rate` (they sum to 0): its clock's offset plus its sensor's own
+    /// phase delay over the band (the slope of the sensor's phase; taps cannot tell the two
+    /// apart, see physics.md section 7).
     pub offsets_samples: Vec<f64>,
-    /// Per channel, its gain relative to the mean of the channels, dB (they sum to 0).
+    /// Per channel, its gain in `band_hz` relative to the mean of the channels, dB (they sum to
+    /// 0): its amplification plus its sensor's mean level over the band.
     pub gains_db: Vec<f64>,
     /// The floor's bending-wave constant `a = (D / rho h)^(1/4)`, m s^-1/2: at angular frequency
     /// `w` the phase speed is `a sqrt(w)` and the group speed `2 a sqrt(w)`, so a band at `f`
@@ -120,12 +125,16 @@ impl Calibration {
     pub const PLATE_CONSTANT_RANGE: std::ops::RangeInclusive<f64> = 0.05..=20.0;
     /// Accepted stick bending frequencies, Hz.
     pub const STICK_BENDING_RANGE_HZ: std::ops::RangeInclusive<f64> = 100.0..=100_000.0;
+    /// The default band of the offsets and gains, Hz: where a hard tip's tap on polypropylene
+    /// carries its sound (above the mains hum's harmonics, below the contact's roll-off).
+    pub const DEFAULT_BAND_HZ: [f64; 2] = [500.0, 4000.0];
 
     /// A calibration that changes nothing for `channels` channels at `sample_rate`: zero offsets
     /// and gains, the [`NOMINAL_PLATE_CONSTANT`], no stick frequency, no residuals.
     pub fn nominal(channels: usize, sample_rate: u32) -> Self {
         Self {
             sample_rate,
+            band_hz: Self::DEFAULT_BAND_HZ,
             offsets_samples: vec![0.0; channels],
             gains_db: vec![0.0; channels],
             plate_constant: NOMINAL_PLATE_CONSTANT,
@@ -162,6 +171,14 @@ impl Calibration {
                     SAMPLE_RATE_RANGE_HZ.start(),
                     SAMPLE_RATE_RANGE_HZ.end()
                 ),
+            ));
+        }
+        let [lo, hi] = self.band_hz;
+        let nyquist = f64::from(self.sample_rate) / 2.0;
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && lo < hi && hi <= nyquist) {
+            return Err(invalid(
+                "band_hz",
+                format!("[{lo}, {hi}] Hz: expected 0 < lo < hi <= {nyquist} Hz (the Nyquist frequency)"),
             ));
         }
         check_list("offsets_samples", &self.offsets_samples, channels, Self::MAX_OFFSET_SAMPLES, "samples")?;
@@ -231,6 +248,10 @@ impl Calibration {
     }
 }
 
+fn default_band() -> [f64; 2] {
+    Calibration::DEFAULT_BAND_HZ
+}
+
 /// Checks a per-channel list: one value per mic, each finite with |value| <= `max`.
 fn check_list(name: &str, values: &[f64], channels: usize, max: f64, unit: &str) -> Result<(), CoreError> {
     if values.len() != channels {
@@ -276,6 +297,8 @@ mod tests {
         assert!(e.starts_with("box.calibration.plate_constant: 0 m s^-1/2") && e.contains("0.05 ..= 20"), "{e}");
         let e = err(Calibration { stick_bending_hz: Some(5.0), ..good.clone() });
         assert!(e.starts_with("box.calibration.stick_bending_hz: 5 Hz"), "{e}");
+        let e = err(Calibration { band_hz: [4000.0, 500.0], ..good.clone() });
+        assert!(e.starts_with("box.calibration.band_hz: [4000, 500] Hz"), "{e}");
         let e = err(Calibration { sample_rate: 10, ..good.clone() });
         assert!(e.starts_with("box.calibration.sample_rate: 10 Hz"), "{e}");
         let e = err(Calibration { temperature_c: Some(99.0), ..good.clone() });

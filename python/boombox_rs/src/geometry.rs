@@ -407,6 +407,7 @@ impl PyBoxDescription {
                 .transpose()?
                 .unwrap_or(d.background),
             blocks: blocks_or_default(blocks)?,
+            ..d
         })
     }
 

@@ -289,6 +289,13 @@ pub enum DspError {
         /// The speed it implies, m/s.
         speed: f64,
     },
+    /// The tap calibration cannot be fitted (too few usable taps, no ring on the stick); the
+    /// message says what was found, what was expected and what to do.
+    #[error("calibration: {message}")]
+    Calibration {
+        /// What is wrong, with the values found and expected.
+        message: String,
+    },
     /// The FFT library refused the buffers of a plan.
     #[error("FFT: {source}")]
     Fft {

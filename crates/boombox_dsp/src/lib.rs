@@ -1,11 +1,13 @@
 //! Boombox signal processing: the feature contract ([`FeatureConfig`]), log-mel features that
 //! match librosa, the streaming [`EventDetector`], GCC-PHAT and TDoA location (and the
 //! [`FirstImpactLocator`] of an event), the [`AudioRing`] of recent audio that event windows are
-//! cut from, and resampling.
+//! cut from, resampling, and the tap calibration of a real box ([`calibrate`]: [`fit_calibration`],
+//! [`fit_stick_bending`], [`check_tap`]).
 //!
 //! Hot paths plan once and then process into caller-provided buffers without allocating.
 
 pub mod audio;
+pub mod calibrate;
 pub mod config;
 pub mod detector;
 pub mod error;
@@ -20,6 +22,10 @@ pub mod ring;
 pub mod stft;
 
 pub use audio::{Sample, check_planar};
+pub use calibrate::{
+    CalibrationConfig, CalibrationFit, StickFit, Tap, TapProblem, TapVerdict, check_tap, fit_calibration,
+    fit_stick_bending,
+};
 pub use config::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
 pub use detector::{Band, DetectorConfig, EventDetector, detect_events};
 pub use error::{DspError, Result, SourceError};

@@ -58,6 +58,8 @@ pub enum Stream {
     Friction,
     /// Per drop: the synthesis draws of its quiet contacts (corner radii, tails).
     Quiet,
+    /// Per calibration tap recording ([`crate::taps`]): its tips, aims, synthesis and recording.
+    Tap,
 }
 
 impl Stream {
@@ -72,6 +74,7 @@ impl Stream {
             Stream::Gap => 0x6A90_0006,
             Stream::Friction => 0xF21C_0008,
             Stream::Quiet => 0x0C17_0009,
+            Stream::Tap => 0x7A90_000A,
         }
     }
 }

@@ -16,6 +16,9 @@
 //! ([`simulate_session`], [`session`]) and the one data set entry point ([`simulate_dataset`],
 //! [`dataset`]) that the `boombox-sim` command (crate `boombox_sim_cli`) and the Python module
 //! call. The camera's noise model is here too ([`camera_noise`]): `boombox_scene` renders clean.
+//! Calibration taps of known floor points (and of the stick), for fitting a box and for hearing a
+//! calibrated box again, are [`taps`]; a box description with a calibration makes the simulator use
+//! the calibrated values ([`days`]).
 //!
 //! ```
 //! use boombox_core::{BoxGeometry, MicLayout, Surface};
@@ -65,13 +68,14 @@ pub mod sensor;
 pub mod session;
 pub mod synth;
 mod synth_math;
+pub mod taps;
 
 pub use block_modes::{BlockMode, BlockModesConfig, ModeKind, Wood};
 pub use boombox_core::Config;
 pub use box_config::{BoxConfig, SessionConfig};
 pub use camera_noise::{CameraNoise, CameraNoiseConfig, SimulatedCamera};
 pub use dataset::{DatasetOptions, Progress, simulate_dataset};
-pub use days::{BoxDraw, DayDraw};
+pub use days::{BoxDraw, DayDraw, calibrate_box, calibrated_acoustics, stick_bending_hz};
 pub use drop_sim::{
     DropScratch, DropSimulator, SimulatedDrop, Stream, box_stream_seed, simulate_drop, stream_rng, stream_seed,
 };
@@ -84,7 +88,7 @@ pub use hertz::{ContactMode, ContactPulse, HertzConfig};
 pub use impact::Impact;
 pub use plate::PlateConfig;
 pub use plate_images::{ImageTracer, Losses, PlatePath, Receiver, SourcePoint};
-pub use sensor::{ClockConfig, SensorConfig, SensorDraw};
+pub use sensor::{BandShare, ClockConfig, SensorConfig, SensorDraw, band_share, sensor_shape};
 pub use session::{
     SessionSummary, session_file_name, session_shapes, simulate_drop_session, simulate_session,
     simulate_session_shapes, simulate_session_to,
@@ -92,4 +96,6 @@ pub use session::{
 pub use synth::reverb::ReverbConfig;
 pub use synth::{
     AcousticsConfig, BoxAcoustics, ChannelDay, DayAcoustics, SensorBuild, SessionAcoustics, SynthScratch, Synthesizer,
+    TapStrike,
 };
+pub use taps::{SimulatedTap, StrikeTruth, TapAim, TapConfig, TapSimulator, TapTarget};

@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use boombox_core::Config;
 
 use crate::error::{Result, SimError, check_in, check_range, invalid};
+use crate::plate::PlateConfig;
 use crate::synth_math::bessel_j1;
 
 /// Ranges of the sensor model and of the ADC, drawn per microphone: the response, base gain and
@@ -219,16 +220,85 @@ impl SensorDraw {
         if !filters {
             return Complex64::new(g, 0.0);
         }
-        let s = Complex64::new(0.0, omega);
-        let w_hp = 2.0 * std::f64::consts::PI * self.highpass_hz;
-        let hp = s / (s + w_hp);
-        let wr = 2.0 * std::f64::consts::PI * self.resonance_hz;
-        // A resonant peak of height Q on a flat response (minimum phase, 1 at 0 and at infinity).
-        let res = (s * s + s * wr + wr * wr) / (s * s + s * (wr / self.resonance_q) + wr * wr);
-        let x = k * self.disc_radius;
-        let disc = if x < 1e-6 { 1.0 } else { 2.0 * bessel_j1(x) / x };
-        hp * res * (g * disc)
+        g * sensor_shape(self.highpass_hz, self.resonance_hz, self.resonance_q, self.disc_radius, omega, k)
     }
+
+    /// What this sensor's own response (its gain left out) contributes to what the band
+    /// `band_hz` hears through the plate `plate`: [`band_share`] of its shape (none with
+    /// `filters` off).
+    pub fn band_share(&self, band_hz: [f64; 2], plate: &PlateConfig, filters: bool) -> BandShare {
+        if !filters {
+            return BandShare { delay_s: 0.0, gain_db: 0.0 };
+        }
+        band_share(band_hz, |omega| {
+            sensor_shape(
+                self.highpass_hz,
+                self.resonance_hz,
+                self.resonance_q,
+                self.disc_radius,
+                omega,
+                plate.wavenumber(omega),
+            )
+        })
+    }
+}
+
+/// A sensor's response with unit gain: the high-pass, the resonance and the disc's averaging at
+/// angular frequency `omega` (DFT convention) and wavenumber `k`.
+pub fn sensor_shape(
+    highpass_hz: f64,
+    resonance_hz: f64,
+    resonance_q: f64,
+    disc_radius: f64,
+    omega: f64,
+    k: f64,
+) -> Complex64 {
+    let s = Complex64::new(0.0, omega);
+    let w_hp = 2.0 * std::f64::consts::PI * highpass_hz;
+    let hp = s / (s + w_hp);
+    let wr = 2.0 * std::f64::consts::PI * resonance_hz;
+    // A resonant peak of height Q on a flat response (minimum phase, 1 at 0 and at infinity).
+    let res = (s * s + s * wr + wr * wr) / (s * s + s * (wr / resonance_q) + wr * wr);
+    let x = k * disc_radius;
+    let disc = if x < 1e-6 { 1.0 } else { 2.0 * bessel_j1(x) / x };
+    hp * res * disc
+}
+
+/// What a response contributes to a band, as a tap calibration measures it
+/// (`boombox_core::Calibration`'s offsets and gains hold in a band).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BandShare {
+    /// The least-squares slope of its unwrapped phase against angular frequency over the band,
+    /// every frequency alike, as a delay (positive: later), s.
+    pub delay_s: f64,
+    /// The mean of its level over the band, every frequency alike, dB.
+    pub gain_db: f64,
+}
+
+/// The [`BandShare`] of `response` (of angular frequency, DFT convention) over `band_hz`, from
+/// 512 evenly spaced frequencies.
+pub fn band_share(band_hz: [f64; 2], response: impl Fn(f64) -> Complex64) -> BandShare {
+    const POINTS: usize = 512;
+    let [lo, hi] = band_hz;
+    let omega: Vec<f64> =
+        (0..POINTS).map(|i| std::f64::consts::TAU * (lo + (hi - lo) * i as f64 / (POINTS - 1) as f64)).collect();
+    let values: Vec<Complex64> = omega.iter().map(|&w| response(w)).collect();
+    let mut phase = Vec::with_capacity(POINTS);
+    let mut last = 0.0;
+    for (i, v) in values.iter().enumerate() {
+        let mut p = v.arg();
+        if i > 0 {
+            p += std::f64::consts::TAU * ((last - p) / std::f64::consts::TAU).round();
+        }
+        phase.push(p);
+        last = p;
+    }
+    let n = POINTS as f64;
+    let (mx, my) = (omega.iter().sum::<f64>() / n, phase.iter().sum::<f64>() / n);
+    let sxy: f64 = omega.iter().zip(&phase).map(|(w, p)| (w - mx) * (p - my)).sum();
+    let sxx: f64 = omega.iter().map(|w| (w - mx) * (w - mx)).sum();
+    let gain_db = values.iter().map(|v| 20.0 * v.norm().max(1e-300).log10()).sum::<f64>() / n;
+    BandShare { delay_s: if sxx > 0.0 { -sxy / sxx } else { 0.0 }, gain_db }
 }
 
 #[cfg(test)]
@@ -261,7 +331,17 @@ mod tests {
         let g = SensorDraw { gain_db: 3.0, ..d.clone() };
         assert!((g.response(1.0, 0.0, false).norm() - 10f64.powf(0.15)).abs() < 1e-12);
         // Disc averaging: first zero of J1 at k a = 3.8317.
-        let disc = SensorDraw { disc_radius: 0.01, ..d };
+        let disc = SensorDraw { disc_radius: 0.01, ..d.clone() };
         assert!(disc.response(w(3000.0), 383.17, true).norm() < 1e-4);
+        // A band share: a pure delay is its own slope, a gain its own level, whatever the sensor.
+        let delay = band_share([500.0, 4000.0], |w| Complex64::from_polar(2.0, -w * 1e-4));
+        assert!((delay.delay_s - 1e-4).abs() < 1e-12 && (delay.gain_db - 6.0206).abs() < 1e-3, "{delay:?}");
+        let plate = PlateConfig::default();
+        let flat = SensorDraw { resonance_q: 1.0, highpass_hz: 0.1, ..d.clone() };
+        let share = flat.band_share([500.0, 4000.0], &plate, true);
+        assert!(share.delay_s.abs() < 1e-7 && share.gain_db.abs() < 1e-3, "{share:?}");
+        // A resonance inside the band delays it.
+        assert!(d.band_share([500.0, 4000.0], &plate, true).delay_s > 1e-5);
+        assert_eq!(d.band_share([500.0, 4000.0], &plate, false), BandShare { delay_s: 0.0, gain_db: 0.0 });
     }
 }

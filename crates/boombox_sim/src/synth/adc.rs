@@ -12,7 +12,9 @@ use crate::synth::Synthesizer;
 const FULL_SCALE: f64 = 32767.0;
 
 impl Synthesizer {
-    /// peak level (drawn; a few drops clip), noise and hum, int16 quantisation. `clean` holds one
+    /// peak level (drawn; a few drops clip), noise and hum, int16 quantisation. The clocks: with
+    /// the clock model each channel is delayed by its offset plus a jitter drawn per call and
+    /// drifts; without it only a calibrated box's offsets delay its channels. `clean` holds one
     /// vector per channel (missing channels are silence, extra ones are ignored; the output has
     /// the length of the longest); `first_sample` is the drop's first sample in the session's
     /// sample count (keeps the hum's phase continuous across drops).
@@ -25,10 +27,13 @@ impl Synthesizer {
         for c in 0..channels {
             let x = clean.get(c).map_or(&[][..], Vec::as_slice);
             let mut y = vec![0.0f32; len];
+            let s = &self.session.sensors[c];
             if clock.enabled {
-                let s = &self.session.sensors[c];
                 let jitter = gauss.sample(rng) * clock.jitter_samples;
                 self.delay.apply(x, s.clock_offset + jitter, s.clock_drift, &mut y);
+            } else if s.clock_offset != 0.0 {
+                // A calibrated box's offsets hold without the clock model too (no jitter, no drift).
+                self.delay.apply(x, s.clock_offset, 0.0, &mut y);
             } else {
                 y[..x.len()].copy_from_slice(x);
             }

@@ -28,8 +28,8 @@
 //! One job per file: `config.rs` the acoustics config ([`AcousticsConfig`]), `draw.rs` the box's
 //! and the day's draws and their composition ([`SessionAcoustics`]), this file the plan
 //! ([`Synthesizer::new`]), `synthesis.rs` the early part ([`Synthesizer::synthesize`]),
-//! [`reverb`] the late tail, and `adc.rs` the recording ([`Synthesizer::record`]: clocks,
-//! level, noise, hum, quantisation).
+//! [`reverb`] the late tail, `tap.rs` the calibration taps ([`Synthesizer::add_tap`]), and
+//! `adc.rs` the recording ([`Synthesizer::record`]: clocks, level, noise, hum, quantisation).
 
 mod adc;
 mod config;
@@ -37,6 +37,7 @@ mod draw;
 pub mod friction;
 pub mod reverb;
 mod synthesis;
+mod tap;
 
 use std::sync::Arc;
 
@@ -47,6 +48,7 @@ pub use config::AcousticsConfig;
 pub use draw::{BoxAcoustics, ChannelDay, DayAcoustics, SensorBuild, SessionAcoustics};
 pub use friction::{FrictionConfig, FrictionDraw};
 pub use synthesis::loudest_impulse;
+pub use tap::TapStrike;
 
 use crate::error::Result;
 use crate::hertz::{ContactPulse, effective_modulus};

@@ -220,7 +220,10 @@ impl SensorDraw {
         if !filters {
             return Complex64::new(g, 0.0);
         }
-        g * sensor_shape(self.highpass_hz, self.resonance_hz, self.resonance_q, self.disc_radius, omega, k)
+        let (filters, disc) =
+            shape_parts(self.highpass_hz, self.resonance_hz, self.resonance_q, self.disc_radius, omega, k);
+        // In this order: the recorded digests (tests/golden.rs) pin the rounding.
+        filters * (g * disc)
     }
 
     /// What this sensor's own response (its gain left out) contributes to what the band
@@ -253,6 +256,19 @@ pub fn sensor_shape(
     omega: f64,
     k: f64,
 ) -> Complex64 {
+    let (filters, disc) = shape_parts(highpass_hz, resonance_hz, resonance_q, disc_radius, omega, k);
+    filters * disc
+}
+
+/// The high-pass times the resonance, and the disc's averaging, of [`sensor_shape`].
+fn shape_parts(
+    highpass_hz: f64,
+    resonance_hz: f64,
+    resonance_q: f64,
+    disc_radius: f64,
+    omega: f64,
+    k: f64,
+) -> (Complex64, f64) {
     let s = Complex64::new(0.0, omega);
     let w_hp = 2.0 * std::f64::consts::PI * highpass_hz;
     let hp = s / (s + w_hp);
@@ -261,7 +277,7 @@ pub fn sensor_shape(
     let res = (s * s + s * wr + wr * wr) / (s * s + s * (wr / resonance_q) + wr * wr);
     let x = k * disc_radius;
     let disc = if x < 1e-6 { 1.0 } else { 2.0 * bessel_j1(x) / x };
-    hp * res * disc
+    (hp * res, disc)
 }
 
 /// What a response contributes to a band, as a tap calibration measures it

@@ -29,7 +29,7 @@ pub use calibrate::{
 pub use config::{FeatureConfig, MelNorm, MelScale, PadMode, Window};
 pub use detector::{Band, DetectorConfig, EventDetector, detect_events};
 pub use error::{DspError, Result, SourceError};
-pub use first_impact::{FirstImpactConfig, FirstImpactLocator};
+pub use first_impact::{FirstImpactConfig, FirstImpactLocator, calibrated_speed};
 pub use gcc::{GccConfig, GccPhat, PairDelay, channel_pairs, gcc_phat, pair_count, pair_delays};
 pub use locate::{Location, TdoaLocator, fit_wave_speed, predict_delays};
 pub use logmel::{LogMel, LogMelScratch, PlanCache};

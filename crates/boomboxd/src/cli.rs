@@ -1,4 +1,4 @@
-//! The command line: `run`, `replay`, `record`, `recover`, `devices`, `bench`, `schema`, `config`
+//! The command line: `run`, `replay`, `record`, `calibrate`, `recover`, `devices`, `bench`, `schema`, `config`
 //! (clap), each option merged into the config, the run's inputs and outputs checked against each
 //! other before anything opens, and errors printed once.
 
@@ -126,6 +126,38 @@ enum Command {
         config: Option<PathBuf>,
         /// The box (a box description TOML), instead of the config's `[box]`; recorded in the
         /// session's metadata.
+        #[arg(long = "box", value_name = "BOX.toml")]
+        box_file: Option<PathBuf>,
+    },
+    /// Calibrate a box by tapping it: prompts for each point of a grid on the floor (and the stick
+    /// with --stick-taps), checks each tap and asks again for a bad one, fits the channels' offsets
+    /// and gains, the floor's wave constant and the mic positions, and writes the box description
+    /// (`--box`/`[box]` with the fitted mics and `[calibration]`) to --out.
+    Calibrate {
+        /// The audio source, as for `run` (a live device for a person tapping; a WAV of taps in
+        /// the prompted order works too).
+        #[arg(long)]
+        source: Option<String>,
+        /// The calibrated box description to write (BOX.toml; not an input).
+        #[arg(long)]
+        out: PathBuf,
+        /// The grid of floor points, along the length x across (5x3: 15 points).
+        #[arg(long, default_value = "5x3", value_parser = parse_grid)]
+        grid: (usize, usize),
+        /// Good taps wanted at each point.
+        #[arg(long, default_value_t = 5)]
+        taps: usize,
+        /// Taps on the end of the stick lying at the floor's centre, for its bending frequency
+        /// (0: not fitted).
+        #[arg(long, default_value_t = 0)]
+        stick_taps: usize,
+        /// Pace a file source at real time.
+        #[arg(long)]
+        realtime: bool,
+        /// The service config (TOML).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The box to start from (a box description TOML), instead of the config's `[box]`.
         #[arg(long = "box", value_name = "BOX.toml")]
         box_file: Option<PathBuf>,
     },
@@ -312,6 +344,21 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
         Command::Bench { model, arch, iterations, drops, features_out } => {
             crate::bench::bench(&model, arch, iterations, drops, features_out.as_deref())
         }
+        Command::Calibrate { source, out, grid, taps, stick_taps, realtime, config: config_file, box_file } => {
+            let mut config = load_config(config_file.as_ref(), box_file.as_ref())?;
+            if let Some(s) = source {
+                config.capture.source = s;
+            }
+            config.capture.realtime |= realtime;
+            config.validate()?;
+            let read = inputs_of(&config, &[config_file.as_ref(), box_file.as_ref()]);
+            paths::refuse_outputs_over_inputs(&read, &[("--out", out.clone())])?;
+            let stop = stop_flag()?;
+            let options = crate::calibrate::CalibrateOptions { grid, taps_per_point: taps, stick_taps };
+            let fit = crate::calibrate::calibrate(&config, &options, &out, &stop, &mut std::io::stderr())?;
+            print!("{}", crate::calibrate::report(&fit, &out));
+            Ok(())
+        }
         Command::Recover { input, output } => {
             let summary = boombox_mcap::recover(&input, &output)?;
             print!("{}", recovery_report(&summary));
@@ -348,6 +395,15 @@ fn recovery_report(s: &boombox_mcap::RecoverySummary) -> String {
         s.metadata_records,
         s.attachments
     )
+}
+
+/// `--grid`: `NXxNY`, points along the bin's length and across it.
+fn parse_grid(text: &str) -> Result<(usize, usize), String> {
+    let parsed = text.split_once(['x', 'X']).and_then(|(a, b)| Some((a.trim().parse().ok()?, b.trim().parse().ok()?)));
+    match parsed {
+        Some((nx, ny)) if nx >= 2 && ny >= 1 && nx * ny >= 4 => Ok((nx, ny)),
+        _ => Err(format!("expected NXxNY with at least 2 x 2 points (e.g. 5x3), got {text:?}")),
+    }
 }
 
 /// `--drops`: a whole number of drops, at least 1 (a negative one is parsed, so this says why).

@@ -3,6 +3,7 @@
 //!
 //! | module | job |
 //! |---|---|
+//! | [`calibrate`] | a box calibrated by tapping: prompts, checks, the fit, its description |
 //! | [`cli`] | the command line: subcommands, options into the config, errors said once |
 //! | [`config`] | `boomboxd.toml`: box, features, detector, capture, model, TDoA, outputs |
 //! | [`serve`] | one run: the model, the outputs and the source opened, the loop until the end |
@@ -18,6 +19,7 @@
 //! | [`paths`] | what a run reads against what it writes; staging names |
 
 pub mod bench;
+pub mod calibrate;
 pub mod cli;
 pub mod config;
 #[cfg(feature = "live")]

@@ -169,7 +169,7 @@ pub fn serve(config: &ServiceConfig, lines: Lines, stop: &AtomicBool) -> anyhow:
     let started = (|| {
         let source = open_source(config)?;
         let tdoa = if config.tdoa.mode.locates(predictor.is_some()) {
-            Some(Tdoa::new(&config.tdoa, &the_box.mics, &the_box.geometry, features.sample_rate)?)
+            Some(Tdoa::new(&config.tdoa, the_box, features.sample_rate)?)
         } else {
             None
         };

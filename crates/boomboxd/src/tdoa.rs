@@ -4,7 +4,7 @@
 //! block first struck, not where it came to rest.
 
 use anyhow::Context;
-use boombox_core::{BoxGeometry, MicLayout};
+use boombox_core::BoxDescription;
 use boombox_dsp::{FirstImpactConfig, FirstImpactLocator};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -58,9 +58,8 @@ impl boombox_core::Config for TdoaConfig {
 impl TdoaConfig {
     /// Checks every setting for the box `description` at `sample_rate`, by planning its locator
     /// (what a run does when it locates).
-    pub fn validate_for(&self, description: &boombox_core::BoxDescription, sample_rate: u32) -> anyhow::Result<()> {
-        FirstImpactLocator::new(&self.locator, &description.mics, &description.geometry, sample_rate)
-            .context("[tdoa.locator]")?;
+    pub fn validate_for(&self, description: &BoxDescription, sample_rate: u32) -> anyhow::Result<()> {
+        FirstImpactLocator::for_box(&self.locator, description, sample_rate).context("[tdoa.locator]")?;
         Ok(())
     }
 }
@@ -83,15 +82,11 @@ pub struct Tdoa {
 }
 
 impl Tdoa {
-    /// A locator for mics `layout` on the floor of `geometry`, at `sample_rate`.
-    pub fn new(
-        config: &TdoaConfig,
-        layout: &MicLayout,
-        geometry: &BoxGeometry,
-        sample_rate: u32,
-    ) -> anyhow::Result<Self> {
+    /// A locator for the box `description` at `sample_rate` (its mics on its floor; a calibrated
+    /// box's channel offsets and wave speed, `box.calibration`).
+    pub fn new(config: &TdoaConfig, description: &BoxDescription, sample_rate: u32) -> anyhow::Result<Self> {
         let locator =
-            FirstImpactLocator::new(&config.locator, layout, geometry, sample_rate).context("[tdoa.locator]")?;
+            FirstImpactLocator::for_box(&config.locator, description, sample_rate).context("[tdoa.locator]")?;
         Ok(Self { locator })
     }
 

@@ -1043,3 +1043,66 @@ fn a_pose_bundle_is_run_drawn_and_refused_where_it_does_not_fit() {
         run_err(&["run", "--source", "sim:0", "--drops", "1", "--box", other_box.to_str().unwrap(), "--model", m]);
     assert!(err.contains("box.geometry.length") && err.contains("0.26") && err.contains("0.3"), "{err}");
 }
+
+/// A WAV of simulated taps (box 3, day 0) at each of `points`, `per_point` taps a second apart in
+/// the order `calibrate` prompts; with `double_first`, the first tap of the second point is a
+/// double tap (a second strike 15 ms after the first) that `calibrate` must refuse.
+#[cfg(feature = "sim")]
+fn taps_wav(name: &str, points: &[[f64; 2]], per_point: usize, double_first: bool) -> PathBuf {
+    use boombox_sim::{BoxConfig, TapAim, TapConfig, TapSimulator, TapTarget};
+    // Firm taps (recorded 6-3 dB below full scale), so that even the far mic of a corner tap hears
+    // each one well above its noise: the one refused tap is the double one.
+    let firm = TapConfig { peak_dbfs: [-6.0, -3.0], ..TapConfig::default() };
+    let sim = TapSimulator::new(&BoxConfig::default(), 3, 0, &firm).unwrap();
+    let mut strikes = Vec::new();
+    let mut t = 0.5;
+    for (i, &point) in points.iter().enumerate() {
+        let extra = usize::from(double_first && i == 1);
+        for k in 0..per_point + extra {
+            strikes.push(TapAim { time: t, point, target: TapTarget::Floor });
+            if extra == 1 && k == 0 {
+                strikes.push(TapAim { time: t + 0.015, point, target: TapTarget::Floor });
+            }
+            t += 1.0;
+        }
+    }
+    let recording = sim.record(&strikes, ((t + 2.0) * 44_100.0) as usize, 0).unwrap();
+    let path = tmp(name);
+    write_wav(&path, &recording.audio, recording.sample_rate);
+    path
+}
+
+#[cfg(feature = "sim")]
+#[test]
+fn calibrate_prompts_each_point_refuses_a_double_tap_and_writes_the_box() {
+    let points = boombox_dsp::calibrate::tap_grid(&BoxDescription::default().geometry, 3, 2);
+    let wav = taps_wav("taps.wav", &points, 2, true);
+    let out = tmp("calibrated_box.toml");
+    let _ = std::fs::remove_file(&out);
+    let source = format!("wav:{}", wav.display());
+    let args = ["calibrate", "--source", &source, "--grid", "3x2", "--taps", "2", "--out", out.to_str().unwrap()];
+    let run = boomboxd().args(args).output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&run.stdout), String::from_utf8_lossy(&run.stderr));
+    assert!(run.status.success(), "{stderr}");
+    // A prompt per point, in the grid's order, with its place in cm.
+    for (i, p) in points.iter().enumerate() {
+        let prompt =
+            format!("[{}/6] tap the floor at x = {:+.1} cm, y = {:+.1} cm, 2 times", i + 1, 100.0 * p[0], 100.0 * p[1]);
+        assert!(stderr.contains(&prompt), "{prompt} in\n{stderr}");
+    }
+    assert_eq!(stderr.matches("not used:").count(), 1, "the double tap, and only it, is refused:\n{stderr}");
+    assert!(stderr.contains("tap again"), "{stderr}");
+    assert_eq!(stderr.matches("ok\n").count(), 12, "{stderr}");
+    // The box it wrote is the one description, with the fitted mics and the calibration.
+    let text = std::fs::read_to_string(&out).unwrap();
+    let the_box = BoxDescription::from_toml(&text).unwrap();
+    let calibration = the_box.calibration.expect("a calibration");
+    assert_eq!((calibration.offsets_samples.len(), calibration.gains_db.len()), (4, 4));
+    assert!(stdout.contains("plate constant a = ") && stdout.contains("offset samples"), "{stdout}");
+    // The written box runs the service (its TDoA locator reads the calibration).
+    let lines = run_ok(&["run", "--source", "sim:0", "--drops", "1", "--box", out.to_str().unwrap()]);
+    assert_eq!(lines.len(), 1);
+    // The output is never an input.
+    let err = run_err(&["calibrate", "--source", &source, "--out", wav.to_str().unwrap()]);
+    assert!(err.contains("--out") && err.contains("is the input"), "{err}");
+}

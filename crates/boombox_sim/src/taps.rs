@@ -51,8 +51,8 @@ pub struct TapConfig {
     pub speed: [f64; 2],
     /// How far a strike lands from the point aimed at, m: uniform in +-value in x and in y.
     pub aim_m: f64,
-    /// Peak level of a recording (the loudest channel), dBFS, uniform per recording; above 0
-    /// the recording clips.
+    /// Peak level of a recording (the loudest channel), dBFS, uniform per recording; a range
+    /// above 0 sets every recording that far over full scale, so that it clips.
     pub peak_dbfs: [f64; 2],
     /// Recording before a single tap's first touch, s (0.3: the event detector learns the noise
     /// floor over its first quarter second).
@@ -90,6 +90,16 @@ impl Config for TapConfig {
         check_range("speed", self.speed, 1e-3, 10.0)?;
         check_in("aim_m", self.aim_m, 0.0, 0.05)?;
         check_range("peak_dbfs", self.peak_dbfs, -120.0, 40.0)?;
+        if self.peak_dbfs[0] <= 0.0 && self.peak_dbfs[1] > 0.0 {
+            return Err(invalid(
+                "peak_dbfs",
+                format!(
+                    "[{}, {}] dBFS straddles full scale: expected a range at or below 0 dBFS, or one above it (every \
+                     recording clips)",
+                    self.peak_dbfs[0], self.peak_dbfs[1]
+                ),
+            ));
+        }
         check_in("lead_in_s", self.lead_in_s, 0.0, 60.0)?;
         check_in("after_s", self.after_s, 0.001, 600.0)
     }
@@ -157,13 +167,19 @@ pub struct TapSimulator {
 impl TapSimulator {
     /// Validates `config` and `tap`, draws day `session_id` of box `seed` as
     /// [`DropSimulator::new`] does, and plans the synthesizer with the taps' level
-    /// (`tap.peak_dbfs`, no random clipping).
+    /// (`tap.peak_dbfs`; no random clipping, unless that range lies above full scale).
     pub fn new(config: &BoxConfig, seed: u64, session_id: u64, tap: &TapConfig) -> Result<Self> {
         tap.validate()?;
         let sim = DropSimulator::new(config, seed, session_id)?;
         let mut session = sim.acoustics().clone();
-        session.sensor.peak_dbfs = tap.peak_dbfs;
-        session.sensor.clip_probability = 0.0;
+        if tap.peak_dbfs[0] > 0.0 {
+            // Every recording set that far over full scale (the ADC's clipping drops).
+            session.sensor.clip_probability = 1.0;
+            session.sensor.clip_overshoot_db = tap.peak_dbfs;
+        } else {
+            session.sensor.peak_dbfs = tap.peak_dbfs;
+            session.sensor.clip_probability = 0.0;
+        }
         let synth = Synthesizer::new(&session)?;
         Ok(Self { sim, synth, tap: tap.clone() })
     }

@@ -44,9 +44,11 @@ pub const NOMINAL_PLATE_CONSTANT: f64 = 0.901_81;
 pub struct CalibrationResiduals {
     /// Taps the fit used (after those flagged were left out).
     pub taps: usize,
-    /// Arrival times the fit used (taps x channels x frequency bands).
+    /// Arrival residuals the fit measured: one per tap and pair of channels.
     pub arrivals: usize,
-    /// Root mean square of the arrival-time residuals, samples at the calibration's rate.
+    /// Root mean square of the arrival residuals, samples at the calibration's rate: per tap
+    /// and pair of channels, how much later (or earlier) its sound arrived on one channel against
+    /// the other than the fitted model and the average tap say.
     pub arrival_rms_samples: f64,
     /// Largest |arrival-time residual|, samples.
     pub arrival_max_samples: f64,

@@ -153,7 +153,12 @@ fn two_boxes_fit_to_their_drawn_values() {
         assert!(e.plate < 0.05, "box {seed}: a {} against {}", fit.calibration.plate_constant, t.plate_constant);
         assert!(e.position < 0.01, "box {seed}: mics {:?} against {:?}", fit.mics, t.mics);
         // The mics move towards where they are, not just stay where they were meant to be.
-        assert!(e.position < 0.5 * e.nominal_position, "box {seed}: {} m, nominal {} m", e.position, e.nominal_position);
+        assert!(
+            e.position < 0.5 * e.nominal_position,
+            "box {seed}: {} m, nominal {} m",
+            e.position,
+            e.nominal_position
+        );
         let r = &fit.calibration.residuals;
         assert!(r.taps >= 15 * PER_POINT - 2 && r.arrival_rms_samples < 3.0 && r.level_rms_db < 1.0, "{r:?}");
         fit.calibration.validate(4).expect("a valid calibration");
@@ -267,7 +272,10 @@ fn taps_on_the_stick_give_its_bending_frequency() {
         })
         .collect();
     let stick = fit_stick_bending(&taps, fs, &CalibrationConfig::default()).expect("stick");
-    eprintln!("stick: {:.1} Hz (true {want:.1} Hz), ring {:.1} dB out, per tap {:?}", stick.frequency_hz, stick.prominence_db, stick.per_tap_hz);
+    eprintln!(
+        "stick: {:.1} Hz (true {want:.1} Hz), ring {:.1} dB out, per tap {:?}",
+        stick.frequency_hz, stick.prominence_db, stick.per_tap_hz
+    );
     assert!((stick.frequency_hz / want - 1.0).abs() < 0.01, "{stick:?} against {want} Hz");
     assert!(stick.per_tap_hz.iter().all(|f| (f / want - 1.0).abs() < 0.02), "{stick:?}");
     // A floor tap does not ring.
@@ -313,14 +321,18 @@ fn a_calibrated_box_is_simulated_as_calibrated_and_its_taps_fit_again() {
     let day = resim.acoustics().temperature_c;
     let plate = PlateConfig::default();
     let factor = plate.modulus_factor(day).powf(0.25);
-    assert!((t.plate_constant / (cal.plate_constant * factor) - 1.0).abs() < 1e-9, "{} {}", t.plate_constant, cal.plate_constant);
+    assert!(
+        (t.plate_constant / (cal.plate_constant * factor) - 1.0).abs() < 1e-9,
+        "{} {}",
+        t.plate_constant,
+        cal.plate_constant
+    );
     let bends = resim.stick_bending_hz().expect("the stick bends");
     assert!((bends / stick.frequency_hz - 1.0).abs() < 1e-6, "{bends} against {}", stick.frequency_hz);
     // Its taps fit to the same box.
     let g = again.description.geometry;
     let taps = record(&resim, &tap_grid(&g, 5, 3), PER_POINT, 0);
-    let refit =
-        fit_calibration(&taps, &g, &config.description.mics, fs, &CalibrationConfig::default()).expect("refit");
+    let refit = fit_calibration(&taps, &g, &config.description.mics, fs, &CalibrationConfig::default()).expect("refit");
     let e = errors(&refit, &t, &config.description.mics);
     report("the calibrated box tapped again", &refit, &e);
     assert!(e.offsets < 1.0 && e.gains < 0.5 && e.plate < 0.05 && e.position < 0.01, "{refit:?}");
@@ -362,4 +374,34 @@ fn taps_are_found_in_a_stream_by_the_event_detector() {
 fn the_nominal_plate_constant_is_the_default_plates() {
     let a = 1.0 / PlateConfig::default().wavenumber_constant();
     assert!((a - NOMINAL_PLATE_CONSTANT).abs() < 1e-5, "{a}");
+}
+
+#[test]
+fn the_fits_propagation_model_is_the_simulators() {
+    use boombox_core::{BoxGeometry, Surface};
+    use boombox_sim::{ImageTracer, Losses, Receiver, SourcePoint};
+    let g = BoxGeometry::default();
+    let tracer = ImageTracer::new(&g, 2, true);
+    let losses = Losses { floor: 0.1, walls: [0.04; 4] };
+    let mut sim_paths = Vec::new();
+    let mut fit_paths = Vec::new();
+    for mic in &MicLayout::default().mics {
+        for point in tap_grid(&g, 5, 3) {
+            let receiver = Receiver { wall: mic.wall, position: mic.unfolded(&g), height: mic.height };
+            let source = SourcePoint::from_impact(&g, Surface::Floor, [point[0], point[1], 0.0]);
+            let coverage = tracer.trace(source, &receiver, &losses, &mut sim_paths);
+            boombox_dsp::calibrate::model::floor_paths(&g, point, mic, 2, true, &mut fit_paths);
+            // The simulator keeps the paths up to its coverage radius (the tail takes over there).
+            let kept: Vec<_> = fit_paths.iter().filter(|p| p.distance <= coverage).collect();
+            assert_eq!(kept.len(), sim_paths.len(), "{point:?} to {mic:?}");
+            for s in &sim_paths {
+                let f = kept
+                    .iter()
+                    .find(|f| (f.distance - s.distance).abs() < 1e-12 && (f.coefficient - s.coefficient).norm() < 1e-12)
+                    .unwrap_or_else(|| panic!("{s:?} of {point:?} to {mic:?} not in {kept:?}"));
+                let eta = f.floor_share * losses.floor + (1.0 - f.floor_share) * losses.walls[0];
+                assert!((eta - s.eta).abs() < 1e-12, "{f:?} against {s:?}");
+            }
+        }
+    }
 }

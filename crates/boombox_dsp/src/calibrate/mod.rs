@@ -1213,3 +1213,152 @@ impl<'a> Fitter<'a> {
         normal.try_inverse().map_or(vec![f64::NAN; dim], |inv| (0..dim).map(|k| sigma2 * inv[(k, k)]).collect())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use realfft::RealFftPlanner;
+
+    use super::*;
+
+    #[test]
+    fn taps_are_cut_around_their_onset_and_padded() {
+        let stream: Vec<Vec<f32>> = (0..2).map(|c| (0..300).map(|k| (k + c * 10_000) as f32).collect()).collect();
+        let views: Vec<&[f32]> = stream.iter().map(Vec::as_slice).collect();
+        // 8 kHz: 40 samples before the onset, 800 in all; the stream starts at frame 500.
+        let tap = Tap::cut([0.0, 0.0], &views, 500, 520, 8000).expect("cut");
+        assert_eq!((tap.onset, tap.len(), tap.audio.len()), (40, 800, 2));
+        assert_eq!((tap.audio[0][19], tap.audio[0][20], tap.audio[1][21]), (0.0, 0.0, 10_001.0));
+        assert_eq!(tap.audio[0][319], 299.0);
+        assert_eq!(tap.audio[0][320], 0.0, "past the stream's end");
+        assert!(Tap::cut([0.0, 0.0], &views, 0, 0, 0).is_err());
+        assert_eq!(tap_grid(&BoxGeometry::default(), 1, 1), vec![[0.0, 0.0]]);
+        assert_eq!(tap_grid(&BoxGeometry::default(), 3, 2).len(), 6);
+    }
+
+    #[test]
+    fn config_errors_name_the_field() {
+        let err = |c: CalibrationConfig| c.validate().expect_err("invalid").to_string();
+        let d = CalibrationConfig::default();
+        assert!(err(CalibrationConfig { band_hz: (4000.0, 500.0), ..d.clone() }).contains("band_hz (4000, 500)"));
+        assert!(err(CalibrationConfig { fit_window_s: 1.0, ..d.clone() }).contains("fit_window_s 1 s"));
+        assert!(err(CalibrationConfig { prior_height_m: 0.0, ..d.clone() }).contains("prior_height_m 0"));
+        assert!(err(CalibrationConfig { min_taps: 1, ..d.clone() }).contains("min_taps 1"));
+        let check = TapCheckConfig { clip_level: 2.0, ..TapCheckConfig::default() };
+        assert!(err(CalibrationConfig { check, ..d.clone() }).contains("clip_level 2"));
+        assert_eq!(CalibrationConfig::from_toml(&d.to_toml().expect("writes")).expect("reads"), d);
+        assert!(CalibrationConfig::from_toml("band = [1.0, 2.0]\n").is_err());
+    }
+
+    /// Taps of a box made of the fit's own model: at each of the 5 x 3 grid's points `per_point`
+    /// taps, each a smooth force pulse of its own length through the model's transfer function
+    /// to each mic of `truth`, the channel's gain and delay (samples) applied, a first touch 300
+    /// samples in and a little noise.
+    fn model_taps(truth: &MicLayout, a: f64, eta: f64, gains_db: &[f64], delays: &[f64], per_point: usize) -> Vec<Tap> {
+        let (g, fs, n) = (BoxGeometry::default(), 44_100.0, 8192);
+        let mut planner = RealFftPlanner::<f64>::new();
+        let inverse = planner.plan_fft_inverse(n);
+        let sqrt_omega: Vec<f64> =
+            (0..=n / 2).map(|j| (std::f64::consts::TAU * j as f64 * fs / n as f64).sqrt()).collect();
+        let mut paths = Vec::new();
+        let mut state = 7u64;
+        let mut noise = move || {
+            state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2e-6
+        };
+        let mut taps = Vec::new();
+        for (k, point) in tap_grid(&g, 5, 3).into_iter().enumerate() {
+            for r in 0..per_point {
+                // A contact of 0.2 .. 0.3 ms: a Gaussian pulse's spectrum, first touch at 300.
+                let tau = 2.0e-4 + 1.0e-4 * ((k * per_point + r) % 7) as f64 / 6.0;
+                let audio = truth
+                    .mics
+                    .iter()
+                    .enumerate()
+                    .map(|(c, mic)| {
+                        model::floor_paths(&g, point, mic, 2, true, &mut paths);
+                        let mut h = vec![Complex64::new(0.0, 0.0); n / 2 + 1];
+                        model::transfer(&paths, &sqrt_omega, a, eta, 0.045, &mut h);
+                        let gain = 10f64.powf(gains_db[c] / 20.0);
+                        let mut spec: Vec<Complex64> = h
+                            .iter()
+                            .enumerate()
+                            .map(|(j, v)| {
+                                let w = std::f64::consts::TAU * j as f64 * fs / n as f64;
+                                let pulse = (-(w * tau / 4.0).powi(2)).exp();
+                                v * pulse * gain * Complex64::from_polar(1.0, -w * (300.0 + delays[c]) / fs)
+                            })
+                            .collect();
+                        spec[0] = Complex64::new(0.0, 0.0);
+                        spec[n / 2].im = 0.0;
+                        let mut out = inverse.make_output_vec();
+                        inverse.process(&mut spec, &mut out).expect("ifft");
+                        out.iter().take(4410).map(|v| (v / n as f64 * 0.05 + noise()) as f32).collect()
+                    })
+                    .collect();
+                taps.push(Tap { point, audio, onset: 300 });
+            }
+        }
+        taps
+    }
+
+    #[test]
+    fn the_fit_recovers_a_box_made_of_its_own_model() {
+        let nominal = MicLayout::default();
+        let mut truth = nominal.clone();
+        for (m, (da, dh)) in
+            truth.mics.iter_mut().zip([(0.008, -0.004), (-0.006, 0.003), (0.004, 0.004), (-0.009, -0.002)])
+        {
+            m.along += da;
+            m.height += dh;
+        }
+        let (a, eta) = (0.95, 0.08);
+        let gains = [1.0, -2.0, 0.5, 0.5];
+        let delays = [4.0, -3.5, 7.25, -7.75];
+        let taps = model_taps(&truth, a, eta, &gains, &delays, 2);
+        let fit = fit_calibration(&taps, &BoxGeometry::default(), &nominal, 44_100, &CalibrationConfig::default())
+            .expect("fit");
+        let c = &fit.calibration;
+        assert!((c.plate_constant / a - 1.0).abs() < 0.002, "{}", c.plate_constant);
+        for (m, t) in fit.mics.mics.iter().zip(&truth.mics) {
+            assert!((m.along - t.along).abs() < 5e-4 && (m.height - t.height).abs() < 5e-4, "{m:?} against {t:?}");
+        }
+        for (o, d) in c.offsets_samples.iter().zip(delays) {
+            assert!((o - d).abs() < 0.05, "{:?} against {delays:?}", c.offsets_samples);
+        }
+        for (g, want) in c.gains_db.iter().zip(gains) {
+            assert!((g - want).abs() < 0.05, "{:?} against {gains:?}", c.gains_db);
+        }
+        assert!((fit.floor_loss / eta - 1.0).abs() < 0.1, "{}", fit.floor_loss);
+        assert!(fit.coherence > 0.95, "{}", fit.coherence);
+        assert!(fit.taps.iter().all(|t| t.used && t.verdict.ok), "{:?}", fit.taps);
+        assert!(c.residuals.arrival_rms_samples < 0.3 && c.residuals.taps == 30, "{:?}", c.residuals);
+        assert!(taps_to_repeat(&fit).is_empty());
+        // What it writes into the box: the mics and the calibration, the rest kept.
+        let described = fit.apply(&BoxDescription::default());
+        assert_eq!((&described.mics, described.calibration.as_ref()), (&fit.mics, Some(c)));
+        described.validate().expect("a valid box");
+    }
+
+    #[test]
+    fn fits_refuse_what_they_cannot_use() {
+        let nominal = MicLayout::default();
+        let taps = model_taps(&nominal, 0.9, 0.08, &[0.0; 4], &[0.0; 4], 1);
+        let g = BoxGeometry::default();
+        let config = CalibrationConfig::default();
+        let err = fit_calibration(&taps[..5], &g, &nominal, 44_100, &config).expect_err("5 taps").to_string();
+        assert_eq!(err, "calibration: 5 of 5 taps are usable: expected at least 8 (tap again where the checks say)");
+        let mut off = taps.clone();
+        off[3].point = [0.2, 0.0];
+        let err = fit_calibration(&off, &g, &nominal, 44_100, &config).expect_err("off the floor").to_string();
+        assert!(err.contains("tap 3 at (0.2, 0) m is off the floor"), "{err}");
+        let three = MicLayout { mics: nominal.mics[..3].to_vec() };
+        let err = fit_calibration(&taps, &g, &three, 44_100, &config).expect_err("channels").to_string();
+        assert_eq!(err, "expected 3 channels, got 4");
+        let err = fit_calibration(&taps, &g, &nominal, 6000, &config).expect_err("Nyquist").to_string();
+        assert!(err.contains("at most Nyquist 3000 Hz"), "{err}");
+        let mut late = taps[0].clone();
+        late.onset = late.len() - 10;
+        let err = check_tap(&late, 44_100, &config.check).expect_err("no room").to_string();
+        assert!(err.contains("onset at sample 4400 of a 4410-sample tap"), "{err}");
+    }
+}

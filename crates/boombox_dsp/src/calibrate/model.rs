@@ -171,15 +171,19 @@ mod tests {
         assert!((p.distance - 0.17).abs() < 1e-12 && (p.floor_share - 0.13 / 0.17).abs() < 1e-12, "{p:?}");
         assert!((p.coefficient - Complex64::new(0.5, 0.5)).norm() < 1e-12, "normal incidence: {p:?}");
         floor_paths(&g, [0.0, 0.0], &mic, 1, true, &mut paths);
-        // Direct, the images in the two long edges and in the far edge, each with its rim echo.
-        assert_eq!(paths.len(), 8, "{paths:?}");
-        let rim = paths.iter().filter(|p| (p.distance - 0.17 - 0.18).abs() < 1e-9).count();
-        assert_eq!(rim, 1, "{paths:?}");
-        // A wave along the long edge, at grazing incidence on it, reflects with |r| near 1.
+        // Direct, the images in the two long edges and in the far edge; the direct path and the
+        // far image with their rim echoes (-i); the side images' echoes would pass a wall-wall
+        // corner (the simulator drops those paths too).
+        assert_eq!(paths.len(), 6, "{paths:?}");
+        let rim = paths.iter().find(|p| (p.distance - 0.17 - 0.18).abs() < 1e-9).expect("rim echo");
+        assert!((rim.coefficient - Complex64::new(0.5, -0.5)).norm() < 1e-12, "{rim:?}");
+        // The side image: a reflection off the long edge (|r| 0.88 at its incidence) and the
+        // transmission into the mic's wall (|t| 0.52).
         let side = paths.iter().find(|p| (p.distance - 0.17f64.hypot(0.155)).abs() < 1e-9).expect("side image");
-        assert!(side.coefficient.norm() < 0.71 && side.coefficient.norm() > 0.3, "{side:?}");
+        assert!((side.coefficient.norm() - 0.459).abs() < 0.002, "{side:?}");
         let mut h = vec![Complex64::new(0.0, 0.0); 3];
-        transfer(&paths[..1], &[10.0, 100.0, 200.0], 0.9, 0.0, 0.0, &mut h);
+        let direct: Vec<Path> = paths.iter().copied().filter(|p| (p.distance - 0.17).abs() < 1e-12).collect();
+        transfer(&direct, &[10.0, 100.0, 200.0], 0.9, 0.0, 0.0, &mut h);
         // The far field: |E| = sqrt(2 / (pi k r)) times |t|.
         let k = 100.0 / 0.9;
         let want = (2.0 / (std::f64::consts::PI * k * 0.17)).sqrt() * 0.5f64.sqrt();

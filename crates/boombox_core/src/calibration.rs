@@ -3,8 +3,9 @@
 //!
 //! A person taps a grid of known points on the floor with a hard tip; the fit
 //! (`boombox_dsp::calibrate`) turns the recordings into the channels' time offsets and gains, the
-//! floor's bending-wave constant and the mic positions (those are written into `box.mics`, not
-//! here), and a tap on the stick block lying on the floor gives the stick's bending frequency.
+//! floor's bending-wave constant and loss factor and the mic positions (those are written into
+//! `box.mics`, not here), and a tap on the stick block lying on the floor gives the stick's
+//! bending frequency.
 //! The TDoA locator, the service, the model bundle and the simulator all read it from the one box
 //! description: the simulator then uses these values instead of drawing them
 //! (`crates/boombox_sim/docs/physics.md`, section 7).
@@ -109,6 +110,10 @@ pub struct Calibration {
     /// temperature when it is not given).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub temperature_c: Option<f64>,
+    /// The floor's loss factor `eta` (bending waves decay as `e^(-k r eta / 4)`), from how the
+    /// taps' levels fall with distance, if fitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub floor_loss: Option<f64>,
     /// The first bending frequency of the stick (the large cuboid), Hz, from a tap on the stick
     /// lying on the floor; `None` when it was not measured (a floor tap cannot tell it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -141,6 +146,7 @@ impl Calibration {
             gains_db: vec![0.0; channels],
             plate_constant: NOMINAL_PLATE_CONSTANT,
             temperature_c: None,
+            floor_loss: None,
             stick_bending_hz: None,
             residuals: CalibrationResiduals::default(),
         }
@@ -200,6 +206,11 @@ impl Calibration {
             && !(t.is_finite() && (-30.0..=60.0).contains(&t))
         {
             return Err(invalid("temperature_c", format!("{t} °C is out of range: expected -30 ..= 60 °C")));
+        }
+        if let Some(eta) = self.floor_loss
+            && !(eta.is_finite() && eta > 0.0 && eta <= 1.0)
+        {
+            return Err(invalid("floor_loss", format!("{eta} is out of range: expected 0 < loss factor <= 1")));
         }
         if let Some(f) = self.stick_bending_hz
             && !(f.is_finite() && Self::STICK_BENDING_RANGE_HZ.contains(&f))
@@ -303,6 +314,8 @@ mod tests {
         assert!(e.starts_with("box.calibration.band_hz: [4000, 500] Hz"), "{e}");
         let e = err(Calibration { sample_rate: 10, ..good.clone() });
         assert!(e.starts_with("box.calibration.sample_rate: 10 Hz"), "{e}");
+        let e = err(Calibration { floor_loss: Some(0.0), ..good.clone() });
+        assert!(e.starts_with("box.calibration.floor_loss: 0 is out of range"), "{e}");
         let e = err(Calibration { temperature_c: Some(99.0), ..good.clone() });
         assert!(e.starts_with("box.calibration.temperature_c: 99 °C"), "{e}");
         let mut bad = good.clone();

@@ -136,7 +136,7 @@ impl DayDraw {
 }
 
 /// What a calibrated box keeps of its calibration when it is built: the mics at the description's
-/// (fitted) positions, no jitter; base gains such that each channel's gain over the calibration's
+/// (fitted) positions, no jitter; the floor's loss factor, when it has one; base gains such that each channel's gain over the calibration's
 /// band is the calibrated one (the calibrated gain less the drawn sensor's mean level over the
 /// band, [`band_share`]; the day's drift still comes on top); the wood's grain and shear moduli
 /// scaled by `(f / f_drawn)^2`, so that the stick's lowest bending mode is at the calibrated
@@ -144,6 +144,9 @@ impl DayDraw {
 /// goes as the square root of the moduli), when it has one and the stick has a bending mode.
 pub fn calibrate_box(acoustics: &mut BoxAcoustics, calibration: &Calibration, config: &BoxConfig) {
     acoustics.mics = acoustics.nominal_mics.clone();
+    if let Some(eta) = calibration.floor_loss {
+        acoustics.eta_floor = eta;
+    }
     let plate = calibrated_acoustics(config).plate;
     for (c, sensor) in acoustics.sensors.iter_mut().enumerate() {
         if let Some(&gain) = calibration.gains_db.get(c) {

@@ -318,6 +318,7 @@ fn a_calibrated_box_is_simulated_as_calibrated_and_its_taps_fit_again() {
     let drift = config.sensor.gain_drift_db;
     assert!(close(&t.gains, &cal.gains_db, 2.0 * drift + 1e-9), "{:?} against {:?}", t.gains, cal.gains_db);
     assert_eq!(t.mics, fit.mics);
+    assert_eq!(Some(resim.acoustics().eta_floor), cal.floor_loss);
     let day = resim.acoustics().temperature_c;
     let plate = PlateConfig::default();
     let factor = plate.modulus_factor(day).powf(0.25);

@@ -470,6 +470,7 @@ pub fn fit_calibration(
         gains_db: gains,
         plate_constant: a,
         temperature_c: config.temperature_c,
+        floor_loss: Some(floor_loss),
         stick_bending_hz: None,
         residuals: CalibrationResiduals {
             taps: used,

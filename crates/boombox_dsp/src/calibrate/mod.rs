@@ -532,7 +532,7 @@ struct Fitter<'a> {
     prior: Vec<f64>,
     band_hi: f64,
     paths: Vec<model::Path>,
-    /// Per channel, the loss factor of its wall (`wall_loss` until fitted).
+    /// Per channel, the loss factor of its wall (the config's `wall_loss`).
     wall_losses: Vec<f64>,
 }
 

@@ -292,7 +292,11 @@ mod tests {
     fn nominal_validates_and_converts_units() {
         let c = Calibration::nominal(4, 48_000);
         c.validate(4).expect("nominal");
-        assert!((c.group_speed(1000.0) - 2.0 * NOMINAL_PLATE_CONSTANT * std::f64::consts::TAU.mul_add(1000.0, 0.0).sqrt()).abs() < 1e-9);
+        assert!(
+            (c.group_speed(1000.0) - 2.0 * NOMINAL_PLATE_CONSTANT * std::f64::consts::TAU.mul_add(1000.0, 0.0).sqrt())
+                .abs()
+                < 1e-9
+        );
         let c = Calibration { offsets_samples: vec![4.8, 0.0, -4.8, 0.0], ..c };
         assert!((c.offset_seconds(0) - 1e-4).abs() < 1e-15 && (c.offset_samples_at(2, 44_100) + 4.41).abs() < 1e-12);
         assert_eq!(c.offset_seconds(7), 0.0);

@@ -52,9 +52,9 @@ impl BoxDraw {
     /// ([`box_stream_seed`]): the materials, then the acoustics ([`BoxAcoustics::draw`]).
     ///
     /// A calibrated box (`box.calibration`) draws the same numbers, then keeps what was measured
-    /// ([`calibrate_box`]): its mics where the description puts them (no placement jitter), its
-    /// calibrated gains as the base gains, and its wood scaled so that the stick bends at the
-    /// calibrated frequency.
+    /// ([`calibrate_box`]): its mics where the description puts them (no placement jitter), base
+    /// gains that give the calibrated gains over the calibration's band, its floor's loss factor,
+    /// and its wood scaled so that the stick bends at the calibrated frequency.
     pub fn draw(config: &BoxConfig, box_seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(box_stream_seed(box_seed));
         let materials = Materials::draw(&config.dynamics, &mut rng);
@@ -114,6 +114,7 @@ pub struct DayDraw {
 impl DayDraw {
     /// Draws day `session_id` of box `box_seed` of `config` from the session's [`Stream::Day`]
     /// generator ([`DayAcoustics::draw`]).
+    ///
     /// A calibrated box draws the same numbers, then takes its channels' offsets from the
     /// calibration (on every day, with or without the clock model; [`BoxDraw::on_day`] takes
     /// each sensor's own share out).

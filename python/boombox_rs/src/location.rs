@@ -240,7 +240,7 @@ fn first_impact<T: Sample + Clone>(
     let mut storage = None;
     let channels = rows(&view, &mut storage);
     py.detach(|| {
-        let mut locator = FirstImpactLocator::new(config, &description.mics, &description.geometry, sample_rate)?;
+        let mut locator = FirstImpactLocator::for_box(config, description, sample_rate)?;
         let delays = locator.delays(&channels, start, onset)?.to_vec();
         let point = locator.locate(&channels, start, onset)?;
         Ok::<_, boombox_dsp::DspError>((delays, point))

@@ -148,15 +148,19 @@ pub fn read_session_bytes(mcap: &[u8]) -> Result<Session> {
 fn read_session_from(mcap: &[u8], origin: PathBuf) -> Result<Session> {
     match std::panic::catch_unwind(|| collect_session(SessionStream::with_origin(mcap, origin))) {
         Ok(result) => result,
-        Err(panic) => {
-            let reason = panic
-                .downcast_ref::<&str>()
-                .map(|s| (*s).to_owned())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown".into());
-            Err(McapError::Malformed(format!("the MCAP decoder failed on malformed data ({reason})")))
-        }
+        Err(panic) => Err(decoder_panic(panic.as_ref())),
     }
+}
+
+/// The error for a panic of the `mcap` decoder on malformed data (it panics on some instead of
+/// returning an error), with the panic's message.
+pub(crate) fn decoder_panic(panic: &(dyn std::any::Any + Send)) -> McapError {
+    let reason = panic
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown".into());
+    McapError::Malformed(format!("the MCAP decoder failed on malformed data ({reason})"))
 }
 
 /// Walks the file's records without decompressing anything: the data and summary section CRCs

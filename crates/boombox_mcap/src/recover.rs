@@ -109,14 +109,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverySummary> {
     let copied = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         copy(Container::new(BufReader::new(file), input.to_path_buf(), true), &staged)
     }))
-    .unwrap_or_else(|panic| {
-        let reason = panic
-            .downcast_ref::<&str>()
-            .map(|s| (*s).to_owned())
-            .or_else(|| panic.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "unknown".into());
-        Err(McapError::Malformed(format!("the MCAP decoder failed on malformed data ({reason})")))
-    });
+    .unwrap_or_else(|panic| Err(crate::reader::decoder_panic(panic.as_ref())));
     let (mut summary, output_bytes) = match copied {
         Ok(done) => done,
         Err(e) => {

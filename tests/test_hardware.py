@@ -43,29 +43,11 @@ SKIP_MARKER = "# guide-test: skip"
 SYSTEM_DEPS = "run `make system-deps` (as root it installs openscad and librsvg2-bin with apt-get)"
 
 
-def _boomboxd() -> Path:
-    """The boomboxd binary of this tree, built by the cargo command python/boombox/tests/test_service.py
-    uses (so that nothing is built twice in `make test`), or $BOOMBOXD."""
-    if "BOOMBOXD" in os.environ:
-        return Path(os.environ["BOOMBOXD"])
-    cmd = ["cargo", "test", "--workspace", "--exclude", "boombox_rs", "--no-run", "-q"]
-    built = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
-    assert built.returncode == 0, built.stderr
-    path = ROOT / "target" / "debug" / "boomboxd"
-    assert path.exists(), f"no boomboxd binary at {path}"
-    return path
-
-
 def _tool(name: str, package: str) -> str:
     path = shutil.which(name)
     if path is None:
         pytest.fail(f"{name} is not installed (Debian package {package}): {SYSTEM_DEPS}")
     return path
-
-
-@pytest.fixture(scope="module")
-def boomboxd() -> Path:
-    return _boomboxd()
 
 
 @pytest.fixture(scope="module")

@@ -43,7 +43,7 @@ mod error;
 mod reader;
 mod recover;
 mod service;
-mod service_writer;
+mod service_messages;
 mod stream;
 mod time;
 pub mod topics;
@@ -58,7 +58,9 @@ pub use reader::{
 };
 pub use recover::{RecoverySummary, recover};
 pub use service::{EventMessage, PoseMessage, json_schema};
-pub use service_writer::SceneBlock;
+pub use service_messages::{
+    SceneBlock, ServiceMessage, audio_message, depth_image, features_image, rgb_image, scene_update,
+};
 pub use stream::{SessionItem, SessionStream};
 pub use truth::{
     DropTruth, ImpactTruth, ImpactsTruth, PoseTruth, Vector3, impacts_truth_json_schema, pose_truth_json_schema,

@@ -379,35 +379,10 @@ impl<W: Write + Seek> SessionWriter<W> {
         Ok(())
     }
 
-    /// Checks an image's size and value count; returns its row step in bytes.
-    pub(crate) fn image_step(
-        what: &str,
-        width: u32,
-        height: u32,
-        per_pixel: usize,
-        value_bytes: usize,
-        actual: usize,
-    ) -> Result<u32> {
-        if width == 0 || height == 0 {
-            return Err(invalid(format!("{what} image size"), "width and height > 0", format!("{width} x {height}")));
-        }
-        let expected = (width as usize).checked_mul(height as usize).and_then(|n| n.checked_mul(per_pixel));
-        if expected != Some(actual) {
-            let expected = expected.map_or_else(|| "more than usize::MAX".to_string(), |n| n.to_string());
-            return Err(invalid(
-                format!("{what} image length"),
-                format!("{expected} values for {width} x {height} x {per_pixel}"),
-                format!("{actual} values"),
-            ));
-        }
-        u32::try_from(width as usize * per_pixel * value_bytes)
-            .map_err(|_| invalid(format!("{what} image width"), "a row of at most u32::MAX bytes", width))
-    }
-
     /// Writes the top-down RGB image of the settled scene, `rgb8`: `width * height * 3` bytes, rows
     /// top to bottom, R, G, B per pixel.
     pub fn write_rgb(&mut self, time_ns: u64, width: u32, height: u32, rgb: &[u8]) -> Result<()> {
-        let step = Self::image_step("rgb", width, height, 3, 1, rgb.len())?;
+        let step = image_step("rgb", width, height, 3, 1, rgb.len())?;
         let msg = RawImage {
             timestamp: Some(timestamp("rgb time", time_ns)?),
             frame_id: topics::RGB_FRAME_ID.into(),
@@ -424,7 +399,7 @@ impl<W: Write + Seek> SessionWriter<W> {
     /// camera in millimetres, rows top to bottom, as `32FC1` (little-endian f32; every bit pattern,
     /// NaN included, is stored as it is).
     pub fn write_depth(&mut self, time_ns: u64, width: u32, height: u32, depth_mm: &[f32]) -> Result<()> {
-        let step = Self::image_step("depth", width, height, 1, 4, depth_mm.len())?;
+        let step = image_step("depth", width, height, 1, 4, depth_mm.len())?;
         let mut data = Vec::with_capacity(depth_mm.len() * 4);
         for d in depth_mm {
             data.extend_from_slice(&d.to_le_bytes());
@@ -575,4 +550,29 @@ impl<W: Write + Seek> Drop for SessionWriter<W> {
             }
         }
     }
+}
+
+/// Checks an image's size and value count; returns its row step in bytes.
+pub(crate) fn image_step(
+    what: &str,
+    width: u32,
+    height: u32,
+    per_pixel: usize,
+    value_bytes: usize,
+    actual: usize,
+) -> Result<u32> {
+    if width == 0 || height == 0 {
+        return Err(invalid(format!("{what} image size"), "width and height > 0", format!("{width} x {height}")));
+    }
+    let expected = (width as usize).checked_mul(height as usize).and_then(|n| n.checked_mul(per_pixel));
+    if expected != Some(actual) {
+        let expected = expected.map_or_else(|| "more than usize::MAX".to_string(), |n| n.to_string());
+        return Err(invalid(
+            format!("{what} image length"),
+            format!("{expected} values for {width} x {height} x {per_pixel}"),
+            format!("{actual} values"),
+        ));
+    }
+    u32::try_from(width as usize * per_pixel * value_bytes)
+        .map_err(|_| invalid(format!("{what} image width"), "a row of at most u32::MAX bytes", width))
 }

@@ -65,6 +65,14 @@ struct RunArgs {
     /// instead of the JSON lines.
     #[arg(long)]
     table: bool,
+    /// Connect to a Zenoh router or peer at this endpoint (e.g. tcp/127.0.0.1:7447; repeatable) and
+    /// publish each event there: ROS 2 topics for rmw_zenoh robots (`[ros]`) and the fleet's plain
+    /// Zenoh keys (`[fleet]`). `[zenoh]` in the config takes a full Zenoh config.
+    #[arg(long, value_name = "ENDPOINT")]
+    zenoh: Vec<String>,
+    /// Serve the Foxglove live view on this HOST:PORT (e.g. 127.0.0.1:8765; port 0 picks one).
+    #[arg(long, value_name = "HOST:PORT")]
+    foxglove: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -225,6 +233,19 @@ fn outputs_of(config: &ServiceConfig) -> Vec<(&'static str, PathBuf)> {
         .collect()
 }
 
+/// Adds `endpoints` to the Zenoh config's `connect.endpoints`.
+fn connect_to(zenoh: &mut toml::Table, endpoints: Vec<String>) -> anyhow::Result<()> {
+    if endpoints.is_empty() {
+        return Ok(());
+    }
+    let connect = zenoh.entry("connect").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let connect = connect.as_table_mut().context("[zenoh] connect: expected a table")?;
+    let list = connect.entry("endpoints").or_insert_with(|| toml::Value::Array(Vec::new()));
+    let list = list.as_array_mut().context("[zenoh] connect.endpoints: expected a list")?;
+    list.extend(endpoints.into_iter().map(toml::Value::String));
+    Ok(())
+}
+
 /// The config file at `path` (or the defaults), its `[box]` replaced by the box file `box_file`.
 fn load_config(path: Option<&PathBuf>, box_file: Option<&PathBuf>) -> anyhow::Result<ServiceConfig> {
     let mut config = match path {
@@ -276,6 +297,8 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             config.output.mcap = args.log.or(config.output.mcap);
             config.output.png = args.png.or(config.output.png);
             config.output.grid = args.grid.or(config.output.grid);
+            config.output.foxglove = args.foxglove.or(config.output.foxglove);
+            connect_to(&mut config.zenoh, args.zenoh)?;
             config.validate()?;
             let read = inputs_of(&config, &[args.config.as_ref(), args.box_file.as_ref()]);
             paths::refuse_outputs_over_inputs(&read, &outputs_of(&config))?;

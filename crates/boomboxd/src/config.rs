@@ -127,6 +127,9 @@ pub struct OutputConfig {
     pub png: Option<PathBuf>,
     /// One picture of the run (PNG): a row per event, the predicted images beside the true ones.
     pub grid: Option<PathBuf>,
+    /// The Foxglove live view: a WebSocket server at this `HOST:PORT` (e.g. `127.0.0.1:8765`;
+    /// port 0 picks a free one) with the MCAP log's channels.
+    pub foxglove: Option<String>,
 }
 
 impl Config for OutputConfig {
@@ -137,7 +140,125 @@ impl Config for OutputConfig {
     fn validate(&self) -> anyhow::Result<()> {
         not_empty("[output] mcap", self.mcap.as_ref())?;
         not_empty("[output] png", self.png.as_ref())?;
-        not_empty("[output] grid", self.grid.as_ref())
+        not_empty("[output] grid", self.grid.as_ref())?;
+        if let Some(address) = &self.foxglove {
+            host_port(address).map_err(|e| anyhow::anyhow!("[output] foxglove: {e}"))?;
+        }
+        Ok(())
+    }
+}
+
+/// `HOST:PORT` split, the port a number (`[::1]:8765` for an IPv6 host).
+pub fn host_port(address: &str) -> anyhow::Result<(String, u16)> {
+    let parsed = address.rsplit_once(':').and_then(|(host, port)| Some((host, port.parse::<u16>().ok()?)));
+    match parsed {
+        Some((host, port)) if !host.is_empty() => {
+            Ok((host.trim_start_matches('[').trim_end_matches(']').to_string(), port))
+        }
+        _ => anyhow::bail!("expected HOST:PORT (e.g. 127.0.0.1:8765), got {address:?}"),
+    }
+}
+
+/// ROS 2 over Zenoh: the node rmw_zenoh robots see (ROS 2 Jazzy's wire format), published when a
+/// Zenoh session is open (`--zenoh`, `[zenoh]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct RosConfig {
+    /// Publish the ROS 2 topics on the Zenoh session.
+    pub enabled: bool,
+    /// The ROS domain (`ROS_DOMAIN_ID`): robots in another domain do not see the node.
+    pub domain_id: u32,
+    /// The node's namespace ("" or e.g. "/bin3"); its topics are `boombox/detections`,
+    /// `boombox/pose`, `boombox/rgb` and `boombox/depth` under it, and `/tf_static`.
+    pub namespace: String,
+    /// The node's name.
+    pub node: String,
+    /// The frame the bin's frame hangs from in `/tf_static` (the robot's world or base frame).
+    pub parent_frame: String,
+    /// Where the bin's frame (the centre of its floor, x along its length, z up) lies in
+    /// `parent_frame`: x, y, z in metres.
+    pub bin_position: [f64; 3],
+    /// The bin frame's rotation about the parent's z axis, radians.
+    pub bin_yaw: f64,
+}
+
+impl Default for RosConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            domain_id: 0,
+            namespace: String::new(),
+            node: "boomboxd".into(),
+            parent_frame: "world".into(),
+            bin_position: [0.0; 3],
+            bin_yaw: 0.0,
+        }
+    }
+}
+
+impl Config for RosConfig {
+    type Error = anyhow::Error;
+    const NAME: &'static str = "[ros]";
+
+    /// Checks the names against ROS 2's rules (a node name is letters, digits and underscores, not
+    /// starting with a digit; a namespace is such tokens after slashes).
+    fn validate(&self) -> anyhow::Result<()> {
+        let token = |t: &str| {
+            !t.is_empty()
+                && !t.starts_with(|c: char| c.is_ascii_digit())
+                && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        };
+        if !token(&self.node) {
+            anyhow::bail!("[ros] node: expected letters, digits and _, not starting with a digit, got {:?}", self.node);
+        }
+        let ns = &self.namespace;
+        if !(ns.is_empty() || ns.starts_with('/') && ns[1..].split('/').all(token)) {
+            anyhow::bail!("[ros] namespace: expected \"\" or /NAME[/NAME...] (letters, digits, _), got {ns:?}");
+        }
+        if !token(&self.parent_frame.replace('/', "_")) {
+            anyhow::bail!("[ros] parent_frame: expected a frame name like \"world\", got {:?}", self.parent_frame);
+        }
+        if !self.bin_position.iter().chain([&self.bin_yaw]).all(|v| v.is_finite()) {
+            anyhow::bail!(
+                "[ros] bin_position and bin_yaw must be finite, got {:?} and {}",
+                self.bin_position,
+                self.bin_yaw
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Plain Zenoh for a fleet of bins: each event as JSON under `boombox/<site>/<bin>/...`, a
+/// queryable with the bin's latest state, and a liveliness token while the bin runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct FleetConfig {
+    /// Publish the fleet's keys on the Zenoh session.
+    pub enabled: bool,
+    /// The site's name, one key chunk (no `/`, `*`, `$`, `?` or `#`).
+    pub site: String,
+    /// The bin's name within its site, one key chunk.
+    pub bin: String,
+}
+
+impl Default for FleetConfig {
+    fn default() -> Self {
+        Self { enabled: true, site: "site".into(), bin: "bin0".into() }
+    }
+}
+
+impl Config for FleetConfig {
+    type Error = anyhow::Error;
+    const NAME: &'static str = "[fleet]";
+
+    fn validate(&self) -> anyhow::Result<()> {
+        for (field, chunk) in [("site", &self.site), ("bin", &self.bin)] {
+            if chunk.is_empty() || chunk.contains(['/', '*', '$', '?', '#']) {
+                anyhow::bail!("[fleet] {field}: expected one key chunk (no / * $ ? #), got {chunk:?}");
+            }
+        }
+        Ok(())
     }
 }
 
@@ -162,6 +283,14 @@ pub struct ServiceConfig {
     pub tdoa: TdoaConfig,
     /// Outputs.
     pub output: OutputConfig,
+    /// The Zenoh session, as a full Zenoh config written in TOML (its JSON5 keys: `mode`,
+    /// `connect.endpoints`, `listen.endpoints`, `scouting`, ...); `--zenoh ENDPOINT` adds to
+    /// `connect.endpoints`. Empty (the default) and no `--zenoh`: no session.
+    pub zenoh: toml::Table,
+    /// ROS 2 over the Zenoh session.
+    pub ros: RosConfig,
+    /// The fleet's plain Zenoh keys.
+    pub fleet: FleetConfig,
 }
 
 impl Config for ServiceConfig {
@@ -177,7 +306,9 @@ impl Config for ServiceConfig {
         self.capture.validate()?;
         self.model.validate()?;
         self.tdoa.validate_for(&self.description, self.features.sample_rate)?;
-        self.output.validate()
+        self.output.validate()?;
+        self.ros.validate()?;
+        self.fleet.validate()
     }
 }
 
@@ -218,6 +349,8 @@ impl ServiceConfig {
             ("capture", schemars::schema_for!(CaptureConfig)),
             ("model", schemars::schema_for!(ModelConfig)),
             ("output", schemars::schema_for!(OutputConfig)),
+            ("ros", schemars::schema_for!(RosConfig)),
+            ("fleet", schemars::schema_for!(FleetConfig)),
         ];
         let mut out = String::new();
         for line in text.lines() {

@@ -9,7 +9,8 @@
 //! | [`serve`] | one run: the model, the outputs and the source opened, the loop until the end |
 //! | [`pipeline`] | audio blocks to events, features and predictions |
 //! | [`report`] | events matched with their truth, scored, and handed to the sinks |
-//! | [`sinks`] | the outputs behind one [`sinks::Sink`] interface: JSON lines, table, MCAP log, PNGs, grid |
+//! | [`sinks`] | the outputs behind one [`sinks::Sink`] interface: JSON lines, table, MCAP log, PNGs, grid, the Foxglove live view |
+//! | `robots` | the robot outputs on a Zenoh session (feature `zenoh`): the ROS 2 node, the fleet's keys |
 //! | [`output`] | the JSON line of an event and the scores against the truth |
 //! | `devices` | the input devices listed (feature `live`) |
 //! | [`replay`] | many recorded sessions in parallel |
@@ -30,6 +31,8 @@ pub mod pipeline;
 pub mod record;
 pub mod replay;
 pub mod report;
+#[cfg(feature = "zenoh")]
+pub mod robots;
 pub mod serve;
 pub mod sinks;
 pub mod tdoa;

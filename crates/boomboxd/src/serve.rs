@@ -144,6 +144,12 @@ fn open_sinks(config: &ServiceConfig, lines: Lines, predictor: Option<&Predictor
             let (width, height) = (the_box.camera.width, the_box.camera.height_px);
             sinks.push(Grid::new(path, width, height, the_box.background.depth_mm));
         }
+        if let Some(address) = &o.foxglove {
+            push_foxglove(&mut sinks, address, config)?;
+        }
+        if !config.zenoh.is_empty() {
+            push_robots(&mut sinks, config)?;
+        }
         anyhow::Ok(())
     })();
     match made {
@@ -153,6 +159,43 @@ fn open_sinks(config: &ServiceConfig, lines: Lines, predictor: Option<&Predictor
             Err(e)
         }
     }
+}
+
+/// The Foxglove live view at `address`.
+#[cfg(feature = "foxglove-live")]
+fn push_foxglove(sinks: &mut Sinks<'static>, address: &str, config: &ServiceConfig) -> anyhow::Result<()> {
+    let (host, port) = crate::config::host_port(address)?;
+    sinks.push(crate::sinks::FoxgloveLive::start(&host, port, &config.features, &config.description)?);
+    Ok(())
+}
+
+#[cfg(not(feature = "foxglove-live"))]
+fn push_foxglove(_: &mut Sinks<'static>, address: &str, _: &ServiceConfig) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "--foxglove {address}: this boomboxd was built without the Foxglove live view (cargo build -p boomboxd --features foxglove-live)"
+    )
+}
+
+/// The robot outputs on the Zenoh session of `[zenoh]`: the ROS 2 node and the fleet's keys, each
+/// as enabled.
+#[cfg(feature = "zenoh")]
+fn push_robots(sinks: &mut Sinks<'static>, config: &ServiceConfig) -> anyhow::Result<()> {
+    let session = crate::robots::open_session(&config.zenoh)?;
+    let topics = crate::sinks::ServiceTopics::new(&config.features, &config.description);
+    if config.ros.enabled {
+        sinks.push(crate::robots::RosNode::declare(&session, &config.ros, topics.clone())?);
+    }
+    if config.fleet.enabled {
+        sinks.push(crate::robots::FleetBin::declare(&session, &config.fleet, topics)?);
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "zenoh"))]
+fn push_robots(_: &mut Sinks<'static>, _: &ServiceConfig) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "--zenoh / [zenoh]: this boomboxd was built without the robot outputs (cargo build -p boomboxd --features zenoh)"
+    )
 }
 
 /// Runs the pipeline over the config's source until it ends or `stop` is raised, reporting each

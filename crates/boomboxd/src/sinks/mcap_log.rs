@@ -4,11 +4,11 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use boombox_core::{AudioBlock, BlockSizes, BoxDescription};
+use boombox_core::{AudioBlock, BoxDescription};
 use boombox_infer::Predictor;
-use boombox_mcap::{EventMessage, PoseMessage, PoseTruth, SceneBlock, SessionInfo, SessionWriter};
+use boombox_mcap::{PoseTruth, SessionInfo, SessionWriter};
 
-use super::{Report, Sink};
+use super::{Report, ServiceTopics, Sink};
 use crate::pipeline::EventOutput;
 
 /// The MCAP log of a run: the audio as it came, and per event the event, its features, the
@@ -19,10 +19,7 @@ pub struct McapLog {
     writer: SessionWriter,
     path: PathBuf,
     staged: PathBuf,
-    sample_rate: u32,
-    feature_shape: [usize; 3],
-    floor: [f64; 2],
-    blocks: BlockSizes,
+    topics: ServiceTopics,
 }
 
 impl McapLog {
@@ -54,10 +51,8 @@ impl McapLog {
             }
         }
         writer.write_metadata("boomboxd", service)?;
-        let feature_shape = [features.channels, features.n_mels, features.frames];
-        let floor = [description.geometry.length, description.geometry.width];
-        let path = path.to_path_buf();
-        Ok(Self { writer, path, staged, sample_rate, feature_shape, floor, blocks: description.blocks })
+        let topics = ServiceTopics::new(features, description);
+        Ok(Self { writer, path: path.to_path_buf(), staged, topics })
     }
 
     /// Logs one block of audio.
@@ -69,59 +64,9 @@ impl McapLog {
 
     /// Logs one event and what came of it (with the true block when the source knows it).
     pub fn event(&mut self, out: &EventOutput, truth: Option<&PoseTruth>) -> anyhow::Result<()> {
-        let t = out.onset_ns;
-        let w = &mut self.writer;
-        w.write_event(&EventMessage { onset_ns: t, sample_rate: self.sample_rate, event: out.event.clone() })?;
-        let [channels, n_mels, frames] = self.feature_shape;
-        w.write_features(t, channels, n_mels, frames, &out.features)?;
-        let mut scene = Vec::new();
-        if let Some(p) = &out.prediction {
-            let (width, height) = (p.width, p.height);
-            if let Some(rgb) = &p.rgb {
-                w.write_predicted_rgb(t, width, height, rgb)?;
-            }
-            if let Some(depth) = &p.depth_mm {
-                w.write_predicted_depth(t, width, height, depth)?;
-            }
-            if let (Some(pose), Some(shape)) = (p.pose, p.shape) {
-                w.write_pose(&PoseMessage {
-                    onset_ns: t,
-                    shape: shape.shape,
-                    x: pose.x,
-                    y: pose.y,
-                    yaw: pose.yaw,
-                    confidence: p.confidence,
-                    sigma_m: p.pose_head.map(|h| h.sigma_m),
-                })?;
-                // The footprint as it lies, as tall as the resting block stands (a pose network says
-                // which face is up; a mask's block lies flat).
-                let size = self.blocks.get(shape.shape);
-                let height = p.pose_head.map_or(size[2], |h| 2.0 * h.block.position[2]);
-                let block = SceneBlock {
-                    centre: [pose.x, pose.y, height / 2.0],
-                    yaw: pose.yaw,
-                    size: [pose.length, pose.width, height],
-                    color: [0.9, 0.5, 0.1, 0.8],
-                };
-                scene.push(("predicted", block));
-            }
+        for message in self.topics.event_messages(out, truth)? {
+            self.writer.write_service(out.onset_ns, &message)?;
         }
-        if let Some(t) = truth {
-            let size = self.blocks.get(t.shape);
-            let centre = [t.position.x, t.position.y, t.position.z];
-            scene.push(("truth", SceneBlock { centre, yaw: t.yaw, size, color: [0.1, 0.7, 0.2, 0.4] }));
-        }
-        if let Some(l) = &out.located {
-            // The first impact's point: a thin red marker on the floor.
-            let marker = SceneBlock {
-                centre: [l.x, l.y, 0.001],
-                yaw: 0.0,
-                size: [0.02, 0.02, 0.002],
-                color: [0.9, 0.1, 0.1, 0.9],
-            };
-            scene.push(("located", marker));
-        }
-        w.write_scene(t, self.floor, &scene)?;
         Ok(())
     }
 

@@ -1,20 +1,27 @@
 //! Where a run's events go, behind one interface: each output ([`JsonLines`], the [`Table`], the
-//! [`McapLog`], the [`Pngs`] and the [`Grid`]; the robot outputs plug in here too) is a [`Sink`],
+//! [`McapLog`], the [`Pngs`], the [`Grid`], the Foxglove live view; the robot outputs of
+//! `crate::robots` too) is a [`Sink`],
 //! and [`Sinks`] holds a run's. One policy for all: an output that fails is reported once and
 //! stops, the others and the events go on, and the run ends with an error naming each output that
 //! stopped. Files are written under their staging name ([`crate::paths::staging_path`]) and
 //! renamed into place when complete.
 
+#[cfg(feature = "foxglove-live")]
+mod foxglove_live;
 mod grid;
 mod json_lines;
 mod mcap_log;
 mod png;
+mod service_topics;
 mod table;
 
+#[cfg(feature = "foxglove-live")]
+pub use foxglove_live::FoxgloveLive;
 pub use grid::Grid;
 pub use json_lines::JsonLines;
 pub use mcap_log::McapLog;
-pub use png::{Pngs, png_bytes};
+pub use png::{Pngs, png_bytes, prediction_pngs};
+pub use service_topics::{Pick, ServiceTopics};
 pub use table::Table;
 
 use boombox_core::AudioBlock;

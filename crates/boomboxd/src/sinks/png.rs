@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use boombox_infer::Prediction;
 
 use super::{Report, Sink};
 use crate::pipeline::EventOutput;
@@ -33,24 +34,44 @@ impl Sink for Pngs {
     }
 }
 
-/// Writes an event's predicted images as PNGs into `dir`: `event_NNNN_rgb.png` (rgb8) and
-/// `event_NNNN_depth.png` (16-bit grey, mm), each encoded in memory and written whole
+/// Writes an event's predicted images as PNGs into `dir`: `event_NNNN_rgb.png` and
+/// `event_NNNN_depth.png` ([`prediction_pngs`]), each encoded in memory and written whole
 /// ([`crate::paths::write_whole`]), so a failed write leaves no half image.
 fn write_pngs(dir: &Path, index: usize, out: &EventOutput) -> anyhow::Result<()> {
     let Some(p) = &out.prediction else { return Ok(()) };
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let (width, height) = (p.width, p.height);
-    if let Some(rgb) = &p.rgb {
-        let image = image::RgbImage::from_raw(width, height, rgb.clone()).context("predicted rgb image size")?;
-        crate::paths::write_whole(&dir.join(format!("event_{index:04}_rgb.png")), &png_bytes(image)?)?;
-    }
-    if let Some(depth) = &p.depth_mm {
-        let mm: Vec<u16> = depth.iter().map(|&d| d.round().clamp(0.0, 65535.0) as u16).collect();
-        let image = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(width, height, mm)
-            .context("predicted depth image size")?;
-        crate::paths::write_whole(&dir.join(format!("event_{index:04}_depth.png")), &png_bytes(image)?)?;
+    let (rgb, depth) = prediction_pngs(p)?;
+    for (kind, png) in [("rgb", rgb), ("depth", depth)] {
+        if let Some(png) = png {
+            crate::paths::write_whole(&dir.join(format!("event_{index:04}_{kind}.png")), &png)?;
+        }
     }
     Ok(())
+}
+
+/// A PNG file's bytes.
+pub type PngBytes = Vec<u8>;
+
+/// A prediction's images as PNG: the RGB (rgb8) and the depth (16-bit grey, mm), where it has them.
+pub fn prediction_pngs(p: &Prediction) -> anyhow::Result<(Option<PngBytes>, Option<PngBytes>)> {
+    let (width, height) = (p.width, p.height);
+    let rgb = match &p.rgb {
+        Some(rgb) => {
+            let image = image::RgbImage::from_raw(width, height, rgb.clone()).context("predicted rgb image size")?;
+            Some(png_bytes(image)?)
+        }
+        None => None,
+    };
+    let depth = match &p.depth_mm {
+        Some(depth) => {
+            let mm: Vec<u16> = depth.iter().map(|&d| d.round().clamp(0.0, 65535.0) as u16).collect();
+            let image = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(width, height, mm)
+                .context("predicted depth image size")?;
+            Some(png_bytes(image)?)
+        }
+        None => None,
+    };
+    Ok((rgb, depth))
 }
 
 /// `image` encoded as PNG, in memory (written out by [`crate::paths::write_whole`], which checks

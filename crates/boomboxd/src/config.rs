@@ -312,6 +312,12 @@ impl Config for ServiceConfig {
     }
 }
 
+/// What `boomboxd config` says under an empty `[zenoh]`.
+const ZENOH_UNSET: &str = "# not set: no Zenoh session (no ROS 2 topics, no fleet keys). A full Zenoh config in TOML, e.g.\n\
+# mode = \"client\"\n\
+# connect.endpoints = [\"tcp/127.0.0.1:7447\"]\n\
+# (`run --zenoh ENDPOINT` adds to connect.endpoints.)\n";
+
 impl ServiceConfig {
     /// How the capture section opens its source (at the features' rate and channels; a simulated
     /// source simulates `[box]`, with the simulator's defaults for the rest).
@@ -356,6 +362,10 @@ impl ServiceConfig {
         for line in text.lines() {
             out.push_str(line);
             out.push('\n');
+            if line == "[zenoh]" && self.zenoh.is_empty() {
+                out.push_str(ZENOH_UNSET);
+                continue;
+            }
             let Some((table, schema)) = schemas.iter().find(|(name, _)| line == format!("[{name}]")) else {
                 continue;
             };
@@ -383,6 +393,31 @@ mod tests {
         assert!(err.as_deref().is_some_and(|e| e.contains("sorce")), "{err:?}");
         let err = ServiceConfig::from_toml("[features]\nn_mels = 0\n").err().map(|e| e.to_string());
         assert!(err.as_deref().is_some_and(|e| e.contains("[features]")), "{err:?}");
+        Ok(())
+    }
+
+    #[test]
+    fn robot_sections_are_checked_and_zenoh_takes_any_table() -> anyhow::Result<()> {
+        let config = ServiceConfig::from_toml(
+            "[zenoh]\nmode = \"client\"\nconnect.endpoints = [\"tcp/10.0.0.2:7447\"]\n\
+             [ros]\nnamespace = \"/bin3\"\n[fleet]\nsite = \"lab\"\n[output]\nfoxglove = \"[::1]:8765\"\n",
+        )?;
+        assert_eq!(config.zenoh["connect"]["endpoints"][0].as_str(), Some("tcp/10.0.0.2:7447"));
+        assert_eq!(ServiceConfig::from_toml(&config.to_toml()?)?, config);
+        assert_eq!(host_port("[::1]:8765")?, ("::1".to_string(), 8765));
+        for (text, says) in [
+            ("[ros]\nnode = \"2d\"\n", "[ros] node"),
+            ("[ros]\nnamespace = \"bin3\"\n", "[ros] namespace"),
+            ("[ros]\nbin_yaw = nan\n", "[ros] bin_position and bin_yaw"),
+            ("[fleet]\nbin = \"a/b\"\n", "[fleet] bin"),
+            ("[output]\nfoxglove = \"8765\"\n", "[output] foxglove: expected HOST:PORT"),
+        ] {
+            let err = ServiceConfig::from_toml(text).err().map(|e| format!("{e:#}")).unwrap_or_default();
+            assert!(err.contains(says), "{text}: {err}");
+        }
+        let documented = ServiceConfig::default().documented_toml()?;
+        assert!(documented.contains("[zenoh]\n# not set: no Zenoh session"), "{documented}");
+        assert!(documented.contains("# foxglove: not set."), "{documented}");
         Ok(())
     }
 

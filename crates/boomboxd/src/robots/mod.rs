@@ -4,6 +4,7 @@
 
 mod fleet;
 mod ros;
+mod ros_messages;
 
 pub use fleet::FleetBin;
 pub use ros::RosNode;

@@ -13,14 +13,10 @@
 //! The node and each publisher hold the liveliness tokens of rmw_zenoh's graph, and each sample
 //! carries its attachment (sequence number, source time, publisher GID).
 
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 use anyhow::Context;
-use boombox_mcap::topics::{BOX_FRAME_ID, RGB_FRAME_ID};
-use boombox_ros::msg::{
-    BoundingBox3D, Detection3D, Detection3DArray, Header, Image, ObjectHypothesis, ObjectHypothesisWithPose, Point,
-    Pose, PoseStamped, PoseWithCovariance, Quaternion, TFMessage, Time, Transform, TransformStamped, Vector3,
-};
+use boombox_ros::msg::{Detection3DArray, Image, PoseStamped, TFMessage};
 use boombox_ros::rmw_zenoh::{Attachment, EntityIds, NodeIdentity, PublisherOptions, Qos, TopicInfo, entity_gid};
 use boombox_ros::{Distro, RosMessage};
 use zenoh::Wait;
@@ -28,9 +24,10 @@ use zenoh::liveliness::LivelinessToken;
 use zenoh::qos::{CongestionControl, Reliability};
 use zenoh_ext::{AdvancedPublisher, AdvancedPublisherBuilderExt, CacheConfig, MissDetectionConfig};
 
+use super::ros_messages::{TF_STATIC, event_messages, now_ns, tf_static, topic};
 use super::zerr;
 use crate::config::RosConfig;
-use crate::sinks::{Pick, Report, ServiceTopics, Sink};
+use crate::sinks::{Report, ServiceTopics, Sink};
 
 /// The distro whose wire format the node speaks.
 pub const DISTRO: Distro = Distro::Jazzy;
@@ -97,16 +94,6 @@ impl RosPublisher {
     }
 }
 
-/// Nanoseconds since the UNIX epoch, now.
-fn now_ns() -> i64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
-}
-
-/// A rotation by `yaw` about z.
-fn yaw_quaternion(yaw: f64) -> Quaternion {
-    Quaternion { x: 0.0, y: 0.0, z: (yaw / 2.0).sin(), w: (yaw / 2.0).cos() }
-}
-
 /// The ROS 2 node of the service.
 pub struct RosNode {
     _session: zenoh::Session,
@@ -139,23 +126,15 @@ impl RosNode {
             .declare_token(node_key.clone())
             .wait()
             .map_err(zerr(format!("declaring the node's liveliness token {node_key}")))?;
-        let topic = |name: &str| format!("{}/boombox/{name}", config.namespace);
-        let detections = RosPublisher::declare::<Detection3DArray>(session, &node, &mut ids, &topic("detections"))?;
-        let pose = RosPublisher::declare::<PoseStamped>(session, &node, &mut ids, &topic("pose"))?;
-        let rgb = RosPublisher::declare::<Image>(session, &node, &mut ids, &topic("rgb"))?;
-        let depth = RosPublisher::declare::<Image>(session, &node, &mut ids, &topic("depth"))?;
-        let mut tf_static = RosPublisher::declare::<TFMessage>(session, &node, &mut ids, "/tf_static")?;
-        let [x, y, z] = config.bin_position;
-        let stamp = Time::from_ns(u64::try_from(now_ns()).unwrap_or(0));
-        tf_static.publish(&TFMessage {
-            transforms: vec![TransformStamped {
-                header: Header { stamp, frame_id: config.parent_frame.clone() },
-                child_frame_id: BOX_FRAME_ID.into(),
-                transform: Transform { translation: Vector3 { x, y, z }, rotation: yaw_quaternion(config.bin_yaw) },
-            }],
-        })?;
+        let named = |name: &str| topic(config, name);
+        let detections = RosPublisher::declare::<Detection3DArray>(session, &node, &mut ids, &named("detections"))?;
+        let pose = RosPublisher::declare::<PoseStamped>(session, &node, &mut ids, &named("pose"))?;
+        let rgb = RosPublisher::declare::<Image>(session, &node, &mut ids, &named("rgb"))?;
+        let depth = RosPublisher::declare::<Image>(session, &node, &mut ids, &named("depth"))?;
+        let mut tf_static_publisher = RosPublisher::declare::<TFMessage>(session, &node, &mut ids, TF_STATIC)?;
+        tf_static_publisher.publish(&tf_static(config))?;
         let name = format!("the ROS 2 node {}/{} (domain {})", config.namespace, config.node, config.domain_id);
-        tracing::info!("{name}: topics {} (ROS 2 Jazzy over Zenoh)", topic("{detections,pose,rgb,depth}"));
+        tracing::info!("{name}: topics {} (ROS 2 Jazzy over Zenoh)", named("{detections,pose,rgb,depth}"));
         Ok(Self {
             _session: session.clone(),
             name,
@@ -164,7 +143,7 @@ impl RosNode {
             pose,
             rgb,
             depth,
-            _tf_static: tf_static,
+            _tf_static: tf_static_publisher,
             _token: token,
         })
     }
@@ -176,54 +155,18 @@ impl Sink for RosNode {
     }
 
     fn event(&mut self, report: &Report<'_>) -> anyhow::Result<()> {
-        let out = report.output;
-        let stamp = Time::from_ns(out.onset_ns);
-        let header = |frame: &str| Header { stamp, frame_id: frame.into() };
-        if let Some(pick) = Pick::of(out, self.topics.blocks()) {
-            let [x, y, z] = pick.block.centre;
-            let pose = Pose { position: Point { x, y, z }, orientation: yaw_quaternion(pick.block.yaw) };
-            let mut covariance = [0.0; 36];
-            if let Some(sigma) = pick.pose.sigma_m {
-                covariance[0] = sigma * sigma;
-                covariance[7] = sigma * sigma;
-            }
-            let [sx, sy, sz] = pick.block.size;
-            let detection = Detection3D {
-                header: header(BOX_FRAME_ID),
-                results: vec![ObjectHypothesisWithPose {
-                    hypothesis: ObjectHypothesis { class_id: pick.shape().name().into(), score: pick.pose.confidence },
-                    pose: PoseWithCovariance { pose, covariance },
-                }],
-                bbox: BoundingBox3D { center: pose, size: Vector3 { x: sx, y: sy, z: sz } },
-                id: out.onset_ns.to_string(),
-            };
-            self.detections.publish(&Detection3DArray { header: header(BOX_FRAME_ID), detections: vec![detection] })?;
-            self.pose.publish(&PoseStamped { header: header(BOX_FRAME_ID), pose })?;
+        let messages = event_messages(report.output, &self.topics);
+        if let Some(m) = &messages.detections {
+            self.detections.publish(m)?;
         }
-        if let Some(p) = &out.prediction {
-            if let Some(rgb) = &p.rgb {
-                self.rgb.publish(&Image {
-                    header: header(RGB_FRAME_ID),
-                    height: p.height,
-                    width: p.width,
-                    encoding: "rgb8".into(),
-                    is_bigendian: 0,
-                    step: p.width * 3,
-                    data: rgb.clone(),
-                })?;
-            }
-            if let Some(depth) = &p.depth_mm {
-                let data = depth.iter().flat_map(|mm| (mm / 1000.0).to_le_bytes()).collect();
-                self.depth.publish(&Image {
-                    header: header(RGB_FRAME_ID),
-                    height: p.height,
-                    width: p.width,
-                    encoding: "32FC1".into(),
-                    is_bigendian: 0,
-                    step: p.width * 4,
-                    data,
-                })?;
-            }
+        if let Some(m) = &messages.pose {
+            self.pose.publish(m)?;
+        }
+        if let Some(m) = &messages.rgb {
+            self.rgb.publish(m)?;
+        }
+        if let Some(m) = &messages.depth {
+            self.depth.publish(m)?;
         }
         Ok(())
     }

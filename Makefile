@@ -15,7 +15,7 @@ export PROPTEST_RNG_SEED ?= 20211108
 
 WHEEL_SRC := $(shell find python/boombox_rs/src python/boombox_rs/python crates -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name 'Cargo.toml' | grep -v '/tests/') Cargo.toml python/boombox_rs/pyproject.toml
 
-.PHONY: help demo system-deps venv wheel boombox test test-rust test-python bench lint fmt clean dataset sim-report detector-report probe models paper-models
+.PHONY: help demo system-deps venv wheel boombox test test-rust test-python test-dds bench lint fmt clean dataset sim-report detector-report probe models paper-models
 
 help: ## List the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -73,6 +73,9 @@ test-rust: system-deps $(VENV)/.light ## cargo test for the whole workspace (nee
 
 test-python: system-deps boombox ## pytest: parity with librosa/torchaudio, bindings, the training package, examples (it builds boomboxd, so ALSA first)
 	$(PY) -m pytest -q python/boombox_rs/tests python/boombox/tests tests
+
+test-dds: system-deps $(VENV)/.light ## The ROS 2 topics over DDS (boomboxd's optional feature `dds`: ros2-client/RustDDS; UDP multicast on the host)
+	cargo test -p boomboxd --features dds --test dds
 
 test: test-python test-rust ## Set up and run every test (pytest first: it installs the training package the service tests export a pose bundle with)
 

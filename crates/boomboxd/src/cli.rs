@@ -70,6 +70,10 @@ struct RunArgs {
     /// Zenoh keys (`[fleet]`). `[zenoh]` in the config takes a full Zenoh config.
     #[arg(long, value_name = "ENDPOINT")]
     zenoh: Vec<String>,
+    /// Publish the ROS 2 topics over DDS too, in `[ros] domain_id` (a boomboxd built with the `dds`
+    /// feature), for robots on a DDS rmw.
+    #[arg(long)]
+    dds: bool,
     /// Serve the Foxglove live view on this HOST:PORT (e.g. 127.0.0.1:8765; port 0 picks one).
     #[arg(long, value_name = "HOST:PORT")]
     foxglove: Option<String>,
@@ -299,6 +303,7 @@ fn run_cli(cli: Cli) -> anyhow::Result<()> {
             config.output.grid = args.grid.or(config.output.grid);
             config.output.foxglove = args.foxglove.or(config.output.foxglove);
             connect_to(&mut config.zenoh, args.zenoh)?;
+            config.ros.dds |= args.dds;
             config.validate()?;
             let read = inputs_of(&config, &[args.config.as_ref(), args.box_file.as_ref()]);
             paths::refuse_outputs_over_inputs(&read, &outputs_of(&config))?;

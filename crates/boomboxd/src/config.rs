@@ -166,6 +166,8 @@ pub fn host_port(address: &str) -> anyhow::Result<(String, u16)> {
 pub struct RosConfig {
     /// Publish the ROS 2 topics on the Zenoh session.
     pub enabled: bool,
+    /// Publish the same topics over DDS as well (`--dds`; feature `dds`), for robots on a DDS rmw.
+    pub dds: bool,
     /// The ROS domain (`ROS_DOMAIN_ID`): robots in another domain do not see the node.
     pub domain_id: u32,
     /// The node's namespace ("" or e.g. "/bin3"); its topics are `boombox/detections`,
@@ -186,6 +188,7 @@ impl Default for RosConfig {
     fn default() -> Self {
         Self {
             enabled: true,
+            dds: false,
             domain_id: 0,
             namespace: String::new(),
             node: "boomboxd".into(),

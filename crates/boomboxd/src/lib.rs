@@ -10,7 +10,7 @@
 //! | [`pipeline`] | audio blocks to events, features and predictions |
 //! | [`report`] | events matched with their truth, scored, and handed to the sinks |
 //! | [`sinks`] | the outputs behind one [`sinks::Sink`] interface: JSON lines, table, MCAP log, PNGs, grid, the Foxglove live view |
-//! | `robots` | the robot outputs on a Zenoh session (feature `zenoh`): the ROS 2 node, the fleet's keys |
+//! | `robots` | the robot outputs: on a Zenoh session (feature `zenoh`) the ROS 2 node and the fleet's keys; over DDS (feature `dds`) the ROS 2 node |
 //! | [`output`] | the JSON line of an event and the scores against the truth |
 //! | `devices` | the input devices listed (feature `live`) |
 //! | [`replay`] | many recorded sessions in parallel |
@@ -31,7 +31,7 @@ pub mod pipeline;
 pub mod record;
 pub mod replay;
 pub mod report;
-#[cfg(feature = "zenoh")]
+#[cfg(any(feature = "zenoh", feature = "dds"))]
 pub mod robots;
 pub mod serve;
 pub mod sinks;

@@ -150,6 +150,9 @@ fn open_sinks(config: &ServiceConfig, lines: Lines, predictor: Option<&Predictor
         if !config.zenoh.is_empty() {
             push_robots(&mut sinks, config)?;
         }
+        if config.ros.dds {
+            push_dds(&mut sinks, config)?;
+        }
         anyhow::Ok(())
     })();
     match made {
@@ -196,6 +199,19 @@ fn push_robots(_: &mut Sinks<'static>, _: &ServiceConfig) -> anyhow::Result<()> 
     anyhow::bail!(
         "--zenoh / [zenoh]: this boomboxd was built without the robot outputs (cargo build -p boomboxd --features zenoh)"
     )
+}
+
+/// The ROS 2 topics over DDS.
+#[cfg(feature = "dds")]
+fn push_dds(sinks: &mut Sinks<'static>, config: &ServiceConfig) -> anyhow::Result<()> {
+    let topics = crate::sinks::ServiceTopics::new(&config.features, &config.description);
+    sinks.push(crate::robots::DdsNode::create(&config.ros, topics)?);
+    Ok(())
+}
+
+#[cfg(not(feature = "dds"))]
+fn push_dds(_: &mut Sinks<'static>, _: &ServiceConfig) -> anyhow::Result<()> {
+    anyhow::bail!("--dds / [ros] dds: this boomboxd was built without DDS (cargo build -p boomboxd --features dds)")
 }
 
 /// Runs the pipeline over the config's source until it ends or `stop` is raised, reporting each

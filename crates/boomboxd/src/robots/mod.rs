@@ -1,17 +1,29 @@
-//! The robot outputs on one Zenoh session (feature `zenoh`): [`RosNode`], the ROS 2 node rmw_zenoh
-//! robots see, and [`FleetBin`], the bin's plain Zenoh keys for a fleet. The session is opened from
-//! the config's `[zenoh]` table, a full Zenoh config.
+//! The robot outputs. On one Zenoh session (feature `zenoh`): [`RosNode`], the ROS 2 node rmw_zenoh
+//! robots see, and [`FleetBin`], the bin's plain Zenoh keys for a fleet; the session is opened from
+//! the config's `[zenoh]` table, a full Zenoh config. Over DDS (feature `dds`): `DdsNode`, the same
+//! ROS 2 topics for DDS-only sites. Both ROS outputs send the messages of [`ros_messages`].
 
+#[cfg(feature = "dds")]
+mod dds;
+#[cfg(feature = "zenoh")]
 mod fleet;
+#[cfg(feature = "zenoh")]
 mod ros;
-mod ros_messages;
+pub mod ros_messages;
 
+#[cfg(feature = "dds")]
+pub use dds::DdsNode;
+#[cfg(feature = "zenoh")]
 pub use fleet::FleetBin;
+#[cfg(feature = "zenoh")]
 pub use ros::RosNode;
 
+#[cfg(feature = "zenoh")]
 use anyhow::Context;
+#[cfg(feature = "zenoh")]
 use zenoh::Wait;
 
+#[cfg(feature = "zenoh")]
 /// The Zenoh config of `[zenoh]` (a Zenoh config written in TOML). Multicast scouting is off unless
 /// the table turns it on, as in rmw_zenoh's default: a bin finds its peers through the endpoints it
 /// is given, not by chattering on the LAN.
@@ -29,6 +41,7 @@ pub fn zenoh_config(table: &toml::Table) -> anyhow::Result<zenoh::Config> {
     zenoh::Config::from_json5(&json.to_string()).map_err(|e| anyhow::anyhow!("[zenoh]: {e}"))
 }
 
+#[cfg(feature = "zenoh")]
 /// Opens the session of `[zenoh]`.
 pub fn open_session(table: &toml::Table) -> anyhow::Result<zenoh::Session> {
     let config = zenoh_config(table)?;
@@ -39,12 +52,13 @@ pub fn open_session(table: &toml::Table) -> anyhow::Result<zenoh::Session> {
     Ok(session)
 }
 
+#[cfg(feature = "zenoh")]
 /// A Zenoh error as anyhow's, with what was being done.
 fn zerr(doing: impl std::fmt::Display) -> impl FnOnce(zenoh::Error) -> anyhow::Error {
     move |e| anyhow::anyhow!("{doing}: {e}")
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "zenoh"))]
 mod tests {
     use super::*;
 

@@ -88,6 +88,29 @@ def _predicted(line: dict) -> dict:
     return line["predicted"]
 
 
+class Printed:
+    """The JSON lines a running boomboxd printed, by onset, read on as far as asked."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        assert proc.stdout is not None
+        self._stdout = proc.stdout
+        self.events: dict[str, dict] = {}
+
+    def next(self) -> dict:
+        line = json.loads(self._stdout.readline())
+        self.events[str(line["onset_ns"])] = line
+        return line
+
+    def event(self, onset: str, at_most: int = 10) -> dict:
+        """The event of `onset`, reading up to `at_most` more lines for it."""
+        for _ in range(at_most):
+            if onset in self.events:
+                break
+            self.next()
+        assert onset in self.events, (onset, sorted(self.events))
+        return self.events[onset]
+
+
 def test_a_simulated_drop_reaches_a_ros_subscriber_as_cdr_that_rosbags_decodes(
     router: tuple[Any, str], store: Any, boomboxd: Path, tmp_path: Path
 ) -> None:
@@ -133,8 +156,11 @@ def test_a_simulated_drop_reaches_a_ros_subscriber_as_cdr_that_rosbags_decodes(
     assert len(node) == 1 and node[0].startswith("@ros2_lv/0/") and node[0].endswith("/0/0/NN/%/%/boomboxd"), node
     zid = node[0].split("/")[2]
     hash_ = store.hash_rihs01(pick_target.DETECTIONS)
-    expected = f"@ros2_lv/0/{zid}/0/1/MP/%/%/boomboxd/%boombox%detections/vision_msgs::msg::dds_::Detection3DArray_/{hash_}/"
-    assert any(t.startswith(expected) for t in tokens_seen), (expected, tokens_seen)
+    # Entity 1 of node 0, the mangled topic, the DDS type, the hash, and the QoS in rmw_zenoh's
+    # compact form: RELIABLE (the default: empty), TRANSIENT_LOCAL (1), KEEP_LAST (empty) depth 1.
+    dds_type = "vision_msgs::msg::dds_::Detection3DArray_"
+    expected = f"@ros2_lv/0/{zid}/0/1/MP/%/%/boomboxd/%boombox%detections/{dds_type}/{hash_}/:1:,1:,:,:,,"
+    assert expected in tokens_seen, (expected, tokens_seen)
     subscriber.undeclare()
     liveliness.undeclare()
 
@@ -145,9 +171,10 @@ def test_a_late_subscriber_gets_the_latest_pick_and_the_fleet_its_state(
     session, endpoint = router
     proc = _start(boomboxd, endpoint, tmp_path, drops=40, realtime=True)
     try:
-        assert proc.stdout is not None
-        first = json.loads(proc.stdout.readline())
-        # Subscribed after the drop: the detection comes from the publisher's cache.
+        printed = Printed(proc)
+        printed.next()
+        # Subscribed after a drop: the detection comes from the publisher's cache (the latest one
+        # when this subscribes; on a slow machine that may be a later drop than the first).
         key = pick_target.key_expr(store, 0, "/boombox/detections", pick_target.DETECTIONS)
         late: queue.Queue = queue.Queue()
         history = zenoh.ext.HistoryConfig(detect_late_publishers=True)
@@ -155,18 +182,27 @@ def test_a_late_subscriber_gets_the_latest_pick_and_the_fleet_its_state(
             session, key, lambda s: late.put(bytes(s.payload.to_bytes())), history=history
         )
         (detection,) = store.deserialize_cdr(late.get(timeout=10), pick_target.DETECTIONS).detections
-        assert detection.id == str(first["onset_ns"])
-        # The fleet: the bin's latest pose answers a query, and the bin is alive.
-        replies = [r.ok for r in session.get("boombox/**/pose", timeout=10.0) if r.ok is not None]
+        cached = _predicted(printed.event(detection.id))
+        assert detection.results[0].pose.pose.position.x == cached["x"]
+        # The fleet: the bin's latest pose answers a query (the JSON line is printed before the
+        # robot outputs publish, so the first query may come before it), and the bin is alive.
+        replies: list[Any] = []
+        for _ in range(20):
+            replies = [r.ok for r in session.get("boombox/**/pose", timeout=10.0) if r.ok is not None]
+            if replies:
+                break
+            time.sleep(0.25)
         assert [str(r.key_expr) for r in replies] == ["boombox/lab/bin7/pose"]
         pose = json.loads(bytes(replies[0].payload.to_bytes()))
-        assert (pose["site"], pose["bin"], pose["frame_id"], pose["onset_ns"]) == ("lab", "bin7", "boombox", first["onset_ns"])
-        assert (pose["x"], pose["y"], pose["shape"]) == (first["predicted"]["x"], first["predicted"]["y"], first["predicted"]["shape"])
+        assert (pose["site"], pose["bin"], pose["frame_id"]) == ("lab", "bin7", "boombox")
+        line = _predicted(printed.event(str(pose["onset_ns"])))
+        assert (pose["x"], pose["y"], pose["shape"]) == (line["x"], line["y"], line["shape"])
         alive = [str(r.ok.key_expr) for r in session.liveliness().get("boombox/**", timeout=10.0) if r.ok is not None]
         assert alive == ["boombox/lab/bin7"]
         # The robot-side example, started late too: the pick in the robot's frame through /tf_static.
+        example_args = ["--connect", endpoint, "--count", "1", "--timeout", "30"]
         example = subprocess.run(
-            [sys.executable, ROOT / "examples" / "python" / "pick_target.py", "--connect", endpoint, "--count", "1", "--timeout", "30"],
+            [sys.executable, ROOT / "examples" / "python" / "pick_target.py", *example_args],
             capture_output=True,
             text=True,
             timeout=90,
@@ -175,12 +211,7 @@ def test_a_late_subscriber_gets_the_latest_pick_and_the_fleet_its_state(
         pick = json.loads(example.stdout)
         assert pick["frame_id"] == "world"
         # bin yaw pi/2: the bin's x is the world's y; its y the world's -x.
-        events = {str(first["onset_ns"]): first}
-        for line in proc.stdout:
-            events[str(json.loads(line)["onset_ns"])] = json.loads(line)
-            if pick["event"] in events:
-                break
-        predicted = _predicted(events[pick["event"]])
+        predicted = _predicted(printed.event(pick["event"]))
         assert pick["x"] == pytest.approx(BIN_POSITION[0] - predicted["y"], abs=1e-9)
         assert pick["y"] == pytest.approx(BIN_POSITION[1] + predicted["x"], abs=1e-9)
         assert pick["grip_width"] == pytest.approx(predicted["width"])

@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     # Detections that came before the bin's transform wait for it a moment (both come at once from
     # the publishers' caches, in either order).
     pending: list[Any] = []
-    tf_deadline = time.monotonic() + TF_WAIT_S
+    tf_deadline = 0.0
     try:
         while args.count == 0 or picks < args.count:
             wait = args.timeout or None
@@ -144,6 +144,8 @@ def main(argv: list[str] | None = None) -> int:
                         bin_in_parent = (tr.x, tr.y, tr.z, yaw_of(rot))
                         frame = t.header.frame_id
             elif type_name == DETECTIONS:
+                if not pending:
+                    tf_deadline = time.monotonic() + TF_WAIT_S
                 pending.extend(store.deserialize_cdr(payload, DETECTIONS).detections)
             if pending and (bin_in_parent is not None or time.monotonic() >= tf_deadline):
                 for detection in pending[: (args.count - picks) if args.count else None]:

@@ -39,14 +39,14 @@ fn f32_bytes(data: &[f32]) -> Bytes {
 
 fn cube(id: &str, block: &SceneBlock) -> SceneEntity {
     let [r, g, b, a] = block.color;
-    let half = block.yaw / 2.0;
+    let [qx, qy, qz, qw] = boombox_core::Quaternion::from_axis_angle([0.0, 0.0, 1.0], block.yaw).to_xyzw();
     SceneEntity {
         id: id.into(),
         frame_id: topics::BOX_FRAME_ID.into(),
         cubes: vec![CubePrimitive {
             pose: Some(Pose {
                 position: Some(Vector3 { x: block.centre[0], y: block.centre[1], z: block.centre[2] }),
-                orientation: Some(Quaternion { x: 0.0, y: 0.0, z: half.sin(), w: half.cos() }),
+                orientation: Some(Quaternion { x: qx, y: qy, z: qz, w: qw }),
             }),
             size: Some(Vector3 { x: block.size[0], y: block.size[1], z: block.size[2] }),
             color: Some(Color { r, g, b, a }),

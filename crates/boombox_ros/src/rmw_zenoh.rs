@@ -110,8 +110,9 @@ pub fn graph_key_expr(domain_id: u32) -> String {
     format!("{ADMIN_SPACE}/{domain_id}/**")
 }
 
-/// A name as it stands in a liveliness token: each `/` becomes `%`; an empty name is `%` too
-/// (rcl passes an empty namespace or enclave as `/`, which mangles to `%`).
+/// A name as it stands in a liveliness token: each `/` becomes `%`. rcl passes an empty namespace
+/// or enclave as `/`, which mangles to `%`; an empty name is `%` here too (rmw_zenoh's
+/// `mangle_name` would leave it empty, and a Zenoh key cannot have an empty chunk).
 pub fn mangle(name: &str) -> String {
     if name.is_empty() { "%".to_string() } else { name.replace('/', "%") }
 }
@@ -256,11 +257,6 @@ impl Qos {
         // Deadline, lifespan and liveliness (kind, lease) are their defaults: empty.
         format!("{reliability}:{durability}:{history},{depth}:,:,:,,")
     }
-}
-
-/// [`Qos::to_keyexpr`], under rmw_zenoh's name.
-pub fn qos_to_keyexpr(qos: &Qos) -> String {
-    qos.to_keyexpr()
 }
 
 /// The zenoh-ext `AdvancedPublisher` settings rmw_zenoh uses for a publisher's QoS.
@@ -571,7 +567,7 @@ mod tests {
 
     #[test]
     fn qos_compact_forms() {
-        assert_eq!(qos_to_keyexpr(&Qos::keep_last(10)), "::,10:,:,:,,");
+        assert_eq!(Qos::keep_last(10).to_keyexpr(), "::,10:,:,:,,");
         assert_eq!(Qos::keep_last(7).to_keyexpr(), "::,7:,:,:,,");
         assert_eq!(Qos::keep_last(1).transient_local().to_keyexpr(), ":1:,1:,:,:,,");
         assert_eq!(Qos::keep_last(5).best_effort().to_keyexpr(), "2::,5:,:,:,,");

@@ -57,7 +57,7 @@ def compare(path: str, decoded, expected) -> None:
     elif isinstance(decoded, list):
         assert isinstance(expected, list), f"{path}: rosbags has a list, the JSON has {expected!r}"
         assert len(decoded) == len(expected), f"{path}: rosbags has {len(decoded)} items, the JSON {len(expected)}"
-        for i, (d, e) in enumerate(zip(decoded, expected)):
+        for i, (d, e) in enumerate(zip(decoded, expected, strict=True)):
             compare(f"{path}[{i}]", d, e)
     else:
         assert type(decoded) is type(expected) or (
@@ -78,10 +78,11 @@ def main() -> int:
         compare(type_name, decoded, expected)
         again = bytes(store.serialize_cdr(decoded, type_name))
         if again != raw:
-            at = next((i for i, (a, b) in enumerate(zip(again, raw)) if a != b), min(len(again), len(raw)))
+            pairs = enumerate(zip(again, raw, strict=False))
+            at = next((i for i, (a, b) in pairs if a != b), min(len(again), len(raw)))
             print(
                 f"{type_name}: rosbags re-serializes {len(again)} bytes, Rust wrote {len(raw)}; "
-                f"first difference at byte {at}: rosbags {again[at:at + 8].hex()} Rust {raw[at:at + 8].hex()}"
+                f"first difference at byte {at}: rosbags {again[at : at + 8].hex()} Rust {raw[at : at + 8].hex()}"
             )
             return 1
         print(f"{type_name}: {len(raw)} bytes, fields and bytes equal")

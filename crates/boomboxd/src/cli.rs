@@ -243,9 +243,12 @@ fn connect_to(zenoh: &mut toml::Table, endpoints: Vec<String>) -> anyhow::Result
         return Ok(());
     }
     let connect = zenoh.entry("connect").or_insert_with(|| toml::Value::Table(toml::Table::new()));
-    let connect = connect.as_table_mut().context("[zenoh] connect: expected a table")?;
+    let found = connect.to_string();
+    let connect = connect.as_table_mut().with_context(|| format!("[zenoh] connect: expected a table, got {found}"))?;
     let list = connect.entry("endpoints").or_insert_with(|| toml::Value::Array(Vec::new()));
-    let list = list.as_array_mut().context("[zenoh] connect.endpoints: expected a list")?;
+    let found = list.to_string();
+    let list =
+        list.as_array_mut().with_context(|| format!("[zenoh] connect.endpoints: expected a list, got {found}"))?;
     list.extend(endpoints.into_iter().map(toml::Value::String));
     Ok(())
 }

@@ -159,6 +159,9 @@ pub fn host_port(address: &str) -> anyhow::Result<(String, u16)> {
     }
 }
 
+/// The largest ROS domain id (DDS maps a domain to UDP ports; ROS 2 allows 0 ..= 232).
+pub const MAX_DOMAIN_ID: u32 = 232;
+
 /// ROS 2 over Zenoh: the node rmw_zenoh robots see (ROS 2 Jazzy's wire format), published when a
 /// Zenoh session is open (`--zenoh`, `[zenoh]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -218,8 +221,14 @@ impl Config for RosConfig {
         if !(ns.is_empty() || ns.starts_with('/') && ns[1..].split('/').all(token)) {
             anyhow::bail!("[ros] namespace: expected \"\" or /NAME[/NAME...] (letters, digits, _), got {ns:?}");
         }
-        if !token(&self.parent_frame.replace('/', "_")) {
-            anyhow::bail!("[ros] parent_frame: expected a frame name like \"world\", got {:?}", self.parent_frame);
+        if self.parent_frame.starts_with('/') || !token(&self.parent_frame.replace('/', "_")) {
+            anyhow::bail!(
+                "[ros] parent_frame: expected a frame name like \"world\" (no leading /), got {:?}",
+                self.parent_frame
+            );
+        }
+        if self.domain_id > MAX_DOMAIN_ID {
+            anyhow::bail!("[ros] domain_id: expected 0 ..= {MAX_DOMAIN_ID} (ROS_DOMAIN_ID), got {}", self.domain_id);
         }
         if !self.bin_position.iter().chain([&self.bin_yaw]).all(|v| v.is_finite()) {
             anyhow::bail!(
@@ -412,6 +421,8 @@ mod tests {
             ("[ros]\nnode = \"2d\"\n", "[ros] node"),
             ("[ros]\nnamespace = \"bin3\"\n", "[ros] namespace"),
             ("[ros]\nbin_yaw = nan\n", "[ros] bin_position and bin_yaw"),
+            ("[ros]\ndomain_id = 233\n", "[ros] domain_id: expected 0 ..= 232 (ROS_DOMAIN_ID), got 233"),
+            ("[ros]\nparent_frame = \"/world\"\n", "[ros] parent_frame"),
             ("[fleet]\nbin = \"a/b\"\n", "[fleet] bin"),
             ("[output]\nfoxglove = \"8765\"\n", "[output] foxglove: expected HOST:PORT"),
         ] {

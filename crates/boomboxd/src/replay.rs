@@ -59,8 +59,12 @@ pub fn replay_many(
                     let mcap = dir.join(format!("{}.mcap", names[i]));
                     let jsonl = dir.join(format!("{}.jsonl", names[i]));
                     config.output.mcap = Some(mcap.clone());
-                    // One picture is of one session: a config's [output] grid is not drawn here.
+                    // One picture is of one session: a config's [output] grid is not drawn here;
+                    // nor do parallel replays serve a live view or join a robot network as one bin.
                     config.output.grid = None;
+                    config.output.foxglove = None;
+                    config.zenoh.clear();
+                    config.ros.dds = false;
                     let t = Instant::now();
                     let result = serve(&config, Lines::File(jsonl.clone()), stop);
                     if let Ok(ServeSummary { events: 0, error: Some(_), .. }) = &result {

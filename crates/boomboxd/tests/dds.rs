@@ -38,6 +38,7 @@ fn a_ros2_client_subscription_receives_the_detections_over_dds() {
         .and_then(|mut f| f.write_all(format!("[ros]\ndomain_id = {domain}\n").as_bytes()))
         .expect("the config");
     let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
+    assert!(models.join("boombox_pose.onnx").exists(), "the shipped pose bundle is in {}", models.display());
     let mut child = Command::new(env!("CARGO_BIN_EXE_boomboxd"))
         .args(["run", "--source", "sim:0:1", "--drops", "3", "--realtime", "--dds", "--config"])
         .arg(&config)
@@ -49,7 +50,8 @@ fn a_ros2_client_subscription_receives_the_detections_over_dds() {
         .expect("boomboxd runs");
     let stdout = child.stdout.take().expect("stdout");
     let printed = std::thread::spawn(move || std::io::read_to_string(stdout).expect("stdout read"));
-    // The detections as they come while boomboxd runs, and a moment after.
+    // The detections as they come while boomboxd runs, and a moment after (KEEP_LAST 1: a drop
+    // that comes before the one before it was taken replaces it).
     let mut received = Vec::new();
     let mut ended = None;
     let started = Instant::now();
@@ -71,7 +73,9 @@ fn a_ros2_client_subscription_receives_the_detections_over_dds() {
     let lines: Vec<serde_json::Value> =
         printed.join().expect("stdout").lines().map(|l| serde_json::from_str(l).expect("a JSON line")).collect();
     assert_eq!(lines.len(), 3);
-    assert_eq!(received.len(), lines.len(), "a detection over DDS per drop");
+    assert!(!received.is_empty(), "no detection over DDS");
+    let last = received.last().map(|m| m.detections[0].id.clone());
+    assert_eq!(last, lines.last().and_then(|l| l["onset_ns"].as_u64()).map(|n| n.to_string()), "the last drop's");
     for message in &received {
         let detection = &message.detections[0];
         let line = lines.iter().find(|l| l["onset_ns"].as_u64().map(|n| n.to_string()).as_ref() == Some(&detection.id));

@@ -56,8 +56,9 @@ impl DdsNode {
     /// Joins `[ros] domain_id`, creates the node and its publishers, and publishes the bin's static
     /// transform. The node's graph discovery runs on a thread of its own.
     pub fn create(config: &RosConfig, topics: ServiceTopics) -> anyhow::Result<Self> {
+        // `RosConfig::validate` keeps the domain within 0 ..= 232.
         let domain = u16::try_from(config.domain_id)
-            .map_err(|_| anyhow::anyhow!("[ros] domain_id: DDS takes 0 ..= 232, got {}", config.domain_id))?;
+            .map_err(|_| anyhow::anyhow!("[ros] domain_id: expected 0 ..= 232, got {}", config.domain_id))?;
         let context = Context::with_options(ContextOptions::new().domain_id(domain))
             .map_err(dds_err(format!("joining DDS domain {domain}")))?;
         let namespace = if config.namespace.is_empty() { "/" } else { &config.namespace };
@@ -88,13 +89,22 @@ impl DdsNode {
     }
 }
 
+/// How long the node stays after the last event, so that a reliable reader can still ask for
+/// what it missed (ros2-client does not expose RustDDS's wait for acknowledgments).
+const LINGER: std::time::Duration = std::time::Duration::from_millis(500);
+
 impl Sink for DdsNode {
     fn name(&self) -> String {
         self.name.clone()
     }
 
+    fn finish(self: Box<Self>) -> anyhow::Result<()> {
+        std::thread::sleep(LINGER);
+        Ok(())
+    }
+
     fn event(&mut self, report: &Report<'_>) -> anyhow::Result<()> {
-        let messages = event_messages(report.output, &self.topics);
+        let messages = event_messages(report.output, &self.topics)?;
         if let Some(m) = messages.detections {
             self.detections.publish(m).map_err(dds_err("publishing the detections"))?;
         }

@@ -50,6 +50,8 @@ pub struct FleetBin {
     latest: Latest,
     _queryable: Queryable<()>,
     _token: LivelinessToken,
+    /// The session the keys are declared on (they hold it weakly): last, so they go first.
+    _session: zenoh::Session,
 }
 
 impl FleetBin {
@@ -94,7 +96,16 @@ impl FleetBin {
             .wait()
             .map_err(zerr(format!("declaring the liveliness token {prefix}")))?;
         tracing::info!("fleet keys under {prefix}/ (event, pose, rgb, depth; queryable {prefix}/*)");
-        Ok(Self { prefix, config: config.clone(), topics, publishers, latest, _queryable: queryable, _token: token })
+        Ok(Self {
+            prefix,
+            config: config.clone(),
+            topics,
+            publishers,
+            latest,
+            _queryable: queryable,
+            _token: token,
+            _session: session.clone(),
+        })
     }
 
     fn put(&self, name: &'static str, payload: Vec<u8>) -> anyhow::Result<()> {

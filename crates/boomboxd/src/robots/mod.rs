@@ -33,12 +33,22 @@ pub fn zenoh_config(table: &toml::Table) -> anyhow::Result<zenoh::Config> {
     if multicast.is_none() {
         let root = json.as_object_mut().context("[zenoh] is a table")?;
         let scouting = root.entry("scouting").or_insert_with(|| serde_json::json!({}));
-        let scouting = scouting.as_object_mut().context("[zenoh] scouting: expected a table")?;
+        let scouting = table_of(scouting, "[zenoh] scouting")?;
         let multicast = scouting.entry("multicast").or_insert_with(|| serde_json::json!({}));
-        let multicast = multicast.as_object_mut().context("[zenoh] scouting.multicast: expected a table")?;
+        let multicast = table_of(multicast, "[zenoh] scouting.multicast")?;
         multicast.insert("enabled".into(), serde_json::Value::Bool(false));
     }
     zenoh::Config::from_json5(&json.to_string()).map_err(|e| anyhow::anyhow!("[zenoh]: {e}"))
+}
+
+#[cfg(feature = "zenoh")]
+/// `value` as a table, or an error naming `what` and what it is instead.
+fn table_of<'a>(
+    value: &'a mut serde_json::Value,
+    what: &str,
+) -> anyhow::Result<&'a mut serde_json::Map<String, serde_json::Value>> {
+    let found = value.to_string();
+    value.as_object_mut().with_context(|| format!("{what}: expected a table, got {found}"))
 }
 
 #[cfg(feature = "zenoh")]

@@ -96,7 +96,6 @@ impl RosPublisher {
 
 /// The ROS 2 node of the service.
 pub struct RosNode {
-    _session: zenoh::Session,
     name: String,
     topics: ServiceTopics,
     detections: RosPublisher,
@@ -105,6 +104,8 @@ pub struct RosNode {
     depth: RosPublisher,
     _tf_static: RosPublisher,
     _token: LivelinessToken,
+    /// The session the node is declared on (its entities hold it weakly): last, so they go first.
+    _session: zenoh::Session,
 }
 
 impl RosNode {
@@ -136,7 +137,6 @@ impl RosNode {
         let name = format!("the ROS 2 node {}/{} (domain {})", config.namespace, config.node, config.domain_id);
         tracing::info!("{name}: topics {} (ROS 2 Jazzy over Zenoh)", named("{detections,pose,rgb,depth}"));
         Ok(Self {
-            _session: session.clone(),
             name,
             topics,
             detections,
@@ -145,6 +145,7 @@ impl RosNode {
             depth,
             _tf_static: tf_static_publisher,
             _token: token,
+            _session: session.clone(),
         })
     }
 }
@@ -155,7 +156,7 @@ impl Sink for RosNode {
     }
 
     fn event(&mut self, report: &Report<'_>) -> anyhow::Result<()> {
-        let messages = event_messages(report.output, &self.topics);
+        let messages = event_messages(report.output, &self.topics)?;
         if let Some(m) = &messages.detections {
             self.detections.publish(m)?;
         }

@@ -42,7 +42,8 @@ pub fn now_ns() -> i64 {
 
 /// A rotation by `yaw` about z.
 fn yaw_quaternion(yaw: f64) -> Quaternion {
-    Quaternion { x: 0.0, y: 0.0, z: (yaw / 2.0).sin(), w: (yaw / 2.0).cos() }
+    let [x, y, z, w] = boombox_core::Quaternion::from_axis_angle([0.0, 0.0, 1.0], yaw).to_xyzw();
+    Quaternion { x, y, z, w }
 }
 
 /// `/tf_static`: the bin frame in `[ros] parent_frame`, stamped now.
@@ -62,7 +63,7 @@ pub fn tf_static(config: &RosConfig) -> TFMessage {
 /// id, the model's confidence as score, the block's centre (half its height up) and yaw with the
 /// centre's variance (σ² on x and y; 0 elsewhere: not estimated), its size, and the event's onset
 /// (ns) as id.
-pub fn event_messages(out: &EventOutput, topics: &ServiceTopics) -> EventMessages {
+pub fn event_messages(out: &EventOutput, topics: &ServiceTopics) -> anyhow::Result<EventMessages> {
     let stamp = Time::from_ns(out.onset_ns);
     let header = |frame: &str| Header { stamp, frame_id: frame.into() };
     let mut messages = EventMessages::default();
@@ -88,6 +89,18 @@ pub fn event_messages(out: &EventOutput, topics: &ServiceTopics) -> EventMessage
         messages.pose = Some(PoseStamped { header: header(BOX_FRAME_ID), pose });
     }
     if let Some(p) = &out.prediction {
+        let pixels = p.width as usize * p.height as usize;
+        let sizes = [("rgb", p.rgb.as_ref().map(Vec::len), 3), ("depth", p.depth_mm.as_ref().map(Vec::len), 1)];
+        for (what, len, per_pixel) in sizes {
+            if let Some(len) = len.filter(|&n| n != pixels * per_pixel) {
+                anyhow::bail!(
+                    "the predicted {what} image: expected {} values for {} x {} x {per_pixel}, got {len}",
+                    pixels * per_pixel,
+                    p.width,
+                    p.height
+                );
+            }
+        }
         messages.rgb = p.rgb.as_ref().map(|rgb| Image {
             header: header(RGB_FRAME_ID),
             height: p.height,
@@ -107,5 +120,5 @@ pub fn event_messages(out: &EventOutput, topics: &ServiceTopics) -> EventMessage
             data: depth.iter().flat_map(|mm| (mm / 1000.0).to_le_bytes()).collect(),
         });
     }
-    messages
+    Ok(messages)
 }

@@ -47,7 +47,8 @@ impl FoxgloveLive {
             .bind(host, port)
             .start_blocking()
             .map_err(|e| anyhow::anyhow!("starting the Foxglove live view on {host}:{port}: {e}"))?;
-        let address = format!("ws://{host}:{}", server.port());
+        let shown = if host.contains(':') { format!("[{host}]") } else { host.to_string() };
+        let address = format!("ws://{shown}:{}", server.port());
         tracing::info!("Foxglove live view on {address} (open it in Foxglove: Open connection, Foxglove WebSocket)");
         let build = |topic: &str| context.channel_builder(topic);
         Ok(Self {
@@ -66,10 +67,15 @@ impl FoxgloveLive {
             scene: build(topics::SCENE).build(),
         })
     }
+}
 
-    /// The server's address, `ws://HOST:PORT`.
-    pub fn address(&self) -> &str {
-        &self.address
+impl Drop for FoxgloveLive {
+    /// Stops the server (a dropped handle would leave it running, holding its port); the clients
+    /// are let go.
+    fn drop(&mut self) {
+        if let Some(server) = self.server.take() {
+            server.stop().detach_all();
+        }
     }
 }
 
@@ -95,13 +101,6 @@ impl Sink for FoxgloveLive {
                 ServiceMessage::Pose(m) => self.pose.log_with_time(m, t),
                 ServiceMessage::Scene(m) => self.scene.log_with_time(m, t),
             }
-        }
-        Ok(())
-    }
-
-    fn finish(mut self: Box<Self>) -> anyhow::Result<()> {
-        if let Some(server) = self.server.take() {
-            server.stop().detach_all();
         }
         Ok(())
     }

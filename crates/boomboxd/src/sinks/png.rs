@@ -57,7 +57,13 @@ pub fn prediction_pngs(p: &Prediction) -> anyhow::Result<(Option<PngBytes>, Opti
     let (width, height) = (p.width, p.height);
     let rgb = match &p.rgb {
         Some(rgb) => {
-            let image = image::RgbImage::from_raw(width, height, rgb.clone()).context("predicted rgb image size")?;
+            let image = image::RgbImage::from_raw(width, height, rgb.clone()).with_context(|| {
+                format!(
+                    "the predicted rgb image: expected {} bytes for {width} x {height} x 3, got {}",
+                    width * height * 3,
+                    rgb.len()
+                )
+            })?;
             Some(png_bytes(image)?)
         }
         None => None,
@@ -65,8 +71,13 @@ pub fn prediction_pngs(p: &Prediction) -> anyhow::Result<(Option<PngBytes>, Opti
     let depth = match &p.depth_mm {
         Some(depth) => {
             let mm: Vec<u16> = depth.iter().map(|&d| d.round().clamp(0.0, 65535.0) as u16).collect();
-            let image = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(width, height, mm)
-                .context("predicted depth image size")?;
+            let image = image::ImageBuffer::<image::Luma<u16>, _>::from_raw(width, height, mm).with_context(|| {
+                format!(
+                    "the predicted depth image: expected {} values for {width} x {height}, got {}",
+                    width * height,
+                    depth.len()
+                )
+            })?;
             Some(png_bytes(image)?)
         }
         None => None,

@@ -64,11 +64,13 @@ def store() -> Any:
     return pick_target.typestore()
 
 
-def _start(boomboxd: Path, endpoint: str, tmp_path: Path, drops: int, realtime: bool) -> subprocess.Popen:
+def _start(
+    boomboxd: Path, endpoint: str, tmp_path: Path, drops: int, realtime: bool, ros: bool = True
+) -> subprocess.Popen:
     config = tmp_path / "boomboxd.toml"
     config.write_text(
-        f"[ros]\nbin_position = [{', '.join(map(str, BIN_POSITION))}]\nbin_yaw = {BIN_YAW}\n"
-        '[fleet]\nsite = "lab"\nbin = "bin7"\n'
+        f"[ros]\nenabled = {str(ros).lower()}\nbin_position = [{', '.join(map(str, BIN_POSITION))}]\n"
+        f'bin_yaw = {BIN_YAW}\n[fleet]\nsite = "lab"\nbin = "bin7"\n'
     )
     assert (MODELS / "boombox_pose.onnx").exists(), "the shipped pose bundle is in models/"
     cmd = [boomboxd, "run", "--source", "sim:0:1", "--drops", str(drops), "--model", MODELS, "--zenoh", endpoint]
@@ -219,3 +221,22 @@ def test_a_late_subscriber_gets_the_latest_pick_and_the_fleet_its_state(
     finally:
         err = _stop(proc)
     assert proc.returncode in (0, -signal.SIGTERM), err
+
+
+def test_the_fleet_keys_alone_publish_every_pick(router: tuple[Any, str], boomboxd: Path, tmp_path: Path) -> None:
+    """Without the ROS node (`[ros] enabled = false`) the fleet's keys still publish each drop."""
+    session, endpoint = router
+    poses: queue.Queue = queue.Queue()
+    subscriber = session.declare_subscriber("boombox/*/*/pose", lambda s: poses.put(bytes(s.payload.to_bytes())))
+    tokens: queue.Queue = queue.Queue()
+    liveliness = session.liveliness().declare_subscriber("@ros2_lv/**", lambda s: tokens.put(str(s.key_expr)))
+    proc = _start(boomboxd, endpoint, tmp_path, drops=2, realtime=True, ros=False)
+    assert proc.stdout is not None
+    lines = [json.loads(line) for line in proc.stdout]
+    err = _stop(proc)
+    assert proc.returncode == 0 and len(lines) == 2, err
+    got = [json.loads(poses.get(timeout=10)) for _ in lines]
+    assert [p["onset_ns"] for p in got] == [line["onset_ns"] for line in lines]
+    assert tokens.empty(), "no ROS node without [ros]"
+    subscriber.undeclare()
+    liveliness.undeclare()

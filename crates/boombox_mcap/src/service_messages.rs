@@ -111,9 +111,14 @@ pub fn features_image(
 
 /// A predicted RGB image (`rgb8`, rows top to bottom) for [`topics::PREDICTED_RGB`].
 pub fn rgb_image(time_ns: u64, width: u32, height: u32, rgb: &[u8]) -> Result<RawImage> {
-    let step = image_step("predicted rgb", width, height, 3, 1, rgb.len())?;
+    rgb8_image("predicted rgb", time_ns, width, height, rgb)
+}
+
+/// An `rgb8` image of the camera's view, called `what` in errors (the camera's and the predicted).
+pub(crate) fn rgb8_image(what: &str, time_ns: u64, width: u32, height: u32, rgb: &[u8]) -> Result<RawImage> {
+    let step = image_step(what, width, height, 3, 1, rgb.len())?;
     Ok(RawImage {
-        timestamp: Some(timestamp("predicted rgb time", time_ns)?),
+        timestamp: Some(timestamp(&format!("{what} time"), time_ns)?),
         frame_id: topics::RGB_FRAME_ID.into(),
         width,
         height,
@@ -125,9 +130,14 @@ pub fn rgb_image(time_ns: u64, width: u32, height: u32, rgb: &[u8]) -> Result<Ra
 
 /// A predicted depth image (`32FC1`, mm) for [`topics::PREDICTED_DEPTH`].
 pub fn depth_image(time_ns: u64, width: u32, height: u32, depth_mm: &[f32]) -> Result<RawImage> {
-    let step = image_step("predicted depth", width, height, 1, 4, depth_mm.len())?;
+    depth_mm_image("predicted depth", time_ns, width, height, depth_mm)
+}
+
+/// A `32FC1` depth image in mm of the camera's view, called `what` in errors.
+pub(crate) fn depth_mm_image(what: &str, time_ns: u64, width: u32, height: u32, depth_mm: &[f32]) -> Result<RawImage> {
+    let step = image_step(what, width, height, 1, 4, depth_mm.len())?;
     Ok(RawImage {
-        timestamp: Some(timestamp("predicted depth time", time_ns)?),
+        timestamp: Some(timestamp(&format!("{what} time"), time_ns)?),
         frame_id: topics::DEPTH_FRAME_ID.into(),
         width,
         height,

@@ -7,13 +7,14 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use foxglove::Encode;
-use foxglove::messages::{RawAudio, RawImage};
+use foxglove::messages::RawAudio;
 use mcap::records::{MessageHeader, Metadata};
 use prost::bytes::Bytes;
 
 use crate::error::{McapError, Result, invalid};
 use boombox_core::SampleClock;
 
+use crate::service_messages::{depth_mm_image, rgb8_image};
 use crate::time::{ns_to_frames, timestamp};
 use crate::topics::{self, AUDIO_BLOCK_FRAMES};
 use crate::truth::DropTruth;
@@ -382,16 +383,7 @@ impl<W: Write + Seek> SessionWriter<W> {
     /// Writes the top-down RGB image of the settled scene, `rgb8`: `width * height * 3` bytes, rows
     /// top to bottom, R, G, B per pixel.
     pub fn write_rgb(&mut self, time_ns: u64, width: u32, height: u32, rgb: &[u8]) -> Result<()> {
-        let step = image_step("rgb", width, height, 3, 1, rgb.len())?;
-        let msg = RawImage {
-            timestamp: Some(timestamp("rgb time", time_ns)?),
-            frame_id: topics::RGB_FRAME_ID.into(),
-            width,
-            height,
-            encoding: topics::RGB_ENCODING.into(),
-            step,
-            data: Bytes::copy_from_slice(rgb),
-        };
+        let msg = rgb8_image("rgb", time_ns, width, height, rgb)?;
         self.write_message(topics::CAMERA_RGB, time_ns, &msg)
     }
 
@@ -399,20 +391,7 @@ impl<W: Write + Seek> SessionWriter<W> {
     /// camera in millimetres, rows top to bottom, as `32FC1` (little-endian f32; every bit pattern,
     /// NaN included, is stored as it is).
     pub fn write_depth(&mut self, time_ns: u64, width: u32, height: u32, depth_mm: &[f32]) -> Result<()> {
-        let step = image_step("depth", width, height, 1, 4, depth_mm.len())?;
-        let mut data = Vec::with_capacity(depth_mm.len() * 4);
-        for d in depth_mm {
-            data.extend_from_slice(&d.to_le_bytes());
-        }
-        let msg = RawImage {
-            timestamp: Some(timestamp("depth time", time_ns)?),
-            frame_id: topics::DEPTH_FRAME_ID.into(),
-            width,
-            height,
-            encoding: topics::DEPTH_ENCODING.into(),
-            step,
-            data: Bytes::from(data),
-        };
+        let msg = depth_mm_image("depth", time_ns, width, height, depth_mm)?;
         self.write_message(topics::CAMERA_DEPTH, time_ns, &msg)
     }
 

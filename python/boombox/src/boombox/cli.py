@@ -1,4 +1,4 @@
-"""The ``boombox`` command: ``boombox dataset | train | evaluate | export``."""
+"""The ``boombox`` command: dataset, train, evaluate, baselines, experiment, transfer, report, export."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import sys
 from collections.abc import Sequence
 
 # One module per subcommand, in the order `boombox --help` lists them.
-SUBCOMMANDS = ("dataset", "train", "evaluate", "export")
+SUBCOMMANDS = ("dataset", "train", "evaluate", "baselines", "experiment", "transfer", "report", "export")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -129,6 +129,28 @@ def predict(
     bar.close()
 
 
+def baseline_results(
+    data: Any,
+    train: Sequence[int] | np.ndarray,
+    indices: Sequence[int] | np.ndarray,
+    *,
+    rule: MaskRule | None = None,
+    evaluator: Evaluator | None = None,
+    progress: bool = True,
+) -> dict[str, list[dict[str, Any]]]:
+    """Per-sample metrics of every baseline (``boombox.baselines``) fitted on ``train`` and scored on
+    ``indices``; the mean images through ``rule`` (default: the training labels' midpoint rule)."""
+    if rule is None:
+        rule = MaskRule.from_manifest(data.manifest, **calibrate_thresholds(data, train))
+    evaluator = evaluator if evaluator is not None else Evaluator(data)
+
+    def mean_images() -> dict[str, np.ndarray]:
+        return {f"mean image ({t})": rule.mask(mean_label(data, train, t)[None], t)[0] for t in ("rgb", "depth")}
+
+    masks = baseline_masks(data, train, indices, mean_image_masks=mean_images)
+    return baseline_records(evaluator, masks, indices, progress=progress)
+
+
 def evaluate_runs(
     runs: Sequence[str | Any],
     data_root: str | Any,
@@ -195,12 +217,7 @@ def evaluate_runs(
         for output, chunk in predict(module, data, indices, batch_size=batch_size, progress=progress):
             records[name].extend(evaluator.score_batch(rule_i.mask(output, info["target"]), chunk))
     if baselines:
-
-        def mean_images() -> dict[str, np.ndarray]:
-            return {f"mean image ({t})": rule.mask(mean_label(data, train, t)[None], t)[0] for t in ("rgb", "depth")}
-
-        masks = baseline_masks(data, train, indices, mean_image_masks=mean_images)
-        records.update(baseline_records(evaluator, masks, indices, progress=progress))
+        records.update(baseline_results(data, train, indices, rule=rule, evaluator=evaluator, progress=progress))
     return {
         "split": split,
         "samples": int(len(indices)),

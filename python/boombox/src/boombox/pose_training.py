@@ -52,6 +52,7 @@ class PoseModule(L.LightningModule):
         lr: float = 2e-3,
         weight_decay: float = 1e-4,
         mirror: float = 0.5,
+        binarise: float | None = None,
         targets: PoseTargets | None = None,
         evaluator: Evaluator | None = None,
         box: boombox_rs.BoxDescription | None = None,
@@ -68,6 +69,7 @@ class PoseModule(L.LightningModule):
             hidden=hidden,
             dropout=dropout,
             position_scale=position_scale,
+            binarise=binarise,
         )
         self.targets = targets
         self.evaluator = evaluator

@@ -27,9 +27,11 @@ from boombox.runs import (
     CSV_LOGS,
     RUN_FORMAT_VERSION,
     TENSORBOARD_LOGS,
+    best_checkpoint,
     check_data,
     checkpoint_dir,
     last_checkpoint,
+    load_module,
     manifest_reference,
     read_run,
     relative_path,
@@ -57,9 +59,13 @@ RECIPES: dict[str, dict[str, Any]] = {
 @dataclasses.dataclass
 class TrainOptions:
     """Everything ``boombox train`` takes. ``target`` "pose" trains the pose network (``frames``,
-    ``width``, ``hidden``, ``dropout``, ``weight_decay`` and ``mirror`` are its own), "rgb" or "depth" one
-    of the paper's networks (``milestones``, ``gamma``, ``foreground_weight``, ``augment`` are theirs);
-    ``epochs``, ``batch_size`` and ``lr`` default to the recipe of each (``RECIPES``)."""
+        ``width``, ``hidden``, ``dropout``, ``weight_decay``, ``mirror``, ``binarise`` (features cut to 0 / 1 at
+    that level) and ``init`` (a pose run whose best weights it starts from: fine-tuning) are its own), "rgb"
+    or "depth" one
+        of the paper's networks (``milestones``, ``gamma``, ``foreground_weight``, ``augment`` are theirs);
+        ``shapes`` keeps the training and validation drops of those shapes only (the test split keeps all, so
+        that its per-shape scores show the transfer to the others); ``epochs``, ``batch_size`` and ``lr``
+        default to the recipe of each (``RECIPES``)."""
 
     data: Path
     target: str
@@ -73,6 +79,9 @@ class TrainOptions:
     dropout: float = 0.2
     weight_decay: float = 1e-4
     mirror: float = 0.5
+    binarise: float | None = None
+    shapes: Sequence[str] | None = None
+    init: Path | None = None
     milestones: tuple[int, ...] = MILESTONES
     gamma: float = 0.5
     seed: int = 0
@@ -94,6 +103,8 @@ class TrainOptions:
 
     def __post_init__(self) -> None:
         self.data, self.out = Path(self.data), Path(self.out)
+        self.init = Path(self.init) if self.init is not None else None
+        self.shapes = list(self.shapes) if self.shapes is not None else None
         if self.target not in TARGETS:
             raise TrainError(f"target must be one of {', '.join(TARGETS)}, got {self.target!r}")
         recipe = self.recipe()
@@ -118,6 +129,12 @@ class TrainOptions:
                 f"dropout must lie in [0, 1), mirror in [0, 1] and weight_decay >= 0, got dropout {self.dropout}, "
                 f"mirror {self.mirror}, weight_decay {self.weight_decay}"
             )
+        if self.binarise is not None and not 0.0 <= self.binarise < 1.0:
+            raise TrainError(f"binarise must be a feature level in [0, 1), got {self.binarise}")
+        if self.shapes is not None and not self.shapes:
+            raise TrainError("shapes: expected at least one shape name, got none")
+        if self.arch == "paper" and (self.binarise is not None or self.init is not None):
+            raise TrainError("binarise and init are options of the pose network, not the paper's networks")
         if self.arch == "pose" and (self.augment is not None or self.foreground_weight != 1.0):
             raise TrainError(
                 "--augment and --foreground-weight are options of the paper's networks, not the pose network"
@@ -153,6 +170,14 @@ def make_split(data: Any, options: TrainOptions) -> dict[str, np.ndarray]:
     seed = options.seed if options.split_seed is None else options.split_seed
     split = split_indices(data, how=options.split, seed=seed, val=options.val, test=options.test)
     split = {k: np.asarray(v, dtype=np.int64) for k, v in split.items()}
+    if options.shapes is not None:
+        known = {str(s["shape"]) for s in data.samples}
+        unknown = sorted(set(options.shapes) - known)
+        if unknown:
+            raise TrainError(f"shapes {unknown}: the data set holds {sorted(known)}")
+        keep = set(options.shapes)
+        for part in ("train", "val"):
+            split[part] = np.array([i for i in split[part] if str(data.samples[int(i)]["shape"]) in keep], np.int64)
     for part in ("train", "val"):
         if len(split[part]) == 0:
             raise TrainError(f"the {options.split} split leaves no {part} samples (data set of {len(data)} samples)")
@@ -164,7 +189,7 @@ def make_split(data: Any, options: TrainOptions) -> dict[str, np.ndarray]:
 
 #: Options a resumed run must keep (they shape its network or its loss).
 _RESUMED_OPTIONS = {
-    "pose": ("frames", "width", "hidden", "dropout", "mirror", "weight_decay"),
+    "pose": ("frames", "width", "hidden", "dropout", "mirror", "weight_decay", "binarise"),
     "paper": ("foreground_weight",),
 }
 
@@ -214,11 +239,24 @@ def _pose_module(
         lr=options.recipe().lr,
         weight_decay=options.weight_decay,
         mirror=options.mirror,
+        binarise=options.binarise,
         targets=PoseTargets.of(data.samples, box),
         evaluator=evaluator,
         box=box,
         views=mirrors(box) if options.mirror > 0 else mirrors(box)[:1],
     )
+    if options.init is not None:
+        start = load_module(best_checkpoint(options.init))
+        if not isinstance(start, PoseModule):
+            raise TrainError(f"init {options.init}: a run of the paper's networks, not of the pose network")
+        theirs = {k: tuple(v.shape) for k, v in start.net.state_dict().items()}
+        ours = {k: tuple(v.shape) for k, v in module.net.state_dict().items()}
+        if theirs != ours or start.net.binarise != module.net.binarise:
+            raise TrainError(
+                f"init {options.init}: its network differs from this run's (frames, width, hidden, binarise, "
+                "channels and mel bands must match)"
+            )
+        module.net.load_state_dict(start.net.state_dict())
     datamodule = PoseDataModule(
         data, split, frames=options.frames, batch_size=options.recipe().batch_size, workers=options.workers
     )

@@ -47,6 +47,23 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         default=0.5,
         help="probability of showing a sample as the box's mirror image in x, and in y (default 0.5; 0: off)",
     )
+    pose.add_argument(
+        "--binarise",
+        type=float,
+        default=None,
+        metavar="LEVEL",
+        help="cut the features to 0 / 1 at this level in [0, 1) (the amplitude ablation; default off)",
+    )
+    pose.add_argument(
+        "--init",
+        type=Path,
+        default=None,
+        metavar="RUN",
+        help="start from the best weights of this pose run (fine-tune)",
+    )
+    p.add_argument(
+        "--shapes", nargs="+", default=None, help="train and validate on these shapes only (the test split keeps all)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the split, the weights and the shuffling (default 0)")
     p.add_argument(
         "--split-seed",
@@ -144,6 +161,9 @@ def run(args: argparse.Namespace) -> int:
         dropout=args.dropout,
         weight_decay=args.weight_decay,
         mirror=args.mirror,
+        binarise=args.binarise,
+        shapes=args.shapes,
+        init=args.init,
         seed=args.seed,
         split_seed=args.split_seed,
         split=args.split,

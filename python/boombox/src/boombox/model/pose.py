@@ -73,7 +73,8 @@ class PoseNet(nn.Module):
     The trunk: BatchNorm of the input, then six 3 x 3 convolutions of ``width``, ``width``, 2 ``width``,
     2 ``width``, 2 ``width``, 2 ``width`` channels, the first halving the mel axis and the third, fifth and
     sixth halving both axes; flattened (channels x mels x frames stay apart), dropout, a hidden layer of
-    ``hidden`` units, dropout and the linear head.
+    ``hidden`` units, dropout and the linear head. With ``binarise`` the features are first cut to 0 or 1
+    at that level (what is left is where and when there is sound, not how loud).
     """
 
     def __init__(
@@ -86,8 +87,11 @@ class PoseNet(nn.Module):
         hidden: int = 256,
         dropout: float = 0.2,
         position_scale: float = 0.05,
+        binarise: float | None = None,
     ) -> None:
         super().__init__()
+        if binarise is not None and not 0.0 <= binarise < 1.0:
+            raise ValueError(f"binarise must be None or a feature level in [0, 1), got {binarise}")
         for name, value in (("in_channels", in_channels), ("n_mels", n_mels), ("frames", frames), ("width", width)):
             if value < 1:
                 raise ValueError(f"{name} must be at least 1, got {value}")
@@ -95,6 +99,8 @@ class PoseNet(nn.Module):
             raise ValueError(f"position_scale must be > 0 m, got {position_scale}")
         self.in_channels, self.n_mels, self.frames = in_channels, n_mels, frames
         self.position_scale = position_scale
+        #: Features above this level read as 1 and the rest as 0 (the amplitude ablation), or None: as they are.
+        self.binarise = binarise
         w = width
         self.trunk = nn.Sequential(
             nn.BatchNorm2d(in_channels),
@@ -118,6 +124,10 @@ class PoseNet(nn.Module):
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         """The raw output [B, 13] of features [B, C, n_mels, F]: the first ``frames`` frames are read."""
+        return self.head[-1](self.hidden(features))
+
+    def hidden(self, features: torch.Tensor) -> torch.Tensor:
+        """The last hidden layer [B, hidden] (after its ReLU and dropout) of features [B, C, n_mels, F]."""
         if features.shape[1] != self.in_channels or features.shape[2] != self.n_mels:
             raise ValueError(
                 f"features of {features.shape[1]} channels x {features.shape[2]} mel bands, the network takes "
@@ -125,7 +135,10 @@ class PoseNet(nn.Module):
             )
         if features.shape[3] < self.frames:
             raise ValueError(f"features of {features.shape[3]} frames, the network reads the first {self.frames}")
-        return self.head(self.trunk(features[:, :, :, : self.frames]))
+        x = features[:, :, :, : self.frames]
+        if self.binarise is not None:
+            x = (x > self.binarise).to(x.dtype)
+        return self.head[:-1](self.trunk(x))
 
     def fused(self) -> PoseNet:
         """A copy in eval mode with each convolution's BatchNorm folded into it (what a bundle runs: the same

@@ -1,0 +1,36 @@
+"""``boombox report``: the results page from what ``boombox experiment`` and ``boombox transfer`` wrote."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Adds ``report`` and its options."""
+    p = subparsers.add_parser(
+        "report",
+        help="write the results page (README.md and PNG figures) of an experiment",
+        description="Tables (mean ± SEM over seeds) and figures — bars against the baselines, shape transfer, the "
+        "data-scale curve, mic swaps, channel shifts, the t-SNE of the hidden layer, a qualitative grid, training "
+        "curves and the unseen box's fine-tuning curve — each with the command, data fingerprint, epochs and time "
+        "behind it.",
+    )
+    p.add_argument("--experiment", type=Path, required=True, help="the directory of `boombox experiment --out`")
+    p.add_argument("--transfer", type=Path, default=None, help="the directory of `boombox transfer --out`")
+    p.add_argument("--out", type=Path, required=True, help="where README.md and figures/ go (e.g. docs/results)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Writes the page."""
+    from boombox.report import make_report
+
+    for given in (args.experiment, args.transfer):
+        if given is not None and args.out.resolve() == given.resolve():
+            raise ValueError(f"--out {args.out} is an input folder: write the page elsewhere")
+    command = "boombox " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("boombox") else None
+    print(f"wrote {make_report(args.experiment, args.out, transfer=args.transfer, command=command)}")
+    return 0

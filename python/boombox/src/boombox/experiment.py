@@ -1,0 +1,323 @@
+"""The paper's protocol on the project's data (``boombox experiment``): the pose network trained with
+several seeds, each seed with its own split, on the paper's random 80/10/10 split and on a held-out day
+(seed k holds out the (k+1)-th last day, so that each seed meets another day); every run scored with
+the baselines on its test split (``boombox.evaluate.evaluate_runs``), and the scores summarised over the
+seeds as mean and standard error of the mean.
+
+Variants are retrained the same way: ``binarised`` (features cut to 0 / 1: no amplitude),
+``no mirror`` (trained without the box's mirror images, scored on one view), ``shape <name>`` (trained
+and validated on one shape only; its test split keeps every shape, so its per-shape rows are the
+shape-transfer comparison) and ``train <N>`` (at most N training drops: the data-scale curve).
+
+Every run lives in ``OUT/<split>/<variant>/seed_<k>`` and is reused when complete (resumed when
+interrupted); each run's evaluation is kept beside it (``evaluation.json``), and ``OUT/experiment.json``
+holds the summaries, the per-seed results and what each took.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from boombox.data import BoomboxData
+
+log = logging.getLogger(__name__)
+
+#: The splits: the paper's random 80/10/10, and a held-out day.
+SPLITS = ("random", "day")
+#: The metrics summarised over seeds (``boombox.evaluate.summarize``'s keys).
+METRICS = ("iou", "localization", "centre_error_cm_median", "yaw_error_deg_median", "shape_accuracy")
+#: The level retrained ``binarised`` variants cut the features at: -40 dB below the event's loudest bin.
+BINARY_LEVEL = 0.5
+#: The main network's variant name.
+MAIN = "pose network"
+
+
+class ExperimentError(ValueError):
+    """Options of an experiment that do not fit its data."""
+
+
+@dataclasses.dataclass
+class ExperimentOptions:
+    """What ``boombox experiment`` takes."""
+
+    data: Path
+    out: Path
+    seeds: Sequence[int] = (0, 1, 2)
+    splits: Sequence[str] = SPLITS
+    variants: Sequence[str] = ()
+    variant_splits: Sequence[str] | None = None
+    epochs: int = 40
+    threads: int | None = None
+    views: int = 2
+    baselines: bool = True
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        self.data, self.out = Path(self.data), Path(self.out)
+        for split in list(self.splits) + list(self.variant_splits or []):
+            if split not in SPLITS:
+                raise ExperimentError(f"split must be one of {SPLITS}, got {split!r}")
+        if not self.seeds:
+            raise ExperimentError("an experiment needs at least one seed, got none")
+        if len(set(self.seeds)) != len(self.seeds):
+            raise ExperimentError(f"seeds must differ, got {list(self.seeds)}")
+        if self.epochs < 1:
+            raise ExperimentError(f"epochs must be at least 1, got {self.epochs}")
+        for v in self.variants:
+            variant_changes(v)
+
+
+def variant_changes(variant: str) -> dict[str, Any]:
+    """The ``TrainOptions`` fields a variant changes (see the module doc); an error names the known ones."""
+    if variant == MAIN:
+        return {}
+    if variant == "binarised":
+        return {"binarise": BINARY_LEVEL}
+    if variant == "no mirror":
+        return {"mirror": 0.0}
+    kind, _, value = variant.partition(" ")
+    if kind == "shape" and value:
+        return {"shapes": [value]}
+    if kind == "train" and value.isdigit() and int(value) > 0:
+        return {"max_train_samples": int(value)}
+    raise ExperimentError(
+        f"variant {variant!r}: expected 'binarised', 'no mirror', 'shape <name>' or 'train <N>' (N >= 1)"
+    )
+
+
+def held_out_day(data: BoomboxData, seed_position: int) -> str:
+    """The day seed number ``seed_position`` (0, 1, ...) holds out: the (position + 1)-th last session."""
+    days = sorted({str(s["session"]) for s in data.samples})
+    if len(days) < 2:
+        raise ExperimentError(f"a held-out day needs at least 2 days, the data set has {len(days)}")
+    return days[-1 - seed_position % len(days)]
+
+
+def run_dir(out: Path, split: str, variant: str, seed: int) -> Path:
+    """Where the run of one split, variant and seed lives."""
+    return out / split / variant.replace(" ", "_") / f"seed_{seed}"
+
+
+def train_options(
+    options: ExperimentOptions, data: BoomboxData, split: str, variant: str, seed: int, position: int
+) -> Any:
+    """The ``TrainOptions`` of one run (its split drawn by its own seed)."""
+    from boombox.train import TrainOptions
+
+    held: dict[str, Any] = {"split": "random"}
+    if split == "day":
+        held = {"split": "session", "test": [held_out_day(data, position)]}
+    return TrainOptions(
+        data=options.data,
+        target="pose",
+        out=run_dir(options.out, split, variant, seed),
+        epochs=options.epochs,
+        seed=seed,
+        threads=options.threads,
+        progress=options.progress,
+        **held,
+        **variant_changes(variant),
+    )
+
+
+def train_run(train_opts: Any) -> dict[str, Any]:
+    """Trains a run, or reuses it when it is complete (resumes it when interrupted); its result and the
+    seconds its training took (as recorded when it was trained)."""
+    from boombox.runs import RUN_FILE, last_checkpoint
+    from boombox.train import train
+
+    record = train_opts.out / RUN_FILE
+    if record.exists():
+        done = json.loads(record.read_text())
+        if "result" in done and done.get("options", {}).get("epochs") == train_opts.epochs:
+            return done["result"] | {"train_s": done.get("train_s")}
+    train_opts.resume = last_checkpoint(train_opts.out).exists()
+    started = time.monotonic()
+    result = train(train_opts)
+    seconds = time.monotonic() - started
+    done = json.loads(record.read_text())
+    done["train_s"] = seconds
+    record.write_text(json.dumps(done, indent=2))
+    return result | {"train_s": seconds}
+
+
+def views_of_variant(variant: str, views: int) -> int:
+    """A network trained without the box's mirrors runs on one view."""
+    return 1 if variant_changes(variant).get("mirror") == 0.0 else views
+
+
+def evaluate_run(path: Path, data_root: Path, *, views: int, baselines: bool, progress: bool) -> dict[str, Any]:
+    """The run's evaluation on its test split (kept in ``evaluation.json`` beside it and reused)."""
+    from boombox.evaluate import evaluate_runs, to_json
+
+    keep = path / "evaluation.json"
+    if keep.exists():
+        done = json.loads(keep.read_text())
+        if done.get("views") == views and done.get("baselines") == baselines:
+            return done
+    started = time.monotonic()
+    result = evaluate_runs([path], data_root, split="test", baselines=baselines, progress=progress, views=views)
+    result.pop("data", None)
+    result |= {"views": views, "baselines": baselines, "evaluate_s": time.monotonic() - started}
+    keep.write_text(to_json(result))
+    return json.loads(keep.read_text())
+
+
+def mean_sem(values: Sequence[float | None]) -> dict[str, Any]:
+    """Mean, standard error of the mean (sample standard deviation / sqrt n; None for one value) and the
+    values, over those that are not None."""
+    vs = [float(v) for v in values if v is not None]
+    if not vs:
+        return {"mean": None, "sem": None, "n": 0, "values": []}
+    sem = float(np.std(vs, ddof=1) / math.sqrt(len(vs))) if len(vs) > 1 else None
+    return {"mean": float(np.mean(vs)), "sem": sem, "n": len(vs), "values": vs}
+
+
+def aggregate(per_seed: Sequence[Mapping[str, Mapping[str, Mapping[str, Any]]]]) -> dict[str, Any]:
+    """{method: {shape: {metric: mean_sem}}} of per-seed ``{method: summarize(...)}`` results."""
+    methods: dict[str, dict[str, Any]] = {}
+    for results in per_seed:
+        for method, shapes in results.items():
+            for shape in shapes:
+                methods.setdefault(method, {}).setdefault(shape, None)
+    out: dict[str, Any] = {}
+    for method, shapes in methods.items():
+        out[method] = {}
+        for shape in shapes:
+            rows = [r[method][shape] for r in per_seed if method in r and shape in r[method]]
+            out[method][shape] = {m: mean_sem([row.get(m) for row in rows]) for m in METRICS} | {
+                "n": int(sum(row["n"] for row in rows))
+            }
+    return out
+
+
+def run_experiment(
+    options: ExperimentOptions, *, report: Callable[[str], None] = print, command: str | None = None
+) -> dict[str, Any]:
+    """Trains and evaluates every (split, variant, seed) of ``options`` (reusing finished runs) and writes
+    ``OUT/experiment.json``; its content."""
+    data = BoomboxData(options.data)
+    started = time.monotonic()
+    variants = [MAIN, *options.variants]
+    out: dict[str, Any] = {
+        "command": command,
+        "data": {
+            "root": str(options.data),
+            "key": data.manifest.get("key"),
+            "data_fingerprint": data.manifest["data_fingerprint"],
+            "samples": len(data),
+            "days": len({(s.get("box_seed"), s["session"]) for s in data.samples}),
+        },
+        "options": {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(options).items()},
+        "splits": {},
+    }
+    path = options.out / "experiment.json"
+    options.out.mkdir(parents=True, exist_ok=True)
+    for split in options.splits:
+        out["splits"][split] = {}
+        for variant in variants:
+            if variant != MAIN and options.variant_splits is not None and split not in options.variant_splits:
+                continue
+            seeds: dict[str, Any] = {}
+            for position, seed in enumerate(options.seeds):
+                opts = train_options(options, data, split, variant, seed, position)
+                report(f"{split} split, {variant}, seed {seed}: training {opts.out}")
+                result = train_run(opts)
+                views = views_of_variant(variant, options.views)
+                evaluation = evaluate_run(
+                    opts.out,
+                    options.data,
+                    views=views,
+                    baselines=options.baselines and variant == MAIN,
+                    progress=options.progress,
+                )
+                network = next(m for m in evaluation["results"] if m.startswith("pose network"))
+                results = dict(evaluation["results"])
+                results[variant] = results.pop(network)
+                seeds[str(seed)] = {
+                    "run": str(opts.out),
+                    "test": list(opts.test) if opts.test is not None else None,
+                    "train_samples": result["train_samples"],
+                    "best_epoch": result["best_epoch"],
+                    "epochs": options.epochs,
+                    "views": views,
+                    "train_s": result.get("train_s"),
+                    "evaluate_s": evaluation.get("evaluate_s"),
+                    "results": results,
+                }
+                r = results[variant]["all"]
+                report(
+                    f"  IoU {r['iou']:.3f}, localization {r['localization']:.3f}, centre "
+                    f"{r['centre_error_cm_median']:.2f} cm on {r['n']} test drops"
+                )
+            out["splits"][split][variant] = {
+                "seeds": seeds,
+                "summary": aggregate([s["results"] for s in seeds.values()]),
+            }
+            out["elapsed_s"] = time.monotonic() - started
+            _write(path, out)
+    return out
+
+
+def _write(path: Path, value: Any) -> None:
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(value, indent=2))
+    tmp.replace(path)
+
+
+def format_summary(summary: Mapping[str, Any], *, shape: str = "all") -> str:
+    """A text table of ``aggregate``'s result for one shape: mean ± SEM per method."""
+
+    def cell(v: Mapping[str, Any], fmt: str) -> str:
+        if v["mean"] is None:
+            return "-"
+        return format(v["mean"], fmt) + ("" if v["sem"] is None else " ± " + format(v["sem"], fmt))
+
+    header = f"{'method':<28} {'IoU':>15} {'localization':>15} {'centre cm':>13} {'yaw deg':>13} {'shape acc':>15}"
+    lines = [header, "-" * len(header)]
+    for method, shapes in summary.items():
+        if shape not in shapes:
+            continue
+        s = shapes[shape]
+        lines.append(
+            f"{method:<28} {cell(s['iou'], '.3f'):>15} {cell(s['localization'], '.3f'):>15} "
+            f"{cell(s['centre_error_cm_median'], '.2f'):>13} {cell(s['yaw_error_deg_median'], '.1f'):>13} "
+            f"{cell(s['shape_accuracy'], '.3f'):>15}"
+        )
+    return "\n".join(lines)
+
+
+def run_ablations(options: ExperimentOptions, *, report: Callable[[str], None] = print) -> dict[str, Any]:
+    """The test-time ablations (``boombox.ablations``) on the first seed's network of each split (and the
+    mic swaps of its ``no mirror`` variant where that was trained), on its test split; writes
+    ``OUT/ablations.json``."""
+    from boombox.ablations import channel_shifts, hidden_embedding, mic_swaps
+    from boombox.runs import read_run
+
+    data = BoomboxData(options.data)
+    seed = options.seeds[0]
+    out: dict[str, Any] = {"seed": seed, "splits": {}}
+    for split in options.splits:
+        run = run_dir(options.out, split, MAIN, seed)
+        test = read_run(run)["split"]["test"]
+        started = time.monotonic()
+        report(f"{split} split: ablations of {run} on {len(test)} test drops")
+        part: dict[str, Any] = {"run": str(run), "mic swaps": {MAIN: mic_swaps(run, data, test)}}
+        unmirrored = run_dir(options.out, split, "no mirror", seed)
+        if (unmirrored / "run.json").exists() and "result" in json.loads((unmirrored / "run.json").read_text()):
+            part["mic swaps"]["no mirror"] = mic_swaps(unmirrored, data, test)
+        part["channel shifts"] = channel_shifts(run, data, test, views=options.views)
+        part["t-SNE"] = hidden_embedding(run, data, test, seed=seed)
+        part["seconds"] = time.monotonic() - started
+        out["splits"][split] = part
+        _write(options.out / "ablations.json", out)
+    return out

@@ -1,0 +1,562 @@
+"""The results page (``boombox report``): ``README.md`` and its PNG figures from what ``boombox
+experiment`` (``experiment.json``, ``ablations.json``) and ``boombox transfer`` (``transfer.json``)
+wrote. Every table is mean ± SEM over the seeds; every figure's caption says the command that made
+its numbers, the data fingerprint, the epochs and how long it took.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from boombox.experiment import MAIN, METRICS
+
+#: Column titles of the metrics.
+TITLES = {
+    "iou": "IoU",
+    "localization": "localization",
+    "centre_error_cm_median": "centre cm",
+    "yaw_error_deg_median": "yaw °",
+    "shape_accuracy": "shape acc",
+}
+#: Decimals of each metric in the tables.
+DECIMALS = {"iou": 3, "localization": 3, "centre_error_cm_median": 2, "yaw_error_deg_median": 1, "shape_accuracy": 3}
+#: The split names on the page.
+SPLIT_TITLES = {"random": "random 80/10/10 split (the paper's)", "day": "held-out day"}
+
+
+class ReportError(ValueError):
+    """Inputs the report cannot be made from."""
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def cell(value: Mapping[str, Any] | None, metric: str) -> str:
+    """``mean ± sem`` of one aggregated metric ("-" where there is none)."""
+    if value is None or value.get("mean") is None or (isinstance(value["mean"], float) and math.isnan(value["mean"])):
+        return "-"
+    d = DECIMALS[metric]
+    text = f"{value['mean']:.{d}f}"
+    return text if value.get("sem") is None else f"{text} ± {value['sem']:.{d}f}"
+
+
+def table(rows: Mapping[str, Mapping[str, Any]], *, shape: str = "all", bold: str | None = None) -> str:
+    """A Markdown table of ``{method: {shape: {metric: mean_sem}}}`` rows."""
+    head = "| method | " + " | ".join(TITLES[m] for m in METRICS) + " | seeds |"
+    lines = [head, "|" + "---|" * (len(METRICS) + 2)]
+    for method, shapes in rows.items():
+        s = shapes.get(shape)
+        if s is None:
+            continue
+        seeds = max((s[m]["n"] for m in METRICS if isinstance(s.get(m), dict)), default=0)
+        name = f"**{method}**" if method == bold else method
+        lines.append(f"| {name} | " + " | ".join(cell(s.get(m), m) for m in METRICS) + f" | {seeds} |")
+    return "\n".join(lines)
+
+
+def _methods(split: Mapping[str, Any]) -> dict[str, Any]:
+    """The main table's methods of a split: the network, its retrained variants (not the one-shape and
+    data-scale ones, which have their own sections) and the baselines, in that order."""
+    rows: dict[str, Any] = {}
+    for variant, v in split.items():
+        if variant.startswith(("shape ", "train ")):
+            continue
+        for method, shapes in v["summary"].items():
+            if variant == MAIN or method == variant:
+                rows[method] = shapes
+    return dict(sorted(rows.items(), key=lambda kv: (kv[0] != MAIN, kv[0] not in split, kv[0])))
+
+
+def _caption(command: str | None, fingerprint: str, epochs: Any, seconds: float | None, extra: str = "") -> str:
+    took = "" if seconds is None else f"; took {seconds / 60:.1f} min"
+    cmd = f"`{command}`" if command else "(command not recorded)"
+    return f"*{cmd}; data {fingerprint[:16]}; {epochs} epochs{took}{extra}.*"
+
+
+def bar_chart(splits: Mapping[str, Mapping[str, Any]], path: Path) -> Path:
+    """Bars of IoU, localization and centre error per method and split, with SEM error bars."""
+    plt = _plt()
+    metrics = ("iou", "localization", "centre_error_cm_median")
+    fig, axes = plt.subplots(len(splits), 3, figsize=(13, 3.6 * len(splits)), squeeze=False)
+    for row, (split, variants) in enumerate(splits.items()):
+        rows = _methods(variants)
+        names = [n for n in rows if "mean image" not in n]
+        for col, metric in enumerate(metrics):
+            ax = axes[row][col]
+            means = [rows[n]["all"][metric]["mean"] or 0.0 for n in names]
+            sems = [rows[n]["all"][metric]["sem"] or 0.0 for n in names]
+            colours = ["tab:blue" if n in variants else "0.6" for n in names]
+            ax.barh(range(len(names)), means, xerr=sems, color=colours, capsize=3)
+            ax.set_yticks(range(len(names)), names if col == 0 else [""] * len(names), fontsize=8)
+            ax.invert_yaxis()
+            ax.set_title(f"{SPLIT_TITLES.get(split, split)}: {TITLES[metric]}", fontsize=9)
+            ax.grid(axis="x", alpha=0.3)
+    fig.suptitle("pose network (blue) against the baselines (grey): mean ± SEM over seeds", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _save(fig: Any, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return path
+
+
+def shape_transfer(split: Mapping[str, Any], path: Path) -> tuple[Path, list[str]] | None:
+    """A heat map of the IoU of each one-shape model (rows) on each test shape (columns), with the mixed
+    model's row; None without ``shape`` variants."""
+    models = [v for v in split if v.startswith("shape ")]
+    if not models:
+        return None
+    plt = _plt()
+    shapes = sorted({s for s in split[MAIN]["summary"][MAIN] if s != "all"})
+    rows = [*models, MAIN]
+    grid = np.array(
+        [[split[m]["summary"][m].get(s, {}).get("iou", {}).get("mean") or 0.0 for s in shapes] for m in rows]
+    )
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    im = ax.imshow(grid, cmap="viridis", vmin=0, vmax=max(0.05, float(grid.max())))
+    for i in range(len(rows)):
+        for j in range(len(shapes)):
+            ax.text(
+                j, i, f"{grid[i, j]:.3f}", ha="center", va="center", color="w" if grid[i, j] < grid.max() * 0.6 else "k"
+            )
+    ax.set_xticks(range(len(shapes)), [f"test: {s}" for s in shapes], fontsize=8)
+    ax.set_yticks(
+        range(len(rows)), [("trained on " + m[6:]) if m != MAIN else "mixed shapes" for m in rows], fontsize=8
+    )
+    fig.colorbar(im, ax=ax, label="IoU")
+    ax.set_title("shape transfer (held-out day, mean over seeds)", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path), shapes
+
+
+def training_curves(runs: Sequence[tuple[str, Path]], path: Path) -> Path:
+    """Validation IoU and training loss per epoch of runs (label, run dir), read from their CSV logs."""
+    plt = _plt()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3.8))
+    for label, run in runs:
+        logs = sorted((run / "csv").glob("version_*/metrics.csv"))
+        if not logs:
+            continue
+        val: dict[int, float] = {}
+        loss: dict[int, float] = {}
+        for log in logs:
+            with log.open() as f:
+                for row in csv.DictReader(f):
+                    e = int(row["epoch"])
+                    if row.get("val_iou"):
+                        val[e] = float(row["val_iou"])
+                    if row.get("train_loss_epoch"):
+                        loss[e] = float(row["train_loss_epoch"])
+        a.plot(sorted(val), [val[e] for e in sorted(val)], label=label)
+        b.plot(sorted(loss), [loss[e] for e in sorted(loss)], label=label)
+    a.set(xlabel="epoch", ylabel="validation IoU")
+    b.set(xlabel="epoch", ylabel="training loss (epoch mean)")
+    a.legend(fontsize=7)
+    a.grid(alpha=0.3)
+    b.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def data_scale(split: Mapping[str, Any], path: Path) -> tuple[Path, list[tuple[int, Any]]] | None:
+    """IoU and centre error against training drops (the ``train N`` variants and the main run)."""
+    points = []
+    for variant, v in split.items():
+        if variant.startswith("train ") or variant == MAIN:
+            n = int(np.mean([s["train_samples"] for s in v["seeds"].values()]))
+            points.append((n, v["summary"][variant]["all"]))
+    if len(points) < 2:
+        return None
+    points.sort(key=lambda p: p[0])
+    plt = _plt()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
+    ns = [p[0] for p in points]
+    for ax, metric in ((a, "iou"), (b, "centre_error_cm_median")):
+        means = [p[1][metric]["mean"] for p in points]
+        sems = [p[1][metric]["sem"] or 0.0 for p in points]
+        ax.errorbar(ns, means, yerr=sems, marker="o", capsize=3)
+        ax.set_xscale("log")
+        ax.set_xticks(ns, [f"{n:,}" for n in ns], fontsize=8)
+        ax.minorticks_off()
+        ax.set(xlabel="training drops", ylabel=TITLES[metric])
+        ax.grid(alpha=0.3)
+    fig.suptitle("held-out day: scores against training drops (mean ± SEM over seeds)", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path), points
+
+
+def shift_plot(shifts: Mapping[str, Any], path: Path) -> Path:
+    """The predicted centre's move along each pair's axis against the shift."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    for name, pair in shifts["pairs"].items():
+        rows = pair["rows"]
+        ax.errorbar(
+            [r["shift_ms"] for r in rows],
+            [r["move_cm_mean"] for r in rows],
+            yerr=[r["move_cm_sem"] for r in rows],
+            marker="o",
+            capsize=3,
+            label=f"{name} (+: towards {pair['towards']}, along {pair['axis']})",
+        )
+    ax.axhline(0, color="0.6", lw=1)
+    ax.set(xlabel="shift of each mic of the pair, ms", ylabel="mean move of the predicted centre, cm")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    ax.set_title(f"channel shifts at test time ({shifts['drops']} held-out drops)", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def tsne_plot(embedding: Mapping[str, Any], path: Path) -> Path:
+    """The t-SNE of the hidden layer, hue = the true centre's angle, saturation = its distance from the centre."""
+    from matplotlib.colors import hsv_to_rgb
+
+    plt = _plt()
+    xy = np.asarray(embedding["embedding"])
+    x, y = np.asarray(embedding["x"]), np.asarray(embedding["y"])
+    hue = (np.arctan2(y, x) / (2 * np.pi)) % 1.0
+    dist = np.hypot(x, y)
+    sat = np.clip(dist / max(float(dist.max()), 1e-9), 0, 1)
+    colours = hsv_to_rgb(np.stack([hue, sat, np.full_like(hue, 0.9)], axis=1))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4.4), gridspec_kw={"width_ratios": [2.2, 1]})
+    a.scatter(xy[:, 0], xy[:, 1], c=colours, s=10, edgecolors="0.3", linewidths=0.2)
+    a.set_xticks([])
+    a.set_yticks([])
+    a.set_title(f"t-SNE of the last hidden layer ({embedding['hidden_units']} units), held-out drops", fontsize=9)
+    b.scatter(x * 100, y * 100, c=colours, s=10, edgecolors="0.3", linewidths=0.2)
+    b.set_aspect("equal")
+    b.set(xlabel="x cm", ylabel="y cm")
+    b.set_title("the same drops' true centres in the bin (the key)", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def qualitative_grid(run: Path, data_root: Path, indices: Sequence[int], path: Path, *, views: int) -> Path:
+    """Rows of drops: their features (four mics), the predicted and the true RGB and depth."""
+    import torch
+
+    import boombox_rs
+    from boombox.data import BoomboxData
+    from boombox.pose_eval import pose_ensemble
+    from boombox.pose_training import load_features
+    from boombox.runs import read_run
+
+    plt = _plt()
+    data = BoomboxData(data_root)
+    ensemble = pose_ensemble([run], [read_run(run)], data.box, views=views)
+    idx = np.asarray(indices, dtype=np.int64)
+    with torch.no_grad():
+        outputs = ensemble(load_features(data, idx, ensemble.frames)).numpy()
+    titles = ["features (mics 0-3, first 32 frames)", "predicted RGB", "true RGB", "predicted depth", "true depth"]
+    fig, axes = plt.subplots(len(idx), 5, figsize=(12, 2.4 * len(idx)), squeeze=False)
+    for r, (i, out) in enumerate(zip(idx, outputs, strict=True)):
+        drawn = boombox_rs.render_pose(np.ascontiguousarray(out, dtype=np.float32), box=data.box)
+        feats = np.asarray(data.features[int(i)])[:, :, : ensemble.frames]
+        panels = [
+            np.concatenate(list(feats[:, ::-1, :]), axis=1),
+            drawn["rgb"],
+            np.asarray(data.rgb[int(i)]),
+            drawn["depth"],
+            np.asarray(data.depth[int(i)]),
+        ]
+        # Depth shown over the readings (the camera's missing pixels read 0).
+        seen = np.concatenate([np.ravel(p[p > 0]) for p in (panels[3], panels[4])])
+        lo, hi = (float(np.percentile(seen, 0.5)), float(np.percentile(seen, 99.5))) if seen.size else (0.0, 1.0)
+        for c, img in enumerate(panels):
+            ax = axes[r][c]
+            if c == 0:
+                ax.imshow(img, cmap="magma", aspect="auto", vmin=0, vmax=1)
+            elif c in (3, 4):
+                ax.imshow(img, cmap="viridis_r", vmin=lo, vmax=hi)
+            else:
+                ax.imshow(img)
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if r == 0:
+                ax.set_title(titles[c], fontsize=8)
+        s = data.samples[int(i)]
+        axes[r][0].set_ylabel(f"{s['shape']}\n{s['session']}", fontsize=7)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _held_out(run: Path) -> np.ndarray:
+    from boombox.runs import read_run
+
+    return read_run(run)["split"]["test"]
+
+
+def make_report(experiment: Path, out: Path, *, transfer: Path | None = None, command: str | None = None) -> Path:
+    """Writes ``OUT/README.md`` and its figures; the page's path."""
+    exp_file = experiment / "experiment.json"
+    if not exp_file.exists():
+        raise ReportError(f"{exp_file} does not exist: run `boombox experiment --out {experiment}` first")
+    exp = json.loads(exp_file.read_text())
+    abl_file = experiment / "ablations.json"
+    ablations = json.loads(abl_file.read_text()) if abl_file.exists() else None
+    fingerprint = exp["data"]["data_fingerprint"]
+    epochs = exp["options"]["epochs"]
+    seeds = exp["options"]["seeds"]
+    figures = out / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+
+    def seconds(variant: Mapping[str, Any]) -> float:
+        return float(sum((s.get("train_s") or 0.0) + (s.get("evaluate_s") or 0.0) for s in variant["seeds"].values()))
+
+    lines = [
+        "# Results",
+        "",
+        "The paper's comparisons on the project's own (simulated) data: the pose network against the baselines on "
+        "the paper's random split and on a held-out day, variants and ablations that show what the network "
+        "listens to, and a box the model never heard. Every table is mean ± SEM (standard error of the mean) "
+        f"over seeds {', '.join(map(str, seeds))}; each seed draws its own split (the held-out day: seed k holds "
+        "out the (k+1)-th last day). Centre and yaw errors are medians over the test drops, then averaged over "
+        "seeds; IoU is of the drawn block's mask against the label's, localization the paper's criterion.",
+        "",
+        f"Data: {exp['data']['samples']:,} drops of {exp['data']['days']} simulated days (data fingerprint "
+        f"`{fingerprint[:16]}`). Compute: the 2-core development machine, no GPU; every run trains **{epochs} "
+        "epochs** (the shipped model trains 40 on twice the days; `models/README.md`), so these numbers sit "
+        "below the shipped model's. The paper's image networks need an accelerator for their 150 epochs and "
+        "were not trained for this page: their rows are absent, not zero.",
+        "",
+        "Reproduce: `make results` (the commands below, in order).",
+        "",
+    ]
+    for split, variants in exp["splits"].items():
+        main = variants[MAIN]
+        lines += [
+            f"## {SPLIT_TITLES.get(split, split).capitalize()}",
+            "",
+            f"Test drops per seed: {', '.join(str(s['results'][MAIN]['all']['n']) for s in main['seeds'].values())}"
+            + (
+                "; held-out days " + ", ".join(str(s["test"][0]) for s in main["seeds"].values())
+                if split == "day"
+                else ""
+            )
+            + f"; training drops per seed: {', '.join(str(s['train_samples']) for s in main['seeds'].values())}.",
+            "",
+            table(_methods(variants), bold=MAIN),
+            "",
+        ]
+        shapes = sorted(s for s in main["summary"][MAIN] if s != "all")
+        lines += [
+            "By shape (the mixed-shape network):",
+            "",
+            table({f"{MAIN}: {s}": {"all": main["summary"][MAIN][s]} for s in shapes}),
+            "",
+        ]
+    bars = bar_chart(exp["splits"], figures / "main_bars.png")
+    total = sum(seconds(v) for s in exp["splits"].values() for v in s.values())
+    lines += [f"![bars]({bars.relative_to(out)})", "", _caption(exp.get("command"), fingerprint, epochs, total), ""]
+
+    # Shape models and transfer.
+    for split, variants in exp["splits"].items():
+        found = shape_transfer(variants, figures / f"shape_transfer_{split}.png")
+        if found is None:
+            continue
+        path, shapes = found
+        lines += [
+            f"## One model per shape and shape transfer ({SPLIT_TITLES.get(split, split)})",
+            "",
+            "Each one-shape model trains and validates on one shape's drops only; its test split keeps every shape, so "
+            "the diagonal is the one-shape model on its own shape and the rest is how it transfers.",
+            "",
+        ]
+        rows = {}
+        for v in [k for k in variants if k.startswith("shape ")] + [MAIN]:
+            for s in shapes:
+                rows[f"{'mixed' if v == MAIN else 'only ' + v[6:]} → test {s}"] = {"all": variants[v]["summary"][v][s]}
+        lines += [table(rows), "", f"![shape transfer]({path.relative_to(out)})", ""]
+        lines += [
+            _caption(
+                exp.get("command"),
+                fingerprint,
+                epochs,
+                sum(seconds(variants[k]) for k in variants if k.startswith("shape ")),
+            ),
+            "",
+        ]
+
+    # Data scale.
+    for split, variants in exp["splits"].items():
+        found_scale = data_scale(variants, figures / f"data_scale_{split}.png")
+        if found_scale is None:
+            continue
+        path, points = found_scale
+        lines += [f"## Data scale ({SPLIT_TITLES.get(split, split)})", ""]
+        lines += [table({f"{n:,} training drops": {"all": p} for n, p in points}), ""]
+        lines += [f"![data scale]({path.relative_to(out)})", ""]
+        took = sum(seconds(variants[k]) for k in variants if k.startswith("train ") or k == MAIN)
+        lines += [_caption(exp.get("command"), fingerprint, epochs, took, "; the largest point is the main run"), ""]
+
+    # Ablations.
+    if ablations is not None:
+        lines += ["## Ablations", ""]
+        for split, part in ablations["splits"].items():
+            lines += [f"### {SPLIT_TITLES.get(split, split).capitalize()} (seed {ablations['seed']}'s network)", ""]
+            lines += [
+                "**Swapping opposite microphones at test time** (one network, one view, so that no symmetry is built "
+                "in): scored against the original truth and against the mirrored truth, and how far the "
+                "mirrored-back centre lies from the unswapped prediction (0 cm: the network is mirror-equivariant).",
+                "",
+                "| network | swap | mirror | IoU vs original truth | IoU vs mirrored truth | centre cm vs mirrored "
+                "| mirrored back vs unswapped, cm |",
+                "|---|---|---|---|---|---|---|",
+            ]
+            for net, swaps in part["mic swaps"].items():
+                u = swaps["unswapped"]
+                lines.append(f"| {net} | none | - | {u['iou']:.3f} | - | {u['centre_error_cm_median']:.2f} | 0 |")
+                for name, s in swaps["swaps"].items():
+                    lines.append(
+                        f"| {net} | {name} | {s['mirror']} | {s['original truth']['iou']:.3f} | "
+                        f"{s['mirrored truth']['iou']:.3f} | {s['mirrored truth']['centre_error_cm_median']:.2f} | "
+                        f"{s['mirrored back vs unswapped, cm (median)']:.2f} |"
+                    )
+            lines.append("")
+            shift = part["channel shifts"]
+            path = shift_plot(shift, figures / f"channel_shifts_{split}.png")
+            lines += [
+                "**Shifting channels at test time** (the features recomputed from the stored audio; the shipped form "
+                f"of the network, {shift['views']} views): one mic of an opposite pair delayed, the other advanced.",
+                "",
+                "| pair | shift samples | ms | move along the axis, cm (+: towards the advanced mic) "
+                "| off the axis, cm | IoU |",
+                "|---|---|---|---|---|---|",
+            ]
+            for name, pair in shift["pairs"].items():
+                for r in pair["rows"]:
+                    lines.append(
+                        f"| {name} | {r['shift']} | {r['shift_ms']:.1f} | "
+                        f"{r['move_cm_mean']:+.2f} ± {r['move_cm_sem']:.2f} | "
+                        f"{r['off_axis_cm_mean']:.2f} | {r['scores']['iou']:.3f} |"
+                    )
+            lines += ["", f"![channel shifts]({path.relative_to(out)})", ""]
+            tsne = tsne_plot(part["t-SNE"], figures / f"tsne_{split}.png")
+            lines += [
+                f"**t-SNE of the last hidden layer** (perplexity {part['t-SNE']['perplexity']:.0f}; colour: hue = the "
+                "true centre's angle about the bin's centre, saturation = its distance from it).",
+                "",
+                f"![t-SNE]({tsne.relative_to(out)})",
+                "",
+                f"*`boombox experiment` (ablations of {part['run']}); data {fingerprint[:16]}; {epochs} epochs; took "
+                f"{part['seconds'] / 60:.1f} min.*",
+                "",
+            ]
+
+    # Qualitative grid and training curves of the first seed.
+    first = str(seeds[0])
+    for split, variants in exp["splits"].items():
+        run = Path(variants[MAIN]["seeds"][first]["run"])
+        test = _held_out(run)
+        pick = test[np.linspace(0, len(test) - 1, 6).astype(int)]
+        path = qualitative_grid(
+            run, Path(exp["data"]["root"]), pick, figures / f"qualitative_{split}.png", views=exp["options"]["views"]
+        )
+        lines += [
+            f"## Qualitative: {SPLIT_TITLES.get(split, split)} (seed {first}, six test drops evenly spaced)",
+            "",
+            f"![qualitative]({path.relative_to(out)})",
+            "",
+        ]
+    curves = [
+        (f"{split}, seed {s}", Path(v["run"]))
+        for split, vs in exp["splits"].items()
+        for s, v in vs[MAIN]["seeds"].items()
+    ]
+    path = training_curves(curves, figures / "training_curves.png")
+    lines += [
+        "## Training curves",
+        "",
+        f"![training curves]({path.relative_to(out)})",
+        "",
+        _caption(exp.get("command"), fingerprint, epochs, total),
+        "",
+    ]
+
+    if transfer is not None:
+        lines += _transfer_section(transfer, out, figures)
+    if command:
+        lines += ["---", "", f"This page: `{command}`.", ""]
+    page = out / "README.md"
+    page.write_text("\n".join(lines))
+    return page
+
+
+def _transfer_section(transfer: Path, out: Path, figures: Path) -> list[str]:
+    t = json.loads((transfer / "transfer.json").read_text())
+    new = t["new_box"]
+    rows = {k: v for k, v in new.items() if isinstance(v, dict)}
+    fp = t["new_box_data"]["data_fingerprint"]
+    epochs = t["options"]["epochs"]
+    lines = [
+        "## A box never heard in training",
+        "",
+        f"The new box's held-out day {new['test_day']} ({new['test_drops']} drops; its other days, "
+        f"{new['labelled_pool']} labelled training drops, are the pool its own model and fine-tuning draw from). "
+        f"The all-box model trains on {t['all_boxes']['train_samples']:,} drops of other simulated boxes "
+        "(sensors, materials and mic placement drawn per box seed). Self-calibration: each channel's gain matched "
+        "to the training data's median level, from the new box's own unlabelled test drops.",
+        "",
+        table(rows),
+        "",
+        f"Unseen box seeds {', '.join(map(str, t['all_boxes']['test_boxes']))}, all their days:",
+        "",
+        table({k: v for k, v in t["all_boxes"].items() if isinstance(v, dict)}),
+        "",
+    ]
+    curve = t.get("finetune", {})
+    if curve:
+        plt = _plt()
+        fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
+        for kind, colour in (("fine-tuned", "tab:blue"), ("from scratch", "tab:orange")):
+            ns = [int(n) for n in curve if kind in curve[n]]
+            for ax, metric in ((a, "iou"), (b, "centre_error_cm_median")):
+                means = [curve[str(n)][kind]["all"][metric]["mean"] for n in ns]
+                sems = [curve[str(n)][kind]["all"][metric]["sem"] or 0.0 for n in ns]
+                ax.errorbar(ns, means, yerr=sems, marker="o", capsize=3, color=colour, label=kind)
+        for ax, metric in ((a, "iou"), (b, "centre_error_cm_median")):
+            own = rows["own model"]["all"][metric]["mean"]
+            ax.axhline(own, color="tab:green", ls="--", label=f"own model ({new['labelled_pool']} drops)")
+            ax.set(xlabel="labelled drops of the new box", ylabel=TITLES[metric])
+            ax.set_xscale("symlog", linthresh=25)
+            ax.grid(alpha=0.3)
+        a.legend(fontsize=7)
+        fig.suptitle("fine-tuning the all-box model on N labelled drops of the new box (mean ± SEM)", fontsize=9)
+        fig.tight_layout()
+        path = _save(fig, figures / "finetune.png")
+        table_rows = {}
+        for n, kinds in curve.items():
+            for kind, v in kinds.items():
+                table_rows[f"N = {n}, {kind}"] = v
+        lines += [
+            "Fine-tuning curve (N = 0 is the all-box model as it is):",
+            "",
+            table(table_rows),
+            "",
+            f"![fine-tuning]({path.relative_to(out)})",
+            "",
+        ]
+    lines += [
+        _caption(
+            t.get("command"), fp, epochs, t.get("elapsed_s"), f"; fine-tuning {t['options']['finetune_epochs']} epochs"
+        ),
+        "",
+    ]
+    return lines

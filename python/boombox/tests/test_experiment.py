@@ -1,0 +1,242 @@
+"""The paper's protocol: seeds and their splits, mean ± SEM, variants (binarised, no mirror, one shape,
+fewer drops), the test-time ablations, the results page, and the unseen box's measurements."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from fixtures_train import shared_dataset, shared_run
+
+import boombox_rs
+from boombox.ablations import channel_shifts, mic_swaps, shifted_windows
+from boombox.cli import main
+from boombox.data import BoomboxData
+from boombox.experiment import (
+    ExperimentError,
+    ExperimentOptions,
+    aggregate,
+    held_out_day,
+    mean_sem,
+    run_ablations,
+    run_experiment,
+    variant_changes,
+)
+from boombox.model.pose import PoseEnsemble, PoseNet, mirrors, unmirror, views_of
+from boombox.pose_training import load_features
+from boombox.report import make_report
+from boombox.train import TrainError, TrainOptions, make_split
+from boombox.transfer import TransferOptions, channel_levels, gain_normalised_features, run_transfer
+
+
+def test_mean_and_standard_error_of_the_mean() -> None:
+    r = mean_sem([1.0, None, 2.0, 3.0])
+    assert r["mean"] == 2.0 and r["n"] == 3 and r["values"] == [1.0, 2.0, 3.0]
+    assert r["sem"] == pytest.approx(1.0 / math.sqrt(3))
+    assert mean_sem([4.0])["sem"] is None and mean_sem([None])["mean"] is None
+    per_seed = [
+        {"m": {"all": {"n": 10, "iou": 0.2, "localization": 0.5}}},
+        {"m": {"all": {"n": 12, "iou": 0.4, "localization": 0.7}}},
+    ]
+    s = aggregate(per_seed)["m"]["all"]
+    assert s["iou"]["mean"] == pytest.approx(0.3) and s["iou"]["sem"] == pytest.approx(0.1)
+    assert s["n"] == 22 and s["shape_accuracy"]["n"] == 0
+
+
+def test_variants_name_their_changes_and_unknown_ones_are_refused() -> None:
+    assert variant_changes("binarised") == {"binarise": 0.5}
+    assert variant_changes("no mirror") == {"mirror": 0.0}
+    assert variant_changes("shape cube") == {"shapes": ["cube"]}
+    assert variant_changes("train 300") == {"max_train_samples": 300}
+    for bad in ("train", "train 0", "shape", "louder"):
+        with pytest.raises(ExperimentError, match="expected 'binarised'"):
+            variant_changes(bad)
+    with pytest.raises(ExperimentError, match="seeds must differ"):
+        ExperimentOptions(data=Path("d"), out=Path("o"), seeds=[1, 1])
+
+
+def test_each_seed_holds_out_its_own_day(data: BoomboxData) -> None:
+    days = sorted({s["session"] for s in data.samples})
+    assert held_out_day(data, 0) == days[-1] and held_out_day(data, 1) == days[-2]
+
+
+def test_a_binarised_network_hears_only_whether_a_bin_is_above_the_level() -> None:
+    torch.manual_seed(0)
+    net = PoseNet(frames=8, width=4, hidden=8, binarise=0.5).eval()
+    x = torch.rand(2, 4, 128, 8)
+    # Moving every value without crossing the level changes nothing; crossing it does.
+    same = torch.where(x > 0.5, 0.5 + (x - 0.5) * 0.1, x * 0.2)
+    assert torch.equal(net(x), net(same))
+    assert not torch.equal(net(x), net(1.0 - x))
+    with pytest.raises(ValueError, match="binarise"):
+        PoseNet(binarise=1.5)
+
+
+def test_shapes_keep_training_and_validation_to_those_shapes_and_init_must_fit(base: Path, data: BoomboxData) -> None:
+    root = shared_dataset(base)
+    opts = TrainOptions(data=root, target="pose", out=base / "unused", shapes=["cube"])
+    split = make_split(data, opts)
+    assert {data.samples[int(i)]["shape"] for p in ("train", "val") for i in split[p]} == {"cube"}
+    assert len({data.samples[int(i)]["shape"] for i in split["test"]}) > 1
+    with pytest.raises(TrainError, match="shapes \\['ball'\\]"):
+        make_split(data, TrainOptions(data=root, target="pose", out=base / "unused", shapes=["ball"]))
+    from boombox.train import train
+
+    with pytest.raises(TrainError, match="its network differs"):
+        train(
+            TrainOptions(
+                data=root,
+                target="pose",
+                out=base / "wide",
+                width=8,
+                epochs=1,
+                init=shared_run(base, "pose"),
+                progress=False,
+            )
+        )
+
+
+def test_shifted_windows_move_one_channel_later_and_its_partner_earlier(data: BoomboxData) -> None:
+    margin, window = data.audio_margin, data.feature_config.window_samples
+    audio = np.asarray(data.audio[:2])
+    assert np.array_equal(shifted_windows(audio, margin, window, 0, 2, 0), audio[:, :, margin : margin + window])
+    w = shifted_windows(audio, margin, window, 0, 2, 100)
+    assert np.array_equal(w[:, 0, 100:], audio[:, 0, margin : margin + window - 100])
+    assert np.array_equal(w[:, 2, :-100], audio[:, 2, margin + 100 : margin + window])
+    assert np.array_equal(w[:, 1], audio[:, 1, margin : margin + window])
+    # The unshifted windows give the stored features.
+    stored = np.asarray(data.features[:2])
+    unshifted = shifted_windows(audio, margin, window, 0, 2, 0)
+    assert np.allclose(boombox_rs.log_mel_batch(unshifted, data.feature_config), stored, atol=1e-5)
+    with pytest.raises(ValueError, match="margin"):
+        shifted_windows(audio, margin, window, 0, 2, margin + 1)
+
+
+def test_a_two_view_ensemble_is_mirror_equivariant_by_construction(base: Path, data: BoomboxData) -> None:
+    run = shared_run(base, "pose")
+    from boombox.pose_eval import pose_ensemble
+    from boombox.runs import read_run
+
+    ensemble: PoseEnsemble = pose_ensemble([run], [read_run(run)], data.box, views=2)
+    half_turn = views_of(data.box, 2)[1]
+    x = load_features(data, np.arange(6), ensemble.frames)
+    with torch.no_grad():
+        plain = ensemble(x)
+        back = unmirror(ensemble(x[:, list(half_turn.channels)]), True, True)
+    assert torch.allclose(plain[:, :2], back[:, :2], atol=1e-6)
+    # One view alone is not: its swaps are what mic_swaps measures.
+    swaps = mic_swaps(run, data, np.arange(len(data)))
+    assert set(swaps["swaps"]) == {"0<->2", "1<->3", "0<->2, 1<->3"} and len(mirrors(data.box)) == 4
+    assert swaps["swaps"]["0<->2, 1<->3"]["mirrored back vs unswapped, cm (median)"] > 0
+
+
+def test_channel_shifts_at_zero_move_nothing(base: Path, data: BoomboxData) -> None:
+    shifts = channel_shifts(shared_run(base, "pose"), data, np.arange(8), shifts=(0, 200))
+    for pair in shifts["pairs"].values():
+        zero, moved = pair["rows"]
+        assert zero["move_cm_mean"] == 0.0 and zero["off_axis_cm_mean"] == 0.0
+        assert moved["move_cm_mean"] != 0.0
+    assert shifts["pairs"]["0 delayed, 2 advanced"]["towards"] == "the wall of mic 2"
+
+
+def test_the_experiment_trains_each_seed_on_its_own_split_reuses_runs_and_reports(base: Path, tmp_path: Path) -> None:
+    root = shared_dataset(base)
+    options = ExperimentOptions(
+        data=root,
+        out=tmp_path / "exp",
+        seeds=[0, 1],
+        splits=["day"],
+        variants=["binarised", "no mirror"],
+        epochs=1,
+        progress=False,
+    )
+    lines: list[str] = []
+    result = run_experiment(options, report=lines.append)
+    day = result["splits"]["day"]
+    seeds = day["pose network"]["seeds"]
+    assert seeds["0"]["test"] != seeds["1"]["test"]
+    iou = [s["results"]["pose network"]["all"]["iou"] for s in seeds.values()]
+    summary = day["pose network"]["summary"]
+    assert summary["pose network"]["all"]["iou"]["mean"] == pytest.approx(np.mean(iou))
+    assert summary["pose network"]["all"]["iou"]["sem"] == pytest.approx(np.std(iou, ddof=1) / math.sqrt(2))
+    assert "tdoa" in summary and "centre of bin" in summary
+    assert set(day["binarised"]["summary"]) == {"binarised"} and day["no mirror"]["seeds"]["0"]["views"] == 1
+    written = json.loads((tmp_path / "exp" / "experiment.json").read_text())
+    assert written["splits"]["day"]["pose network"]["summary"] == json.loads(json.dumps(summary))
+    # A second run reuses every finished run: nothing is trained again.
+    checkpoints = {p: p.stat().st_mtime_ns for p in (tmp_path / "exp").rglob("*.ckpt")}
+    run_experiment(options, report=lines.append)
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "exp").rglob("*.ckpt")} == checkpoints
+
+    ablations = run_ablations(options, report=lines.append)
+    part = ablations["splits"]["day"]
+    assert set(part["mic swaps"]) == {"pose network", "no mirror"}
+    assert len(part["t-SNE"]["embedding"]) == len(part["t-SNE"]["x"]) > 0
+
+    page = make_report(tmp_path / "exp", tmp_path / "page", command="boombox report ...")
+    text = page.read_text()
+    for heading in ("## Held-out day", "## Ablations", "## Qualitative", "## Training curves"):
+        assert heading in text
+    assert "| **pose network** |" in text and " ± " in text
+    for link in [line.split("](")[1].rstrip(")") for line in text.splitlines() if line.startswith("![")]:
+        assert (tmp_path / "page" / link).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", link
+    # The page's command refuses to write over its inputs.
+    assert main(["report", "--experiment", str(tmp_path / "exp"), "--out", str(tmp_path / "exp")]) == 2
+
+
+def test_the_baselines_command_scores_a_split_without_a_network(base: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "baselines.json"
+    assert (
+        main(["baselines", "--data", str(shared_dataset(base)), "--split", "day", "--json", str(out), "--no-progress"])
+        == 0
+    )
+    results = json.loads(out.read_text())["results"]
+    assert {"tdoa", "nearest neighbour", "centre of bin", "average box", "random training image"} <= set(results)
+    assert "training drops" in capsys.readouterr().out
+
+
+def test_gain_normalisation_matches_the_levels(data: BoomboxData) -> None:
+    idx = np.arange(len(data))
+    levels = channel_levels(data, idx)
+    assert levels.shape == (4,) and np.all(levels < 0)
+    plain = gain_normalised_features(data, idx[:3], np.zeros(4))
+    assert np.allclose(plain, np.asarray(data.features[:3]), atol=1e-5)
+    # The features are referenced to the event's loudest bin: one channel 6 dB louder leaves it 6 dB
+    # (6 / 80 of the feature scale) above the others, wherever none is floored.
+    louder = gain_normalised_features(data, idx[:3], np.array([6.0, 0.0, 0.0, 0.0]))
+    assert not np.allclose(louder, plain)
+
+
+def test_transfer_measures_the_gap_self_calibration_and_fine_tuning(
+    data_built: Path, base: Path, tmp_path: Path, data_box: int
+) -> None:
+    boxes = BoomboxData(data_built)
+    assert {s["box_seed"] for s in boxes.samples} == {data_box, data_box + 1}
+    new_box = shared_dataset(base)
+    options = TransferOptions(
+        boxes_data=data_built,
+        test_boxes=[data_box + 1],
+        new_box_data=new_box,
+        new_box_test=sorted({s["session"] for s in BoomboxData(new_box).samples})[-1],
+        out=tmp_path / "transfer",
+        box0_run=shared_run(base, "pose"),
+        seeds=[0],
+        finetune=[6],
+        epochs=1,
+        finetune_epochs=1,
+        progress=False,
+    )
+    result = run_transfer(options, report=lambda s: None)
+    rows = result["new_box"]
+    for name in ("own model", "all-box model", "all-box model, self-calibrated", "box-0 model", "centre of bin"):
+        assert 0.0 <= rows[name]["all"]["iou"]["mean"] <= 1.0, name
+    assert set(result["finetune"]) == {"0", "6"}
+    tuned = json.loads((tmp_path / "transfer" / "fine_tuned" / "n6_seed_0" / "run.json").read_text())
+    assert tuned["train_samples"] == 6 and tuned["options"]["init"] == str(
+        tmp_path / "transfer" / "all_boxes" / "seed_0"
+    )
+    assert len(result["all_boxes"]["unseen boxes, self-calibrated"]["all"]["iou"]["values"]) == 1

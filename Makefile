@@ -15,7 +15,7 @@ export PROPTEST_RNG_SEED ?= 20211108
 
 WHEEL_SRC := $(shell find python/boombox_rs/src python/boombox_rs/python crates -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name 'Cargo.toml' | grep -v '/tests/') Cargo.toml python/boombox_rs/pyproject.toml
 
-.PHONY: help demo system-deps venv wheel boombox test test-rust test-python test-dds bench lint fmt clean dataset sim-report detector-report probe models paper-models
+.PHONY: help demo system-deps venv wheel boombox test test-rust test-python test-dds bench lint fmt clean dataset sim-report detector-report probe models paper-models results
 
 help: ## List the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -100,6 +100,9 @@ models: boombox ## Train the shipped pose model of box 0 (40 simulated days, day
 
 paper-models: boombox ## Train the paper's RGB and depth networks (150 epochs: an accelerator's job) into out/paper/bundles
 	bash models/reproduce_paper.sh out/paper $(or $(RGB_EPOCHS),150) $(or $(DEPTH_EPOCHS),150)
+
+results: boombox ## The results page docs/results: the paper's protocol on box 0 (3 seeds, 2 splits, baselines, variants, ablations) and the unseen boxes (boombox experiment, transfer, report)
+	bash docs/results/reproduce.sh out/results $(or $(EPOCHS),10)
 
 dataset: ## Simulate the default data set (5 sessions x 315 drops) into out/dataset
 	cargo run --release -q -p boombox_sim_cli -- dataset --out out/dataset

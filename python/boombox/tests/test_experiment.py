@@ -57,6 +57,8 @@ def test_variants_name_their_changes_and_unknown_ones_are_refused() -> None:
             variant_changes(bad)
     with pytest.raises(ExperimentError, match="seeds must differ"):
         ExperimentOptions(data=Path("d"), out=Path("o"), seeds=[1, 1])
+    with pytest.raises(ExperimentError, match="variant seeds \\[3\\] must be among"):
+        ExperimentOptions(data=Path("d"), out=Path("o"), seeds=[0, 1], variant_seeds=[3])
 
 
 def test_each_seed_holds_out_its_own_day(data: BoomboxData) -> None:
@@ -151,6 +153,7 @@ def test_the_experiment_trains_each_seed_on_its_own_split_reuses_runs_and_report
         seeds=[0, 1],
         splits=["day"],
         variants=["binarised", "no mirror"],
+        variant_seeds=[0],
         epochs=1,
         progress=False,
     )
@@ -165,6 +168,10 @@ def test_the_experiment_trains_each_seed_on_its_own_split_reuses_runs_and_report
     assert summary["pose network"]["all"]["iou"]["sem"] == pytest.approx(np.std(iou, ddof=1) / math.sqrt(2))
     assert "tdoa" in summary and "centre of bin" in summary
     assert set(day["binarised"]["summary"]) == {"binarised"} and day["no mirror"]["seeds"]["0"]["views"] == 1
+    assert (
+        list(day["binarised"]["seeds"]) == ["0"]
+        and day["binarised"]["summary"]["binarised"]["all"]["iou"]["sem"] is None
+    )
     written = json.loads((tmp_path / "exp" / "experiment.json").read_text())
     assert written["splits"]["day"]["pose network"]["summary"] == json.loads(json.dumps(summary))
     # A second run reuses every finished run: nothing is trained again.
@@ -182,6 +189,7 @@ def test_the_experiment_trains_each_seed_on_its_own_split_reuses_runs_and_report
     for heading in ("## Held-out day", "## Ablations", "## Qualitative", "## Training curves"):
         assert heading in text
     assert "| **pose network** |" in text and " ± " in text
+    assert "beats every baseline" in text or "does **not** beat every baseline" in text
     for link in [line.split("](")[1].rstrip(")") for line in text.splitlines() if line.startswith("![")]:
         assert (tmp_path / "page" / link).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", link
     # The page's command refuses to write over its inputs.
@@ -240,3 +248,18 @@ def test_transfer_measures_the_gap_self_calibration_and_fine_tuning(
         tmp_path / "transfer" / "all_boxes" / "seed_0"
     )
     assert len(result["all_boxes"]["unseen boxes, self-calibrated"]["all"]["iou"]["values"]) == 1
+
+
+def test_the_page_says_which_baseline_the_network_does_not_beat() -> None:
+    from boombox.report import beats_baselines
+
+    def row(iou: float, loc: float, cm: float) -> dict:
+        return aggregate([{"m": {"all": {"n": 1, "iou": iou, "localization": loc, "centre_error_cm_median": cm}}}])["m"]
+
+    variants = {"pose network": {"summary": {"pose network": row(0.3, 0.9, 1.2), "tdoa": row(0.04, 0.17, 7.9)}}}
+    assert beats_baselines(variants) == []
+    variants["pose network"]["summary"]["nearest neighbour"] = row(0.05, 0.95, 1.1)
+    assert beats_baselines(variants) == [
+        "localization against nearest neighbour",
+        "centre cm against nearest neighbour",
+    ]

@@ -55,6 +55,7 @@ class ExperimentOptions:
     splits: Sequence[str] = SPLITS
     variants: Sequence[str] = ()
     variant_splits: Sequence[str] | None = None
+    variant_seeds: Sequence[int] | None = None
     epochs: int = 40
     threads: int | None = None
     views: int = 2
@@ -74,6 +75,10 @@ class ExperimentOptions:
             raise ExperimentError(f"epochs must be at least 1, got {self.epochs}")
         for v in self.variants:
             variant_changes(v)
+        if self.variant_seeds is not None and not set(self.variant_seeds) <= set(self.seeds):
+            raise ExperimentError(
+                f"variant seeds {list(self.variant_seeds)} must be among the seeds {list(self.seeds)}"
+            )
 
 
 def variant_changes(variant: str) -> dict[str, Any]:
@@ -229,6 +234,8 @@ def run_experiment(
                 continue
             seeds: dict[str, Any] = {}
             for position, seed in enumerate(options.seeds):
+                if variant != MAIN and options.variant_seeds is not None and seed not in options.variant_seeds:
+                    continue
                 opts = train_options(options, data, split, variant, seed, position)
                 report(f"{split} split, {variant}, seed {seed}: training {opts.out}")
                 result = train_run(opts)

@@ -80,6 +80,25 @@ def _methods(split: Mapping[str, Any]) -> dict[str, Any]:
     return dict(sorted(rows.items(), key=lambda kv: (kv[0] != MAIN, kv[0] not in split, kv[0])))
 
 
+def beats_baselines(variants: Mapping[str, Any]) -> list[str]:
+    """The ways the main network does not beat a baseline of its split on mean IoU, localization (higher)
+    or centre error (lower): empty where it beats them all."""
+    rows = variants[MAIN]["summary"]
+    net = rows[MAIN]["all"]
+    misses = []
+    for method, shapes in rows.items():
+        if method == MAIN:
+            continue
+        base = shapes["all"]
+        for metric, higher in (("iou", True), ("localization", True), ("centre_error_cm_median", False)):
+            a, b = net[metric]["mean"], base[metric]["mean"]
+            if b is None:
+                continue
+            if a is None or (a <= b if higher else a >= b):
+                misses.append(f"{TITLES[metric]} against {method}")
+    return misses
+
+
 def _caption(command: str | None, fingerprint: str, epochs: Any, seconds: float | None, extra: str = "") -> str:
     took = "" if seconds is None else f"; took {seconds / 60:.1f} min"
     cmd = f"`{command}`" if command else "(command not recorded)"
@@ -353,6 +372,13 @@ def make_report(experiment: Path, out: Path, *, transfer: Path | None = None, co
             + f"; training drops per seed: {', '.join(str(s['train_samples']) for s in main['seeds'].values())}.",
             "",
             table(_methods(variants), bold=MAIN),
+            "",
+        ]
+        misses = beats_baselines(variants)
+        lines += [
+            "The pose network beats every baseline on IoU, localization and centre error on this split."
+            if not misses
+            else "The pose network does **not** beat every baseline: " + "; ".join(misses) + ".",
             "",
         ]
         shapes = sorted(s for s in main["summary"][MAIN] if s != "all")

@@ -32,6 +32,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--variant-splits", nargs="+", choices=("random", "day"), default=None, help="splits of the variants"
     )
+    p.add_argument(
+        "--variant-seeds", type=int, nargs="+", default=None, help="seeds of the variants (default: --seeds)"
+    )
     p.add_argument("--epochs", type=int, default=40, help="epochs of every run (default 40)")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default 1 on a CPU)")
     p.add_argument("--views", type=int, choices=(1, 2, 4), default=2, help="views of the box at test (default 2)")
@@ -52,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
         splits=args.splits,
         variants=args.variants,
         variant_splits=args.variant_splits,
+        variant_seeds=args.variant_seeds,
         epochs=args.epochs,
         threads=args.threads,
         views=args.views,

@@ -59,13 +59,12 @@ RECIPES: dict[str, dict[str, Any]] = {
 @dataclasses.dataclass
 class TrainOptions:
     """Everything ``boombox train`` takes. ``target`` "pose" trains the pose network (``frames``,
-        ``width``, ``hidden``, ``dropout``, ``weight_decay``, ``mirror``, ``binarise`` (features cut to 0 / 1 at
-    that level) and ``init`` (a pose run whose best weights it starts from: fine-tuning) are its own), "rgb"
-    or "depth" one
-        of the paper's networks (``milestones``, ``gamma``, ``foreground_weight``, ``augment`` are theirs);
-        ``shapes`` keeps the training and validation drops of those shapes only (the test split keeps all, so
-        that its per-shape scores show the transfer to the others); ``epochs``, ``batch_size`` and ``lr``
-        default to the recipe of each (``RECIPES``)."""
+    ``width``, ``hidden``, ``dropout``, ``weight_decay``, ``mirror``, ``binarise`` (the features cut to
+    0 / 1 at that level) and ``init`` (a pose run whose best weights it starts from: fine-tuning) are its
+    own), "rgb" or "depth" one of the paper's networks (``milestones``, ``gamma``, ``foreground_weight``,
+    ``augment`` are theirs). ``shapes`` keeps the training and validation drops of those shapes only (the
+    test split keeps all, so that its per-shape scores show the transfer to the others); ``epochs``,
+    ``batch_size`` and ``lr`` default to the recipe of each (``RECIPES``)."""
 
     data: Path
     target: str

@@ -77,7 +77,7 @@ def _methods(split: Mapping[str, Any]) -> dict[str, Any]:
         for method, shapes in v["summary"].items():
             if variant == MAIN or method == variant:
                 rows[method] = shapes
-    return dict(sorted(rows.items(), key=lambda kv: (kv[0] != MAIN, kv[0] not in split, kv[0])))
+    return dict(sorted(rows.items(), key=lambda kv: (kv[0] != MAIN, kv[0] not in split)))
 
 
 def beats_baselines(variants: Mapping[str, Any]) -> list[str]:

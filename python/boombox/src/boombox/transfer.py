@@ -8,7 +8,8 @@ The measurements, all on held-out drops of boxes no training run heard:
 - an all-box model (trained on many simulated boxes, whose sensors, materials and mic placement the
   simulator draws per box seed) scored on unseen box seeds;
 - self-calibration without labels: each channel's gain normalised so that its median level over the new
-  box's own drops matches the training data's (``channel_levels``, ``gain_normalised_features``);
+  box's own drops matches the training data's (``channel_levels``, ``gain_normalised_features``; each
+  box on its own where the test drops hold several);
 - fine-tuning the all-box model on N labelled drops of the new box (N = 25, 100, 300 by default; N = 0 is
   the all-box model as it is), beside training on the same N drops from scratch: the curve a lab plans
   its data collection with.
@@ -125,14 +126,25 @@ def score_runs(
 
 
 def _self_calibrated(run: Path, data: Any, indices: np.ndarray, *, views: int) -> dict[str, Any]:
-    """The run scored on ``indices`` with each channel's gain matched to the run's training data."""
+    """The run scored on ``indices`` with each box's channel gains matched to the run's training data:
+    the reference is the median level of (at most 2,000, seeded) training drops, each test box's own the
+    median over its drops among ``indices``."""
     info = read_run(run)
     train_data = BoomboxData(info["data"]["root"])
-    reference = channel_levels(train_data, info["split"]["train"][:2000])
-    own = channel_levels(data, indices)
-    gains = reference - own
-    summary = score_runs([run], data, indices, views=views, features=gain_normalised_features(data, indices, gains))
-    return {"summary": summary, "gains_db": gains.tolist()}
+    train = np.asarray(info["split"]["train"])
+    sample = np.sort(np.random.default_rng(0).choice(train, size=min(2000, len(train)), replace=False))
+    reference = channel_levels(train_data, sample)
+    idx = np.asarray(indices)
+    boxes = np.array([data.samples[int(i)].get("box_seed") for i in idx], dtype=object)
+    features = np.zeros((len(idx), *data.features.shape[1:]), dtype=np.float32)
+    gains: dict[str, list[float]] = {}
+    for box in dict.fromkeys(boxes.tolist()):
+        rows = np.flatnonzero(boxes == box)
+        g = reference - channel_levels(data, idx[rows])
+        features[rows] = gain_normalised_features(data, idx[rows], g)
+        gains[str(box)] = g.tolist()
+    summary = score_runs([run], data, indices, views=views, features=features)
+    return {"summary": summary, "gains_db": gains}
 
 
 def run_transfer(

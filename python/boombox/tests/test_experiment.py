@@ -263,3 +263,27 @@ def test_the_page_says_which_baseline_the_network_does_not_beat() -> None:
         "localization against nearest neighbour",
         "centre cm against nearest neighbour",
     ]
+
+
+def test_the_transfer_findings_state_each_gap_with_its_sign() -> None:
+    from boombox.report import transfer_findings
+
+    def row(iou: float, cm: float) -> dict:
+        return aggregate([{"m": {"all": {"n": 1, "iou": iou, "centre_error_cm_median": cm}}}])["m"]
+
+    t = {
+        "new_box": {"own model": row(0.2, 2.0), "all-box model": row(0.25, 1.5), "centre of bin": row(0.02, 7.5)},
+        "all_boxes": {"unseen boxes": row(0.15, 2.5), "unseen boxes, self-calibrated": row(0.18, 2.2)},
+        "finetune": {"0": {"fine-tuned": row(0.25, 1.5)}, "25": {"fine-tuned": row(0.3, 1.2)}},
+    }
+    found = transfer_findings(t, own_day={"all": row(0.23, 1.9)["all"]})
+    assert (
+        "- The all-box model on the new box, against the new box's own model: IoU 0.250 against 0.200 (+0.050), "
+        "centre 1.50 against 2.00 cm (-0.50 cm)." in found
+    )
+    assert any(f.startswith("- The gap: ") and "(-0.080)" in f and "(+0.60 cm)" in f for f in found)
+    assert any(
+        f.startswith("- Self-calibration of the all-box model on the unseen boxes") and "(-0.30 cm)" in f for f in found
+    )
+    assert any(f.startswith("- Fine-tuning on 25 labelled drops") for f in found)
+    assert not any("box-0 model" in f for f in found)  # no such row given

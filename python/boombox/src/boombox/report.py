@@ -517,7 +517,8 @@ def make_report(experiment: Path, out: Path, *, transfer: Path | None = None, co
     ]
 
     if transfer is not None:
-        lines += _transfer_section(transfer, out, figures)
+        day = exp["splits"].get("day", {}).get(MAIN, {}).get("summary", {}).get(MAIN)
+        lines += _transfer_section(transfer, out, figures, own_day=day)
     if command:
         lines += ["---", "", f"This page: `{command}`.", ""]
     page = out / "README.md"
@@ -525,7 +526,80 @@ def make_report(experiment: Path, out: Path, *, transfer: Path | None = None, co
     return page
 
 
-def _transfer_section(transfer: Path, out: Path, figures: Path) -> list[str]:
+def _mean(rows: Mapping[str, Any], name: str, metric: str) -> float | None:
+    value = rows.get(name, {}).get("all", {}).get(metric, {}).get("mean")
+    return None if value is None or (isinstance(value, float) and math.isnan(value)) else float(value)
+
+
+def transfer_findings(t: Mapping[str, Any], own_day: Mapping[str, Any] | None = None) -> list[str]:
+    """The unseen box's measurements in sentences: the gaps, what self-calibration and fine-tuning do
+    (mean IoU and median centre error over seeds; ``own_day``: box 0's network on its own held-out day)."""
+    new, unseen = t["new_box"], t["all_boxes"]
+
+    def compare(rows_a: Mapping[str, Any], a: str, rows_b: Mapping[str, Any], b: str) -> str | None:
+        ia, ib = _mean(rows_a, a, "iou"), _mean(rows_b, b, "iou")
+        ca, cb = _mean(rows_a, a, "centre_error_cm_median"), _mean(rows_b, b, "centre_error_cm_median")
+        if ia is None or ib is None or ca is None or cb is None:
+            return None
+        return (
+            f"IoU {ia:.3f} against {ib:.3f} ({ia - ib:+.3f}), centre {ca:.2f} against {cb:.2f} cm ({ca - cb:+.2f} cm)"
+        )
+
+    found = []
+    pairs = [
+        (new, "box-0 model", new, "own model", "The model of box 0 on the new box, against the new box's own model"),
+        (new, "all-box model", new, "own model", "The all-box model on the new box, against the new box's own model"),
+        (new, "box-0 model", new, "centre of bin", "The model of box 0 on the new box, against the centre of the bin"),
+        (
+            new,
+            "all-box model, self-calibrated",
+            new,
+            "all-box model",
+            "Self-calibration of the all-box model on the new box (calibrated against as it is)",
+        ),
+        (
+            new,
+            "box-0 model, self-calibrated",
+            new,
+            "box-0 model",
+            "Self-calibration of the box-0 model on the new box (calibrated against as it is)",
+        ),
+        (
+            unseen,
+            "unseen boxes, self-calibrated",
+            unseen,
+            "unseen boxes",
+            "Self-calibration of the all-box model on the unseen boxes (calibrated against as it is)",
+        ),
+    ]
+    if own_day is not None:
+        pairs.insert(
+            2,
+            (
+                unseen,
+                "unseen boxes",
+                {"box 0": own_day},
+                "box 0",
+                "The gap: the all-box model on the unseen boxes, against box 0's model on box 0's own held-out day",
+            ),
+        )
+    for rows_a, a, rows_b, b, text in pairs:
+        said = compare(rows_a, a, rows_b, b)
+        if said is not None:
+            found.append(f"- {text}: {said}.")
+    curve = t.get("finetune", {})
+    if "0" in curve and len(curve) > 1:
+        base = curve["0"]
+        for n in [k for k in curve if k != "0"]:
+            said = compare(curve[n], "fine-tuned", base, "fine-tuned")
+            if said is not None:
+                found.append(f"- Fine-tuning on {n} labelled drops, against none: {said}.")
+    return found
+
+
+def _transfer_section(
+    transfer: Path, out: Path, figures: Path, *, own_day: Mapping[str, Any] | None = None
+) -> list[str]:
     t = json.loads((transfer / "transfer.json").read_text())
     new = t["new_box"]
     rows = {k: v for k, v in new.items() if isinstance(v, dict)}
@@ -545,6 +619,10 @@ def _transfer_section(transfer: Path, out: Path, figures: Path) -> list[str]:
         f"Unseen box seeds {', '.join(map(str, t['all_boxes']['test_boxes']))}, all their days:",
         "",
         table({k: v for k, v in t["all_boxes"].items() if isinstance(v, dict)}),
+        "",
+        "What the measurements say (means over seeds):",
+        "",
+        *transfer_findings(t, own_day),
         "",
     ]
     curve = t.get("finetune", {})

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -271,10 +270,3 @@ def run_transfer(
     out["finetune"] = curve
     save()
     return out
-
-
-def gap(rows: dict[str, Any], model: str, reference: str = "own model") -> float | None:
-    """How many cm more a model's median centre error is than ``reference``'s (means over seeds)."""
-    a = rows.get(model, {}).get("all", {}).get("centre_error_cm_median", {}).get("mean")
-    b = rows.get(reference, {}).get("all", {}).get("centre_error_cm_median", {}).get("mean")
-    return None if a is None or b is None or math.isnan(a) else float(a - b)

@@ -640,6 +640,9 @@ def _transfer_section(
             ax.axhline(own, color="tab:green", ls="--", label=f"own model ({new['labelled_pool']} drops)")
             ax.set(xlabel="labelled drops of the new box", ylabel=TITLES[metric])
             ax.set_xscale("symlog", linthresh=25)
+            ticks = sorted(int(n) for n in curve)
+            ax.set_xticks(ticks, [str(n) for n in ticks])
+            ax.minorticks_off()
             ax.grid(alpha=0.3)
         a.legend(fontsize=7)
         fig.suptitle("fine-tuning the all-box model on N labelled drops of the new box (mean ± SEM)", fontsize=9)
@@ -659,7 +662,13 @@ def _transfer_section(
         ]
     lines += [
         _caption(
-            t.get("command"), fp, epochs, t.get("elapsed_s"), f"; fine-tuning {t['options']['finetune_epochs']} epochs"
+            t.get("command"),
+            fp,
+            epochs,
+            t.get("train_s"),
+            f" training its {len(t['options']['seeds'])} x (2 + {2 * len(t['options']['finetune'])}) runs; "
+            f"fine-tuning {t['options']['finetune_epochs']} epochs; its last pass (scoring, reusing the runs) "
+            f"{(t.get('elapsed_s') or 0.0) / 60:.1f} min",
         ),
         "",
     ]

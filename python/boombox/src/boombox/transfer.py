@@ -170,6 +170,10 @@ def run_transfer(
         tmp.write_text(json.dumps(out, indent=2))
         tmp.replace(path)
 
+    def trained(opts: Any) -> None:
+        """Trains (or reuses) a run and adds the seconds its training took to ``train_s``."""
+        out["train_s"] = out.get("train_s", 0.0) + float(train_run(opts).get("train_s") or 0.0)
+
     def pose(**kw: Any) -> Any:
         return TrainOptions(target="pose", threads=options.threads, progress=options.progress, **kw)
 
@@ -197,7 +201,7 @@ def run_transfer(
             test=list(options.test_boxes),
         )
         report(f"all-box model, seed {seed}: {opts.out}")
-        train_run(opts)
+        trained(opts)
         all_box.append(opts.out)
         opts = pose(
             data=options.new_box_data,
@@ -208,7 +212,7 @@ def run_transfer(
             test=[options.new_box_test],
         )
         report(f"the new box's own model, seed {seed}: {opts.out}")
-        train_run(opts)
+        trained(opts)
         own.append(opts.out)
 
     def per_seed(runs: Sequence[Path], data: Any, indices: np.ndarray, calibrated: bool) -> dict[str, Any]:
@@ -259,7 +263,7 @@ def run_transfer(
                     **extra,
                 )
                 report(f"{kind} on {n} drops of the new box, seed {seed}: {opts.out}")
-                train_run(opts)
+                trained(opts)
                 runs.append(opts.out)
         curve[str(n)] = {
             "fine-tuned": per_seed(tuned, new, test_new, False),

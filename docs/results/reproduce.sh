@@ -19,7 +19,7 @@ box0=$(dataset --simulate 20 --seed 0 --drops 315)
 echo "box 0: $box0 ($(( $(date +%s) - started )) s)" >&2
 "$boombox" experiment --data "$box0" --out "$out/experiment" --seeds 0 1 2 --splits day random --epochs "$epochs" --threads 1 \
     --variants binarised "no mirror" "shape cube" "shape small_cuboid" "shape large_cuboid" "train 1575" "train 3150" \
-    --variant-splits day --variant-seeds 0 --no-progress > "$out/experiment.log" 2>&1 &
+    --variant-splits day --no-progress > "$out/experiment.log" 2>&1 &
 experiment=$!
 
 box9=$(dataset --simulate 4 --seed 9 --drops 315)

@@ -128,9 +128,9 @@ def bar_chart(splits: Mapping[str, Mapping[str, Any]], path: Path) -> Path:
     return _save(fig, path)
 
 
-def _save(fig: Any, path: Path) -> Path:
+def _save(fig: Any, path: Path, *, dpi: int = 110) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     _plt().close(fig)
     return path
 
@@ -154,7 +154,7 @@ def shape_transfer(split: Mapping[str, Any], path: Path) -> tuple[Path, list[str
             ax.text(
                 j, i, f"{grid[i, j]:.3f}", ha="center", va="center", color="w" if grid[i, j] < grid.max() * 0.6 else "k"
             )
-    ax.set_xticks(range(len(shapes)), [f"test: {s}" for s in shapes], fontsize=8)
+    ax.set_xticks(range(len(shapes)), [f"test:\n{s}" for s in shapes], fontsize=8)
     ax.set_yticks(
         range(len(rows)), [("trained on " + m[6:]) if m != MAIN else "mixed shapes" for m in rows], fontsize=8
     )
@@ -313,7 +313,8 @@ def qualitative_grid(run: Path, data_root: Path, indices: Sequence[int], path: P
         s = data.samples[int(i)]
         axes[r][0].set_ylabel(f"{s['shape']}\n{s['session']}", fontsize=7)
     fig.tight_layout()
-    return _save(fig, path)
+    # The camera's images are noisy, which PNG keeps at full size: a lower resolution keeps the page light.
+    return _save(fig, path, dpi=64)
 
 
 def _held_out(run: Path) -> np.ndarray:
@@ -390,7 +391,12 @@ def make_report(experiment: Path, out: Path, *, transfer: Path | None = None, co
         ]
     bars = bar_chart(exp["splits"], figures / "main_bars.png")
     total = sum(seconds(v) for s in exp["splits"].values() for v in s.values())
-    lines += [f"![bars]({bars.relative_to(out)})", "", _caption(exp.get("command"), fingerprint, epochs, total), ""]
+    lines += [
+        f"![bars]({bars.relative_to(out)})",
+        "",
+        _caption(exp.get("command"), fingerprint, epochs, total, " in all, every run's training and scoring summed"),
+        "",
+    ]
 
     # Shape models and transfer.
     for split, variants in exp["splits"].items():

@@ -506,6 +506,9 @@ def make_report(experiment: Path, out: Path, *, transfer: Path | None = None, co
             "",
             f"![qualitative]({path.relative_to(out)})",
             "",
+            f"*Drawn by `boombox report` from {run} (its poses rendered by `boombox_rs.render_pose`, the truth "
+            f"the camera's images); data {fingerprint[:16]}; {epochs} epochs.*",
+            "",
         ]
     curves = [
         (f"{split}, seed {s}", Path(v["run"]))

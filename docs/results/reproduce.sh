@@ -3,7 +3,10 @@
 # (box 9: 4 days, boxes 1-8: 2 days, box 10: 1 day), runs `boombox experiment` on box 0 (three seeds,
 # both splits, the variants on the held-out day, the ablations) and `boombox transfer` on the other
 # boxes side by side (one torch thread each), and writes docs/results/README.md with `boombox report`.
-# Finished runs are reused, so an interrupted run goes on where it stopped.
+# Finished runs are reused, so an interrupted run goes on where it stopped. It needs about 30 GB of
+# disk under OUT_DIR (the 41 simulated days about 10 GB, the data sets built from them the rest) and,
+# on two cores, about 2.5 h (most of it the experiment's 30 runs; the variants' seeds may run as
+# separate processes side by side, each with its own --variant-seeds, and a last pass reuses them).
 #   usage: docs/results/reproduce.sh [OUT_DIR (out/results)] [EPOCHS (10)]
 set -euo pipefail
 cd "$(dirname "$0")/../.."

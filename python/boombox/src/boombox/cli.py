@@ -5,11 +5,20 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import shlex
 import sys
 from collections.abc import Sequence
 
 # One module per subcommand, in the order `boombox --help` lists them.
 SUBCOMMANDS = ("dataset", "train", "evaluate", "baselines", "experiment", "transfer", "report", "export")
+
+
+def command_line() -> str | None:
+    """The ``boombox ...`` command line this process runs (for a record of what made a result), or None
+    when it was not started as ``boombox``."""
+    if not sys.argv or not sys.argv[0].endswith("boombox"):
+        return None
+    return "boombox " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -151,7 +151,7 @@ def train_run(train_opts: Any) -> dict[str, Any]:
     seconds = time.monotonic() - started
     done = json.loads(record.read_text())
     done["train_s"] = seconds
-    record.write_text(json.dumps(done, indent=2))
+    write_json(record, done)
     return result | {"train_s": seconds}
 
 
@@ -173,7 +173,7 @@ def evaluate_run(path: Path, data_root: Path, *, views: int, baselines: bool, pr
     result = evaluate_runs([path], data_root, split="test", baselines=baselines, progress=progress, views=views)
     result.pop("data", None)
     result |= {"views": views, "baselines": baselines, "evaluate_s": time.monotonic() - started}
-    keep.write_text(to_json(result))
+    write_json(keep, to_json(result))
     return json.loads(keep.read_text())
 
 
@@ -271,13 +271,15 @@ def run_experiment(
                 "summary": aggregate([s["results"] for s in seeds.values()]),
             }
             out["elapsed_s"] = time.monotonic() - started
-            _write(path, out)
+            write_json(path, out)
     return out
 
 
-def _write(path: Path, value: Any) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(value, indent=2))
+def write_json(path: Path, value: Any) -> None:
+    """Writes ``value`` (JSON text, or a value to dump) to ``path`` through a temporary file renamed over
+    it, so that a killed process leaves the old file or the new one, never half of one."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(value if isinstance(value, str) else json.dumps(value, indent=2))
     tmp.replace(path)
 
 
@@ -326,5 +328,5 @@ def run_ablations(options: ExperimentOptions, *, report: Callable[[str], None] =
         part["t-SNE"] = hidden_embedding(run, data, test, seed=seed)
         part["seconds"] = time.monotonic() - started
         out["splits"][split] = part
-        _write(options.out / "ablations.json", out)
+        write_json(options.out / "ablations.json", out)
     return out

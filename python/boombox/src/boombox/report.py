@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from boombox.experiment import MAIN, METRICS
+from boombox.experiment import MAIN, METRICS, write_json
 
 #: Column titles of the metrics.
 TITLES = {
@@ -531,7 +531,7 @@ def make_report(experiment: Path, out: Path, *, transfer: Path | None = None, co
     if command:
         lines += ["---", "", f"This page: `{command}`.", ""]
     page = out / "README.md"
-    page.write_text("\n".join(lines))
+    write_json(page, "\n".join(lines))
     return page
 
 

@@ -18,7 +18,6 @@ The measurements, all on held-out drops of boxes no training run heard:
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -30,7 +29,7 @@ import torch
 import boombox_rs
 from boombox.data import BoomboxData
 from boombox.evaluate import baseline_results, summarize
-from boombox.experiment import ExperimentError, aggregate, train_run
+from boombox.experiment import ExperimentError, aggregate, train_run, write_json
 from boombox.pose_eval import pose_ensemble
 from boombox.pose_training import load_features, score_pose
 from boombox.runs import read_run
@@ -166,9 +165,7 @@ def run_transfer(
 
     def save() -> None:
         out["elapsed_s"] = time.monotonic() - started
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(out, indent=2))
-        tmp.replace(path)
+        write_json(path, out)
 
     def trained(opts: Any) -> None:
         """Trains (or reuses) a run and adds the seconds its training took to ``train_s``."""

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import shlex
-import sys
 from pathlib import Path
 
 
@@ -62,7 +60,9 @@ def run(args: argparse.Namespace) -> int:
         baselines=not args.no_baselines,
         progress=not args.no_progress,
     )
-    command = "boombox " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("boombox") else None
+    from boombox.cli import command_line
+
+    command = command_line()
     result = run_experiment(options, command=command)
     for split, variants in result["splits"].items():
         summary: dict = {}

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import shlex
-import sys
 from pathlib import Path
 
 
@@ -31,6 +29,8 @@ def run(args: argparse.Namespace) -> int:
     for given in (args.experiment, args.transfer):
         if given is not None and args.out.resolve() == given.resolve():
             raise ValueError(f"--out {args.out} is an input folder: write the page elsewhere")
-    command = "boombox " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("boombox") else None
+    from boombox.cli import command_line
+
+    command = command_line()
     print(f"wrote {make_report(args.experiment, args.out, transfer=args.transfer, command=command)}")
     return 0

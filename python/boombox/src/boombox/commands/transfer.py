@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import shlex
-import sys
 from pathlib import Path
 
 
@@ -58,7 +56,9 @@ def run(args: argparse.Namespace) -> int:
         views=args.views,
         progress=not args.no_progress,
     )
-    command = "boombox " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[0].endswith("boombox") else None
+    from boombox.cli import command_line
+
+    command = command_line()
     result = run_transfer(options, command=command)
     rows = {k: v for k, v in result["new_box"].items() if isinstance(v, dict)}
     print(f"\nthe new box's held-out day {args.new_box_test} ({result['new_box']['test_drops']} drops):")

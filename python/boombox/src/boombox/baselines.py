@@ -24,6 +24,7 @@ import numpy as np
 from tqdm import tqdm
 
 import boombox_rs
+from boombox.timing import pair_delays
 
 #: Height of the blocks drawn by the baselines: the data set's blocks lie 2.5 cm high.
 BLOCK_HEIGHT = 0.025
@@ -110,16 +111,10 @@ def tdoa_points(data: Any, train: np.ndarray, indices: np.ndarray) -> tuple[np.n
     rate = data.feature_config.sample_rate
     onset = data.audio_margin + data.feature_config.pre_roll_samples
     config = boombox_rs.FirstImpactConfig()
-
-    def delays(i: int) -> np.ndarray:
-        found = boombox_rs.first_impact_delays(np.asarray(data.audio[i]), 0, onset, rate, box=box, config=config)
-        return np.asarray(found["delay"], dtype=np.float64)
-
     fit = np.asarray(train, dtype=np.int64)
     truth = _truths(data, fit)[:, :2]
-    speed = boombox_rs.fit_wave_speed(
-        box.mics, np.ascontiguousarray(truth), np.stack([delays(int(i)) for i in fit]), rate, geometry=box.geometry
-    )
+    delays = np.ascontiguousarray(pair_delays(data, fit)["delay"])
+    speed = boombox_rs.fit_wave_speed(box.mics, np.ascontiguousarray(truth), delays, rate, geometry=box.geometry)
     located = boombox_rs.FirstImpactConfig.from_dict(config.to_dict() | {"speed_m_s": float(speed)})
     points = [
         boombox_rs.locate_first_impact(np.asarray(data.audio[int(i)]), 0, onset, rate, box=box, config=located)

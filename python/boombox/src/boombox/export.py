@@ -177,6 +177,11 @@ def export_run(
     variance_scale: float | None = None  # the pose ensemble's; an image network has none
     if targets == ["pose"]:
         ensemble = pose_ensemble(dirs, runs, data.box, views=DEFAULT_VIEWS if views is None else views)
+        if ensemble.timing:
+            raise ExportError(
+                f"{dirs[0]} reads {ensemble.timing} timing inputs besides the features (--timing); the bundle's "
+                "input is the features alone"
+            )
         variance_scale = calibrate(ensemble, data, runs[0]["split"]["val"], progress=False)
         net: torch.nn.Module = ensemble
         output, output_shape, n_views = "pose", [1, len(POSE_LAYOUT)], len(ensemble.views)

@@ -27,6 +27,7 @@ from boombox.model.pose import PoseEnsemble, PoseNet, views_of
 from boombox.pose_training import PoseModule, load_features, score_pose
 from boombox.runs import RunError, best_checkpoint, load_module
 from boombox.scoring import Evaluator
+from boombox.timing import timing_inputs
 
 #: Views of the box the shipped bundle runs its network on: it and its half turn. Four views score no
 #: better on the held-out day (IoU 0.355 against 0.350) and take twice the time, over the service's
@@ -58,15 +59,18 @@ def _member(run_dir: Any) -> PoseNet:
 def predict_pose(
     ensemble: PoseEnsemble, data: Any, indices: np.ndarray, *, batch_size: int = 64, progress: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The ensemble's outputs [N, 13] and every pass's [P, N, 13] on the samples ``indices``."""
+    """The ensemble's outputs [N, 13] and every pass's [P, N, 13] on the samples ``indices`` (with their
+    timing inputs, ``boombox.timing``, where the members read them)."""
     frames = ensemble.frames
     outputs, passes = [], []
     bar = tqdm(total=len(indices), desc="predict pose", unit="sample", disable=not progress, leave=False)
     with torch.no_grad():
         for a in range(0, len(indices), batch_size):
-            x = load_features(data, np.asarray(indices[a : a + batch_size]), frames)
-            outputs.append(ensemble(x).numpy())
-            passes.append(ensemble.passes(x).numpy())
+            rows = np.asarray(indices[a : a + batch_size])
+            x = load_features(data, rows, frames)
+            t = torch.from_numpy(timing_inputs(data, rows)) if ensemble.timing else None
+            outputs.append(ensemble(x, t).numpy())
+            passes.append(ensemble.passes(x, t).numpy())
             bar.update(len(x))
     bar.close()
     return np.concatenate(outputs), np.concatenate(passes, axis=1)

@@ -36,7 +36,9 @@ class PoseModule(L.LightningModule):
     need), ``evaluator`` and ``box`` (validation's drawn poses and their metrics, logged where both are given)
     and ``views`` (the box's mirrors training samples are shown as; the first, the box itself, is skipped)
     are given by ``boombox.train.train`` and not saved; the network's hyperparameters are. A module loaded
-    from a checkpoint has none of them: it predicts.
+    from a checkpoint has none of them: it predicts. A network with the timing branch (``timing`` > 0)
+    looks its batches' timing inputs up in ``timing_table`` [samples, timing] (``boombox.timing``), by
+    sample index, as it does its targets.
     """
 
     def __init__(
@@ -53,13 +55,15 @@ class PoseModule(L.LightningModule):
         weight_decay: float = 1e-4,
         mirror: float = 0.5,
         binarise: float | None = None,
+        timing: int = 0,
         targets: PoseTargets | None = None,
+        timing_table: np.ndarray | None = None,
         evaluator: Evaluator | None = None,
         box: boombox_rs.BoxDescription | None = None,
         views: Sequence[Mirror] = (),
     ) -> None:
         super().__init__()
-        self.save_hyperparameters(ignore=["targets", "evaluator", "box", "views"])
+        self.save_hyperparameters(ignore=["targets", "evaluator", "box", "views", "timing_table"])
         self.target = "pose"
         self.net = PoseNet(
             in_channels=in_channels,
@@ -70,6 +74,14 @@ class PoseModule(L.LightningModule):
             dropout=dropout,
             position_scale=position_scale,
             binarise=binarise,
+            timing=timing,
+        )
+        if timing and mirror > 0:
+            raise ValueError(
+                f"timing inputs are not mirrored: a network with the timing branch needs mirror 0, got {mirror}"
+            )
+        self.timing_table = (
+            None if timing_table is None else torch.from_numpy(np.asarray(timing_table, dtype=np.float32))
         )
         self.targets = targets
         self.evaluator = evaluator
@@ -85,9 +97,19 @@ class PoseModule(L.LightningModule):
             raise TypeError(f"sums[{key!r}] is {type(metric).__name__}, not a SumMetric")
         return metric
 
-    def forward(self, features: torch.Tensor) -> torch.Tensor:
+    def forward(self, features: torch.Tensor, timing: torch.Tensor | None = None) -> torch.Tensor:
         """The raw output [B, 13] (``boombox.model.pose.RAW_ENTRIES``)."""
-        return self.net(features)
+        return self.net(features, timing)
+
+    def _timing(self, index: torch.Tensor) -> torch.Tensor | None:
+        """The timing inputs of the batch's samples (None for a network without the timing branch)."""
+        if not self.net.timing:
+            return None
+        if self.timing_table is None:
+            raise RuntimeError(
+                "PoseModule reads timing inputs but was built without timing_table= (boombox.train gives it)"
+            )
+        return self.timing_table[index.cpu()].to(self.device)
 
     def _targets(self, index: torch.Tensor) -> dict[str, torch.Tensor]:
         if self.targets is None:
@@ -105,7 +127,7 @@ class PoseModule(L.LightningModule):
             for view in self.views[1:]:
                 which = (flip_x == view.flip_x) & (flip_y == view.flip_y)
                 features, targets = mirror_batch(features, targets, view, which)
-        terms = pose_loss(self(features), targets, self.net.position_scale)
+        terms = pose_loss(self(features, self._timing(index)), targets, self.net.position_scale)
         n = len(index)
         self.log("train_loss", terms["loss"], on_step=True, on_epoch=True, prog_bar=True, batch_size=n)
         self.log("train_centre_loss", terms["centre"], on_epoch=True, on_step=False, batch_size=n)
@@ -114,7 +136,7 @@ class PoseModule(L.LightningModule):
     def validation_step(self, batch: tuple[torch.Tensor, torch.Tensor], batch_idx: int) -> None:
         """The loss and the drawn poses' metrics of a validation batch."""
         features, index = batch
-        raw = self(features)
+        raw = self(features, self._timing(index))
         terms = pose_loss(raw, self._targets(index), self.net.position_scale)
         self.log("val_loss", terms["loss"], on_epoch=True, prog_bar=True, batch_size=len(index), sync_dist=True)
         if self.evaluator is None or self.box is None:

@@ -39,6 +39,7 @@ from boombox.runs import (
     write_split,
 )
 from boombox.scoring import DEPTH_SCALE, Evaluator, MaskRule, calibrate_thresholds
+from boombox.timing import timing_table, timing_width
 
 log = logging.getLogger(__name__)
 
@@ -60,11 +61,13 @@ RECIPES: dict[str, dict[str, Any]] = {
 class TrainOptions:
     """Everything ``boombox train`` takes. ``target`` "pose" trains the pose network (``frames``,
     ``width``, ``hidden``, ``dropout``, ``weight_decay``, ``mirror``, ``binarise`` (the features cut to
-    0 / 1 at that level) and ``init`` (a pose run whose best weights it starts from: fine-tuning) are its
-    own), "rgb" or "depth" one of the paper's networks (``milestones``, ``gamma``, ``foreground_weight``,
-    ``augment`` are theirs). ``shapes`` keeps the training and validation drops of those shapes only (the
-    test split keeps all, so that its per-shape scores show the transfer to the others); ``epochs``,
-    ``batch_size`` and ``lr`` default to the recipe of each (``RECIPES``)."""
+    0 / 1 at that level), ``timing`` (the timing branch: the mic pairs' GCC-PHAT delays as a second
+    input, ``boombox.timing``; needs ``mirror`` 0) and ``init`` (a pose run whose best weights it starts
+    from: fine-tuning) are its own), "rgb" or "depth" one of the paper's networks (``milestones``,
+    ``gamma``, ``foreground_weight``, ``augment`` are theirs). ``shapes`` keeps the training and
+    validation drops of those shapes only (the test split keeps all, so that its per-shape scores show
+    the transfer to the others); ``epochs``, ``batch_size`` and ``lr`` default to the recipe of each
+    (``RECIPES``)."""
 
     data: Path
     target: str
@@ -79,6 +82,7 @@ class TrainOptions:
     weight_decay: float = 1e-4
     mirror: float = 0.5
     binarise: float | None = None
+    timing: bool = False
     shapes: Sequence[str] | None = None
     init: Path | None = None
     milestones: tuple[int, ...] = MILESTONES
@@ -132,8 +136,10 @@ class TrainOptions:
             raise TrainError(f"binarise must be a feature level in [0, 1), got {self.binarise}")
         if self.shapes is not None and not self.shapes:
             raise TrainError("shapes: expected at least one shape name, got none")
-        if self.arch == "paper" and (self.binarise is not None or self.init is not None):
-            raise TrainError("binarise and init are options of the pose network, not the paper's networks")
+        if self.arch == "paper" and (self.binarise is not None or self.init is not None or self.timing):
+            raise TrainError("binarise, timing and init are options of the pose network, not the paper's networks")
+        if self.timing and self.mirror > 0:
+            raise TrainError(f"timing inputs are not mirrored: --timing needs --mirror 0, got {self.mirror}")
         if self.arch == "pose" and (self.augment is not None or self.foreground_weight != 1.0):
             raise TrainError(
                 "--augment and --foreground-weight are options of the paper's networks, not the pose network"
@@ -188,7 +194,7 @@ def make_split(data: Any, options: TrainOptions) -> dict[str, np.ndarray]:
 
 #: Options a resumed run must keep (they shape its network or its loss).
 _RESUMED_OPTIONS = {
-    "pose": ("frames", "width", "hidden", "dropout", "mirror", "weight_decay", "binarise"),
+    "pose": ("frames", "width", "hidden", "dropout", "mirror", "weight_decay", "binarise", "timing"),
     "paper": ("foreground_weight",),
 }
 
@@ -228,6 +234,9 @@ def _pose_module(
     if options.frames > f:
         raise TrainError(f"frames {options.frames}: the data set's features have {f} frames")
     box = data.box
+    table = None
+    if options.timing:
+        table = timing_table(data, np.concatenate([split["train"], split["val"]]), progress=options.progress)
     module = PoseModule(
         in_channels=c,
         n_mels=m,
@@ -239,7 +248,9 @@ def _pose_module(
         weight_decay=options.weight_decay,
         mirror=options.mirror,
         binarise=options.binarise,
+        timing=timing_width(c) if options.timing else 0,
         targets=PoseTargets.of(data.samples, box),
+        timing_table=table,
         evaluator=evaluator,
         box=box,
         views=mirrors(box) if options.mirror > 0 else mirrors(box)[:1],
@@ -250,9 +261,9 @@ def _pose_module(
             raise TrainError(f"init {options.init}: a run of the paper's networks, not of the pose network")
         theirs = {k: tuple(v.shape) for k, v in start.net.state_dict().items()}
         ours = {k: tuple(v.shape) for k, v in module.net.state_dict().items()}
-        if theirs != ours or start.net.binarise != module.net.binarise:
+        if theirs != ours or start.net.binarise != module.net.binarise or start.net.timing != module.net.timing:
             raise TrainError(
-                f"init {options.init}: its network differs from this run's (frames, width, hidden, binarise, "
+                f"init {options.init}: its network differs from this run's (frames, width, hidden, binarise, timing, "
                 "channels and mel bands must match)"
             )
         module.net.load_state_dict(start.net.state_dict())

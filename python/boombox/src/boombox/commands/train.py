@@ -55,6 +55,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="cut the features to 0 / 1 at this level in [0, 1) (the amplitude ablation; default off)",
     )
     pose.add_argument(
+        "--timing",
+        action="store_true",
+        help="also read the mic pairs' GCC-PHAT delays through a timing branch (needs --mirror 0; a research "
+        "model: boombox export refuses it)",
+    )
+    pose.add_argument(
         "--init",
         type=Path,
         default=None,
@@ -162,6 +168,7 @@ def run(args: argparse.Namespace) -> int:
         weight_decay=args.weight_decay,
         mirror=args.mirror,
         binarise=args.binarise,
+        timing=args.timing,
         shapes=args.shapes,
         init=args.init,
         seed=args.seed,

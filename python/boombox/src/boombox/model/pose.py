@@ -59,6 +59,10 @@ SHAPES: tuple[str, ...] = ("cube", "small_cuboid", "large_cuboid")
 AXES = "xyz"
 
 
+#: Units of the timing branch's layer (``PoseNet``'s ``timing``).
+TIMING_UNITS = 32
+
+
 def _conv(inputs: int, outputs: int, stride: int | tuple[int, int]) -> nn.Sequential:
     return nn.Sequential(
         nn.Conv2d(inputs, outputs, kernel_size=3, stride=stride, padding=1, bias=False),
@@ -74,7 +78,10 @@ class PoseNet(nn.Module):
     2 ``width``, 2 ``width``, 2 ``width`` channels, the first halving the mel axis and the third, fifth and
     sixth halving both axes; flattened (channels x mels x frames stay apart), dropout, a hidden layer of
     ``hidden`` units, dropout and the linear head. With ``binarise`` the features are first cut to 0 or 1
-    at that level (what is left is where and when there is sound, not how loud).
+    at that level (what is left is where and when there is sound, not how loud). With ``timing`` > 0 the
+    network also reads that many timing inputs [B, timing] (``boombox.timing``: the mic pairs' GCC-PHAT
+    delays and peaks) through a branch (BatchNorm, a linear layer of ``TIMING_UNITS`` and a ReLU) whose
+    output joins the flattened trunk before the hidden layer.
     """
 
     def __init__(
@@ -88,8 +95,11 @@ class PoseNet(nn.Module):
         dropout: float = 0.2,
         position_scale: float = 0.05,
         binarise: float | None = None,
+        timing: int = 0,
     ) -> None:
         super().__init__()
+        if timing < 0:
+            raise ValueError(f"timing must be at least 0 inputs, got {timing}")
         if binarise is not None and not 0.0 <= binarise < 1.0:
             raise ValueError(f"binarise must be None or a feature level in [0, 1), got {binarise}")
         for name, value in (("in_channels", in_channels), ("n_mels", n_mels), ("frames", frames), ("width", width)):
@@ -113,21 +123,35 @@ class PoseNet(nn.Module):
         )
         with torch.no_grad():
             flat = self.trunk(torch.zeros(2, in_channels, n_mels, frames)).flatten(1).shape[1]
+        #: The timing inputs the network reads (0: none, the bundle's network).
+        self.timing = timing
+        self.timing_branch = (
+            nn.Sequential(nn.BatchNorm1d(timing), nn.Linear(timing, TIMING_UNITS), nn.ReLU()) if timing else None
+        )
         self.head = nn.Sequential(
             nn.Flatten(),
             nn.Dropout(dropout),
-            nn.Linear(flat, hidden),
+            nn.Linear(flat + (TIMING_UNITS if timing else 0), hidden),
             nn.ReLU(),
             nn.Dropout(dropout),
             nn.Linear(hidden, len(RAW_ENTRIES)),
         )
 
-    def forward(self, features: torch.Tensor) -> torch.Tensor:
-        """The raw output [B, 13] of features [B, C, n_mels, F]: the first ``frames`` frames are read."""
-        return self.head[-1](self.hidden(features))
+    def forward(self, features: torch.Tensor, timing: torch.Tensor | None = None) -> torch.Tensor:
+        """The raw output [B, 13] of features [B, C, n_mels, F] (the first ``frames`` frames are read) and,
+        for a network with the timing branch, its timing inputs [B, ``timing``]."""
+        return self.head[-1](self.hidden(features, timing))
 
-    def hidden(self, features: torch.Tensor) -> torch.Tensor:
-        """The last hidden layer [B, hidden] (after its ReLU and dropout) of features [B, C, n_mels, F]."""
+    def hidden(self, features: torch.Tensor, timing: torch.Tensor | None = None) -> torch.Tensor:
+        """The last hidden layer [B, hidden] (after its ReLU and dropout) of features [B, C, n_mels, F]
+        (and timing inputs [B, ``timing``] where the network reads them)."""
+        if (timing is None) != (self.timing_branch is None):
+            raise ValueError(
+                f"the network reads {self.timing} timing inputs, got "
+                + ("none" if timing is None else f"timing of shape {tuple(timing.shape)}")
+            )
+        if timing is not None and (timing.shape[0] != features.shape[0] or timing.shape[1:] != (self.timing,)):
+            raise ValueError(f"timing of shape {tuple(timing.shape)}, expected [{features.shape[0]}, {self.timing}]")
         if features.shape[1] != self.in_channels or features.shape[2] != self.n_mels:
             raise ValueError(
                 f"features of {features.shape[1]} channels x {features.shape[2]} mel bands, the network takes "
@@ -138,7 +162,10 @@ class PoseNet(nn.Module):
         x = features[:, :, :, : self.frames]
         if self.binarise is not None:
             x = (x > self.binarise).to(x.dtype)
-        return self.head[:-1](self.trunk(x))
+        z = self.trunk(x).flatten(1)
+        if self.timing_branch is not None and timing is not None:
+            z = torch.cat([z, self.timing_branch(timing)], dim=1)
+        return self.head[1:-1](z)
 
     def fused(self) -> PoseNet:
         """A copy in eval mode with each convolution's BatchNorm folded into it (what a bundle runs: the same
@@ -272,20 +299,31 @@ class PoseEnsemble(nn.Module):
             raise ValueError(f"the variance scale must be finite and > 0, got {scale}")
         self.variance_scale = float(scale)
 
-    def passes(self, features: torch.Tensor) -> torch.Tensor:
+    @property
+    def timing(self) -> int:
+        """The timing inputs the members read (``PoseNet.timing``; one number for all)."""
+        widths = {net.timing for net in self.nets}
+        if len(widths) != 1:
+            raise ValueError(f"the members read different numbers of timing inputs: {sorted(widths)}")
+        return widths.pop()
+
+    def passes(self, features: torch.Tensor, timing: torch.Tensor | None = None) -> torch.Tensor:
         """The bundle entries of every (member, view) pass: [P, B, 13]."""
+        if timing is not None and len(self.views) > 1:
+            raise ValueError(f"timing inputs are not mirrored: run a timing network on 1 view, not {len(self.views)}")
         outs = []
         for member in self.nets:
             for i, view in enumerate(self.views):
                 channels = getattr(self, f"channels_{i}")
                 x = features if view.channels == tuple(range(len(view.channels))) else features[:, channels]
-                raw = unmirror(member(x), view.flip_x, view.flip_y)
+                raw = unmirror(member(x, timing), view.flip_x, view.flip_y)
                 outs.append(member.bundle_output(raw))
         return torch.stack(outs)
 
-    def forward(self, features: torch.Tensor) -> torch.Tensor:
-        """The bundle output [B, 13] of features [B, C, n_mels, frames]."""
-        p = self.passes(features)
+    def forward(self, features: torch.Tensor, timing: torch.Tensor | None = None) -> torch.Tensor:
+        """The bundle output [B, 13] of features [B, C, n_mels, frames] (and timing inputs, for members
+        with the timing branch)."""
+        p = self.passes(features, timing)
         mean = p.mean(dim=0)
         variance = mean[:, 2:3]
         if p.shape[0] > 1:

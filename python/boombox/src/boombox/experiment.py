@@ -47,7 +47,9 @@ class ExperimentError(ValueError):
 
 @dataclasses.dataclass
 class ExperimentOptions:
-    """What ``boombox experiment`` takes."""
+    """What ``boombox experiment`` takes. ``held_out_days`` names the day each seed holds out, in the order
+    of ``seeds`` (default: the (k+1)-th last day; naming them lets a larger data set of the same box
+    keep a smaller one's test days: the data-scale curve beyond it)."""
 
     data: Path
     out: Path
@@ -56,6 +58,7 @@ class ExperimentOptions:
     variants: Sequence[str] = ()
     variant_splits: Sequence[str] | None = None
     variant_seeds: Sequence[int] | None = None
+    held_out_days: Sequence[str] | None = None
     epochs: int = 40
     threads: int | None = None
     views: int = 2
@@ -75,6 +78,10 @@ class ExperimentOptions:
             raise ExperimentError(f"epochs must be at least 1, got {self.epochs}")
         for v in self.variants:
             variant_changes(v)
+        if self.held_out_days is not None and len(self.held_out_days) != len(self.seeds):
+            raise ExperimentError(
+                f"held-out days must name one day per seed: {len(self.seeds)} seeds, got {list(self.held_out_days)}"
+            )
         if self.variant_seeds is not None and not set(self.variant_seeds) <= set(self.seeds):
             raise ExperimentError(
                 f"variant seeds {list(self.variant_seeds)} must be among the seeds {list(self.seeds)}"
@@ -99,11 +106,17 @@ def variant_changes(variant: str) -> dict[str, Any]:
     )
 
 
-def held_out_day(data: BoomboxData, seed_position: int) -> str:
-    """The day seed number ``seed_position`` (0, 1, ...) holds out: the (position + 1)-th last session."""
+def held_out_day(data: BoomboxData, seed_position: int, named: Sequence[str] | None = None) -> str:
+    """The day seed number ``seed_position`` (0, 1, ...) holds out: ``named[seed_position]`` where days are
+    named, else the (position + 1)-th last session."""
     days = sorted({str(s["session"]) for s in data.samples})
     if len(days) < 2:
         raise ExperimentError(f"a held-out day needs at least 2 days, the data set has {len(days)}")
+    if named is not None:
+        day = str(named[seed_position])
+        if day not in days:
+            raise ExperimentError(f"held-out day {day!r}: the data set's days are {days[0]} .. {days[-1]}")
+        return day
     return days[-1 - seed_position % len(days)]
 
 
@@ -120,7 +133,7 @@ def train_options(
 
     held: dict[str, Any] = {"split": "random"}
     if split == "day":
-        held = {"split": "session", "test": [held_out_day(data, position)]}
+        held = {"split": "session", "test": [held_out_day(data, position, options.held_out_days)]}
     return TrainOptions(
         data=options.data,
         target="pose",
@@ -305,28 +318,62 @@ def format_summary(summary: Mapping[str, Any], *, shape: str = "all") -> str:
     return "\n".join(lines)
 
 
+def mean_over_seeds(parts: Sequence[Any]) -> Any:
+    """The seeds' records of one shape merged: each float replaced by its ``mean_sem`` over the seeds,
+    lists merged item by item, an integer kept where the seeds agree (else the list of theirs), anything
+    else kept from the first."""
+    first = parts[0]
+    if isinstance(first, Mapping):
+        return {k: mean_over_seeds([p[k] for p in parts]) for k in first}
+    if isinstance(first, list):
+        return [mean_over_seeds(list(column)) for column in zip(*parts, strict=True)]
+    if isinstance(first, float):
+        return mean_sem(parts)
+    if isinstance(first, int) and not isinstance(first, bool):
+        return first if all(p == first for p in parts) else list(parts)
+    return first
+
+
 def run_ablations(options: ExperimentOptions, *, report: Callable[[str], None] = print) -> dict[str, Any]:
-    """The test-time ablations (``boombox.ablations``) on the first seed's network of each split (and the
-    mic swaps of its ``no mirror`` variant where that was trained), on its test split; writes
-    ``OUT/ablations.json``."""
+    """The test-time ablations (``boombox.ablations``) on each seed's network of each split, on its own
+    test split (and the mic swaps of its ``no mirror`` variant where that was trained for every seed):
+    per seed, and merged over the seeds (``mean_over_seeds``); the t-SNE of the first seed's network;
+    writes ``OUT/ablations.json``."""
     from boombox.ablations import channel_shifts, hidden_embedding, mic_swaps
     from boombox.runs import read_run
 
+    def finished(run: Path) -> bool:
+        return (run / "run.json").exists() and "result" in json.loads((run / "run.json").read_text())
+
     data = BoomboxData(options.data)
-    seed = options.seeds[0]
-    out: dict[str, Any] = {"seed": seed, "splits": {}}
+    out: dict[str, Any] = {"seeds": list(options.seeds), "splits": {}}
     for split in options.splits:
-        run = run_dir(options.out, split, MAIN, seed)
-        test = read_run(run)["split"]["test"]
         started = time.monotonic()
-        report(f"{split} split: ablations of {run} on {len(test)} test drops")
-        part: dict[str, Any] = {"run": str(run), "mic swaps": {MAIN: mic_swaps(run, data, test)}}
-        unmirrored = run_dir(options.out, split, "no mirror", seed)
-        if (unmirrored / "run.json").exists() and "result" in json.loads((unmirrored / "run.json").read_text()):
-            part["mic swaps"]["no mirror"] = mic_swaps(unmirrored, data, test)
-        part["channel shifts"] = channel_shifts(run, data, test, views=options.views)
-        part["t-SNE"] = hidden_embedding(run, data, test, seed=seed)
-        part["seconds"] = time.monotonic() - started
-        out["splits"][split] = part
+        per_seed: dict[str, Any] = {}
+        for seed in options.seeds:
+            run = run_dir(options.out, split, MAIN, seed)
+            test = read_run(run)["split"]["test"]
+            report(f"{split} split, seed {seed}: ablations of {run} on {len(test)} test drops")
+            part: dict[str, Any] = {"run": str(run), "mic swaps": {MAIN: mic_swaps(run, data, test)}}
+            unmirrored = run_dir(options.out, split, "no mirror", seed)
+            if finished(unmirrored):
+                part["mic swaps"]["no mirror"] = mic_swaps(unmirrored, data, test)
+            part["channel shifts"] = channel_shifts(run, data, test, views=options.views)
+            per_seed[str(seed)] = part
+        parts = list(per_seed.values())
+        nets = set.intersection(*(set(p["mic swaps"]) for p in parts))
+        first = options.seeds[0]
+        first_run = run_dir(options.out, split, MAIN, first)
+        out["splits"][split] = {
+            "runs": [p["run"] for p in parts],
+            "mic swaps": {
+                n: mean_over_seeds([p["mic swaps"][n] for p in parts]) for n in parts[0]["mic swaps"] if n in nets
+            },
+            "channel shifts": mean_over_seeds([p["channel shifts"] for p in parts]),
+            "t-SNE": hidden_embedding(first_run, data, read_run(first_run)["split"]["test"], seed=first),
+            "t-SNE seed": first,
+            "per seed": per_seed,
+            "seconds": time.monotonic() - started,
+        }
         write_json(options.out / "ablations.json", out)
     return out

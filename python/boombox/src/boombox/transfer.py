@@ -7,9 +7,19 @@ The measurements, all on held-out drops of boxes no training run heard:
   itself (trained on its own labelled days) and the centre-of-bin baseline;
 - an all-box model (trained on many simulated boxes, whose sensors, materials and mic placement the
   simulator draws per box seed) scored on unseen box seeds;
-- self-calibration without labels: each channel's gain normalised so that its median level over the new
-  box's own drops matches the training data's (``channel_levels``, ``gain_normalised_features``; each
-  box on its own where the test drops hold several);
+- self-calibration without labels, from the new box's own drops (each box on its own where the test
+  drops hold several), against (at most 2,000, seeded) drops of the run's training data:
+  - ``gains``: each channel's gain normalised so that its median level matches the training data's
+    (``channel_levels``);
+  - ``wave speed``: the audio time-scaled (``boombox_rs.resample``, the service's resampler) so that the
+    spread of its arrival-time differences across the opposite mic pairs matches the training data's
+    (``delay_spreads``): drops land where they land on every box, so the spread of the first impact's
+    delays scales as one over the wave speed, and their ratio is the speed's ratio, no label needed;
+  - ``both``;
+  (``calibrated_features`` recomputes the features);
+- mirrored-mic augmentation and timing features: the all-box model trained without the box's mirrors
+  (one view), as it is and with the timing branch (``boombox train --timing``: the mic pairs' GCC-PHAT
+  delays as a second input), beside the default all-box model (mirrored copies, two views);
 - fine-tuning the all-box model on N labelled drops of the new box (N = 25, 100, 300 by default; N = 0 is
   the all-box model as it is), beside training on the same N drops from scratch: the curve a lab plans
   its data collection with.
@@ -34,6 +44,7 @@ from boombox.pose_eval import pose_ensemble
 from boombox.pose_training import load_features, score_pose
 from boombox.runs import read_run
 from boombox.scoring import Evaluator
+from boombox.timing import pair_delays, timing_inputs
 
 #: The fine-tuning sizes (labelled drops of the new box).
 FINETUNE = (25, 100, 300)
@@ -86,19 +97,70 @@ def channel_levels(data: Any, indices: np.ndarray, *, chunk: int = 256) -> np.nd
     return np.median(np.concatenate(levels), axis=0)
 
 
-def gain_normalised_features(data: Any, indices: np.ndarray, gains_db: np.ndarray, *, chunk: int = 128) -> np.ndarray:
-    """The features [N, C, n_mels, frames] of the drops ``indices`` recomputed from their audio with each
-    channel's gain changed by ``gains_db`` (float audio, so no clipping)."""
+def delay_spreads(data: Any, indices: np.ndarray) -> np.ndarray:
+    """Per opposite mic pair (``boombox.ablations.PAIRS``), the interquartile range over the drops
+    ``indices`` of the first impact's GCC-PHAT delay (samples; ``boombox_rs.first_impact_delays``, the
+    service's TDoA analysis): how widely the box's arrival-time differences spread, no label needed."""
+    from boombox.ablations import PAIRS
+
+    found = pair_delays(data, indices)
+    pairs = [tuple(p) for p in found["pairs"].tolist()]
+    delays = found["delay"][:, [pairs.index((a, b)) for a, b, _ in PAIRS]]
+    q75, q25 = np.percentile(delays, [75, 25], axis=0)
+    return np.asarray(q75 - q25, dtype=np.float64)
+
+
+def speed_ratio(reference_spreads: np.ndarray, spreads: np.ndarray) -> float:
+    """The new box's wave speed over the reference's: the geometric mean over the opposite pairs of the
+    reference's delay spread over the new box's (delays scale as one over the speed)."""
+    reference_spreads, spreads = np.asarray(reference_spreads, float), np.asarray(spreads, float)
+    if reference_spreads.shape != spreads.shape or np.any(reference_spreads <= 0) or np.any(spreads <= 0):
+        raise ExperimentError(
+            f"delay spreads must be positive and of one shape, got {reference_spreads.tolist()} and {spreads.tolist()}"
+        )
+    return float(np.exp(np.mean(np.log(reference_spreads / spreads))))
+
+
+def calibrated_windows(
+    data: Any, indices: np.ndarray, gains_db: np.ndarray | None = None, stretch: float = 1.0
+) -> np.ndarray:
+    """The event windows [N, C, window] (float, full scale 1) of the drops ``indices`` with each channel's
+    gain changed by ``gains_db`` (float audio, so no clipping) and time stretched by ``stretch`` (> 1
+    slower: every arrival-time difference times ``stretch``), resampled by ``boombox_rs.resample`` about
+    the onset, which keeps its pre-roll; where the stored audio ends first, the window is padded with
+    zeros."""
     config = data.feature_config
-    margin, window = data.audio_margin, config.window_samples
-    gain = (10.0 ** (np.asarray(gains_db, dtype=np.float64) / 20.0))[None, :, None]
-    out = []
+    margin, window, pre = data.audio_margin, config.window_samples, config.pre_roll_samples
+    rate = int(config.sample_rate)
+    if not 0.5 <= stretch <= 2.0:
+        raise ExperimentError(f"the time stretch must lie in 0.5 ..= 2, got {stretch}")
+    gains = np.zeros(data.audio.shape[1]) if gains_db is None else np.asarray(gains_db, dtype=np.float64)
+    gain = (10.0 ** (gains / 20.0))[None, :, None]
+    audio = (np.asarray(data.audio[np.asarray(indices)], dtype=np.float64) / 32768.0) * gain
+    to_hz = int(round(rate * stretch))
+    if to_hz == rate:
+        return np.ascontiguousarray(audio[:, :, margin : margin + window], dtype=np.float32)
+    start = int(round((margin + pre) * to_hz / rate)) - pre
+    windows = np.zeros((len(audio), audio.shape[1], window), dtype=np.float32)
+    for k, drop in enumerate(audio):
+        part = boombox_rs.resample(np.ascontiguousarray(drop, dtype=np.float32), rate, to_hz)[:, start : start + window]
+        windows[k, :, : part.shape[1]] = part
+    return windows
+
+
+def calibrated_features(
+    data: Any, indices: np.ndarray, gains_db: np.ndarray | None = None, stretch: float = 1.0, *, chunk: int = 128
+) -> np.ndarray:
+    """The features [N, C, n_mels, frames] of ``calibrated_windows``."""
     idx = np.asarray(indices)
-    for a in range(0, len(idx), chunk):
-        audio = np.asarray(data.audio[idx[a : a + chunk]], dtype=np.float64)[:, :, margin : margin + window]
-        windows = np.ascontiguousarray((audio / 32768.0) * gain, dtype=np.float32)
-        out.append(boombox_rs.log_mel_batch(windows, config))
-    return np.concatenate(out)
+    return np.concatenate(
+        [
+            boombox_rs.log_mel_batch(
+                calibrated_windows(data, idx[a : a + chunk], gains_db, stretch), data.feature_config
+            )
+            for a in range(0, len(idx), chunk)
+        ]
+    )
 
 
 def score_runs(
@@ -117,32 +179,57 @@ def score_runs(
         if features is None
         else torch.from_numpy(np.ascontiguousarray(features[:, :, :, : ensemble.frames], dtype=np.float32))
     )
+    t = torch.from_numpy(timing_inputs(data, np.asarray(indices))) if ensemble.timing else None
     with torch.no_grad():
-        outputs = np.concatenate([ensemble(x[a : a + 256]).numpy() for a in range(0, len(x), 256)])
+        outputs = np.concatenate(
+            [ensemble(x[a : a + 256], None if t is None else t[a : a + 256]).numpy() for a in range(0, len(x), 256)]
+        )
     evaluator = Evaluator(data)
     return summarize([score_pose(evaluator, o, int(i), data.box) for o, i in zip(outputs, indices, strict=True)])
 
 
-def _self_calibrated(run: Path, data: Any, indices: np.ndarray, *, views: int) -> dict[str, Any]:
-    """The run scored on ``indices`` with each box's channel gains matched to the run's training data:
-    the reference is the median level of (at most 2,000, seeded) training drops, each test box's own the
-    median over its drops among ``indices``."""
+#: The rows of the all-box model trained without the box's mirrors, and with the timing branch besides.
+UNMIRRORED = "{}, no mirror (1 view)"
+TIMED = "{}, no mirror, timing branch (1 view)"
+#: The self-calibrations (see the module doc): what each matches.
+CALIBRATIONS = {"gains": (True, False), "wave speed": (False, True), "both": (True, True)}
+#: What a run's training data is calibrated against, by data folder and drop sample: levels and spreads.
+_REFERENCES: dict[tuple[str, bytes], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _reference(run: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The channel levels and delay spreads of (at most 2,000, seeded) drops of the run's training data."""
     info = read_run(run)
-    train_data = BoomboxData(info["data"]["root"])
     train = np.asarray(info["split"]["train"])
     sample = np.sort(np.random.default_rng(0).choice(train, size=min(2000, len(train)), replace=False))
-    reference = channel_levels(train_data, sample)
+    key = (str(info["data"]["root"]), sample.tobytes())
+    if key not in _REFERENCES:
+        train_data = BoomboxData(info["data"]["root"])
+        _REFERENCES[key] = (channel_levels(train_data, sample), delay_spreads(train_data, sample))
+    return _REFERENCES[key]
+
+
+def _self_calibrated(run: Path, data: Any, indices: np.ndarray, *, views: int, calibration: str) -> dict[str, Any]:
+    """The run scored on ``indices`` self-calibrated by ``calibration`` (``CALIBRATIONS``): per test box,
+    its channel gains and/or time stretch from its own drops among ``indices`` against the run's
+    training data (``_reference``)."""
+    if calibration not in CALIBRATIONS:
+        raise ExperimentError(f"calibration must be one of {sorted(CALIBRATIONS)}, got {calibration!r}")
+    match_gains, match_speed = CALIBRATIONS[calibration]
+    levels, spreads = _reference(run)
     idx = np.asarray(indices)
     boxes = np.array([data.samples[int(i)].get("box_seed") for i in idx], dtype=object)
     features = np.zeros((len(idx), *data.features.shape[1:]), dtype=np.float32)
-    gains: dict[str, list[float]] = {}
+    found: dict[str, dict[str, Any]] = {}
     for box in dict.fromkeys(boxes.tolist()):
         rows = np.flatnonzero(boxes == box)
-        g = reference - channel_levels(data, idx[rows])
-        features[rows] = gain_normalised_features(data, idx[rows], g)
-        gains[str(box)] = g.tolist()
+        g = levels - channel_levels(data, idx[rows]) if match_gains else None
+        ratio = speed_ratio(spreads, delay_spreads(data, idx[rows])) if match_speed else 1.0
+        # The new box's delays times the stretch are the reference's: the stretch is the speed's ratio.
+        features[rows] = calibrated_features(data, idx[rows], g, ratio)
+        found[str(box)] = {"gains_db": None if g is None else g.tolist(), "speed_ratio": ratio}
     summary = score_runs([run], data, indices, views=views, features=features)
-    return {"summary": summary, "gains_db": gains}
+    return {"summary": summary, "boxes": found}
 
 
 def run_transfer(
@@ -211,34 +298,82 @@ def run_transfer(
         report(f"the new box's own model, seed {seed}: {opts.out}")
         trained(opts)
         own.append(opts.out)
+    # Two more all-box models without the box's mirrors (so on one view): as they are, and with the
+    # timing branch (the mic pairs' GCC-PHAT delays as a second input, boombox.timing).
+    unmirrored: list[Path] = []
+    timed: list[Path] = []
+    branches: tuple[tuple[list[Path], str, dict[str, Any]], ...] = (
+        (unmirrored, "all_boxes_no_mirror", {}),
+        (timed, "all_boxes_timing", {"timing": True}),
+    )
+    for seed in options.seeds:
+        for group, folder, changes in branches:
+            opts = pose(
+                data=options.boxes_data,
+                out=options.out / folder / f"seed_{seed}",
+                epochs=options.epochs,
+                seed=seed,
+                split="box",
+                test=list(options.test_boxes),
+                mirror=0.0,
+                **changes,
+            )
+            report(f"all-box model ({folder}), seed {seed}: {opts.out}")
+            trained(opts)
+            group.append(opts.out)
 
-    def per_seed(runs: Sequence[Path], data: Any, indices: np.ndarray, calibrated: bool) -> dict[str, Any]:
+    calibrations: dict[str, Any] = {}
+
+    def per_seed(
+        runs: Sequence[Path],
+        data: Any,
+        indices: np.ndarray,
+        calibration: str | None = None,
+        *,
+        views: int | None = None,
+        found: dict[str, Any] | None = None,
+    ) -> dict[str, Any]:
+        """The runs scored one by one and merged over them; ``found`` collects each run's calibration."""
         rows = []
         for r in runs:
-            rows.append(
-                {"pose": _self_calibrated(r, data, indices, views=options.views)["summary"]}
-                if calibrated
-                else {"pose": score_runs([r], data, indices, views=options.views)}
-            )
+            if calibration is None:
+                rows.append({"pose": score_runs([r], data, indices, views=views or options.views)})
+                continue
+            done = _self_calibrated(r, data, indices, views=options.views, calibration=calibration)
+            rows.append({"pose": done["summary"]})
+            if found is not None:
+                found[str(r)] = done["boxes"]
         return aggregate(rows)["pose"]
+
+    def calibrated(name: str, runs: Sequence[Path], data: Any, indices: np.ndarray) -> dict[str, Any]:
+        """``name`` as it is and self-calibrated by each of ``CALIBRATIONS`` (what each found is kept in
+        ``calibrations[name][calibration][run]``)."""
+        rows = {name: per_seed(runs, data, indices)}
+        for calibration in CALIBRATIONS:
+            found = calibrations.setdefault(name, {}).setdefault(calibration, {})
+            rows[f"{name}, self-calibrated ({calibration})"] = per_seed(runs, data, indices, calibration, found=found)
+            report(f"scored {name}, self-calibrated ({calibration})")
+        return rows
 
     boxes_split = read_run(all_box[0])["split"]
     out["all_boxes"] = {
         "test_boxes": list(options.test_boxes),
         "train_samples": int(len(boxes_split["train"])),
-        "unseen boxes": per_seed(all_box, boxes, boxes_split["test"], False),
-        "unseen boxes, self-calibrated": per_seed(all_box, boxes, boxes_split["test"], True),
+        **calibrated("unseen boxes", all_box, boxes, boxes_split["test"]),
+        UNMIRRORED.format("unseen boxes"): per_seed(unmirrored, boxes, boxes_split["test"], views=1),
+        TIMED.format("unseen boxes"): per_seed(timed, boxes, boxes_split["test"], views=1),
     }
     report("scored the all-box model on the unseen boxes")
     save()
     rows = out["new_box"]
-    rows["own model"] = per_seed(own, new, test_new, False)
-    rows["all-box model"] = per_seed(all_box, new, test_new, False)
-    rows["all-box model, self-calibrated"] = per_seed(all_box, new, test_new, True)
+    rows["own model"] = per_seed(own, new, test_new)
+    rows.update(calibrated("all-box model", all_box, new, test_new))
+    rows[UNMIRRORED.format("all-box model")] = per_seed(unmirrored, new, test_new, views=1)
+    rows[TIMED.format("all-box model")] = per_seed(timed, new, test_new, views=1)
     if options.box0_run is not None:
         box0 = [options.box0_run]
-        rows["box-0 model"] = per_seed(box0, new, test_new, False)
-        rows["box-0 model, self-calibrated"] = per_seed(box0, new, test_new, True)
+        rows.update(calibrated("box-0 model", box0, new, test_new))
+    out["calibrations"] = calibrations
     save()
 
     curve: dict[str, Any] = {"0": {"fine-tuned": rows["all-box model"]}}
@@ -263,8 +398,8 @@ def run_transfer(
                 trained(opts)
                 runs.append(opts.out)
         curve[str(n)] = {
-            "fine-tuned": per_seed(tuned, new, test_new, False),
-            "from scratch": per_seed(scratch, new, test_new, False),
+            "fine-tuned": per_seed(tuned, new, test_new),
+            "from scratch": per_seed(scratch, new, test_new),
         }
         out["finetune"] = curve
         save()

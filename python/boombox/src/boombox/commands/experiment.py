@@ -14,8 +14,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         description="Each seed trains the pose network on its own split, for the paper's random 80/10/10 split and a "
         "held-out day (seed k holds out the (k+1)-th last day); every run is scored with the baselines, and the scores "
         "summarised as mean ± SEM over the seeds into OUT/experiment.json. Variants are retrained the same way; the "
-        "test-time ablations (mic swaps, channel shifts, t-SNE of the hidden layer) run on the first seed's network of "
-        "each split. Finished runs are reused, interrupted ones resumed.",
+        "test-time ablations of each split run on every seed's network (mic swaps, channel shifts: mean ± SEM over "
+        "them) and the first seed's (the t-SNE of the hidden layer). Finished runs are reused, interrupted ones "
+        "resumed.",
     )
     p.add_argument("--data", type=Path, required=True, help="data set directory (from `boombox dataset`)")
     p.add_argument("--out", type=Path, required=True, help="experiment directory (runs, experiment.json)")
@@ -32,6 +33,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--variant-seeds", type=int, nargs="+", default=None, help="seeds of the variants (default: --seeds)"
+    )
+    p.add_argument(
+        "--held-out-days",
+        nargs="+",
+        default=None,
+        metavar="DAY",
+        help="the day each seed holds out, in the order of --seeds (default: seed k the (k+1)-th last day)",
     )
     p.add_argument("--epochs", type=int, default=40, help="epochs of every run (default 40)")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default 1 on a CPU)")
@@ -54,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
         variants=args.variants,
         variant_splits=args.variant_splits,
         variant_seeds=args.variant_seeds,
+        held_out_days=args.held_out_days,
         epochs=args.epochs,
         threads=args.threads,
         views=args.views,

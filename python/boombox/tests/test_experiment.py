@@ -28,9 +28,17 @@ from boombox.experiment import (
 )
 from boombox.model.pose import PoseEnsemble, PoseNet, mirrors, unmirror, views_of
 from boombox.pose_training import load_features
-from boombox.report import make_report
+from boombox.report import ReportError, make_report
 from boombox.train import TrainError, TrainOptions, make_split
-from boombox.transfer import TransferOptions, channel_levels, gain_normalised_features, run_transfer
+from boombox.transfer import (
+    TransferOptions,
+    calibrated_features,
+    calibrated_windows,
+    channel_levels,
+    delay_spreads,
+    run_transfer,
+    speed_ratio,
+)
 
 
 def test_mean_and_standard_error_of_the_mean() -> None:
@@ -181,7 +189,16 @@ def test_the_experiment_trains_each_seed_on_its_own_split_reuses_runs_and_report
 
     ablations = run_ablations(options, report=lines.append)
     part = ablations["splits"]["day"]
-    assert set(part["mic swaps"]) == {"pose network", "no mirror"}
+    # The no-mirror variant was trained for seed 0 only: its swaps are not merged over the seeds.
+    assert set(part["mic swaps"]) == {"pose network"} and set(part["per seed"]["0"]["mic swaps"]) == {
+        "pose network",
+        "no mirror",
+    }
+    per_seed = [part["per seed"][k]["mic swaps"]["pose network"]["unswapped"]["iou"] for k in ("0", "1")]
+    merged = part["mic swaps"]["pose network"]["unswapped"]["iou"]
+    assert merged["values"] == per_seed and merged["sem"] == pytest.approx(np.std(per_seed, ddof=1) / math.sqrt(2))
+    moves = part["channel shifts"]["pairs"]["0 delayed, 2 advanced"]["rows"][1]["move_cm_mean"]
+    assert moves["n"] == 2 and moves["mean"] == pytest.approx(np.mean(moves["values"]))
     assert len(part["t-SNE"]["embedding"]) == len(part["t-SNE"]["x"]) > 0
 
     page = make_report(tmp_path / "exp", tmp_path / "page", command="boombox report ...")
@@ -190,6 +207,34 @@ def test_the_experiment_trains_each_seed_on_its_own_split_reuses_runs_and_report
         assert heading in text
     assert "| **pose network** |" in text and " ± " in text
     assert "beats every baseline" in text or "does **not** beat every baseline" in text
+
+    # An experiment holding out the same days (here on the same data set) extends the data-scale curve;
+    # one holding out other days is refused.
+    days = [seeds[k]["test"][0] for k in ("0", "1")]
+    more = ExperimentOptions(
+        data=root,
+        out=tmp_path / "more",
+        seeds=[0, 1],
+        splits=["day"],
+        variants=["train 12"],
+        held_out_days=days,
+        epochs=1,
+        baselines=False,
+        progress=False,
+    )
+    with pytest.raises(ExperimentError, match="one day per seed"):
+        ExperimentOptions(data=root, out=tmp_path / "x", seeds=[0, 1], held_out_days=days[:1])
+    scaled = run_experiment(more, report=lines.append)
+    assert [scaled["splits"]["day"]["pose network"]["seeds"][k]["test"][0] for k in ("0", "1")] == days
+    scaled_page = make_report(tmp_path / "exp", tmp_path / "page2", scale=tmp_path / "more").read_text()
+    assert "## Data scale" in scaled_page and "12 training drops" in scaled_page
+    assert "holds out the same test day" in scaled_page
+    other = json.loads((tmp_path / "more" / "experiment.json").read_text())
+    other["splits"]["day"]["pose network"]["seeds"]["1"]["test"] = ["session_999"]
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "experiment.json").write_text(json.dumps(other))
+    with pytest.raises(ReportError, match="seed 1: the scale experiment holds out \\['session_999'\\]"):
+        make_report(tmp_path / "exp", tmp_path / "page3", scale=tmp_path / "other")
     for link in [line.split("](")[1].rstrip(")") for line in text.splitlines() if line.startswith("![")]:
         assert (tmp_path / "page" / link).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", link
     # The page's command refuses to write over its inputs.
@@ -211,12 +256,82 @@ def test_gain_normalisation_matches_the_levels(data: BoomboxData) -> None:
     idx = np.arange(len(data))
     levels = channel_levels(data, idx)
     assert levels.shape == (4,) and np.all(levels < 0)
-    plain = gain_normalised_features(data, idx[:3], np.zeros(4))
+    plain = calibrated_features(data, idx[:3], np.zeros(4))
     assert np.allclose(plain, np.asarray(data.features[:3]), atol=1e-5)
     # The features are referenced to the event's loudest bin: one channel 6 dB louder leaves it 6 dB
     # (6 / 80 of the feature scale) above the others, wherever none is floored.
-    louder = gain_normalised_features(data, idx[:3], np.array([6.0, 0.0, 0.0, 0.0]))
+    louder = calibrated_features(data, idx[:3], np.array([6.0, 0.0, 0.0, 0.0]))
     assert not np.allclose(louder, plain)
+
+
+def test_a_time_stretch_scales_the_delays_and_the_speed_ratio_undoes_it(data: BoomboxData) -> None:
+    idx = np.arange(min(len(data), 12))
+    pre = data.feature_config.pre_roll_samples
+
+    def delays(windows: np.ndarray) -> np.ndarray:
+        return np.array([boombox_rs.first_impact_delays(w, 0, pre, 44100, box=data.box)["delay"] for w in windows])
+
+    plain = calibrated_windows(data, idx)
+    margin, window = data.audio_margin, data.feature_config.window_samples
+    assert np.array_equal(plain, np.asarray(data.audio[idx])[:, :, margin : margin + window] / np.float32(32768.0))
+    stretched = delays(calibrated_windows(data, idx, None, 1.25))
+    base = delays(plain)
+    far = np.abs(base) > 10
+    assert far.sum() >= 10
+    assert np.median(stretched[far] / base[far]) == pytest.approx(1.25, abs=0.05)
+    spreads = delay_spreads(data, idx)
+    assert spreads.shape == (2,) and np.all(spreads > 0)
+    # A box whose delays spread twice as wide has waves half as fast.
+    assert speed_ratio(spreads, 2 * spreads) == pytest.approx(0.5)
+    with pytest.raises(ExperimentError, match="positive"):
+        speed_ratio(spreads, np.zeros(2))
+    with pytest.raises(ExperimentError, match="0.5 ..= 2, got 3"):
+        calibrated_windows(data, idx, None, 3.0)
+
+
+def test_the_timing_branch_reads_the_pairs_delays_and_is_refused_where_it_cannot_go(
+    base: Path, data: BoomboxData, tmp_path: Path
+) -> None:
+    from boombox.export import ExportError, export_run
+    from boombox.timing import DELAY_UNIT, timing_inputs
+    from boombox.train import train
+
+    idx = np.arange(4)
+    t = timing_inputs(data, idx)
+    assert t.shape == (4, 12)
+    found = boombox_rs.first_impact_delays(
+        np.asarray(data.audio[1]), 0, data.audio_margin + data.feature_config.pre_roll_samples, 44100, box=data.box
+    )
+    assert np.allclose(t[1, :6] * DELAY_UNIT, found["delay"]) and np.allclose(t[1, 6:], found["peak"])
+    # The bundle's network keeps its weights' names; the branch adds its own.
+    assert set(PoseNet().state_dict()) < set(PoseNet(timing=12).state_dict())
+    net = PoseNet(timing=12).eval()
+    x = torch.randn(2, 4, 128, 32)
+    with pytest.raises(ValueError, match="reads 12 timing inputs, got none"):
+        net(x)
+    with pytest.raises(ValueError, match="expected \\[2, 12\\]"):
+        net(x, torch.zeros(2, 6))
+    moved = net(x, torch.ones(2, 12)) - net(x, torch.zeros(2, 12))
+    assert moved.abs().max() > 0  # the output depends on the timing inputs
+    with pytest.raises(TrainError, match="--timing needs --mirror 0, got 0.5"):
+        TrainOptions(data=shared_dataset(base), target="pose", out=tmp_path / "r", timing=True)
+    run = tmp_path / "timed"
+    opts = TrainOptions(
+        data=shared_dataset(base),
+        target="pose",
+        out=run,
+        epochs=1,
+        batch_size=8,
+        mirror=0.0,
+        timing=True,
+        split_seed=0,
+        progress=False,
+    )
+    train(opts)
+    with pytest.raises(ExportError, match="reads 12 timing inputs besides the features"):
+        export_run(run, tmp_path / "bundle", views=1)
+    with pytest.raises(ValueError, match="run a timing network on 1 view, not 2"):
+        PoseEnsemble([net], views_of(data.box, 2))(x, torch.zeros(2, 12))
 
 
 def test_transfer_measures_the_gap_self_calibration_and_fine_tuning(
@@ -240,14 +355,32 @@ def test_transfer_measures_the_gap_self_calibration_and_fine_tuning(
     )
     result = run_transfer(options, report=lambda s: None)
     rows = result["new_box"]
-    for name in ("own model", "all-box model", "all-box model, self-calibrated", "box-0 model", "centre of bin"):
+    names = ["own model", "all-box model", "box-0 model", "centre of bin"]
+    names += [
+        f"{m}, self-calibrated ({c})" for m in ("all-box model", "box-0 model") for c in ("gains", "wave speed", "both")
+    ]
+    for name in names:
         assert 0.0 <= rows[name]["all"]["iou"]["mean"] <= 1.0, name
+    for where, name in ((result["all_boxes"], "unseen boxes"), (rows, "all-box model")):
+        for row in (f"{name}, no mirror (1 view)", f"{name}, no mirror, timing branch (1 view)"):
+            assert 0.0 <= where[row]["all"]["iou"]["mean"] <= 1.0, row
+    timed = json.loads((tmp_path / "transfer" / "all_boxes_timing" / "seed_0" / "run.json").read_text())
+    assert timed["options"]["timing"] is True and timed["options"]["mirror"] == 0.0
+    found = result["calibrations"]
+    assert set(found) == {"unseen boxes", "all-box model", "box-0 model"}
+    assert set(found["unseen boxes"]["gains"][str(tmp_path / "transfer" / "all_boxes" / "seed_0")]) == {
+        str(data_box + 1)
+    }
+    ratios = [
+        b["speed_ratio"] for where in found.values() for run in where["wave speed"].values() for b in run.values()
+    ]
+    assert ratios and all(0.5 < r < 2.0 for r in ratios)
     assert set(result["finetune"]) == {"0", "6"}
     tuned = json.loads((tmp_path / "transfer" / "fine_tuned" / "n6_seed_0" / "run.json").read_text())
     assert tuned["train_samples"] == 6 and tuned["options"]["init"] == str(
         tmp_path / "transfer" / "all_boxes" / "seed_0"
     )
-    assert len(result["all_boxes"]["unseen boxes, self-calibrated"]["all"]["iou"]["values"]) == 1
+    assert len(result["all_boxes"]["unseen boxes, self-calibrated (both)"]["all"]["iou"]["values"]) == 1
 
 
 def test_the_page_says_which_baseline_the_network_does_not_beat() -> None:
@@ -273,7 +406,7 @@ def test_the_transfer_findings_state_each_gap_with_its_sign() -> None:
 
     t = {
         "new_box": {"own model": row(0.2, 2.0), "all-box model": row(0.25, 1.5), "centre of bin": row(0.02, 7.5)},
-        "all_boxes": {"unseen boxes": row(0.15, 2.5), "unseen boxes, self-calibrated": row(0.18, 2.2)},
+        "all_boxes": {"unseen boxes": row(0.15, 2.5), "unseen boxes, self-calibrated (gains)": row(0.18, 2.2)},
         "finetune": {"0": {"fine-tuned": row(0.25, 1.5)}, "25": {"fine-tuned": row(0.3, 1.2)}},
     }
     found = transfer_findings(t, own_day={"all": row(0.23, 1.9)["all"]})
@@ -283,7 +416,8 @@ def test_the_transfer_findings_state_each_gap_with_its_sign() -> None:
     )
     assert any(f.startswith("- The gap: ") and "(-0.080)" in f and "(+0.60 cm)" in f for f in found)
     assert any(
-        f.startswith("- Self-calibration of the all-box model on the unseen boxes") and "(-0.30 cm)" in f for f in found
+        f.startswith("- Self-calibration (gains) of the all-box model on the unseen boxes") and "(-0.30 cm)" in f
+        for f in found
     )
     assert any(f.startswith("- Fine-tuning on 25 labelled drops") for f in found)
     assert not any("box-0 model" in f for f in found)  # no such row given

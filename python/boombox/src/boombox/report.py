@@ -193,43 +193,97 @@ def training_curves(runs: Sequence[tuple[str, Path]], path: Path) -> Path:
     return _save(fig, path)
 
 
-def data_scale(split: Mapping[str, Any], path: Path) -> tuple[Path, list[tuple[int, Any]]] | None:
-    """IoU and centre error against training drops (the ``train N`` variants and the main run)."""
+def scale_points(split: Mapping[str, Any], source: str) -> list[tuple[int, Any, str]]:
+    """(training drops, the scores over seeds, ``source``) of a split's ``train N`` variants and main run."""
     points = []
     for variant, v in split.items():
         if variant.startswith("train ") or variant == MAIN:
             n = int(np.mean([s["train_samples"] for s in v["seeds"].values()]))
-            points.append((n, v["summary"][variant]["all"]))
+            points.append((n, v["summary"][variant]["all"], source))
+    return points
+
+
+def same_test_days(split: Mapping[str, Any], other: Mapping[str, Any]) -> None:
+    """Raises ``ReportError`` unless each seed of ``other``'s main run holds out the day and the number of
+    test drops that ``split``'s does (the condition for one curve over both)."""
+    ours, theirs = split[MAIN]["seeds"], other[MAIN]["seeds"]
+    if set(ours) != set(theirs):
+        raise ReportError(f"the scale experiment's seeds {sorted(theirs)} differ from the experiment's {sorted(ours)}")
+    for seed in ours:
+        a, b = ours[seed], theirs[seed]
+        na, nb = (x["results"][MAIN]["all"]["n"] for x in (a, b))
+        if a["test"] != b["test"] or na != nb:
+            raise ReportError(
+                f"seed {seed}: the scale experiment holds out {b['test']} ({nb} drops), the experiment "
+                f"{a['test']} ({na} drops); run it with --held-out-days naming the experiment's days"
+            )
+
+
+def data_scale(points: Sequence[tuple[int, Any, str]], path: Path) -> Path | None:
+    """IoU and centre error against training drops (``scale_points``; each source its own marker)."""
     if len(points) < 2:
         return None
-    points.sort(key=lambda p: p[0])
+    points = sorted(points, key=lambda p: p[0])
     plt = _plt()
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6))
     ns = [p[0] for p in points]
     for ax, metric in ((a, "iou"), (b, "centre_error_cm_median")):
         means = [p[1][metric]["mean"] for p in points]
         sems = [p[1][metric]["sem"] or 0.0 for p in points]
-        ax.errorbar(ns, means, yerr=sems, marker="o", capsize=3)
+        ax.plot(ns, means, color="tab:blue", lw=1)
+        for k, source in enumerate(dict.fromkeys(p[2] for p in points)):
+            pick = [i for i, p in enumerate(points) if p[2] == source]
+            ax.errorbar(
+                [ns[i] for i in pick],
+                [means[i] for i in pick],
+                yerr=[sems[i] for i in pick],
+                marker="os^"[k % 3],
+                ls="none",
+                capsize=3,
+                color="tab:blue",
+                label=source,
+            )
         ax.set_xscale("log")
-        ax.set_xticks(ns, [f"{n:,}" for n in ns], fontsize=8)
+        ax.set_xticks(ns, [f"{n:,}" for n in ns], fontsize=7)
         ax.minorticks_off()
         ax.set(xlabel="training drops", ylabel=TITLES[metric])
         ax.grid(alpha=0.3)
+    if len({p[2] for p in points}) > 1:
+        a.legend(fontsize=7)
     fig.suptitle("held-out day: scores against training drops (mean ± SEM over seeds)", fontsize=9)
     fig.tight_layout()
-    return _save(fig, path), points
+    return _save(fig, path)
 
 
-def shift_plot(shifts: Mapping[str, Any], path: Path) -> Path:
-    """The predicted centre's move along each pair's axis against the shift."""
+def _mean_of(v: Any) -> float:
+    """A number, or the mean of a ``mean_sem`` record (merged over seeds)."""
+    return float(v["mean"]) if isinstance(v, Mapping) else float(v)
+
+
+def _pm(v: Any, fmt: str) -> str:
+    """A number, or a ``mean_sem`` record as 'mean ± SEM'."""
+    if not isinstance(v, Mapping):
+        return format(float(v), fmt)
+    if v["mean"] is None:
+        return "-"
+    return format(v["mean"], fmt) + ("" if v["sem"] is None else " ± " + format(v["sem"], fmt.lstrip("+")))
+
+
+def shift_plot(shifts: Mapping[str, Any], path: Path, *, seeds: int) -> Path:
+    """The predicted centre's move along each pair's axis against the shift: the mean over the seeds'
+    networks with its SEM over them (the SEM over the drops where one seed's network is given)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 3.8))
     for name, pair in shifts["pairs"].items():
         rows = pair["rows"]
+        means = [r["move_cm_mean"] for r in rows]
         ax.errorbar(
-            [r["shift_ms"] for r in rows],
-            [r["move_cm_mean"] for r in rows],
-            yerr=[r["move_cm_sem"] for r in rows],
+            [_mean_of(r["shift_ms"]) for r in rows],
+            [_mean_of(m) for m in means],
+            yerr=[
+                (m["sem"] or 0.0) if isinstance(m, Mapping) else r["move_cm_sem"]
+                for m, r in zip(means, rows, strict=True)
+            ],
             marker="o",
             capsize=3,
             label=f"{name} (+: towards {pair['towards']}, along {pair['axis']})",
@@ -238,7 +292,9 @@ def shift_plot(shifts: Mapping[str, Any], path: Path) -> Path:
     ax.set(xlabel="shift of each mic of the pair, ms", ylabel="mean move of the predicted centre, cm")
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
-    ax.set_title(f"channel shifts at test time ({shifts['drops']} held-out drops)", fontsize=9)
+    drops = shifts["drops"]
+    drops = sum(drops) if isinstance(drops, list) else drops * seeds
+    ax.set_title(f"channel shifts at test time ({seeds} networks, {drops} held-out drops in all)", fontsize=9)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -323,8 +379,16 @@ def _held_out(run: Path) -> np.ndarray:
     return read_run(run)["split"]["test"]
 
 
-def make_report(experiment: Path, out: Path, *, transfer: Path | None = None, command: str | None = None) -> Path:
-    """Writes ``OUT/README.md`` and its figures; the page's path."""
+def make_report(
+    experiment: Path,
+    out: Path,
+    *,
+    transfer: Path | None = None,
+    scale: Path | None = None,
+    command: str | None = None,
+) -> Path:
+    """Writes ``OUT/README.md`` and its figures; the page's path. ``scale``: an experiment on a larger data
+    set of the same box holding out the same days, whose runs extend the data-scale curve."""
     exp_file = experiment / "experiment.json"
     if not exp_file.exists():
         raise ReportError(f"{exp_file} does not exist: run `boombox experiment --out {experiment}` first")
@@ -427,22 +491,57 @@ def make_report(experiment: Path, out: Path, *, transfer: Path | None = None, co
         ]
 
     # Data scale.
+    bigger = json.loads((scale / "experiment.json").read_text()) if scale is not None else None
     for split, variants in exp["splits"].items():
-        found_scale = data_scale(variants, figures / f"data_scale_{split}.png")
-        if found_scale is None:
+        points = scale_points(variants, f"{exp['data']['days']} days")
+        more = (bigger or {}).get("splits", {}).get(split)
+        if more is not None and bigger is not None:
+            same_test_days(variants, more)
+            points += scale_points(more, f"{bigger['data']['days']} days")
+        scale_path = data_scale(points, figures / f"data_scale_{split}.png")
+        if scale_path is None:
             continue
-        path, points = found_scale
         lines += [f"## Data scale ({SPLIT_TITLES.get(split, split)})", ""]
-        lines += [table({f"{n:,} training drops": {"all": p} for n, p in points}), ""]
-        lines += [f"![data scale]({path.relative_to(out)})", ""]
+        if more is not None and bigger is not None:
+            lines += [
+                f"Beyond the {exp['data']['days']} days, a data set of {bigger['data']['days']} days of the same box "
+                "(its first days the same simulated days) holds out the same test day per seed, so every point is "
+                "scored on the same test drops.",
+                "",
+            ]
+        lines += [
+            table({f"{n:,} training drops ({src})": {"all": p} for n, p, src in sorted(points, key=lambda q: q[0])}),
+            "",
+        ]
+        (n_a, a, _), (n_b, b, _) = sorted(points, key=lambda q: q[0])[-2:]
+        d_iou = b["iou"]["mean"] - a["iou"]["mean"]
+        d_cm = b["centre_error_cm_median"]["mean"] - a["centre_error_cm_median"]["mean"]
+        lines += [
+            f"The last step, from {n_a:,} to {n_b:,} training drops, changes the IoU by {d_iou:+.3f} and the centre "
+            f"error by {d_cm:+.2f} cm.",
+            "",
+            f"![data scale]({scale_path.relative_to(out)})",
+            "",
+        ]
         took = sum(seconds(variants[k]) for k in variants if k.startswith("train ") or k == MAIN)
         lines += [_caption(exp.get("command"), fingerprint, epochs, took, "; the largest point is the main run"), ""]
+        if more is not None and bigger is not None:
+            took = sum(seconds(more[k]) for k in more if k.startswith("train ") or k == MAIN)
+            lines += [
+                _caption(bigger.get("command"), bigger["data"]["data_fingerprint"], bigger["options"]["epochs"], took),
+                "",
+            ]
 
     # Ablations.
     if ablations is not None:
         lines += ["## Ablations", ""]
         for split, part in ablations["splits"].items():
-            lines += [f"### {SPLIT_TITLES.get(split, split).capitalize()} (seed {ablations['seed']}'s network)", ""]
+            n = len(part["runs"])
+            lines += [
+                f"### {SPLIT_TITLES.get(split, split).capitalize()} ({n} seeds' networks, each on its own test split; "
+                "mean ± SEM over the seeds)",
+                "",
+            ]
             lines += [
                 "**Swapping opposite microphones at test time** (one network, one view, so that no symmetry is built "
                 "in): scored against the original truth and against the mirrored truth, and how far the "
@@ -454,16 +553,19 @@ def make_report(experiment: Path, out: Path, *, transfer: Path | None = None, co
             ]
             for net, swaps in part["mic swaps"].items():
                 u = swaps["unswapped"]
-                lines.append(f"| {net} | none | - | {u['iou']:.3f} | - | {u['centre_error_cm_median']:.2f} | 0 |")
-                for name, s in swaps["swaps"].items():
+                lines.append(
+                    f"| {net} | none | - | {_pm(u['iou'], '.3f')} | - | {_pm(u['centre_error_cm_median'], '.2f')} | 0 |"
+                )
+                for name, sw in swaps["swaps"].items():
                     lines.append(
-                        f"| {net} | {name} | {s['mirror']} | {s['original truth']['iou']:.3f} | "
-                        f"{s['mirrored truth']['iou']:.3f} | {s['mirrored truth']['centre_error_cm_median']:.2f} | "
-                        f"{s['mirrored back vs unswapped, cm (median)']:.2f} |"
+                        f"| {net} | {name} | {sw['mirror']} | {_pm(sw['original truth']['iou'], '.3f')} | "
+                        f"{_pm(sw['mirrored truth']['iou'], '.3f')} | "
+                        f"{_pm(sw['mirrored truth']['centre_error_cm_median'], '.2f')} | "
+                        f"{_pm(sw['mirrored back vs unswapped, cm (median)'], '.2f')} |"
                     )
             lines.append("")
             shift = part["channel shifts"]
-            path = shift_plot(shift, figures / f"channel_shifts_{split}.png")
+            path = shift_plot(shift, figures / f"channel_shifts_{split}.png", seeds=n)
             lines += [
                 "**Shifting channels at test time** (the features recomputed from the stored audio; the shipped form "
                 f"of the network, {shift['views']} views): one mic of an opposite pair delayed, the other advanced.",
@@ -475,20 +577,20 @@ def make_report(experiment: Path, out: Path, *, transfer: Path | None = None, co
             for name, pair in shift["pairs"].items():
                 for r in pair["rows"]:
                     lines.append(
-                        f"| {name} | {r['shift']} | {r['shift_ms']:.1f} | "
-                        f"{r['move_cm_mean']:+.2f} ± {r['move_cm_sem']:.2f} | "
-                        f"{r['off_axis_cm_mean']:.2f} | {r['scores']['iou']:.3f} |"
+                        f"| {name} | {r['shift']} | {_mean_of(r['shift_ms']):.1f} | {_pm(r['move_cm_mean'], '+.2f')} | "
+                        f"{_pm(r['off_axis_cm_mean'], '.2f')} | {_pm(r['scores']['iou'], '.3f')} |"
                     )
             lines += ["", f"![channel shifts]({path.relative_to(out)})", ""]
             tsne = tsne_plot(part["t-SNE"], figures / f"tsne_{split}.png")
             lines += [
-                f"**t-SNE of the last hidden layer** (perplexity {part['t-SNE']['perplexity']:.0f}; colour: hue = the "
-                "true centre's angle about the bin's centre, saturation = its distance from it).",
+                f"**t-SNE of the last hidden layer** of seed {part['t-SNE seed']}'s network (perplexity "
+                f"{part['t-SNE']['perplexity']:.0f}; colour: hue = the true centre's angle about the bin's centre, "
+                "saturation = its distance from it).",
                 "",
                 f"![t-SNE]({tsne.relative_to(out)})",
                 "",
-                f"*`boombox experiment` (ablations of {part['run']}); data {fingerprint[:16]}; {epochs} epochs; took "
-                f"{part['seconds'] / 60:.1f} min.*",
+                f"*`boombox experiment` (ablations of {', '.join(part['runs'])}); data {fingerprint[:16]}; {epochs} "
+                f"epochs; took {part['seconds'] / 60:.1f} min.*",
                 "",
             ]
 
@@ -559,27 +661,6 @@ def transfer_findings(t: Mapping[str, Any], own_day: Mapping[str, Any] | None = 
         (new, "box-0 model", new, "own model", "The model of box 0 on the new box, against the new box's own model"),
         (new, "all-box model", new, "own model", "The all-box model on the new box, against the new box's own model"),
         (new, "box-0 model", new, "centre of bin", "The model of box 0 on the new box, against the centre of the bin"),
-        (
-            new,
-            "all-box model, self-calibrated",
-            new,
-            "all-box model",
-            "Self-calibration of the all-box model on the new box (calibrated against as it is)",
-        ),
-        (
-            new,
-            "box-0 model, self-calibrated",
-            new,
-            "box-0 model",
-            "Self-calibration of the box-0 model on the new box (calibrated against as it is)",
-        ),
-        (
-            unseen,
-            "unseen boxes, self-calibrated",
-            unseen,
-            "unseen boxes",
-            "Self-calibration of the all-box model on the unseen boxes (calibrated against as it is)",
-        ),
     ]
     if own_day is not None:
         pairs.insert(
@@ -592,6 +673,43 @@ def transfer_findings(t: Mapping[str, Any], own_day: Mapping[str, Any] | None = 
                 "The gap: the all-box model on the unseen boxes, against box 0's model on box 0's own held-out day",
             ),
         )
+    from boombox.transfer import CALIBRATIONS, TIMED, UNMIRRORED
+
+    for rows, name, where in (
+        (unseen, "unseen boxes", "on the unseen boxes"),
+        (new, "all-box model", "on the new box"),
+    ):
+        pairs += [
+            (
+                rows,
+                UNMIRRORED.format(name),
+                rows,
+                name,
+                f"The all-box model trained without the box's mirrors {where} (against the default, mirrored)",
+            ),
+            (
+                rows,
+                TIMED.format(name),
+                rows,
+                UNMIRRORED.format(name),
+                f"The timing branch {where} (against the same network without it, both unmirrored)",
+            ),
+        ]
+    for calibration in CALIBRATIONS:
+        for rows, name, where in (
+            (new, "all-box model", "the all-box model on the new box"),
+            (new, "box-0 model", "the box-0 model on the new box"),
+            (unseen, "unseen boxes", "the all-box model on the unseen boxes"),
+        ):
+            pairs.append(
+                (
+                    rows,
+                    f"{name}, self-calibrated ({calibration})",
+                    rows,
+                    name,
+                    f"Self-calibration ({calibration}) of {where} (calibrated against as it is)",
+                )
+            )
     for rows_a, a, rows_b, b, text in pairs:
         said = compare(rows_a, a, rows_b, b)
         if said is not None:
@@ -604,6 +722,30 @@ def transfer_findings(t: Mapping[str, Any], own_day: Mapping[str, Any] | None = 
             if said is not None:
                 found.append(f"- Fine-tuning on {n} labelled drops, against none: {said}.")
     return found
+
+
+def _calibration_lines(calibrations: Mapping[str, Any]) -> list[str]:
+    """What self-calibration found per box (mean over the runs calibrated): the wave speed's ratio to the
+    training data's and the gains (dB) per channel."""
+    lines = []
+    for name, kinds in calibrations.items():
+        per_box: dict[str, dict[str, list[Any]]] = {}
+        for kind, key in (("wave speed", "speed_ratio"), ("gains", "gains_db")):
+            for boxes in kinds.get(kind, {}).values():
+                for box, found in boxes.items():
+                    per_box.setdefault(box, {}).setdefault(key, []).append(found[key])
+        parts = []
+        for box, found in per_box.items():
+            said = [f"box {box}:"]
+            if found.get("speed_ratio"):
+                said.append(f"wave speed x {np.mean(found['speed_ratio']):.3f}")
+            if found.get("gains_db"):
+                gains = np.mean(np.asarray(found["gains_db"], dtype=float), axis=0)
+                said.append("gains " + " / ".join(f"{g:+.1f}" for g in gains) + " dB")
+            parts.append(" ".join(said))
+        if parts:
+            lines.append(f"- Self-calibration of {name} found (mean over its runs): " + "; ".join(parts) + ".")
+    return [*lines, ""] if lines else []
 
 
 def _transfer_section(
@@ -620,8 +762,13 @@ def _transfer_section(
         f"The new box's held-out day {new['test_day']} ({new['test_drops']} drops; its other days, "
         f"{new['labelled_pool']} labelled training drops, are the pool its own model and fine-tuning draw from). "
         f"The all-box model trains on {t['all_boxes']['train_samples']:,} drops of other simulated boxes "
-        "(sensors, materials and mic placement drawn per box seed). Self-calibration: each channel's gain matched "
-        "to the training data's median level, from the new box's own unlabelled test drops.",
+        "(sensors, materials and mic placement drawn per box seed). Self-calibration, from the new box's own "
+        "unlabelled test drops against 2,000 of the model's training drops: *gains*, each channel's gain matched "
+        "to the training data's median level; *wave speed*, the audio time-scaled (the service's resampler) so "
+        "that the spread (interquartile range) of the first impact's GCC-PHAT delays across the opposite mic "
+        "pairs matches the training data's; *both*. *No mirror*: the all-box model trained without the box's "
+        "mirrored copies (one view); *timing branch*: the same with the mic pairs' GCC-PHAT delays and peaks as a "
+        "second input (`boombox train --timing`).",
         "",
         table(rows),
         "",
@@ -629,6 +776,7 @@ def _transfer_section(
         "",
         table({k: v for k, v in t["all_boxes"].items() if isinstance(v, dict)}),
         "",
+        *_calibration_lines(t.get("calibrations", {})),
         "What the measurements say (means over seeds):",
         "",
         *transfer_findings(t, own_day),
@@ -675,7 +823,7 @@ def _transfer_section(
             fp,
             epochs,
             t.get("train_s"),
-            f" training its {len(t['options']['seeds'])} x (2 + {2 * len(t['options']['finetune'])}) runs; "
+            f" training its {len(t['options']['seeds'])} x (4 + {2 * len(t['options']['finetune'])}) runs; "
             f"fine-tuning {t['options']['finetune_epochs']} epochs; its last pass (scoring, reusing the runs) "
             f"{(t.get('elapsed_s') or 0.0) / 60:.1f} min",
         ),

@@ -18,6 +18,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--experiment", type=Path, required=True, help="the directory of `boombox experiment --out`")
     p.add_argument("--transfer", type=Path, default=None, help="the directory of `boombox transfer --out`")
+    p.add_argument(
+        "--scale",
+        type=Path,
+        default=None,
+        help="the directory of a `boombox experiment --out` on a larger data set of the same box holding out the "
+        "same days (--held-out-days): its runs extend the data-scale curve",
+    )
     p.add_argument("--out", type=Path, required=True, help="where README.md and figures/ go (e.g. docs/results)")
     p.set_defaults(func=run)
 
@@ -26,11 +33,12 @@ def run(args: argparse.Namespace) -> int:
     """Writes the page."""
     from boombox.report import make_report
 
-    for given in (args.experiment, args.transfer):
+    for given in (args.experiment, args.transfer, args.scale):
         if given is not None and args.out.resolve() == given.resolve():
             raise ValueError(f"--out {args.out} is an input folder: write the page elsewhere")
     from boombox.cli import command_line
 
     command = command_line()
-    print(f"wrote {make_report(args.experiment, args.out, transfer=args.transfer, command=command)}")
+    page = make_report(args.experiment, args.out, transfer=args.transfer, scale=args.scale, command=command)
+    print(f"wrote {page}")
     return 0
